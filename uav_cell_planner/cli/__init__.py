@@ -1,0 +1,1 @@
+"""cli adapters of uav_cell_planner."""

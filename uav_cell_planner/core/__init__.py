@@ -1,0 +1,29 @@
+"""The planning core of MODEL.md: numpy only, no ROS, no I/O.
+
+Typical use::
+
+    from uav_cell_planner.core import Mission, Planner, random_layout
+    planner = Planner(Mission(), random_layout(seed=1, n_mbs=4, n_ues=100))
+    plan = planner.plan("pf")            # plan.waypoints_xy, plan.objective_value
+    flown = plan.trajectory()            # Bezier-smoothed, sampled at i * delta
+    print(planner.evaluate(flown))       # capacity and outage
+"""
+from .actions import ALL_ACTIONS, available_actions
+from .errors import InfeasibleMissionError, ScenarioError
+from .evaluation import Evaluation, evaluate
+from .grid import Grid
+from .layout import Layout, random_layout
+from .mission import DEFAULT_MISSION, Mission, minimum_steps
+from .objectives import OBJECTIVES, check_objective
+from .planner import SMOOTHING, Plan, Planner, plan
+from .radio import RadioModel, hata_suburban_db
+from .scenario import Scenario, scenario_from_dict, scenario_to_dict
+from .trajectory import Trajectory, bezier_trajectory, sample_times, waypoint_trajectory
+
+__all__ = [
+    "ALL_ACTIONS", "available_actions", "InfeasibleMissionError", "ScenarioError", "Evaluation", "evaluate",
+    "Grid", "Layout", "random_layout", "DEFAULT_MISSION", "Mission", "minimum_steps", "OBJECTIVES",
+    "check_objective", "SMOOTHING", "Plan", "Planner", "plan", "RadioModel", "hata_suburban_db", "Scenario",
+    "scenario_from_dict", "scenario_to_dict", "Trajectory", "bezier_trajectory", "sample_times",
+    "waypoint_trajectory",
+]

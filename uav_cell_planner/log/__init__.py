@@ -1,0 +1,1 @@
+"""log adapters of uav_cell_planner."""

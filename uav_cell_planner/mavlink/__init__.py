@@ -1,0 +1,1 @@
+"""mavlink adapters of uav_cell_planner."""

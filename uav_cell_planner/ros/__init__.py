@@ -1,0 +1,1 @@
+"""ros adapters of uav_cell_planner."""

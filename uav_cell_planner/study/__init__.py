@@ -1,0 +1,1 @@
+"""study adapters of uav_cell_planner."""
