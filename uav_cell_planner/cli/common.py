@@ -1,0 +1,56 @@
+"""Pieces shared by the console entry points: scenario arguments and user-error handling."""
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Callable, NoReturn
+
+from ..core import OBJECTIVES, SMOOTHING, DEFAULT_MISSION, Scenario, ScenarioError, random_layout
+from ..scenario_file import load_scenario
+
+#: Exit code of a user error (bad input, infeasible mission), as argparse uses it.
+EXIT_USAGE = 2
+
+
+def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add ``SCENARIO`` / ``--random-layout --seed --mbs --ues`` and ``--objective`` to ``parser``."""
+    parser.add_argument("scenario", nargs="?", help="scenario file (YAML or JSON, keys of MODEL.md)")
+    parser.add_argument("--objective", choices=list(OBJECTIVES), default="pf", help="reward to maximise (default: pf)")
+    parser.add_argument("--smoothing", choices=list(SMOOTHING), default="bezier", help="flown trajectory (default: bezier)")
+    parser.add_argument("--random-layout", action="store_true", help="use a seeded random layout on the default mission")
+    parser.add_argument("--seed", type=int, default=1, help="seed of --random-layout (default: 1)")
+    parser.add_argument("--mbs", type=int, default=4, help="MBS count of --random-layout (default: 4)")
+    parser.add_argument("--ues", type=int, default=100, help="UE count of --random-layout (default: 100)")
+    parser.add_argument("--duration", type=float, help="override the mission duration T, s")
+
+
+def scenario_from_args(args: argparse.Namespace) -> Scenario:
+    """The scenario the arguments name: a file, or a random layout on the default mission."""
+    if args.random_layout == bool(args.scenario):
+        raise ScenarioError("give either a SCENARIO file or --random-layout, not both and not neither")
+    if args.scenario:
+        scenario = load_scenario(args.scenario)
+    else:
+        mission = DEFAULT_MISSION
+        layout = random_layout(args.seed, args.mbs, args.ues, mission.area)
+        scenario = Scenario(mission=mission, layout=layout, meta={"seed": args.seed})
+    if args.duration is not None:
+        scenario = Scenario(scenario.mission.replace(duration=args.duration), scenario.layout, scenario.meta)
+    return scenario
+
+
+def fail(message: str, code: int = EXIT_USAGE) -> NoReturn:
+    """Print one line ``<prog>: error: <message>`` on stderr and exit with ``code``."""
+    prog = sys.argv[0].rsplit("/", 1)[-1] if sys.argv and sys.argv[0] else "uav-cell"
+    print(f"{prog}: error: {' '.join(str(message).split())}", file=sys.stderr)
+    raise SystemExit(code)
+
+
+def run_cli(body: Callable[[], int]) -> int:
+    """Run ``body``; a :class:`ScenarioError` becomes exit 2 with one line on stderr, never a traceback."""
+    try:
+        return body()
+    except ScenarioError as err:
+        fail(str(err))
+    except KeyboardInterrupt:
+        return 130
