@@ -1,0 +1,36 @@
+# Developer entry points. Each target creates the virtual environment first if it is missing.
+VENV   ?= .venv
+PYTHON ?= python3
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+
+.PHONY: venv demo test bench reproduce clean
+
+venv: $(STAMP)
+
+$(STAMP): requirements.txt requirements-dev.txt setup.py setup.cfg package.xml
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV) || { echo "python3 -m venv failed: on Debian/Ubuntu run 'apt-get install python3-venv'" >&2; exit 1; }
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -r requirements-dev.txt
+	$(PY) -m pip install -q --no-deps -e .
+	@touch $(STAMP)
+
+## demo: start the layout publisher and the planner node, print the first plan, plot it to out/
+demo: $(STAMP)
+	$(PY) scripts/demo.py --out out
+
+## test: the whole test suite (real rclpy/DDS, MAVSDK autopilot, MCAP readers, colcon build)
+test: $(STAMP)
+	$(PY) -m pytest -q
+
+## bench: the planner and node benchmarks (figures, not tests)
+bench: $(STAMP)
+	$(PY) benchmarks/bench_plan.py
+	$(PY) benchmarks/bench_node.py
+
+## reproduce: the paper's study into out/study
+reproduce: $(STAMP)
+	$(VENV)/bin/uav-cell-reproduce --out out/study
+
+clean:
+	rm -rf $(VENV) out build install log .pytest_cache

@@ -1,0 +1,100 @@
+"""``uav-cell-plan``: plan one mission from a scenario file (or a seeded random layout) and report it."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from ..core import Planner
+from .common import add_scenario_arguments, run_cli, scenario_from_args
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="uav-cell-plan",
+        description="Plan the UAV trajectory that maximises the network objective summed over the mission "
+        "(MODEL.md), smooth it, and report capacity and outage.",
+    )
+    add_scenario_arguments(parser)
+    parser.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
+    parser.add_argument("--plot", metavar="OUT.png", help="draw the raw and smoothed paths over the SIR heat map")
+    return parser
+
+
+def report(planner: Planner, objective: str, smoothing: str) -> tuple[dict, object]:
+    """Plan ``objective`` and evaluate the raw and smoothed paths; the JSON document of the CLI."""
+    plan = planner.plan(objective, smoothing=smoothing)
+    raw = planner.evaluate(plan.waypoint_trajectory())
+    smooth_path = plan.trajectory() if smoothing == "bezier" else plan.waypoint_trajectory()
+    smooth = planner.evaluate(smooth_path)
+    m = plan.mission
+    doc = {
+        "objective": objective,
+        "objective_value": plan.objective_value,
+        "optimal_value": plan.optimal_value,
+        "waypoints": plan.waypoints_xy.tolist(),
+        "times_s": (plan.waypoint_trajectory().times_s).tolist(),
+        "duration_s": m.duration,
+        "delta_s": m.delta,
+        "n_steps": m.n_steps,
+        "capacity": raw.capacity,
+        "outage": raw.outage,
+        "smoothing": smoothing,
+        "smooth_capacity": smooth.capacity,
+        "smooth_outage": smooth.outage,
+        "plan_seconds": plan.plan_seconds,
+        "grid_points": planner.grid.size,
+        "ues": int(planner.layout.ue_xy.shape[0]),
+        "mbs": int(planner.layout.mbs_xy.shape[0]),
+    }
+    return doc, plan
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+
+    def body() -> int:
+        scenario = scenario_from_args(args)
+        planner = Planner(scenario.mission, scenario.layout)
+        doc, plan = report(planner, args.objective, args.smoothing)
+        if args.plot:
+            from ..study.plots import plot_paths
+
+            paths = {"DP waypoints": plan.waypoints_xy}
+            if args.smoothing == "bezier":
+                dense = plan.trajectory(times_s=_dense_times(plan.mission.duration))
+                paths["Bezier-smoothed"] = dense.xy_m
+            plot_paths(planner, paths, args.plot, title=f"{args.objective}, T = {plan.mission.duration:g} s")
+        if args.json:
+            json.dump(doc, sys.stdout)
+            sys.stdout.write("\n")
+        else:
+            print(_summary(doc, args.plot))
+        return 0
+
+    return run_cli(body)
+
+
+def _dense_times(duration_s: float):
+    from ..core import sample_times
+
+    return sample_times(duration_s, duration_s / 400.0)
+
+
+def _summary(doc: dict, plot: str | None) -> str:
+    start, goal = doc["waypoints"][0], doc["waypoints"][-1]
+    lines = [
+        f"objective        {doc['objective']}  J = {doc['objective_value']:.6g}",
+        f"mission          {doc['n_steps']} steps of {doc['delta_s']:g} s = {doc['duration_s']:g} s, "
+        f"{start} -> {goal} m, {doc['grid_points']} grid points, {doc['mbs']} MBSs, {doc['ues']} UEs",
+        f"DP path          capacity {doc['capacity']:.4f} bps/Hz per UE, outage {100 * doc['outage']:.2f} %",
+        f"{doc['smoothing']:<16} capacity {doc['smooth_capacity']:.4f} bps/Hz per UE, outage {100 * doc['smooth_outage']:.2f} %",
+        f"planning time    {1000 * doc['plan_seconds']:.2f} ms (reward table + DP + smoothing)",
+    ]
+    if plot:
+        lines.append(f"plot             {plot}")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
