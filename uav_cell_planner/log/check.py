@@ -1,0 +1,179 @@
+"""Re-plan every recorded plan offline with the core and compare it with the recorded paths.
+
+For plan record i (``/uav_cell_planner/plan_inputs``) the layouts are the recorded
+``/ue_layout`` and ``/mbs_layout`` messages whose CDR bytes have the recorded sha256; the paths
+are the first ``/planned_path`` and ``/waypoint_path`` after the record. A plan is reproduced when
+both paths have the expected number of poses, every pose is within :data:`POSITION_TOL_M` of the
+core's position (x, y; z = UAV height), every pose stamp equals
+:func:`~.planner_log.pose_stamp_ns` exactly, and every frame id matches.
+"""
+from __future__ import annotations
+
+import datetime as _dt
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..core import Layout, Planner, ScenarioError, sample_times
+from . import topics as T
+from .planner_log import PlanInputs, layout_digest, pose_stamp_ns
+from .reader import LogContents, RecordedMessage
+
+POSITION_TOL_M = 1e-9
+
+
+def deserialize(msg: RecordedMessage) -> Any:
+    """The rclpy message object of a recorded message (its type must be installed)."""
+    import importlib
+
+    from rclpy.serialization import deserialize_message
+
+    package, namespace, name = msg.type_name.split("/")
+    cls = getattr(importlib.import_module(f"{package}.{namespace}"), name)
+    return deserialize_message(msg.data, cls)
+
+
+def pose_array_xy(msg: Any) -> np.ndarray:
+    """(P, 2) x, y of a ``PoseArray``'s poses, m."""
+    return np.array([[p.position.x, p.position.y] for p in msg.poses], dtype=np.float64).reshape(-1, 2)
+
+
+def path_arrays(msg: Any) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """(P, 3) positions, (P,) stamps in ns and frame ids of a ``nav_msgs/Path``'s poses."""
+    xyz = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in msg.poses],
+                   dtype=np.float64).reshape(-1, 3)
+    stamps = np.array([T.from_time(p.header.stamp) for p in msg.poses], dtype=np.int64)
+    return xyz, stamps, [p.header.frame_id for p in msg.poses]
+
+
+def format_time(ns: int) -> str:
+    """ISO UTC time of ns since the epoch, with the ns value."""
+    when = _dt.datetime.fromtimestamp(ns / 1e9, tz=_dt.timezone.utc)
+    return f"{when.strftime('%Y-%m-%dT%H:%M:%S.%f')}Z ({ns} ns)"
+
+
+@dataclass
+class PlanCheck:
+    """Outcome for one recorded plan."""
+
+    index: int
+    log_time_ns: int
+    inputs: PlanInputs | None
+    differences: list[str] = field(default_factory=list)
+    max_error_m: float = 0.0
+
+    @property
+    def ok(self) -> bool:
+        return not self.differences
+
+    def describe(self) -> str:
+        head = f"plan {self.index} at {format_time(self.log_time_ns)}"
+        if self.ok:
+            return f"{head}: reproduced (max position error {self.max_error_m:.3g} m)"
+        return f"{head}: DIFFERS: " + "; ".join(self.differences)
+
+
+@dataclass
+class CheckReport:
+    plans: list[PlanCheck]
+    problems: list[str]
+
+    @property
+    def ok(self) -> bool:
+        return bool(self.plans) and all(p.ok for p in self.plans) and not self.problems
+
+
+def _compare(name: str, msg: Any, xy: np.ndarray, z: float, stamps: np.ndarray, frame_id: str,
+             out: PlanCheck) -> None:
+    got_xyz, got_stamps, frames = path_arrays(msg)
+    if msg.header.frame_id != frame_id:
+        out.differences.append(f"{name} frame {msg.header.frame_id!r}, expected {frame_id!r}")
+    if got_xyz.shape[0] != xy.shape[0]:
+        out.differences.append(f"{name} has {got_xyz.shape[0]} poses, expected {xy.shape[0]}")
+        return
+    error = np.abs(got_xyz - np.column_stack([xy, np.full(xy.shape[0], z)]))
+    worst = int(np.argmax(error.max(axis=1))) if error.size else 0
+    max_error = float(error.max()) if error.size else 0.0
+    out.max_error_m = max(out.max_error_m, max_error)
+    if not max_error <= POSITION_TOL_M:
+        out.differences.append(
+            f"{name} pose {worst} at ({got_xyz[worst, 0]:.9f}, {got_xyz[worst, 1]:.9f}, {got_xyz[worst, 2]:.9f}) m, "
+            f"expected ({xy[worst, 0]:.9f}, {xy[worst, 1]:.9f}, {z:.9f}) m (error {max_error:.3g} m)"
+        )
+    bad = np.flatnonzero(got_stamps != stamps)
+    if bad.size:
+        i = int(bad[0])
+        out.differences.append(
+            f"{name} pose {i} stamp {int(got_stamps[i])} ns, expected {int(stamps[i])} ns ({bad.size} stamps differ)"
+        )
+    wrong_frames = [i for i, f in enumerate(frames) if f != frame_id]
+    if wrong_frames:
+        out.differences.append(f"{name} pose {wrong_frames[0]} frame {frames[wrong_frames[0]]!r}, expected {frame_id!r}")
+
+
+def check_log(contents: LogContents) -> CheckReport:
+    """Re-plan every plan record of ``contents`` and compare (see the module docstring)."""
+    problems: list[str] = []
+    layouts: dict[str, np.ndarray] = {}
+    for msg in contents.messages:
+        if msg.topic in (T.UE_LAYOUT, T.MBS_LAYOUT):
+            layouts.setdefault(layout_digest(msg.data), pose_array_xy(deserialize(msg)))
+    relevant = [m for m in contents.messages if m.topic in (T.PLAN_INPUTS, T.PLANNED_PATH, T.WAYPOINT_PATH)]
+    plans: list[PlanCheck] = []
+    current: PlanCheck | None = None
+    pending: dict[str, RecordedMessage] = {}
+    groups: list[tuple[PlanCheck, dict[str, RecordedMessage]]] = []
+    for msg in relevant:
+        if msg.topic == T.PLAN_INPUTS:
+            values = T.event_values(deserialize(msg))
+            try:
+                inputs: PlanInputs | None = PlanInputs.from_values(values)
+            except (KeyError, ValueError, TypeError, ScenarioError) as err:
+                inputs = None
+                problems.append(f"plan record at {format_time(msg.log_time_ns)} is unreadable: {err}")
+            current = PlanCheck(index=inputs.index if inputs else len(plans), log_time_ns=msg.log_time_ns,
+                                inputs=inputs)
+            pending = {}
+            plans.append(current)
+            groups.append((current, pending))
+        elif current is None:
+            problems.append(f"{msg.topic} at {format_time(msg.log_time_ns)} has no plan record before it")
+        elif msg.topic not in pending:
+            pending[msg.topic] = msg
+        else:
+            problems.append(f"second {msg.topic} after plan {current.index} at {format_time(msg.log_time_ns)}")
+    for check, paths in groups:
+        _check_one(check, paths, layouts)
+    return CheckReport(plans=plans, problems=problems)
+
+
+def _check_one(check: PlanCheck, paths: dict[str, RecordedMessage], layouts: dict[str, np.ndarray]) -> None:
+    inputs = check.inputs
+    if inputs is None:
+        check.differences.append("plan inputs unreadable")
+        return
+    for topic in (T.PLANNED_PATH, T.WAYPOINT_PATH):
+        if topic not in paths:
+            check.differences.append(f"no {topic} recorded after the plan record")
+    ue, mbs = layouts.get(inputs.ue_layout_sha256), layouts.get(inputs.mbs_layout_sha256)
+    if ue is None or mbs is None:
+        which = [n for n, v in (("ue_layout", ue), ("mbs_layout", mbs)) if v is None]
+        check.differences.append(f"{' and '.join(which)} of the plan not found in the log (sha256 mismatch)")
+        return
+    if check.differences:
+        return
+    try:
+        mission = inputs.mission
+        planner = Planner(mission, Layout(mbs_xy=mbs, ue_xy=ue))
+        plan = planner.plan(inputs.objective, smoothing=inputs.smoothing, mission=mission)
+    except (ScenarioError, ValueError) as err:
+        check.differences.append(f"re-planning failed: {err}")
+        return
+    times = sample_times(mission.duration, inputs.output_period_s)
+    flown = plan.trajectory(times)
+    _compare("planned_path", deserialize(paths[T.PLANNED_PATH]), flown.xy_m, mission.uav_height,
+             pose_stamp_ns(inputs.mission_start_ns, flown.times_s), inputs.frame_id, check)
+    legs = plan.waypoint_trajectory()
+    _compare("waypoint_path", deserialize(paths[T.WAYPOINT_PATH]), legs.xy_m, mission.uav_height,
+             pose_stamp_ns(inputs.mission_start_ns, legs.times_s), inputs.frame_id, check)

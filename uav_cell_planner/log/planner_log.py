@@ -1,0 +1,214 @@
+"""The planner node's flight log: what to record and when -- the contract with the node.
+
+The node owns one :class:`PlannerLog` (``PlannerLog.open(path, on_error=node.get_logger().error)``
+raises :class:`~.recorder.RecorderError` on an unwritable path: log it, and plan without a log).
+Times are the node clock in ns (``node.get_clock().now().nanoseconds``). The node calls:
+
+1. ``record_parameters(params, t)`` once at start and after every accepted parameter change,
+   ``params`` = every node parameter (name -> value or ``rclpy.parameter.Parameter``).
+2. ``record_layout(topic, data, t)`` in the ``ue_layout`` / ``mbs_layout`` callbacks with the
+   **exact received bytes** (a ``raw=True`` subscription; ``deserialize_message`` them for use),
+   whether the layout is then accepted or not.
+3. ``record_plan(...)`` right after publishing a plan, with the published ``planned_path`` and
+   ``waypoint_path`` messages, the core ``Plan`` and ``Planner``, the mission start (ns) the
+   stamps were made from, the output period and frame id, and the raw bytes of the two layout
+   messages the plan was made from. It records, in this order, the plan inputs
+   (``/uav_cell_planner/plan_inputs``), both paths, the layout markers and the SIR heat map.
+4. ``record_diagnostics(msg, t)`` for every published ``DiagnosticArray``.
+5. ``record_mavlink(direction, kind, fields, t)`` for every MAVLink mission item sent
+   (``direction='sent'``, ``kind='MISSION_ITEM_INT'``, fields of the message) and every ACK /
+   request received (``'received'``, ``'MISSION_ACK'``...): one ``DiagnosticStatus`` per
+   message on ``/mavlink/mission`` (name ``mavlink/<direction>/<kind>``, values = fields).
+6. ``close()`` on shutdown (SIGINT, SIGTERM); a SIGKILL loses at most the last 0.5 s.
+
+The stamps of a recorded path must follow :func:`pose_stamp_ns` (mission start + round(t * 1e9)
+ns for the pose at mission time t), z = UAV height, poses of ``planned_path`` at
+``sample_times(duration, output_period)`` of ``plan.trajectory``, of ``waypoint_path`` at
+``i * delta`` of ``plan.waypoint_trajectory()``. ``uav-cell-replay --check`` re-plans from the
+recorded plan inputs and layouts and compares on exactly these terms.
+"""
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+from ..core import Mission, Plan, Planner
+from . import topics as T
+from .recorder import McapRecorder, RecorderError  # noqa: F401  (RecorderError re-exported)
+
+#: Prefix of the Mission fields in a plan-inputs record (``mission.duration`` ...).
+MISSION_PREFIX = "mission."
+
+
+def pose_stamp_ns(mission_start_ns: int, times_s: np.ndarray) -> np.ndarray:
+    """Stamps of poses at mission times ``times_s`` (s): ``mission_start_ns + round(t * 1e9)``, int64 ns."""
+    return int(mission_start_ns) + np.round(np.asarray(times_s, dtype=np.float64) * 1e9).astype(np.int64)
+
+
+def layout_digest(data: bytes) -> str:
+    """sha256 (hex) of a layout message's CDR bytes: how a plan names the layouts it used."""
+    return hashlib.sha256(bytes(data)).hexdigest()
+
+
+@dataclass(frozen=True)
+class PlanInputs:
+    """Everything ``--check`` needs to re-plan one recorded plan."""
+
+    index: int
+    mission: Mission
+    objective: str
+    smoothing: str
+    output_period_s: float
+    frame_id: str
+    mission_start_ns: int
+    ue_layout_sha256: str
+    mbs_layout_sha256: str
+    objective_value: float = float("nan")
+    capacity: float = float("nan")
+    outage: float = float("nan")
+    plan_seconds: float = float("nan")
+
+    def to_values(self) -> dict[str, Any]:
+        """Flat parameter values of the record."""
+        values: dict[str, Any] = {
+            f"{MISSION_PREFIX}{k}": ([float(x) for x in v] if isinstance(v, list) else float(v))
+            for k, v in self.mission.to_dict().items()
+        }
+        values.update(
+            plan_index=int(self.index), objective=self.objective, smoothing=self.smoothing,
+            output_period_s=float(self.output_period_s), frame_id=self.frame_id,
+            mission_start_ns=int(self.mission_start_ns), ue_layout_sha256=self.ue_layout_sha256,
+            mbs_layout_sha256=self.mbs_layout_sha256,
+        )
+        for key in ("objective_value", "capacity", "outage", "plan_seconds"):
+            value = float(getattr(self, key))
+            if np.isfinite(value):
+                values[f"result.{key}"] = value
+        return values
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, Any]) -> "PlanInputs":
+        """Rebuild from :meth:`to_values` output; raise ``KeyError``/``ScenarioError`` if incomplete/invalid."""
+        fields = {k[len(MISSION_PREFIX):]: v for k, v in values.items() if k.startswith(MISSION_PREFIX)}
+        for key in ("area", "start", "goal"):
+            if key in fields:
+                fields[key] = tuple(fields[key])
+        return cls(
+            index=int(values["plan_index"]),
+            mission=Mission(**fields),
+            objective=str(values["objective"]),
+            smoothing=str(values["smoothing"]),
+            output_period_s=float(values["output_period_s"]),
+            frame_id=str(values["frame_id"]),
+            mission_start_ns=int(values["mission_start_ns"]),
+            ue_layout_sha256=str(values["ue_layout_sha256"]),
+            mbs_layout_sha256=str(values["mbs_layout_sha256"]),
+            **{k: float(values.get(f"result.{k}", float("nan")))
+               for k in ("objective_value", "capacity", "outage", "plan_seconds")},
+        )
+
+
+class PlannerLog:
+    """The node's recorder facade (see the module docstring for the calls the node makes).
+
+    :param recorder: an open :class:`~.recorder.McapRecorder`.
+    :param node_name: fully qualified node name written into the parameter records.
+    """
+
+    def __init__(self, recorder: McapRecorder, node_name: str = "/uav_cell_planner") -> None:
+        self.recorder = recorder
+        self.node_name = node_name
+        self.plans = 0
+        for topic, (type_name, qos) in T.TOPICS.items():
+            recorder.add_topic(topic, type_name, qos)
+
+    @classmethod
+    def open(cls, path: Any, node_name: str = "/uav_cell_planner", on_error: Callable[[str], Any] | None = None,
+             **recorder_options: Any) -> "PlannerLog":
+        """Open ``path`` for recording; raise :class:`~.recorder.RecorderError` if it cannot be written."""
+        return cls(McapRecorder(on_error=on_error, **recorder_options).open(path), node_name)
+
+    @property
+    def active(self) -> bool:
+        return self.recorder.active
+
+    def close(self) -> None:
+        self.recorder.close()
+
+    def _write(self, topic: str, msg: Any, log_time_ns: int) -> bool:
+        return self.recorder.write_message(topic, msg, log_time_ns, qos=T.TOPICS[topic][1])
+
+    def record_layout(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None) -> bool:
+        """A received layout, ``topic`` ``ue_layout`` or ``mbs_layout``, as the exact CDR bytes."""
+        name = topic if topic.startswith("/") else "/" + topic
+        if name not in (T.UE_LAYOUT, T.MBS_LAYOUT):
+            raise ValueError(f"layout topic must be ue_layout or mbs_layout, got {topic!r}")
+        type_name, qos = T.TOPICS[name]
+        return self.recorder.write(name, type_name, data, log_time_ns, publish_time_ns, qos)
+
+    def record_parameters(self, params: Mapping[str, Any], log_time_ns: int) -> bool:
+        """Snapshot of every node parameter (at start and after each change)."""
+        return self._write(T.PARAMETERS, T.snapshot_event(params, self.node_name, log_time_ns), log_time_ns)
+
+    def record_diagnostics(self, msg: Any, log_time_ns: int) -> bool:
+        """A published ``diagnostic_msgs/DiagnosticArray``."""
+        return self._write(T.DIAGNOSTICS, msg, log_time_ns)
+
+    def record_mavlink(self, direction: str, kind: str, fields: Mapping[str, Any], log_time_ns: int) -> bool:
+        """A MAVLink mission message sent or received, as one DiagnosticStatus (values = fields)."""
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+        if direction not in ("sent", "received"):
+            raise ValueError(f"direction must be 'sent' or 'received', got {direction!r}")
+        status = DiagnosticStatus(level=DiagnosticStatus.OK, name=f"mavlink/{direction}/{kind}",
+                                  message=kind, hardware_id="mavlink")
+        status.values = [KeyValue(key=str(k), value=str(v)) for k, v in fields.items()]
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = T.to_time(log_time_ns)
+        return self._write(T.MAVLINK_MISSION, msg, log_time_ns)
+
+    def record_plan(
+        self,
+        *,
+        plan: Plan,
+        planned_path: Any,
+        waypoint_path: Any,
+        mission_start_ns: int,
+        output_period_s: float,
+        ue_layout: bytes,
+        mbs_layout: bytes,
+        log_time_ns: int,
+        frame_id: str = "map",
+        planner: Planner | None = None,
+        capacity: float = float("nan"),
+        outage: float = float("nan"),
+    ) -> int:
+        """Record one published plan with its inputs, markers and heat map; returns its index (0, 1, ...).
+
+        ``capacity``/``outage`` are taken from ``planner.evaluate(plan.trajectory())`` when
+        ``planner`` is given and they are not.
+        """
+        from .visuals import layout_markers, sir_map
+
+        if planner is not None and not (np.isfinite(capacity) and np.isfinite(outage)):
+            evaluation = planner.evaluate(plan.trajectory())
+            capacity, outage = float(evaluation.capacity), float(evaluation.outage)
+        inputs = PlanInputs(
+            index=self.plans, mission=plan.mission, objective=plan.objective, smoothing=plan.smoothing,
+            output_period_s=float(output_period_s), frame_id=frame_id, mission_start_ns=int(mission_start_ns),
+            ue_layout_sha256=layout_digest(ue_layout), mbs_layout_sha256=layout_digest(mbs_layout),
+            objective_value=float(plan.objective_value), capacity=capacity, outage=outage,
+            plan_seconds=float(plan.plan_seconds),
+        )
+        self.plans += 1
+        self._write(T.PLAN_INPUTS, T.snapshot_event(inputs.to_values(), self.node_name, log_time_ns), log_time_ns)
+        self._write(T.PLANNED_PATH, planned_path, log_time_ns)
+        self._write(T.WAYPOINT_PATH, waypoint_path, log_time_ns)
+        if planner is not None and self.recorder.active:
+            self._write(T.LAYOUT_MARKERS, layout_markers(plan.mission, planner.radio.layout, log_time_ns, frame_id),
+                        log_time_ns)
+            self._write(T.SIR_MAP, sir_map(plan.mission, planner.radio.layout, log_time_ns, frame_id), log_time_ns)
+        return inputs.index

@@ -1,0 +1,382 @@
+"""Crash-safe MCAP recorder in the ROS 2 profile that rosbag2's MCAP storage plugin reads.
+
+The file: profile ``ros2``; message encoding ``cdr``; one schema per type, encoding ``ros2msg``
+with the full definition as rosbag2 writes it (:mod:`.msgdefs`); one channel per topic with the
+``offered_qos_profiles`` and ``topic_type_hash`` metadata; at close a ``rosbag2`` metadata record
+with ``serialized_metadata`` (:mod:`.rosbag2_format`), then the summary and footer. Chunks are
+uncompressed (rosbag2's default), so ``ros2 bag``, Foxglove, ``rosbags`` and ``mcap_ros2`` all read it.
+
+Crash safety: a chunk is closed and handed to the OS when it reaches ``chunk_size`` bytes, and a
+background thread closes the open chunk at least every ``flush_period_s`` (0.5 s) and fsyncs, so a
+SIGKILL loses at most the messages of the last ``flush_period_s``; everything before is complete
+records that :func:`recover` (or any MCAP reader in linear mode) reads back.
+
+Failures: :meth:`McapRecorder.open` raises :class:`RecorderError` naming the path and the reason
+(unwritable directory, disk full, ...). Once open, an I/O error while writing (disk full, file too
+large) is logged once, the recorder disables itself (``active`` False, ``error`` set) and every
+later ``write`` is a no-op returning False: recording never raises into the planner.
+"""
+from __future__ import annotations
+
+import atexit
+import datetime as _dt
+import logging
+import os
+import threading
+from pathlib import Path
+from typing import Any, Callable
+
+from mcap.writer import CompressionType, Writer
+
+from .msgdefs import DefinitionNotFoundError, full_definition, type_hash
+from .reader import LogContents, read_log
+from .rosbag2_format import (
+    Qos, TopicStats, as_qos, offered_qos_profiles, parse_offered_qos_profiles, serialized_metadata,
+)
+
+#: Written into the MCAP header's library field.
+LIBRARY = "uav_cell_planner.log.recorder (python mcap)"
+#: Default chunk size, bytes: small so that a chunk is written long before it would hold a second.
+DEFAULT_CHUNK_SIZE = 64 * 1024
+#: Default upper bound on the age of a message that is not yet on disk, s.
+DEFAULT_FLUSH_PERIOD_S = 0.5
+
+_LOG = logging.getLogger("uav_cell_planner.log")
+
+
+class RecorderError(RuntimeError):
+    """The log file cannot be created or written (raised by :meth:`McapRecorder.open`)."""
+
+
+def default_log_path(now: _dt.datetime | None = None, directory: str | os.PathLike | None = None) -> Path:
+    """``<ROS_LOG_DIR or ~/.ros/log>/uav_cell_planner/uav_cell_planner_YYYYmmdd_HHMMSS.mcap`` (UTC)."""
+    now = now or _dt.datetime.now(_dt.timezone.utc)
+    base = Path(directory) if directory else Path(os.environ.get("ROS_LOG_DIR") or Path.home() / ".ros" / "log")
+    return base / "uav_cell_planner" / f"uav_cell_planner_{now.strftime('%Y%m%d_%H%M%S')}.mcap"
+
+
+def normalize_topic(topic: str) -> str:
+    """Fully qualified topic name, as rosbag2 stores it (``planned_path`` -> ``/planned_path``)."""
+    if not topic or not isinstance(topic, str):
+        raise ValueError(f"topic must be a non-empty string, got {topic!r}")
+    return topic if topic.startswith("/") else "/" + topic
+
+
+def type_name_of(msg: Any) -> str:
+    """``pkg/msg/Type`` of an rclpy message object."""
+    cls = type(msg)
+    module = cls.__module__.split(".")
+    if len(module) < 2:
+        raise ValueError(f"{cls!r} is not a ROS message class")
+    return f"{module[0]}/{module[1]}/{cls.__name__}"
+
+
+class _BagWriter:
+    """An :class:`mcap.writer.Writer` plus the bookkeeping rosbag2's metadata needs."""
+
+    def __init__(self, stream: Any, chunk_size: int, file_name: str) -> None:
+        self.stream = stream
+        self.file_name = file_name
+        self.writer = Writer(stream, chunk_size=chunk_size, compression=CompressionType.NONE)
+        self.schema_ids: dict[str, int] = {}
+        self.channel_ids: dict[str, int] = {}
+        self.topics: dict[str, TopicStats] = {}
+        self.sequence: dict[str, int] = {}
+        self.start_ns: int | None = None
+        self.end_ns = 0
+        self.pending = False
+
+    def start(self) -> None:
+        self.writer.start(profile="ros2", library=LIBRARY)
+
+    def add_topic(self, topic: str, type_name: str, qos: Qos, schema_text: str | None = None,
+                  type_digest: str | None = None) -> None:
+        if topic in self.channel_ids:
+            return
+        if type_name not in self.schema_ids:
+            text = full_definition(type_name) if schema_text is None else schema_text
+            self.schema_ids[type_name] = self.writer.register_schema(
+                name=type_name, encoding="ros2msg", data=text.encode("utf-8")
+            )
+        digest = type_hash(type_name) if type_digest is None else type_digest
+        self.channel_ids[topic] = self.writer.register_channel(
+            topic=topic,
+            message_encoding="cdr",
+            schema_id=self.schema_ids[type_name],
+            metadata={"offered_qos_profiles": offered_qos_profiles(qos), "topic_type_hash": digest},
+        )
+        self.topics[topic] = TopicStats(topic, type_name, qos, digest)
+        self.sequence[topic] = 0
+
+    def add_message(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int,
+                    sequence: int | None = None) -> None:
+        self.sequence[topic] += 1
+        self.writer.add_message(
+            channel_id=self.channel_ids[topic],
+            log_time=log_time_ns,
+            data=data,
+            publish_time=publish_time_ns,
+            sequence=self.sequence[topic] if sequence is None else sequence,
+        )
+        self.topics[topic].count += 1
+        self.start_ns = log_time_ns if self.start_ns is None else min(self.start_ns, log_time_ns)
+        self.end_ns = max(self.end_ns, log_time_ns)
+        self.pending = True
+
+    def finish(self) -> None:
+        meta = serialized_metadata(
+            self.file_name, list(self.topics.values()), self.start_ns or 0, self.end_ns
+        )
+        self.writer.add_metadata("rosbag2", {"serialized_metadata": meta})
+        self.writer.finish()
+        self.stream.flush()
+
+
+class McapRecorder:
+    """Records CDR messages into one MCAP file (see the module docstring for the format).
+
+    Thread safe: the planner's callbacks and the flush thread may call it concurrently.
+
+    :param chunk_size: bytes after which a chunk is closed and written.
+    :param flush_period_s: the open chunk is written and fsynced at least this often, s;
+        0 writes every message at once (one chunk per message).
+    :param on_error: called once with a one-line message when the recorder disables itself
+        (default: :mod:`logging`); pass ``node.get_logger().error`` in a node.
+    """
+
+    def __init__(
+        self,
+        chunk_size: int = DEFAULT_CHUNK_SIZE,
+        flush_period_s: float = DEFAULT_FLUSH_PERIOD_S,
+        on_error: Callable[[str], Any] | None = None,
+    ) -> None:
+        if chunk_size <= 0:
+            raise ValueError(f"chunk_size must be > 0 bytes, got {chunk_size!r}")
+        if not flush_period_s >= 0:
+            raise ValueError(f"flush_period_s must be >= 0 s, got {flush_period_s!r}")
+        self.chunk_size = int(chunk_size)
+        self.flush_period_s = float(flush_period_s)
+        self._on_error = on_error or _LOG.error
+        self._lock = threading.RLock()
+        self._bag: _BagWriter | None = None
+        self._file: Any = None
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        #: Path of the open (or last) file.
+        self.path: Path | None = None
+        #: Why the recorder disabled itself, or ``''``.
+        self.error = ""
+
+    # ----------------------------------------------------------------- lifecycle
+    def open(self, path: str | os.PathLike) -> "McapRecorder":
+        """Create ``path`` (and its directory) and write the MCAP header; raise :class:`RecorderError`."""
+        with self._lock:
+            if self._bag is not None:
+                raise RecorderError(f"recorder is already recording to {str(self.path)!r}")
+            target = Path(path)
+            try:
+                if target.is_dir():
+                    raise IsADirectoryError(21, "is a directory")
+                target.parent.mkdir(parents=True, exist_ok=True)
+                stream = open(target, "wb")
+            except OSError as err:
+                raise RecorderError(f"cannot create MCAP log {str(target)!r}: {err.strerror or err}") from err
+            bag = _BagWriter(stream, self.chunk_size, target.name)
+            try:
+                bag.start()
+                stream.flush()
+                os.fsync(stream.fileno())
+            except OSError as err:
+                stream.close()
+                raise RecorderError(f"cannot write MCAP log {str(target)!r}: {err.strerror or err}") from err
+            self._bag, self._file, self.path, self.error = bag, stream, target, ""
+            self._stop.clear()
+            if self.flush_period_s > 0:
+                self._thread = threading.Thread(target=self._flush_loop, name="mcap-flush", daemon=True)
+                self._thread.start()
+            atexit.register(self.close)
+        return self
+
+    def close(self) -> None:
+        """Write the rosbag2 metadata, summary and footer and close the file (idempotent)."""
+        self._stop.set()
+        thread, self._thread = self._thread, None
+        if thread is not None and thread is not threading.current_thread():
+            thread.join(timeout=5.0)
+        with self._lock:
+            bag, stream = self._bag, self._file
+            self._bag = self._file = None
+            if bag is None:
+                return
+            try:
+                bag.finish()
+                os.fsync(stream.fileno())
+            except OSError as err:
+                self._report(f"MCAP log {str(self.path)!r} could not be closed cleanly: {err.strerror or err}")
+            finally:
+                try:
+                    stream.close()
+                except OSError:
+                    pass
+        atexit.unregister(self.close)
+
+    def __enter__(self) -> "McapRecorder":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    @property
+    def active(self) -> bool:
+        """True while a file is open and writable."""
+        return self._bag is not None
+
+    # ----------------------------------------------------------------- writing
+    def add_topic(self, topic: str, type_name: str, qos: Any = None) -> bool:
+        """Declare a topic (schema + channel) before its first message; False if not recording."""
+        with self._lock:
+            if self._bag is None:
+                return False
+            bag, name, profile = self._bag, normalize_topic(topic), as_qos(qos)
+            try:
+                return self._guard(lambda: bag.add_topic(name, type_name, profile))
+            except DefinitionNotFoundError as err:
+                self._report(f"MCAP log: topic {name!r} not recorded: {err}")
+                return False
+
+    def write(
+        self,
+        topic: str,
+        type_name: str,
+        data: bytes,
+        log_time_ns: int,
+        publish_time_ns: int | None = None,
+        qos: Any = None,
+    ) -> bool:
+        """Record one CDR-serialized message; False if not recording or it failed (never raises on I/O).
+
+        :param topic: topic name (made absolute, ``/planned_path``).
+        :param type_name: ``pkg/msg/Type``, e.g. ``nav_msgs/msg/Path``.
+        :param data: the CDR bytes exactly as received or as ``serialize_message`` gives them.
+        :param log_time_ns: receive (or record) time, ns since the Unix epoch (the node's clock).
+        :param publish_time_ns: publication time, ns; default ``log_time_ns``.
+        :param qos: the QoS the topic is offered with (first message of a topic fixes it):
+            :class:`~.rosbag2_format.Qos`, ``rclpy.qos.QoSProfile`` or a rosbag2 dict.
+        """
+        with self._lock:
+            bag = self._bag
+            if bag is None:
+                return False
+            name = normalize_topic(topic)
+            if name not in bag.channel_ids:
+                if not self.add_topic(name, type_name, qos):
+                    return False
+            elif bag.topics[name].type_name != type_name:
+                self._report(
+                    f"MCAP log: message of type {type_name!r} on {name!r} dropped, the topic has type "
+                    f"{bag.topics[name].type_name!r}"
+                )
+                return False
+            log_ns = int(log_time_ns)
+            pub_ns = log_ns if publish_time_ns is None else int(publish_time_ns)
+            ok = self._guard(lambda: bag.add_message(name, bytes(data), log_ns, pub_ns))
+            if ok and self.flush_period_s == 0:
+                ok = self._guard(lambda: self._flush_locked(fsync=False))
+            return ok
+
+    def write_message(self, topic: str, msg: Any, log_time_ns: int, publish_time_ns: int | None = None,
+                      qos: Any = None) -> bool:
+        """Serialize an rclpy message with ``rclpy.serialization.serialize_message`` and record it."""
+        from rclpy.serialization import serialize_message
+
+        return self.write(topic, type_name_of(msg), serialize_message(msg), log_time_ns, publish_time_ns, qos)
+
+    def flush(self, fsync: bool = True) -> bool:
+        """Close the open chunk and hand everything to the OS (and the disk if ``fsync``)."""
+        with self._lock:
+            if self._bag is None:
+                return False
+            return self._guard(lambda: self._flush_locked(fsync))
+
+    # ----------------------------------------------------------------- internals
+    def _flush_locked(self, fsync: bool) -> None:
+        bag = self._bag
+        if bag is None:
+            return
+        if bag.pending:
+            bag.writer.flush()
+            bag.pending = False
+            if fsync:
+                os.fsync(self._file.fileno())
+
+    def _flush_loop(self) -> None:
+        while not self._stop.wait(self.flush_period_s):
+            with self._lock:
+                if self._bag is None:
+                    return
+                self._guard(lambda: self._flush_locked(fsync=True))
+
+    def _guard(self, action: Callable[[], None]) -> bool:
+        """Run ``action``; on an I/O error disable the recorder and report once."""
+        try:
+            action()
+            return True
+        except OSError as err:
+            self._disable(f"MCAP log {str(self.path)!r} disabled after a write error: {err.strerror or err}; "
+                          "planning goes on without recording")
+            return False
+
+    def _disable(self, message: str) -> None:
+        self.error = message
+        stream, self._bag, self._file = self._file, None, None
+        self._stop.set()
+        try:
+            if stream is not None:
+                stream.close()
+        except OSError:
+            pass
+        self._report(message)
+
+    def _report(self, message: str) -> None:
+        try:
+            self._on_error(message)
+        except Exception:  # a broken logger must not break the planner either
+            pass
+
+
+def recover(in_path: str | os.PathLike, out_path: str | os.PathLike) -> LogContents:
+    """Rewrite a (possibly truncated) log into a valid, indexed MCAP file at ``out_path``.
+
+    Every complete message is kept, with its channel metadata, schema text and times; the
+    ``rosbag2`` metadata record is rebuilt from what was kept. Returns what was read.
+    :raises ~.reader.LogReadError: if ``in_path`` is not an MCAP file.
+    :raises RecorderError: if ``out_path`` cannot be written.
+    """
+    contents = read_log(in_path)
+    target = Path(out_path)
+    if target.resolve() == Path(in_path).resolve():
+        raise RecorderError(f"recover would overwrite its input {str(target)!r}; give another output path")
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        with open(target, "wb") as stream:
+            bag = _BagWriter(stream, DEFAULT_CHUNK_SIZE, target.name)
+            bag.start()
+            for channel in contents.channels.values():
+                schema = contents.schemas.get(channel.schema_id)
+                if schema is None:
+                    continue
+                profiles = parse_offered_qos_profiles(channel.metadata.get("offered_qos_profiles", ""))
+                bag.add_topic(channel.topic, schema.name, profiles[0] if profiles else Qos(),
+                              schema_text=schema.data.decode("utf-8"),
+                              type_digest=channel.metadata.get("topic_type_hash", ""))
+            for msg in contents.messages:
+                if msg.topic in bag.channel_ids:
+                    bag.add_message(msg.topic, msg.data, msg.log_time_ns, msg.publish_time_ns, msg.sequence)
+            for meta in contents.metadata:
+                if meta.name != "rosbag2":
+                    bag.writer.add_metadata(meta.name, dict(meta.metadata))
+            bag.finish()
+            os.fsync(stream.fileno())
+    except OSError as err:
+        raise RecorderError(f"cannot write recovered log {str(target)!r}: {err.strerror or err}") from err
+    return contents
