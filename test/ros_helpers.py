@@ -1,0 +1,203 @@
+"""Shared pieces of the ROS tests: an isolated ROS domain, executables in their own process group, a probe node.
+
+Use in a test module::
+
+    from ros_helpers import NodeProcess, Probe, executable, ros_context, ros_domain  # noqa: F401 (fixtures)
+
+    def test_x(ros_context, tmp_path):
+        probe = Probe(ros_context)
+        with NodeProcess([executable("planner"), "--ros-args", "-p", "duration:=160"], tmp_path) as proc:
+            ...
+            assert proc.stop() == 0
+
+Isolation: each test module gets its own ``ROS_DOMAIN_ID`` in 1..100 (starting from one derived
+from the pid, the first one no other test process on this machine holds, by a lock file) and
+``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, both in this process (before ``rclpy.init``) and in
+the environment of every :class:`NodeProcess`. Node processes run in their own session and are
+stopped by process group, so nothing is left running after a test, whatever happens.
+"""
+from __future__ import annotations
+
+import fcntl
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any, Callable, Iterator, Sequence
+
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+DOMAIN_IDS = range(1, 101)
+_LOCK_DIR = Path(tempfile.gettempdir()) / "uav_cell_planner_ros_domains"
+
+
+def allocate_domain_id() -> tuple[int, Any]:
+    """A ROS domain id in 1..100 that no other process using this helper holds, and its lock (keep it open)."""
+    _LOCK_DIR.mkdir(exist_ok=True)
+    first = os.getpid() % len(DOMAIN_IDS)
+    for k in range(len(DOMAIN_IDS)):
+        domain = DOMAIN_IDS[(first + k) % len(DOMAIN_IDS)]
+        handle = open(_LOCK_DIR / f"{domain}.lock", "w")
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            continue
+        return domain, handle
+    raise RuntimeError(f"all ROS domain ids {DOMAIN_IDS.start}..{DOMAIN_IDS.stop - 1} are held by other tests")
+
+
+def ros_environment(domain_id: int) -> dict[str, str]:
+    """os.environ for a process in domain ``domain_id`` with localhost-only discovery."""
+    env = dict(os.environ)
+    env.pop("ROS_LOCALHOST_ONLY", None)  # deprecated in Jazzy; the discovery range replaces it
+    env.update(ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
+    return env
+
+
+@pytest.fixture(scope="module")
+def ros_domain() -> Iterator[int]:
+    """The module's private ROS domain id, set in os.environ for the module's duration."""
+    domain, lock = allocate_domain_id()
+    saved = {k: os.environ.get(k) for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOCALHOST_ONLY")}
+    os.environ.pop("ROS_LOCALHOST_ONLY", None)
+    os.environ.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    try:
+        yield domain
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+        lock.close()
+
+
+@pytest.fixture(scope="module")
+def ros_context(ros_domain: int) -> Iterator[Context]:
+    """An initialised rclpy Context in the module's domain (no signal handlers: pytest keeps SIGINT)."""
+    context = Context()
+    rclpy.init(context=context, domain_id=ros_domain, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        yield context
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
+def executable(name: str) -> str:
+    """Path of console script ``name`` next to the running interpreter (the venv's bin)."""
+    found = shutil.which(name, path=str(Path(sys.executable).parent))
+    if found is None:
+        raise FileNotFoundError(f"executable {name!r} not found next to {sys.executable}; is the package installed?")
+    return found
+
+
+class NodeProcess:
+    """An executable started in its own process group, output to a log file; stopped by group.
+
+    :param command: argv, e.g. ``[executable("planner"), "--ros-args", "-p", "duration:=160.0"]``.
+    :param log_dir: where ``<name>.log`` (stdout and stderr) goes.
+    :param env: environment (default: os.environ, which the ``ros_domain`` fixture has set, unbuffered).
+    """
+
+    def __init__(self, command: Sequence[str], log_dir: Path | str, env: dict[str, str] | None = None) -> None:
+        self.command = list(command)
+        name = Path(self.command[0]).name
+        self.log_path = Path(log_dir) / f"{name}-{time.monotonic_ns()}.log"
+        self._log = open(self.log_path, "wb")
+        if env is None:
+            env = dict(os.environ, PYTHONUNBUFFERED="1")
+        self.process = subprocess.Popen(self.command, stdin=subprocess.DEVNULL, stdout=self._log,
+                                        stderr=subprocess.STDOUT, env=env, start_new_session=True)
+
+    @property
+    def alive(self) -> bool:
+        """True while the process runs."""
+        return self.process.poll() is None
+
+    def output(self) -> str:
+        """Everything the process wrote so far (stdout and stderr)."""
+        if not self._log.closed:
+            self._log.flush()
+        return self.log_path.read_text(errors="replace")
+
+    def wait(self, timeout: float) -> int:
+        """Wait for the process to end by itself; returns its exit code (raises TimeoutExpired)."""
+        return self.process.wait(timeout)
+
+    def stop(self, sig: int = signal.SIGINT, timeout: float = 10.0) -> int:
+        """Send ``sig`` to the process group and wait; SIGKILL the group after ``timeout``. Returns the exit code."""
+        if self.alive:
+            self._signal_group(sig)
+            try:
+                self.process.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self._signal_group(signal.SIGKILL)
+                self.process.wait(5.0)
+        self._signal_group(signal.SIGKILL)  # anything the process left behind in its group
+        self._log.close()
+        return self.process.returncode
+
+    def _signal_group(self, sig: int) -> None:
+        try:
+            os.killpg(self.process.pid, sig)
+        except ProcessLookupError:
+            pass
+
+    def __enter__(self) -> "NodeProcess":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop(signal.SIGKILL if exc[0] is not None else signal.SIGINT)
+
+
+class Probe:
+    """A test node with its own executor: subscribe, publish, call services, spin until a condition holds."""
+
+    def __init__(self, context: Context, name: str = "test_probe") -> None:
+        self.node = Node(f"{name}_{os.getpid()}_{time.monotonic_ns() % 1_000_000}", context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+
+    def collect(self, msg_type: type, topic: str, qos: Any) -> list:
+        """Subscribe; returns the list the received messages are appended to."""
+        received: list = []
+        self.node.create_subscription(msg_type, topic, received.append, qos)
+        return received
+
+    def spin_until(self, condition: Callable[[], bool], timeout: float) -> bool:
+        """Spin until ``condition()`` is true (True) or ``timeout`` s pass (False)."""
+        deadline = time.monotonic() + timeout
+        while not condition():
+            if time.monotonic() > deadline:
+                return False
+            self.executor.spin_once(timeout_sec=0.01)
+        return True
+
+    def spin_for(self, seconds: float) -> None:
+        """Spin for ``seconds`` (to see that nothing more arrives)."""
+        self.spin_until(lambda: False, seconds)
+
+    def result(self, future: Any, timeout: float) -> Any:
+        """Spin until ``future`` is done; its result (AssertionError on timeout)."""
+        assert self.spin_until(future.done, timeout), f"no answer within {timeout} s"
+        return future.result()
+
+    def wait_for_subscribers(self, publisher: Any, count: int, timeout: float) -> bool:
+        """Spin until ``publisher`` has at least ``count`` matched subscriptions."""
+        return self.spin_until(lambda: publisher.get_subscription_count() >= count, timeout)
+
+    def close(self) -> None:
+        """Destroy the node and the executor."""
+        self.executor.remove_node(self.node)
+        self.node.destroy_node()
+        self.executor.shutdown()

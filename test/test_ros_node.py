@@ -1,0 +1,219 @@
+"""The ``planner`` executable over real rclpy + DDS: layouts in, timed Path out, errors kept out.
+
+Each test starts the executables as subprocesses (own process group, private ROS domain,
+localhost discovery) and talks to them from a probe node in this process.
+"""
+from __future__ import annotations
+
+import signal
+from pathlib import Path
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PoseArray
+from nav_msgs.msg import Path as PathMsg
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from std_srvs.srv import Trigger
+
+from ros_helpers import NodeProcess, Probe, executable, ros_context, ros_domain  # noqa: F401 (fixtures)
+from uav_cell_planner.core import DEFAULT_MISSION, Layout, Mission, Planner, random_layout, sample_times
+from uav_cell_planner.ros import conversions as conv
+from uav_cell_planner.ros.interfaces import (DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, LATCHED_QOS, MBS_LAYOUT_TOPIC,
+                                             PLANNED_PATH_TOPIC, PLANNER_NODE, UE_LAYOUT_TOPIC, WAYPOINT_PATH_TOPIC)
+from uav_cell_planner.ros.planner_node import DIAGNOSTIC_NAME
+
+pytestmark = pytest.mark.timeout(120)
+
+PARAMS_FILE = Path(__file__).resolve().parents[1] / "config" / "planner.yaml"
+START_S = 1000.5  # mission_start_time of the tests, s (exact in binary)
+START_NS = 1_000_500_000_000
+TIMEOUT = 20.0  # s, for anything that should take well under a second
+
+
+@pytest.fixture
+def probe(ros_context):
+    p = Probe(ros_context)
+    yield p
+    p.close()
+
+
+class Graph:
+    """The probe's side of the planner's interfaces: layout publishers, path and diagnostics collectors."""
+
+    def __init__(self, probe: Probe) -> None:
+        self.probe = probe
+        node = probe.node
+        self.mbs_pub = node.create_publisher(PoseArray, MBS_LAYOUT_TOPIC, LATCHED_QOS)
+        self.ue_pub = node.create_publisher(PoseArray, UE_LAYOUT_TOPIC, LATCHED_QOS)
+        self.paths = probe.collect(PathMsg, PLANNED_PATH_TOPIC, LATCHED_QOS)
+        self.waypoints = probe.collect(PathMsg, WAYPOINT_PATH_TOPIC, LATCHED_QOS)
+        self.diagnostics = probe.collect(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
+
+    def publish(self, layout: Layout, frame_id: str = "map") -> None:
+        self.mbs_pub.publish(conv.xy_to_pose_array(layout.mbs_xy, 30.0, frame_id, 0))
+        self.ue_pub.publish(conv.xy_to_pose_array(layout.ue_xy, 2.0, frame_id, 0))
+
+    def wait_paths(self, count: int) -> None:
+        assert self.probe.spin_until(lambda: len(self.paths) >= count and len(self.waypoints) >= count, TIMEOUT), (
+            f"expected {count} planned paths, got {len(self.paths)}")
+
+    def planner_statuses(self, since: int = 0) -> list[DiagnosticStatus]:
+        return [s for a in self.diagnostics[since:] for s in a.status if s.name == DIAGNOSTIC_NAME]
+
+    def wait_status(self, since: int, level: bytes, fragment: str) -> DiagnosticStatus:
+        def found() -> DiagnosticStatus | None:
+            return next((s for s in self.planner_statuses(since) if s.level == level and fragment in s.message), None)
+        assert self.probe.spin_until(lambda: found() is not None, TIMEOUT), (
+            f"no diagnostics of level {level!r} with {fragment!r}; got {[s.message for s in self.planner_statuses(since)]}")
+        return found()
+
+
+def core_flown(mission: Mission, layout: Layout, objective: str = "pf", period_s: float = 1.0):
+    planner = Planner(mission, layout)
+    plan = planner.plan(objective, "bezier")
+    return plan, plan.trajectory(sample_times(mission.duration, period_s))
+
+
+def check_path(path: PathMsg, mission: Mission, start_ns: int) -> None:
+    """The conventions every planned Path must keep."""
+    xy, stamps = conv.path_xy(path), conv.path_stamps_ns(path)
+    assert path.header.frame_id == "map" and all(p.header.frame_id == "map" for p in path.poses)
+    np.testing.assert_allclose(xy[0], mission.start, atol=1e-9)
+    np.testing.assert_allclose(xy[-1], mission.goal, atol=1e-9)
+    assert stamps[0] == start_ns
+    assert stamps[-1] == start_ns + round(mission.duration * 1e9)  # exactly at the deadline
+    assert (np.diff(stamps) > 0).all()
+    assert conv.max_segment_speed(path) <= mission.v_max + 1e-9
+    assert all(p.pose.position.z == mission.uav_height for p in path.poses)
+
+
+def assert_equals_core(path: PathMsg, trajectory, start_ns: int) -> None:
+    np.testing.assert_allclose(conv.path_xy(path), trajectory.xy_m, rtol=0, atol=1e-9)
+    expected = start_ns + np.rint(trajectory.times_s * 1e9).astype(np.int64)
+    np.testing.assert_array_equal(conv.path_stamps_ns(path), expected)
+    heading_error = np.angle(np.exp(1j * (conv.path_yaws(path) - trajectory.headings_rad())))
+    assert np.abs(heading_error).max() < 1e-9
+
+
+def test_planner_node_plans_keeps_good_plans_and_refuses_bad_input(probe, tmp_path):
+    graph = Graph(probe)
+    layout_a = random_layout(11, 4, 100, DEFAULT_MISSION.area)
+    layout_b = random_layout(12, 5, 80, DEFAULT_MISSION.area)
+    graph.publish(layout_a)  # before the planner exists: only transient local QoS can deliver it
+    command = [executable("planner"), "--ros-args", "--params-file", str(PARAMS_FILE),
+               "-p", f"mission_start_time:={START_S}"]
+    with NodeProcess(command, tmp_path) as planner:
+        # --- the layout published before the start is planned on
+        graph.wait_paths(1)
+        mission = DEFAULT_MISSION
+        plan_a, flown_a = core_flown(mission, layout_a)
+        path_a = graph.paths[0]
+        check_path(path_a, mission, START_NS)
+        assert len(path_a.poses) == 241  # every output_period = 1 s over 240 s
+        assert_equals_core(path_a, flown_a, START_NS)
+        waypoints = graph.waypoints[0]
+        check_path(waypoints, mission, START_NS)
+        np.testing.assert_allclose(conv.path_xy(waypoints), plan_a.waypoints_xy, atol=1e-9)
+        np.testing.assert_array_equal(conv.path_stamps_ns(waypoints) - START_NS,
+                                      np.arange(mission.n_steps + 1) * 8 * 10**9)
+        ok = graph.wait_status(0, DiagnosticStatus.OK, "plan 1")
+        values = conv.diagnostic_values(ok)
+        assert float(values["J"]) == pytest.approx(plan_a.objective_value, rel=1e-12)
+        assert values["objective"] == "pf" and values["poses"] == "241" and values["last_error"] == ""
+        evaluation = Planner(mission, layout_a).evaluate(plan_a.trajectory())
+        assert float(values["smooth_capacity"]) == pytest.approx(evaluation.capacity, rel=1e-12)
+        assert float(values["smooth_outage"]) == pytest.approx(evaluation.outage, rel=1e-12)
+        assert 0 < float(values["planning_time_s"]) < 1.0
+
+        # --- a new layout (a burst on both topics) gives one new plan, the core's
+        graph.publish(layout_b)
+        graph.wait_paths(2)
+        probe.spin_for(0.3)
+        assert len(graph.paths) == 2, "a burst of two layout messages must give one plan"
+        _, flown_b = core_flown(mission, layout_b)
+        assert_equals_core(graph.paths[1], flown_b, START_NS)
+        assert not np.allclose(conv.path_xy(graph.paths[1]), conv.path_xy(path_a))
+
+        # --- bad layouts: the node stays up, reports an ERROR, keeps plan B latched
+        nan_layout = conv.xy_to_pose_array(np.array([[10.0, 20.0], [np.nan, 5.0]]), 2.0, "map", 0)
+        bad = [
+            (conv.xy_to_pose_array(layout_b.ue_xy, 2.0, "odom", 0), "'odom'"),
+            (nan_layout, "pose 1 has a non-finite position"),
+            (conv.xy_to_pose_array(np.array([[500.0, 500.0], [1200.0, 10.0]]), 2.0, "map", 0), "outside the area"),
+            (conv.xy_to_pose_array(np.zeros((0, 2)), 2.0, "map", 0), "empty PoseArray"),
+        ]
+        for msg, fragment in bad:
+            since = len(graph.diagnostics)
+            graph.ue_pub.publish(msg)
+            status = graph.wait_status(since, DiagnosticStatus.ERROR, fragment)
+            assert fragment in conv.diagnostic_values(status)["last_error"]
+            assert planner.alive
+        probe.spin_for(0.3)
+        assert len(graph.paths) == 2, "a rejected layout must not replace the plan"
+        late = probe.collect(PathMsg, PLANNED_PATH_TOPIC, LATCHED_QOS)  # a fresh late subscriber
+        assert probe.spin_until(lambda: late, TIMEOUT)
+        assert_equals_core(late[0], flown_b, START_NS)
+        assert "layout rejected" in planner.output()
+
+        # --- an infeasible or invalid parameter change is refused with its reason, nothing applied
+        client = AsyncParameterClient(probe.node, PLANNER_NODE)
+        assert client.wait_for_services(TIMEOUT)
+        refused = probe.result(client.set_parameters_atomically([Parameter("duration", value=72.0)]), TIMEOUT)
+        assert not refused.result.successful
+        assert "infeasible" in refused.result.reason and "72" in refused.result.reason
+        refused = probe.result(client.set_parameters_atomically(
+            [Parameter("duration", value=160.0), Parameter("delta", value=7.0)]), TIMEOUT)
+        assert not refused.result.successful and "not a multiple of delta" in refused.result.reason
+        refused = probe.result(client.set_parameters([Parameter("grid_step", value="abc")]), TIMEOUT)
+        assert not refused.results[0].successful and "grid_step must be a number" in refused.results[0].reason
+        current = probe.result(client.get_parameters(["duration", "delta", "grid_step"]), TIMEOUT)
+        assert [v.double_value for v in current.values] == [240.0, 8.0, 100.0]
+        probe.spin_for(0.3)
+        assert len(graph.paths) == 2, "a refused parameter change must not replan"
+
+        # --- a valid change (an integer for a double is fine) replans, reusing the layout
+        accepted = probe.result(client.set_parameters_atomically(
+            [Parameter("duration", value=160), Parameter("objective", value="sum_rate")]), TIMEOUT)
+        assert accepted.result.successful, accepted.result.reason
+        graph.wait_paths(3)
+        short = mission.replace(duration=160.0)
+        _, flown_short = core_flown(short, layout_b, "sum_rate")
+        check_path(graph.paths[2], short, START_NS)
+        assert_equals_core(graph.paths[2], flown_short, START_NS)
+
+        # --- ~/replan answers and republishes the same (deterministic) plan
+        replan = probe.node.create_client(Trigger, f"/{PLANNER_NODE}/replan")
+        assert replan.wait_for_service(TIMEOUT)
+        answer = probe.result(replan.call_async(Trigger.Request()), TIMEOUT)
+        assert answer.success and "sum_rate" in answer.message
+        graph.wait_paths(4)
+        assert_equals_core(graph.paths[3], flown_short, START_NS)
+
+        # --- SIGINT ends it cleanly
+        assert planner.stop(signal.SIGINT) == 0
+        assert "Traceback" not in planner.output()
+
+
+def test_layout_publisher_feeds_the_planner_and_sigterm_ends_both(probe, tmp_path):
+    paths = probe.collect(PathMsg, PLANNED_PATH_TOPIC, LATCHED_QOS)
+    layout_cmd = [executable("layout_publisher"), "--ros-args", "-p", "seed:=5", "-p", "mbs:=6", "-p", "ues:=50"]
+    planner_cmd = [executable("planner"), "--ros-args", "-p", f"mission_start_time:={START_S}",
+                   "-p", "objective:=p5", "-p", "output_period:=2.5"]
+    with NodeProcess(layout_cmd, tmp_path) as publisher, NodeProcess(planner_cmd, tmp_path) as planner:
+        assert probe.spin_until(lambda: paths, TIMEOUT), planner.output()
+        _, flown = core_flown(DEFAULT_MISSION, random_layout(5, 6, 50, DEFAULT_MISSION.area), "p5", 2.5)
+        assert len(paths[0].poses) == 97  # 0, 2.5, ..., 240 s
+        check_path(paths[0], DEFAULT_MISSION, START_NS)
+        assert_equals_core(paths[0], flown, START_NS)
+        assert planner.stop(signal.SIGTERM) == 0
+        assert publisher.stop(signal.SIGTERM) == 0
+        assert "Traceback" not in planner.output() + publisher.output()
+
+
+def test_infeasible_startup_parameters_exit_2_with_one_line(tmp_path, ros_domain):
+    with NodeProcess([executable("planner"), "--ros-args", "-p", "duration:=72.0"], tmp_path) as planner:
+        assert planner.wait(TIMEOUT) == 2
+        lines = planner.output().strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("planner: error: mission infeasible: duration 72 s")

@@ -1,0 +1,98 @@
+"""The ``layout_publisher`` node: a network layout on ``mbs_layout`` and ``ue_layout``, latched.
+
+The layout is a seeded random one (``-p seed:=1 -p mbs:=4 -p ues:=100``, uniform in ``area``)
+or the layout of a scenario file (``-p scenario:=path.yaml``). Both PoseArrays are in ``frame_id``
+(``map``), z = the antenna/UE height. Changing a parameter at run time publishes the new layout.
+The node keeps spinning: a transient-local publisher serves late joiners only while it lives.
+"""
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+from rclpy.node import Node
+from geometry_msgs.msg import PoseArray
+
+from ..core import DEFAULT_MISSION, Layout, ScenarioError, random_layout
+from ..scenario_file import load_scenario
+from .conversions import xy_to_pose_array
+from .interfaces import LATCHED_QOS, LAYOUT_PUBLISHER_NODE, MBS_LAYOUT_TOPIC, UE_LAYOUT_TOPIC
+from .parameters import MISSION_PARAMS, ParameterSet, ParamSpec
+from .runner import run_node
+
+_AREA = next(s for s in MISSION_PARAMS if s.name == "area")
+
+#: Parameters of the layout publisher.
+LAYOUT_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec("seed", 1, "seed of the random layout (numpy default_rng)", "integer", minimum=0),
+    ParamSpec("mbs", 4, "number of macro base stations of the random layout", "integer", minimum=1),
+    ParamSpec("ues", 100, "number of user equipments of the random layout", "integer", minimum=1),
+    ParamSpec("area", _AREA.default, "area of the random layout [x_min, y_min, x_max, y_max], m, map frame",
+              "double_array"),
+    ParamSpec("scenario", "", "scenario file (YAML/JSON) whose layout to publish instead of a random one; "
+              "empty: random", "string"),
+    ParamSpec("frame_id", "map", "frame_id of the published PoseArrays", "string"),
+)
+
+
+@dataclass(frozen=True, eq=False)
+class LayoutSource:
+    """The layout to publish, with the heights used as z, m."""
+
+    layout: Layout
+    mbs_height: float
+    ue_height: float
+    frame_id: str
+    description: str
+
+
+def layout_source(values: Mapping[str, Any]) -> LayoutSource:
+    """The layout that parameter ``values`` name.
+
+    :raises ScenarioError: unreadable or invalid scenario file, bad area or counts.
+    """
+    full = {s.name: s.default for s in LAYOUT_PARAMS} | dict(values)
+    if not str(full["frame_id"]).strip():
+        raise ScenarioError("parameter frame_id must not be empty")
+    if full["scenario"]:
+        scenario = load_scenario(full["scenario"])
+        m = scenario.mission
+        return LayoutSource(scenario.layout, m.mbs_height, m.ue_height, full["frame_id"],
+                            f"scenario {full['scenario']}")
+    x_min, y_min, x_max, y_max = full["area"]
+    if not (x_max > x_min and y_max > y_min):
+        raise ScenarioError(f"parameter area must be [x_min, y_min, x_max, y_max] with x_max > x_min and "
+                            f"y_max > y_min, got {full['area']}")
+    layout = random_layout(full["seed"], full["mbs"], full["ues"], tuple(full["area"]))
+    return LayoutSource(layout, DEFAULT_MISSION.mbs_height, DEFAULT_MISSION.ue_height, full["frame_id"],
+                        f"random layout seed {full['seed']}")
+
+
+class LayoutPublisher(Node):
+    """Publishes :func:`layout_source` of its parameters on the two layout topics, latched."""
+
+    def __init__(self, **node_kwargs: Any) -> None:
+        super().__init__(LAYOUT_PUBLISHER_NODE, **node_kwargs)
+        self._mbs_pub = self.create_publisher(PoseArray, MBS_LAYOUT_TOPIC, LATCHED_QOS)
+        self._ue_pub = self.create_publisher(PoseArray, UE_LAYOUT_TOPIC, LATCHED_QOS)
+        self.params = ParameterSet(self, LAYOUT_PARAMS, layout_source, lambda source, _changed: self.publish(source))
+        self.publish(self.params.settings)
+
+    def publish(self, source: LayoutSource) -> None:
+        """Publish ``source`` on both topics with one stamp."""
+        stamp_ns = self.get_clock().now().nanoseconds
+        lay = source.layout
+        self._mbs_pub.publish(xy_to_pose_array(lay.mbs_xy, source.mbs_height, source.frame_id, stamp_ns))
+        self._ue_pub.publish(xy_to_pose_array(lay.ue_xy, source.ue_height, source.frame_id, stamp_ns))
+        self.get_logger().info(f"published {source.description}: {lay.mbs_xy.shape[0]} MBSs on {MBS_LAYOUT_TOPIC}, "
+                               f"{lay.ue_xy.shape[0]} UEs on {UE_LAYOUT_TOPIC} (frame {source.frame_id!r})")
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``layout_publisher``: publish, then spin until SIGINT/SIGTERM (exit 0)."""
+    return run_node(LayoutPublisher, "layout_publisher", args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,291 @@
+"""ROS parameters of the planner node: declared with descriptors, validated as a whole, turned into a Mission.
+
+Names are the scenario-file keys of MODEL.md with nested keys joined by ``_``
+(the :class:`~uav_cell_planner.core.Mission` field names), so a params file and
+a scenario file say the same thing in the same words; mission defaults come
+from :data:`~uav_cell_planner.core.DEFAULT_MISSION` and nowhere else.
+
+Numbers may be given as integers or doubles (``-p duration:=160`` works), so
+the parameters are declared with ``dynamic_typing`` and their types are checked
+here; a string where a number belongs, or unsetting a parameter, is refused.
+
+A change is validated by building the candidate settings from the current
+values with the changed ones applied; an invalid or infeasible mission is
+refused with the core's message as the ``SetParametersResult`` reason and
+nothing is applied. ``set_parameters_atomically`` validates its whole list
+together; plain ``set_parameters`` (``ros2 param set``) applies and validates
+each parameter on its own, as everywhere in ROS.
+
+``python -m uav_cell_planner.ros.parameters`` prints ``config/planner.yaml``.
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+from dataclasses import dataclass
+from typing import Any, Callable, Mapping, Sequence
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from ..core import DEFAULT_MISSION, OBJECTIVES, SMOOTHING, Mission, ScenarioError
+from .interfaces import PLANNER_NODE
+
+INF = math.inf
+
+_KIND_TEXT = {
+    "double": "a number",
+    "double_array": "a list of {n} numbers",
+    "integer": "an integer",
+    "string": "a string",
+}
+_ACCEPTED_TYPES = {
+    "double": (Parameter.Type.DOUBLE, Parameter.Type.INTEGER),
+    "double_array": (Parameter.Type.DOUBLE_ARRAY, Parameter.Type.INTEGER_ARRAY),
+    "integer": (Parameter.Type.INTEGER,),
+    "string": (Parameter.Type.STRING,),
+}
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One parameter: name, default, description and the bounds that apply.
+
+    :param kind: ``double``, ``double_array``, ``integer`` or ``string``.
+    :param minimum: lower bound (numbers), inclusive unless ``exclusive_minimum``.
+    :param maximum: upper bound (numbers), inclusive.
+    :param choices: allowed strings (empty: any).
+    :param check_value: refuse bounds and choices here (False where the Mission checks them).
+    """
+
+    name: str
+    default: Any
+    description: str
+    kind: str
+    minimum: float | None = None
+    maximum: float | None = None
+    exclusive_minimum: bool = False
+    choices: tuple[str, ...] = ()
+    read_only: bool = False
+    check_value: bool = True
+
+    def descriptor(self) -> ParameterDescriptor:
+        """The ParameterDescriptor (dynamic typing: ints and doubles are both accepted for numbers)."""
+        d = ParameterDescriptor(description=self.description, dynamic_typing=True, read_only=self.read_only)
+        if self.choices:
+            d.additional_constraints = f"one of: {', '.join(self.choices)}"
+        elif self.kind == "double_array":
+            d.additional_constraints = f"{len(self.default)} numbers"
+        if self.kind == "double" and (self.minimum is not None or self.maximum is not None):
+            low = -INF if self.minimum is None else float(self.minimum)
+            high = INF if self.maximum is None else float(self.maximum)
+            d.floating_point_range = [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
+        if self.kind == "integer" and (self.minimum is not None or self.maximum is not None):
+            low = -(2**63) if self.minimum is None else int(self.minimum)
+            high = 2**63 - 1 if self.maximum is None else int(self.maximum)
+            d.integer_range = [IntegerRange(from_value=low, to_value=high, step=1)]
+        return d
+
+    def coerce(self, param: Parameter) -> Any:
+        """The Python value of ``param`` for this spec (float, list of float, int, str).
+
+        :raises ScenarioError: wrong type, wrong length, out of bounds or not a choice; naming the value.
+        """
+        expected = _KIND_TEXT[self.kind].format(n=len(self.default) if self.kind == "double_array" else 0)
+        if param.type_ not in _ACCEPTED_TYPES[self.kind]:
+            shown = "unset" if param.type_ == Parameter.Type.NOT_SET else f"{param.value!r} ({param.type_.name})"
+            raise ScenarioError(f"parameter {self.name} must be {expected}, got {shown}")
+        value = param.value
+        if self.kind == "double":
+            value = float(value)
+        elif self.kind == "double_array":
+            value = [float(v) for v in value]
+            if len(value) != len(self.default):
+                raise ScenarioError(f"parameter {self.name} must be {expected}, got {value}")
+        elif self.kind == "integer":
+            value = int(value)
+        if self.check_value:
+            self._check_bounds(value)
+        return value
+
+    def _check_bounds(self, value: Any) -> None:
+        if self.choices and value not in self.choices:
+            raise ScenarioError(f"parameter {self.name} must be one of {', '.join(self.choices)}, got {value!r}")
+        if self.kind in ("double", "integer"):
+            if not math.isfinite(value):
+                raise ScenarioError(f"parameter {self.name} must be finite, got {value!r}")
+            low = self.minimum
+            if low is not None and (value <= low if self.exclusive_minimum else value < low):
+                raise ScenarioError(f"parameter {self.name} must be {'>' if self.exclusive_minimum else '>='} {low:g}, got {value!r}")
+            if self.maximum is not None and value > self.maximum:
+                raise ScenarioError(f"parameter {self.name} must be <= {self.maximum:g}, got {value!r}")
+
+
+# --- the planner's parameters ------------------------------------------------------------------
+
+#: Description and inclusive lower bound of each Mission field (the Mission itself checks the rest).
+_MISSION_DOCS: dict[str, tuple[str, float | None]] = {
+    "area": ("mission area [x_min, y_min, x_max, y_max], m, map frame (ENU: x east, y north)", None),
+    "grid_step": ("spacing of the decision grid, m (> 0)", 0.0),
+    "start": ("start L_s [x, y], m, map frame; must be a grid point", None),
+    "goal": ("goal L_f [x, y], m, map frame; must be a grid point", None),
+    "duration": ("mission duration T (the deadline), s; a multiple of delta", 0.0),
+    "delta": ("decision interval of the dynamic programme, s (> 0)", 0.0),
+    "v_max": ("UAV speed limit, m/s", 0.0),
+    "carrier_mhz": ("carrier frequency f_c, MHz", 0.0),
+    "uav_height": ("UAV flight height H above ground, m (z of every planned pose)", 0.0),
+    "uav_power_dbm": ("UAV transmit power, dBm", None),
+    "mbs_height": ("macro base station antenna height, m", 0.0),
+    "mbs_power_dbm": ("macro base station transmit power, dBm", None),
+    "ue_height": ("user equipment height, m", 0.0),
+    "outage_threshold": ("a UE is in outage below this rate, bps/Hz", 0.0),
+}
+if set(_MISSION_DOCS) != set(DEFAULT_MISSION.to_dict()):  # a new Mission field must get a parameter
+    raise ImportError(f"parameters.py is out of date with Mission: {sorted(set(_MISSION_DOCS) ^ set(DEFAULT_MISSION.to_dict()))}")
+
+
+def _mission_spec(name: str, default: Any) -> ParamSpec:
+    description, minimum = _MISSION_DOCS[name]
+    kind = "double_array" if isinstance(default, list) else "double"
+    # The Mission validates values as a whole, with its own messages; the range is documentation
+    # (and rclpy's first check for doubles).
+    return ParamSpec(name, default, description, kind, minimum=minimum, check_value=False)
+
+
+#: Mission parameters, in Mission field order, defaults from DEFAULT_MISSION.
+MISSION_PARAMS: tuple[ParamSpec, ...] = tuple(_mission_spec(k, v) for k, v in DEFAULT_MISSION.to_dict().items())
+
+#: The objective maximised by default (the paper's proportional fair).
+DEFAULT_OBJECTIVE = "pf"
+
+#: Planner parameters that are not part of the Mission.
+NODE_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec("objective", DEFAULT_OBJECTIVE, "reward maximised by the DP: pf (proportional fair), sum_rate, "
+              "p5 (5th-percentile spectral efficiency)", "string", choices=tuple(OBJECTIVES)),
+    ParamSpec("smoothing", SMOOTHING[0], "flown trajectory: bezier (the paper's Bezier curve over the DP "
+              "waypoints) or none (straight DP legs)", "string", choices=tuple(SMOOTHING)),
+    ParamSpec("output_period", 1.0, "sampling period of planned_path, s (> 0); the last pose is always at "
+              "mission start + duration", "double", minimum=0.0, exclusive_minimum=True),
+    ParamSpec("frame_id", "map", "frame of the layouts (required) and of the paths (set on every pose) "
+              "(read-only)", "string", read_only=True),
+    ParamSpec("mission_start_time", 0.0, "ROS time of the mission start, s since the clock's epoch; 0 = the time "
+              "of planning", "double", minimum=0.0),
+    ParamSpec("coalesce_delay", 0.02, "replanning waits this long after the last change so that a burst of "
+              "changes gives one plan, s (read-only)", "double", minimum=0.0, maximum=1.0, read_only=True),
+)
+
+PLANNER_PARAMS: tuple[ParamSpec, ...] = NODE_PARAMS + MISSION_PARAMS
+PLANNER_SPECS: dict[str, ParamSpec] = {s.name: s for s in PLANNER_PARAMS}
+
+
+@dataclass(frozen=True)
+class PlannerSettings:
+    """Everything the node plans with, validated.
+
+    :param mission: the validated (feasible) mission.
+    :param output_period: sampling period of ``planned_path``, s.
+    :param mission_start_time: ROS time of the mission start, s; 0 = the time of planning.
+    :param coalesce_delay: delay of a replan after the last change, s.
+    """
+
+    mission: Mission
+    objective: str
+    smoothing: str
+    output_period: float
+    frame_id: str
+    mission_start_time: float
+    coalesce_delay: float
+
+    @property
+    def mission_start_ns(self) -> int | None:
+        """Mission start, ROS time ns, or None for "the time of planning"."""
+        return None if self.mission_start_time == 0.0 else int(round(self.mission_start_time * 1e9))
+
+
+def settings_from_values(values: Mapping[str, Any]) -> PlannerSettings:
+    """Validated settings from coerced parameter values (missing names take their defaults).
+
+    :raises ScenarioError: (or InfeasibleMissionError) naming the bad value.
+    """
+    full = {s.name: s.default for s in PLANNER_PARAMS} | dict(values)
+    if not str(full["frame_id"]).strip():
+        raise ScenarioError("parameter frame_id must not be empty")
+    mission = Mission(**{s.name: full[s.name] for s in MISSION_PARAMS})
+    return PlannerSettings(mission=mission, **{s.name: full[s.name] for s in NODE_PARAMS})
+
+
+def params_yaml(node_name: str = PLANNER_NODE, specs: Sequence[ParamSpec] = PLANNER_PARAMS) -> str:
+    """A ROS params file of ``specs`` with their defaults and descriptions (``--params-file``)."""
+    lines = [f"# Parameters of the {node_name} node, with their defaults.",
+             "# Generated by `python -m uav_cell_planner.ros.parameters`; names follow the scenario-file keys.",
+             f"{node_name}:", "  ros__parameters:"]
+    for spec in specs:
+        lines.append(f"    # {spec.description}")
+        lines.append(f"    {spec.name}: {_yaml_value(spec.default)}")
+    return "\n".join(lines) + "\n"
+
+
+def _yaml_value(value: Any) -> str:
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, list):
+        return "[" + ", ".join(_yaml_value(v) for v in value) + "]"
+    if isinstance(value, str):
+        return json.dumps(value)
+    return str(value)
+
+
+# --- declaring and guarding them on a node ---------------------------------------------------------
+
+class ParameterSet:
+    """Declares ``specs`` on ``node`` and refuses every change that ``build`` cannot turn into settings.
+
+    The last valid settings are in :attr:`settings`; ``on_change(settings, changed_names)`` is called
+    after each applied change (from the node's post-set-parameters callback). Parameters that are
+    not in ``specs`` (declared by adapters) are left to their own callbacks.
+
+    :raises ScenarioError: the initial values (defaults + overrides) are invalid.
+    """
+
+    def __init__(self, node: Node, specs: Sequence[ParamSpec], build: Callable[[Mapping[str, Any]], Any],
+                 on_change: Callable[[Any, list[str]], None] | None = None) -> None:
+        self._node = node
+        self._specs = {s.name: s for s in specs}
+        self._build = build
+        self._on_change = on_change
+        self._ready = False
+        node.add_on_set_parameters_callback(self._validate)
+        node.add_post_set_parameters_callback(self._applied)
+        for spec in specs:
+            node.declare_parameter(spec.name, spec.default, spec.descriptor())
+        self.settings = build(self.values())
+        self._ready = True
+
+    def values(self) -> dict[str, Any]:
+        """Current coerced values of the parameters of this set."""
+        return {name: spec.coerce(self._node.get_parameter(name)) for name, spec in self._specs.items()}
+
+    def _validate(self, params: list[Parameter]) -> SetParametersResult:
+        mine = [p for p in params if p.name in self._specs]
+        if not mine:
+            return SetParametersResult(successful=True)
+        try:
+            changed = {p.name: self._specs[p.name].coerce(p) for p in mine}
+            if self._ready:  # while declaring, the other parameters do not exist yet
+                self._build(self.values() | changed)
+        except ScenarioError as err:
+            return SetParametersResult(successful=False, reason=str(err))
+        return SetParametersResult(successful=True)
+
+    def _applied(self, params: list[Parameter]) -> None:
+        changed = [p.name for p in params if p.name in self._specs]
+        if self._ready and changed:
+            self.settings = self._build(self.values())
+            if self._on_change is not None:
+                self._on_change(self.settings, changed)
+
+
+if __name__ == "__main__":
+    sys.stdout.write(params_yaml())

@@ -1,0 +1,330 @@
+"""The ROS 2 node ``uav_cell_planner``: layouts in, a timed nav_msgs/Path out.
+
+Graph (names in :mod:`uav_cell_planner.ros.interfaces`, parameters in
+:mod:`uav_cell_planner.ros.parameters`, conversions in :mod:`uav_cell_planner.ros.conversions`):
+
+- subscribes ``ue_layout`` and ``mbs_layout`` (geometry_msgs/PoseArray, map frame, latched QoS);
+- publishes ``planned_path`` (the flown, smoothed trajectory every ``output_period`` s) and
+  ``waypoint_path`` (the DP waypoints, one per ``delta``), nav_msgs/Path, latched QoS, every pose
+  stamped with mission start + t, z = ``uav_height``, orientation = heading of travel;
+- publishes ``/diagnostics`` (on every change and every second);
+- serves ``~/replan`` (std_srvs/Trigger).
+
+It plans when both layouts are known and again after each layout or parameter change; changes
+within ``coalesce_delay`` of each other give one plan. A rejected layout (other frame, NaN/inf,
+outside the area, empty) is dropped with a log line and an ERROR on /diagnostics; the node keeps its
+last good layout and its last plan stays latched. Planning runs on the executor thread (about 3 ms
+for the paper scenario, 0.7 s for 1,000 UEs on a 101 x 101 grid); the core does all the work.
+
+Seams for adapters (attach them through :mod:`uav_cell_planner.ros.extensions`):
+
+- ``node.plan_listeners: list[Callable[[PlanEvent], None]]`` - called on the executor thread after
+  each new plan is published; hand anything slow (a MAVLink upload) to a thread of your own.
+- ``node.message_hooks: list[Callable[[MessageRecord], None]]`` - called for every message received
+  on the layout topics (with the exact serialized bytes received, before validation) and every
+  message the node publishes (paths, diagnostics; serialized only when a hook is attached).
+- ``node.diagnostic_providers: list[Callable[[], DiagnosticStatus]]`` - extra statuses appended to
+  each DiagnosticArray; call ``node.publish_diagnostics()`` to publish a change at once.
+- Parameters: declare your own on the node; ``node.add_post_set_parameters_callback`` sees every
+  applied change (for a recorder); ``node.settings`` is the current validated PlannerSettings.
+"""
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PoseArray
+from nav_msgs.msg import Path
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from rclpy.serialization import deserialize_message, serialize_message
+from std_srvs.srv import Trigger
+
+from ..core import Evaluation, Layout, Mission, Plan, Planner, ScenarioError, Trajectory, sample_times
+from ..core.layout import check_positions_inside
+from . import conversions as conv
+from .extensions import EXTENSIONS, close_extensions, load_extensions
+from .interfaces import (DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, LATCHED_QOS, MBS_LAYOUT_TOPIC, PLANNED_PATH_TOPIC,
+                         PLANNER_NODE, REPLAN_SERVICE, UE_LAYOUT_TOPIC, WAYPOINT_PATH_TOPIC)
+from .parameters import PLANNER_PARAMS, ParameterSet, PlannerSettings, settings_from_values
+from .runner import run_node
+
+#: Mission fields that :meth:`Planner.plan` may change on the same reward tables; every other
+#: field (grid, radio, outage threshold) needs a new Planner.
+PER_PLAN_FIELDS = ("duration", "delta", "v_max", "start", "goal")
+#: Period of the /diagnostics heartbeat, s.
+DIAGNOSTICS_PERIOD_S = 1.0
+#: Name of the planner's DiagnosticStatus.
+DIAGNOSTIC_NAME = f"{PLANNER_NODE}: planner"
+
+
+@dataclass(frozen=True, eq=False)
+class PlanEvent:
+    """A plan as published, for plan listeners.
+
+    :param plan: the core plan (mission, DP waypoints, J, planning time).
+    :param planner: the planner that made it (radio model, layout, reward tables).
+    :param trajectory: the flown trajectory at the published times (what ``planned_path`` holds).
+    :param mission_start_ns: ROS time of mission time 0, ns.
+    :param waypoints: capacity/outage of the DP waypoints; ``flown``: of the smoothed trajectory.
+    :param sequence: 1 for the node's first plan, then counting up.
+    """
+
+    plan: Plan
+    planner: Planner
+    trajectory: Trajectory
+    mission_start_ns: int
+    frame_id: str
+    path: Path
+    waypoint_path: Path
+    waypoints: Evaluation
+    flown: Evaluation
+    node_seconds: float
+    sequence: int
+
+
+@dataclass(frozen=True, eq=False)
+class MessageRecord:
+    """A message the node received or published, for message hooks (e.g. a recorder).
+
+    :param topic: fully qualified topic name, e.g. ``/ue_layout``.
+    :param type_name: e.g. ``geometry_msgs/msg/PoseArray``.
+    :param serialized: CDR bytes: exactly as received for inputs, as serialized for outputs.
+    :param inbound: True for a received message.
+    :param time_ns: node clock when it was handled, ns.
+    """
+
+    topic: str
+    type_name: str
+    message: Any
+    serialized: bytes
+    inbound: bool
+    time_ns: int
+    qos: QoSProfile
+
+
+def type_name(msg_type: type) -> str:
+    """``package/msg/Name`` of a ROS message class."""
+    return f"{msg_type.__module__.split('.')[0]}/msg/{msg_type.__name__}"
+
+
+class PlannerNode(Node):
+    """Plans the UAV's mission for the latest layouts and parameters and publishes it.
+
+    :param extensions: ``module:function`` adapters to attach (default: :data:`EXTENSIONS`).
+    :param node_kwargs: passed to :class:`rclpy.node.Node` (e.g. ``context``, ``parameter_overrides``).
+    :raises ScenarioError: the initial parameters make no valid mission.
+    """
+
+    def __init__(self, extensions: Sequence[str] | None = None, **node_kwargs: Any) -> None:
+        super().__init__(PLANNER_NODE, **node_kwargs)
+        self.plan_listeners: list[Callable[[PlanEvent], None]] = []
+        self.message_hooks: list[Callable[[MessageRecord], None]] = []
+        self.diagnostic_providers: list[Callable[[], DiagnosticStatus]] = []
+        self.last_plan: PlanEvent | None = None
+        self._layouts: dict[str, np.ndarray | None] = {UE_LAYOUT_TOPIC: None, MBS_LAYOUT_TOPIC: None}
+        self._planner: tuple[tuple, Planner] | None = None
+        self._state = ("WARN", "waiting", f"waiting for {UE_LAYOUT_TOPIC} and {MBS_LAYOUT_TOPIC}")
+        self._last_error = ""
+        self._extensions: list[Any] = []
+
+        self.params = ParameterSet(self, PLANNER_PARAMS, settings_from_values, self._on_parameters)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._replan_timer = self.create_timer(self.settings.coalesce_delay, self._on_replan_timer,
+                                               clock=steady, autostart=False)
+        self._path_pub = self.create_publisher(Path, PLANNED_PATH_TOPIC, LATCHED_QOS)
+        self._waypoint_pub = self.create_publisher(Path, WAYPOINT_PATH_TOPIC, LATCHED_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
+        self._layout_subs = {
+            topic: self.create_subscription(PoseArray, topic, self._layout_callback(topic), LATCHED_QOS, raw=True)
+            for topic in (UE_LAYOUT_TOPIC, MBS_LAYOUT_TOPIC)
+        }
+        self.create_service(Trigger, REPLAN_SERVICE, self._on_replan_service)
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=steady)
+        self._extensions = load_extensions(self, EXTENSIONS if extensions is None else extensions)
+        self.publish_diagnostics()
+        self.get_logger().info(f"ready: waiting for {UE_LAYOUT_TOPIC} and {MBS_LAYOUT_TOPIC} in frame "
+                               f"{self.settings.frame_id!r}")
+
+    @property
+    def settings(self) -> PlannerSettings:
+        """The current validated settings (mission, objective, smoothing, output period, frame)."""
+        return self.params.settings
+
+    # --- inputs ------------------------------------------------------------------------------
+
+    def _layout_callback(self, topic: str) -> Callable[[bytes], None]:
+        def callback(data: bytes) -> None:
+            self._on_layout(topic, data)
+        return callback
+
+    def _on_layout(self, topic: str, data: bytes) -> None:
+        msg = deserialize_message(data, PoseArray)
+        self._emit(self._layout_subs[topic].topic_name, msg, data, inbound=True, qos=LATCHED_QOS)
+        settings = self.settings
+        try:
+            xy = conv.layout_xy(msg, settings.frame_id, topic)
+            check_positions_inside(f"{topic}:", xy, settings.mission.area)
+        except ScenarioError as err:
+            self._fail(f"layout rejected, keeping the last good one: {err}")
+            return
+        self._layouts[topic] = xy
+        self.get_logger().info(f"{topic}: {xy.shape[0]} positions")
+        self._schedule_replan()
+
+    def _on_parameters(self, settings: PlannerSettings, changed: list[str]) -> None:
+        self.get_logger().info(f"parameters changed: {', '.join(changed)}")
+        self._schedule_replan()
+
+    def _schedule_replan(self) -> None:
+        """(Re)start the coalescing timer: one plan after the last change of a burst."""
+        self._replan_timer.reset()
+
+    def _on_replan_timer(self) -> None:
+        self._replan_timer.cancel()
+        self.replan()
+
+    def _on_replan_service(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        response.success, response.message = self.replan()
+        return response
+
+    # --- planning ------------------------------------------------------------------------------
+
+    def replan(self) -> tuple[bool, str]:
+        """Plan for the current layouts and settings now and publish; returns (success, message)."""
+        self._replan_timer.cancel()
+        ue, mbs = self._layouts[UE_LAYOUT_TOPIC], self._layouts[MBS_LAYOUT_TOPIC]
+        if ue is None or mbs is None:
+            missing = " and ".join(t for t, xy in ((UE_LAYOUT_TOPIC, ue), (MBS_LAYOUT_TOPIC, mbs)) if xy is None)
+            self._set_state("WARN", "waiting", f"waiting for {missing}")
+            return False, f"waiting for {missing}"
+        began = time.perf_counter()
+        settings = self.settings
+        mission = settings.mission
+        try:
+            planner = self._planner_for(mission, Layout(mbs_xy=mbs, ue_xy=ue))
+            plan = planner.plan(settings.objective, settings.smoothing, mission=mission)
+        except ScenarioError as err:
+            message = f"cannot plan, keeping the last plan: {err}"
+            self._fail(message)
+            return False, message
+        start_ns = settings.mission_start_ns
+        if start_ns is None:
+            start_ns = self.get_clock().now().nanoseconds
+        flown = plan.trajectory(sample_times(mission.duration, settings.output_period))
+        path = conv.trajectory_to_path(flown, mission.uav_height, settings.frame_id, start_ns)
+        waypoint_path = conv.trajectory_to_path(plan.waypoint_trajectory(), mission.uav_height,
+                                                settings.frame_id, start_ns)
+        waypoints_eval = planner.evaluate(plan.waypoint_trajectory())
+        flown_eval = planner.evaluate(plan.trajectory())
+        self._publish(self._path_pub, path, LATCHED_QOS)
+        self._publish(self._waypoint_pub, waypoint_path, LATCHED_QOS)
+        sequence = 1 if self.last_plan is None else self.last_plan.sequence + 1
+        event = PlanEvent(plan=plan, planner=planner, trajectory=flown, mission_start_ns=start_ns,
+                          frame_id=settings.frame_id, path=path, waypoint_path=waypoint_path,
+                          waypoints=waypoints_eval, flown=flown_eval,
+                          node_seconds=time.perf_counter() - began, sequence=sequence)
+        self.last_plan = event
+        message = (f"plan {sequence}: {plan.objective} J={plan.objective_value:.6g}, capacity "
+                   f"{flown_eval.capacity:.4g} bps/Hz, outage {flown_eval.outage:.3g}, {len(path.poses)} poses "
+                   f"over {mission.duration:g} s, planned in {plan.plan_seconds * 1e3:.1f} ms")
+        self._set_state("OK", "planned", message)
+        self.get_logger().info(message)
+        for listener in list(self.plan_listeners):
+            try:
+                listener(event)
+            except Exception as err:  # an adapter's bug must not stop planning
+                self.get_logger().error(f"plan listener {listener!r} failed: {err!r}")
+        return True, message
+
+    def _planner_for(self, mission: Mission, layout: Layout) -> Planner:
+        """The cached Planner when only per-plan fields changed, else a new one (reward tables recomputed)."""
+        fields = tuple((k, v if not isinstance(v, list) else tuple(v))
+                       for k, v in mission.to_dict().items() if k not in PER_PLAN_FIELDS)
+        key = (fields, layout.mbs_xy.tobytes(), layout.ue_xy.tobytes(), layout.mbs_xy.shape, layout.ue_xy.shape)
+        if self._planner is None or self._planner[0] != key:
+            self._planner = None  # release the old tables before building the new ones
+            self._planner = (key, Planner(mission, layout))
+        return self._planner[1]
+
+    # --- outputs ---------------------------------------------------------------------------------
+
+    def _fail(self, message: str) -> None:
+        self._last_error = message
+        self.get_logger().error(message)
+        self._set_state("ERROR", "error", message)
+
+    def _set_state(self, level: str, status: str, message: str) -> None:
+        self._state = (level, status, message)
+        self.publish_diagnostics()
+
+    def diagnostic_status(self) -> DiagnosticStatus:
+        """The planner's status: state, the latched plan's figures, and the last error."""
+        level, status, message = self._state
+        values: dict[str, object] = {"status": status}
+        last = self.last_plan
+        if last is not None:
+            values |= conv.plan_values(last.plan, last.waypoints, last.flown)
+            values |= {
+                "node_time_s": last.node_seconds,
+                "mission_start_s": last.mission_start_ns / conv.NS_PER_S,
+                "poses": len(last.path.poses),
+                "waypoints": len(last.waypoint_path.poses),
+                "plans": last.sequence,
+            }
+        else:
+            values["plans"] = 0
+        for topic, xy in self._layouts.items():
+            values[f"{topic}_positions"] = 0 if xy is None else xy.shape[0]
+        values["last_error"] = self._last_error
+        return conv.diagnostic_status(level, DIAGNOSTIC_NAME, message, self.get_fully_qualified_name(), values)
+
+    def publish_diagnostics(self) -> None:
+        """Publish /diagnostics now: the planner's status and those of the diagnostic providers."""
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.status = [self.diagnostic_status()]
+        for provider in list(self.diagnostic_providers):
+            try:
+                msg.status.append(provider())
+            except Exception as err:
+                self.get_logger().error(f"diagnostic provider {provider!r} failed: {err!r}")
+        self._publish(self._diag_pub, msg, DIAGNOSTICS_QOS)
+
+    def _publish(self, publisher: Any, msg: Any, qos: QoSProfile) -> None:
+        publisher.publish(msg)
+        if self.message_hooks:
+            self._emit(publisher.topic_name, msg, serialize_message(msg), inbound=False, qos=qos)
+
+    def _emit(self, topic: str, msg: Any, data: bytes, inbound: bool, qos: QoSProfile) -> None:
+        if not self.message_hooks:
+            return
+        record = MessageRecord(topic=topic, type_name=type_name(type(msg)), message=msg, serialized=bytes(data),
+                               inbound=inbound, time_ns=self.get_clock().now().nanoseconds, qos=qos)
+        for hook in list(self.message_hooks):
+            try:
+                hook(record)
+            except Exception as err:
+                self.get_logger().error(f"message hook {hook!r} failed: {err!r}")
+
+    def destroy_node(self) -> None:
+        """Close the attached adapters, then destroy the node."""
+        try:
+            close_extensions(self._extensions)
+        finally:
+            self._extensions = []
+            super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``planner``: spin until SIGINT/SIGTERM (exit 0); bad parameters exit 2 with one line."""
+    return run_node(PlannerNode, "planner", args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
