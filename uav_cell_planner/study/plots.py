@@ -104,11 +104,15 @@ def plot_paths(planner: Planner, paths: Mapping[str, np.ndarray], path_png: str 
     fig = _new_figure()
     ax = fig.add_subplot()
     draw_heatmap(ax, planner)
-    colours = ("tab:red", "tab:blue", "tab:orange", "tab:pink", "tab:cyan", "tab:brown")
+    from .sweep import METHOD_LABELS
+
+    by_label = {METHOD_LABELS[m]: c for m, c in _COLOURS.items()}  # same colours as the metric plots
+    spare = ("tab:purple", "tab:pink", "tab:cyan", "tab:brown", "tab:olive", "tab:gray")
     for i, (label, xy) in enumerate(paths.items()):
         xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
         dense = xy.shape[0] > 4 * (planner.mission.n_steps + 1)  # a smoothed sample: no markers
-        ax.plot(xy[:, 0], xy[:, 1], c=colours[i % len(colours)], lw=2.0, ls=_LINESTYLES[i % len(_LINESTYLES)],
+        colour = by_label.get(label.split(" (")[0], spare[i % len(spare)])
+        ax.plot(xy[:, 0], xy[:, 1], c=colour, lw=2.0, ls=_LINESTYLES[i % len(_LINESTYLES)],
                 marker=None if dense else "o", ms=3, label=label, zorder=6)
     ax.legend(loc="upper left", fontsize=8, framealpha=0.8)
     if title:
