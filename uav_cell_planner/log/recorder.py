@@ -187,7 +187,10 @@ class McapRecorder:
                 stream.flush()
                 os.fsync(stream.fileno())
             except OSError as err:
-                stream.close()
+                try:
+                    stream.close()
+                except OSError:
+                    pass
                 raise RecorderError(f"cannot write MCAP log {str(target)!r}: {err.strerror or err}") from err
             self._bag, self._file, self.path, self.error = bag, stream, target, ""
             self._stop.clear()
@@ -286,10 +289,10 @@ class McapRecorder:
 
     def write_message(self, topic: str, msg: Any, log_time_ns: int, publish_time_ns: int | None = None,
                       qos: Any = None) -> bool:
-        """Serialize an rclpy message with ``rclpy.serialization.serialize_message`` and record it."""
-        from rclpy.serialization import serialize_message
+        """Serialize an rclpy message (the bytes a DDS publisher sends, :func:`.cdr.serialize_exact`) and record it."""
+        from .cdr import serialize_exact
 
-        return self.write(topic, type_name_of(msg), serialize_message(msg), log_time_ns, publish_time_ns, qos)
+        return self.write(topic, type_name_of(msg), serialize_exact(msg), log_time_ns, publish_time_ns, qos)
 
     def flush(self, fsync: bool = True) -> bool:
         """Close the open chunk and hand everything to the OS (and the disk if ``fsync``)."""

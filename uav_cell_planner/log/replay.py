@@ -1,0 +1,172 @@
+"""Replay of a planner log: ``summary`` (text), ``check`` (see :mod:`.check`) and ``publish`` on ROS.
+
+``publish`` works like ``ros2 bag play``: every selected topic gets a publisher with the QoS
+recorded in its ``offered_qos_profiles`` (latched topics transient local), messages go out as
+the recorded CDR bytes at their recorded log-time spacing divided by ``rate``.
+"""
+from __future__ import annotations
+
+import importlib
+import time
+from dataclasses import dataclass
+from typing import Any, Callable, Iterable, TextIO
+
+from . import topics as T
+from .check import check_log, deserialize, format_time
+from .planner_log import PlanInputs
+from .reader import LogContents, RecordedMessage
+from .rosbag2_format import Qos, parse_offered_qos_profiles
+
+
+def topic_qos(contents: LogContents) -> dict[str, Qos]:
+    """Topic -> the first offered QoS recorded for it (default QoS if none)."""
+    out: dict[str, Qos] = {}
+    for channel in contents.channels.values():
+        profiles = parse_offered_qos_profiles(channel.metadata.get("offered_qos_profiles", ""))
+        out[channel.topic] = profiles[0] if profiles else Qos()
+    return out
+
+
+_DIAG_KEYS = {"j": "J", "objective_value": "J", "capacity": "capacity", "outage": "outage"}
+
+
+def _diagnostic_figures(msg: RecordedMessage) -> dict[str, str]:
+    """J / capacity / outage values found in a DiagnosticArray's key-values (by key name)."""
+    found: dict[str, str] = {}
+    for status in deserialize(msg).status:
+        for kv in status.values:
+            key = kv.key.strip().lower().replace(" ", "_")
+            for pattern, label in _DIAG_KEYS.items():
+                if key == pattern or (len(pattern) > 1 and key.startswith(pattern)):
+                    found.setdefault(label, kv.value)
+    return found
+
+
+def summary_lines(contents: LogContents, name: str = "") -> list[str]:
+    """The ``--summary`` text: file state, time span, topics with counts and QoS, the plans."""
+    lines = [f"file: {name}" if name else "file:"]
+    header = contents.header
+    state = "complete" if not contents.truncated else f"TRUNCATED ({contents.stop_reason}); use --recover"
+    lines.append(f"  state: {state}; profile {header.profile if header else '?'!r}, "
+                 f"library {header.library if header else '?'!r}")
+    if contents.messages:
+        first = min(m.log_time_ns for m in contents.messages)
+        last = max(m.log_time_ns for m in contents.messages)
+        lines.append(f"  time span: {format_time(first)} .. {format_time(last)} ({(last - first) / 1e9:.3f} s)")
+    lines.append(f"  messages: {len(contents.messages)}")
+    lines.append("topics:")
+    qos = topic_qos(contents)
+    counts: dict[str, int] = {}
+    for msg in contents.messages:
+        counts[msg.topic] = counts.get(msg.topic, 0) + 1
+    for topic, type_name in contents.topics().items():
+        q = qos[topic]
+        lines.append(f"  {topic:34s} {type_name:38s} {counts.get(topic, 0):6d} msgs  "
+                     f"({'reliable' if q.reliable else 'best_effort'}, "
+                     f"{'transient_local' if q.transient_local else 'volatile'}, depth {q.depth})")
+    records = contents.on(T.PLAN_INPUTS)
+    diagnostics = contents.on(T.DIAGNOSTICS)
+    lines.append(f"plans: {len(records)}")
+    for i, record in enumerate(records):
+        try:
+            inputs = PlanInputs.from_values(T.event_values(deserialize(record)))
+        except Exception as err:  # a damaged record must not hide the others
+            lines.append(f"  plan ? at {format_time(record.log_time_ns)}: unreadable record ({err})")
+            continue
+        until = records[i + 1].log_time_ns if i + 1 < len(records) else None
+        after = [d for d in diagnostics if d.log_time_ns >= record.log_time_ns
+                 and (until is None or d.log_time_ns < until)]
+        figures = _diagnostic_figures(after[0]) if after else {}
+        m = inputs.mission
+        lines.append(
+            f"  plan {inputs.index} at {format_time(record.log_time_ns)}: {inputs.objective}/{inputs.smoothing}, "
+            f"T={m.duration:g} s, J={inputs.objective_value:.6g}, capacity={inputs.capacity:.6g} bps/Hz, "
+            f"outage={inputs.outage:.4g}"
+            + (f"; diagnostics: " + ", ".join(f"{k}={v}" for k, v in figures.items()) if figures else "")
+        )
+    return lines
+
+
+def check_lines(contents: LogContents) -> tuple[bool, list[str]]:
+    """Run :func:`~.check.check_log`; (all reproduced, report lines)."""
+    report = check_log(contents)
+    lines = [p.describe() for p in report.plans] + [f"problem: {p}" for p in report.problems]
+    good = sum(p.ok for p in report.plans)
+    if not report.plans:
+        lines.append("no plan records in the log: nothing to check")
+    lines.append(f"check: {good} of {len(report.plans)} plans reproduced exactly"
+                 + ("" if report.ok else " -- FAILED"))
+    return report.ok, lines
+
+
+def message_class(type_name: str) -> Any:
+    """The rclpy message class of ``pkg/msg/Type``."""
+    package, namespace, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{package}.{namespace}"), name)
+
+
+@dataclass
+class PublishOptions:
+    """Options of :func:`publish` (the ``ros2 bag play`` ones that matter here)."""
+
+    rate: float = 1.0
+    topics: Iterable[str] | None = None
+    loop: bool = False
+    start_offset_s: float = 0.0
+    delay_s: float = 0.0
+    hold_s: float = 1.0
+
+
+def publish(contents: LogContents, options: PublishOptions,
+            echo: Callable[[str], Any] | None = None) -> int:
+    """Publish the recorded messages on ROS; returns how many were published (rclpy must be importable)."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    if not options.rate > 0:
+        raise ValueError(f"--rate must be > 0, got {options.rate!r}")
+    if options.start_offset_s < 0:
+        raise ValueError(f"--start-offset must be >= 0 s, got {options.start_offset_s!r}")
+    known = contents.topics()
+    wanted = list(known) if options.topics is None else [t if t.startswith("/") else "/" + t for t in options.topics]
+    missing = [t for t in wanted if t not in known]
+    if missing:
+        raise ValueError(f"topics {missing} are not in the log (it has {sorted(known)})")
+    messages = sorted((m for m in contents.messages if m.topic in wanted), key=lambda m: m.log_time_ns)
+    if not messages:
+        return 0
+    begin = messages[0].log_time_ns + int(round(options.start_offset_s * 1e9))
+    messages = [m for m in messages if m.log_time_ns >= begin]
+    qos = topic_qos(contents)
+    rclpy.init()
+    published = 0
+    try:
+        node = rclpy.create_node("uav_cell_replay")
+        pubs = {t: node.create_publisher(message_class(known[t]), t, qos[t].to_rclpy()) for t in wanted}
+        time.sleep(options.delay_s)
+        while True:
+            wall0 = time.monotonic()
+            for msg in messages:
+                due = wall0 + (msg.log_time_ns - begin) / 1e9 / options.rate
+                pause = due - time.monotonic()
+                if pause > 0:
+                    time.sleep(pause)
+                pubs[msg.topic].publish(msg.data)
+                published += 1
+                if echo:
+                    echo(f"{msg.topic} at {format_time(msg.log_time_ns)}")
+            if not options.loop:
+                break
+        time.sleep(options.hold_s)
+        node.destroy_node()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if rclpy.ok():
+            rclpy.shutdown()
+    return published
+
+
+def write_lines(lines: list[str], out: TextIO) -> None:
+    for line in lines:
+        print(line, file=out)
