@@ -71,6 +71,24 @@ def geodetic_to_map(lat_deg: np.ndarray, lon_deg: np.ndarray, alt_m: float | np.
     return np.column_stack([np.asarray(e), np.asarray(n), np.asarray(u)]).astype(np.float64)
 
 
+def geodetic_to_map_xy(lat_deg: np.ndarray, lon_deg: np.ndarray, origin: GeoOrigin,
+                       up_m: float | np.ndarray = 0.0) -> np.ndarray:
+    """Inverse of the horizontal part of :func:`map_to_geodetic`: the (P, 2) map points, m, whose
+    point ``up_m`` above the tangent plane has latitude/longitude ``lat_deg``/``lon_deg``.
+
+    (A waypoint carries only latitude, longitude and a height above home; the ellipsoidal height
+    of that map point is found by a few fixed-point steps, each ~1e-4 relative closer.)
+    """
+    lat = np.atleast_1d(np.asarray(lat_deg, dtype=np.float64))
+    lon = np.atleast_1d(np.asarray(lon_deg, dtype=np.float64))
+    up = np.broadcast_to(np.asarray(up_m, dtype=np.float64), lat.shape)
+    h = origin.alt_m + up
+    for _ in range(4):
+        e, n, u = pymap3d.geodetic2enu(lat, lon, h, origin.lat_deg, origin.lon_deg, origin.alt_m)
+        h = h + (up - np.asarray(u))
+    return np.column_stack([np.asarray(e), np.asarray(n)]).astype(np.float64)
+
+
 def degrees_to_e7(deg: np.ndarray) -> np.ndarray:
     """Degrees to the int32 ``degrees * 1e7`` of MISSION_ITEM_INT (rounded to nearest)."""
     return np.rint(np.asarray(deg, dtype=np.float64) * 1e7).astype(np.int64)

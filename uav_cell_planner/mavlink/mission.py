@@ -27,7 +27,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from ..core import Plan, Trajectory, sample_times
-from .geodesy import GeoOrigin, degrees_to_e7, e7_to_degrees, geodetic_to_map, map_to_geodetic
+from .geodesy import GeoOrigin, degrees_to_e7, e7_to_degrees, geodetic_to_map_xy, map_to_geodetic
 
 MAV_CMD_NAV_WAYPOINT = mavlink.MAV_CMD_NAV_WAYPOINT
 MAV_CMD_DO_CHANGE_SPEED = mavlink.MAV_CMD_DO_CHANGE_SPEED
@@ -208,7 +208,7 @@ def build_mission(trajectory: Trajectory, origin: GeoOrigin, height_m: float, to
     lat_e7, lon_e7 = degrees_to_e7(lat), degrees_to_e7(lon)
     # Leg lengths between the positions as sent (1e-7 degree grid), so that leg times stay exact
     # even on slow legs where a centimetre of rounding would be a noticeable time.
-    sent_xy = geodetic_to_map(e7_to_degrees(lat_e7), e7_to_degrees(lon_e7), origin.alt_m + height_m, origin)[:, :2]
+    sent_xy = geodetic_to_map_xy(e7_to_degrees(lat_e7), e7_to_degrees(lon_e7), origin, up_m=height_m)
     leg_len = np.hypot(*np.diff(sent_xy, axis=0).T)
     speed = _leg_speeds(leg_len, arrival, hold)
 
@@ -304,8 +304,7 @@ def fly(items: list[MissionItem] | tuple[MissionItem, ...], origin: GeoOrigin, h
             holds.append(item.param1)
     if not seqs:
         raise ValueError("mission has no NAV_WAYPOINT to fly")
-    xyz = geodetic_to_map(e7_to_degrees(lat_e7), e7_to_degrees(lon_e7), origin.alt_m + np.asarray(heights), origin)
-    xy = xyz[:, :2]
+    xy = geodetic_to_map_xy(e7_to_degrees(lat_e7), e7_to_degrees(lon_e7), origin, up_m=np.asarray(heights))
     legs = np.hypot(*np.diff(xy, axis=0).T)
     hold = np.asarray(holds, dtype=np.float64)
     v = np.asarray(speeds, dtype=np.float64)

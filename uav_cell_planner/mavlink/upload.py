@@ -515,3 +515,103 @@ def upload_mission(url: str, items: Sequence[MissionItem], **options: Any) -> Up
         return MissionTransfer(link, items, **options).run()
     finally:
         link.close()
+
+
+class MissionUploader:
+    """Runs uploads off the caller's thread; a newer mission cancels the one in flight.
+
+    Made for a ROS node: :meth:`submit` returns at once, the upload runs on a worker thread
+    and ``callback(job_id, result)`` is called *on that worker thread* when it ends (hand it to
+    your executor if it touches ROS state). A job superseded by a newer :meth:`submit` (running
+    or still waiting) ends ``CANCELLED`` and is reported too, so every job id gets one result.
+
+    :param url: pymavlink connection string (see :func:`upload_mission`).
+    :param callback: called with ``(job_id, UploadResult)`` once per submitted job.
+    :param options: keyword arguments of :class:`MissionTransfer` (not ``cancel``).
+    """
+
+    def __init__(self, url: str, callback: Callable[[int, UploadResult], None], **options: Any) -> None:
+        check_url(url)
+        if "cancel" in options:
+            raise ValueError("MissionUploader manages cancellation itself; do not pass cancel=")
+        self.url = url
+        self.callback = callback
+        self.options = options
+        self._cv = threading.Condition()
+        self._pending: tuple[int, tuple[MissionItem, ...]] | None = None
+        self._running_cancel: threading.Event | None = None
+        self._running_id: int | None = None
+        self._next_id = 1
+        self._closed = False
+        self._thread = threading.Thread(target=self._work, name="mission-uploader", daemon=True)
+        self._thread.start()
+
+    @property
+    def busy(self) -> bool:
+        """True while a job is running or waiting."""
+        with self._cv:
+            return self._pending is not None or self._running_id is not None
+
+    def submit(self, items: Sequence[MissionItem]) -> int:
+        """Queue ``items`` for upload, cancelling any earlier job; returns the new job id."""
+        with self._cv:
+            if self._closed:
+                raise RuntimeError("MissionUploader is closed")
+            job_id = self._next_id
+            self._next_id += 1
+            superseded = self._pending
+            self._pending = (job_id, tuple(items))
+            if self._running_cancel is not None:
+                self._running_cancel.set()
+            self._cv.notify_all()
+        if superseded is not None:
+            self._report(superseded[0], _cancelled(len(superseded[1]), "superseded before it started"))
+        return job_id
+
+    def cancel(self) -> None:
+        """Cancel the running and the waiting job (both are reported ``CANCELLED``)."""
+        with self._cv:
+            superseded, self._pending = self._pending, None
+            if self._running_cancel is not None:
+                self._running_cancel.set()
+        if superseded is not None:
+            self._report(superseded[0], _cancelled(len(superseded[1]), "cancelled before it started"))
+
+    def close(self, timeout_s: float = 5.0) -> None:
+        """Cancel everything and stop the worker thread (waits up to ``timeout_s``)."""
+        self.cancel()
+        with self._cv:
+            self._closed = True
+            self._cv.notify_all()
+        self._thread.join(timeout_s)
+
+    def _work(self) -> None:
+        while True:
+            with self._cv:
+                while self._pending is None and not self._closed:
+                    self._cv.wait()
+                if self._pending is None:
+                    return
+                (job_id, items), self._pending = self._pending, None
+                cancel = threading.Event()
+                self._running_cancel, self._running_id = cancel, job_id
+            try:
+                result = upload_mission(self.url, items, cancel=cancel, **self.options)
+            except Exception as err:  # a bug must not kill the worker silently
+                result = UploadResult(UploadStatus.CONNECTION_ERROR, f"uploader failed: {err!r}", Phase.HEARTBEAT,
+                                      item_count=len(items))
+            with self._cv:
+                self._running_cancel, self._running_id = None, None
+            self._report(job_id, result)
+
+    def _report(self, job_id: int, result: UploadResult) -> None:
+        try:
+            self.callback(job_id, result)
+        except Exception:  # the caller's bug; keep the worker alive
+            import traceback
+
+            traceback.print_exc()
+
+
+def _cancelled(count: int, why: str) -> UploadResult:
+    return UploadResult(UploadStatus.CANCELLED, why, Phase.HEARTBEAT, total_s=0.0, item_count=count)

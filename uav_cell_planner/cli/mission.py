@@ -1,0 +1,108 @@
+"""``uav-cell-mission``: plan a scenario, build its timed MAVLink mission and upload it, verified.
+
+Exit code 0 only when the autopilot accepted the mission and the read-back matched; 1 for a
+named upload failure (reason on stderr); 2 for a user error (bad scenario, URL or option).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from ..core import Planner
+from ..mavlink.geodesy import DEFAULT_ORIGIN, GeoOrigin
+from ..mavlink.mission import mission_from_plan
+from ..mavlink.upload import check_url, upload_mission
+from ..mavlink.wpl import write_wpl
+from .common import add_scenario_arguments, fail, run_cli, scenario_from_args
+
+EXIT_UPLOAD_FAILED = 1
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="uav-cell-mission",
+        description="Plan the UAV trajectory of a scenario, turn it into a timed MAVLink mission "
+        "(waypoints, speeds, holds) and upload it to an autopilot, verified by reading it back.",
+    )
+    add_scenario_arguments(parser)
+    parser.add_argument("--url", required=True,
+                        help="pymavlink connection string, e.g. udpout:127.0.0.1:14550 or tcp:127.0.0.1:5760")
+    o = DEFAULT_ORIGIN
+    parser.add_argument("--origin-lat", type=float, default=o.lat_deg, help=f"map origin latitude, deg (default {o.lat_deg})")
+    parser.add_argument("--origin-lon", type=float, default=o.lon_deg, help=f"map origin longitude, deg (default {o.lon_deg})")
+    parser.add_argument("--origin-alt", type=float, default=o.alt_m, help=f"map origin height, m (default {o.alt_m:g})")
+    parser.add_argument("--tolerance", type=float, default=0.5,
+                        help="max distance of the mission from the plan at any time, m (default 0.5)")
+    parser.add_argument("--no-home-item", action="store_true", help="do not make item 0 a home item (PX4 style)")
+    parser.add_argument("--wpl", metavar="OUT.waypoints", help="also write the mission as a QGC WPL 110 file")
+    parser.add_argument("--timeout", type=float, default=1.5, help="mission protocol timeout, s (default 1.5)")
+    parser.add_argument("--item-timeout", type=float, default=0.25, help="per-item timeout on read-back, s (default 0.25)")
+    parser.add_argument("--retries", type=int, default=5, help="re-sends per message (default 5)")
+    parser.add_argument("--heartbeat-timeout", type=float, default=3.0,
+                        help="how long to wait for the autopilot's heartbeat, s (default 3)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+
+    def body() -> int:
+        try:
+            check_url(args.url)
+            origin = GeoOrigin(args.origin_lat, args.origin_lon, args.origin_alt)
+        except ValueError as err:
+            fail(str(err))
+        scenario = scenario_from_args(args)
+        plan = Planner(scenario.mission, scenario.layout).plan(args.objective, smoothing=args.smoothing)
+        try:
+            built = mission_from_plan(plan, origin, tolerance_m=args.tolerance, home_item=not args.no_home_item)
+        except ValueError as err:
+            fail(str(err))
+        if args.wpl:
+            try:
+                write_wpl(args.wpl, built.items)
+            except OSError as err:
+                fail(f"cannot write {args.wpl}: {err.strerror or err}")
+        try:
+            result = upload_mission(args.url, built.items, timeout_s=args.timeout, item_timeout_s=args.item_timeout,
+                                    retries=args.retries, heartbeat_timeout_s=args.heartbeat_timeout,
+                                    home_item=not args.no_home_item)
+        except ValueError as err:
+            fail(str(err))
+        doc = {"objective": plan.objective, "objective_value": plan.objective_value, "smoothing": plan.smoothing,
+               "items": len(built.items), "waypoints": int(built.nav_seq.size),
+               "speed_changes": len(built.items) - int(built.nav_seq.size) - int(built.home_item),
+               "duration_s": plan.mission.duration, "tolerance_m": built.tolerance_m,
+               "origin": [origin.lat_deg, origin.lon_deg, origin.alt_m], "wpl": args.wpl, "url": args.url,
+               "upload": result.to_dict()}
+        if args.json:
+            json.dump(doc, sys.stdout)
+            sys.stdout.write("\n")
+        else:
+            print(_summary(doc))
+        if not result.ok:
+            fail(f"upload failed: {result.status.value}: {result.message}", EXIT_UPLOAD_FAILED)
+        return 0
+
+    return run_cli(body)
+
+
+def _summary(doc: dict) -> str:
+    up = doc["upload"]
+    lines = [
+        f"objective        {doc['objective']}  J = {doc['objective_value']:.6g} ({doc['smoothing']})",
+        f"mission          {doc['items']} items: {doc['waypoints']} waypoints, {doc['speed_changes']} speed changes, "
+        f"T = {doc['duration_s']:g} s, tolerance {doc['tolerance_m']:g} m",
+        f"upload           {up['status']} to {doc['url']} (sys {up['target'][0]}, comp {up['target'][1]}): {up['message']}",
+        f"timings          upload {up['upload_s']:.3f} s, read-back {up['readback_s']:.3f} s, "
+        f"total {up['total_s']:.3f} s, {up['retries']} retries",
+    ]
+    if doc["wpl"]:
+        lines.append(f"WPL file         {doc['wpl']}")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
