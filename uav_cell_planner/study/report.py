@@ -106,5 +106,12 @@ def summary_markdown(result: SweepResult, findings: Sequence[Finding], wall_s: f
     ]
     for finding in findings:
         lines.append(f"| {finding.claim} | {'yes' if finding.holds else '**no**'} | {finding.evidence} |")
-    lines.append("")
+    lines += [
+        "",
+        "Notes: 'holds' means in every compared (MBS count, T) mean; the per-layout counts show how often it "
+        "holds for a single network. The MBS-count families are independent draws, so their differences mix "
+        "the MBS count with layout variation (standard deviations in `results.csv`). The comparison with the "
+        "paper is qualitative: the shapes and orderings, not its absolute values.",
+        "",
+    ]
     return "\n".join(lines)
