@@ -132,3 +132,17 @@ def test_cli_out_that_is_a_file_is_a_user_error_without_traceback(tmp_path):
                           capture_output=True, text=True, timeout=60)
     assert done.returncode == 2
     assert done.stderr.count("\n") == 1 and "not a directory" in done.stderr and "Traceback" not in done.stderr
+
+
+def test_findings_report_what_does_not_hold(small_result):
+    r = small_result
+    pf, sr, bez = r.methods.index("pf"), r.methods.index("sum_rate"), r.methods.index("pf_bezier")
+    outage, capacity = r.outage.copy(), r.capacity.copy()
+    outage[..., pf] = outage[..., sr] + 0.01  # PF now worse than sum-rate everywhere
+    capacity[..., bez] *= 0.8  # smoothing now costs 20 % of capacity
+    capacity[:, :, -1, :] = capacity[:, :, 0, :] * 0.5  # capacity falls at the largest T
+    broken = type(r)(r.config, r.durations_s, r.methods, capacity, outage)
+    holds = {f.claim: f.holds for f in check_findings(broken)}
+    assert not holds["PF gives the lowest outage"]
+    assert not holds["Bezier-smoothed PF is close to raw PF"]
+    assert not holds["capacity rises with T and saturates"]
