@@ -7,6 +7,9 @@ import numpy as np
 
 from .errors import InfeasibleMissionError
 
+#: The full 3 x 3 action set (hover, 4 axis moves, 4 diagonals), for which the max over the actions is separable.
+_SQUARE = frozenset((dx, dy) for dx in (-1, 0, 1) for dy in (-1, 0, 1))
+
 
 @dataclass(frozen=True)
 class DPSolution:
@@ -34,6 +37,11 @@ def solve(
     ``-inf`` border; the path is read forwards from ``start``. Ties go to the
     first action of ``actions``, so a plan is deterministic.
 
+    Each V_i is stored flat on the grid padded by one ``-inf`` cell on every side
+    (row length ``W = nx + 2``), so that a move ``(dx, dy)`` is the constant offset
+    ``dy * W + dx`` and every step is a few contiguous 1-D ufunc calls; with all
+    9 actions the max over them is separable (over dx, then over dy).
+
     :param reward: (ny, nx) reward C of each grid cell, indexed ``[iy, ix]``.
     :param n_steps: N, number of moves.
     :param start: ``(ix, iy)`` of L_s.
@@ -42,28 +50,47 @@ def solve(
     """
     reward = np.asarray(reward, dtype=np.float64)
     ny, nx = reward.shape
-    n_actions = len(actions)
-    padded = np.full((ny + 2, nx + 2), -np.inf)
-    padded[1 + goal[1], 1 + goal[0]] = reward[goal[1], goal[0]]
-    interior = padded[1:-1, 1:-1]
-    # Views of the padded value array shifted by each action: candidate V_{i+1}(s + a).
-    shifted = [padded[1 + dy:1 + dy + ny, 1 + dx:1 + dx + nx] for dx, dy in actions]
-    candidates = np.empty((n_actions, ny, nx))
-    policy = np.empty((n_steps, ny, nx), dtype=np.int8)
-    best = np.empty((ny, nx))
+    width = nx + 2
+    size = (ny + 2) * width
+    padded_reward = np.full((ny + 2, width), -np.inf)
+    padded_reward[1:-1, 1:-1] = reward
+    padded_reward = padded_reward.ravel()
+    # Cells W+1 .. size-W-2 (first to last interior cell) are written each step; the border stays -inf
+    # (border cells inside that range get reward -inf + finite = -inf).
+    lo, hi = width + 1, size - width - 1
+    values = np.full((n_steps + 1, size), -np.inf)
+    values[n_steps, (goal[1] + 1) * width + goal[0] + 1] = reward[goal[1], goal[0]]
+    offsets = [dy * width + dx for dx, dy in actions]
+    separable = frozenset(actions) == _SQUARE
+    rows = np.empty(size - 2)
+    best = np.empty(hi - lo)
     for i in range(n_steps - 1, -1, -1):
-        for a, view in enumerate(shifted):
-            candidates[a] = view
-        np.argmax(candidates, axis=0, out=policy[i])
-        np.max(candidates, axis=0, out=best)
-        np.add(reward, best, out=interior)
-    optimal_value = float(padded[1 + start[1], 1 + start[0]])
+        nxt = values[i + 1]
+        if separable:
+            # rows[j] = max(nxt[j], nxt[j+1], nxt[j+2]): the E-W neighbourhood of cell j+1.
+            np.maximum(nxt[:-2], nxt[1:-1], out=rows)
+            np.maximum(rows, nxt[2:], out=rows)
+            # best[c - lo] = max(rows[c-1-W], rows[c-1], rows[c-1+W]) for cells c in [lo, hi).
+            np.maximum(rows[:hi - lo], rows[width:width + hi - lo], out=best)
+            np.maximum(best, rows[2 * width:2 * width + hi - lo], out=best)
+        else:
+            best[...] = nxt[lo + offsets[0]:hi + offsets[0]]
+            for off in offsets[1:]:
+                np.maximum(best, nxt[lo + off:hi + off], out=best)
+        np.add(padded_reward[lo:hi], best, out=values[i, lo:hi])
+    here = (start[1] + 1) * width + start[0] + 1
+    optimal_value = float(values[0, here])
     if not np.isfinite(optimal_value):
         raise InfeasibleMissionError(f"goal {list(goal)} is not reachable from start {list(start)} in exactly {n_steps} steps")
     moves = np.asarray(actions, dtype=np.int64)
+    step_offsets = np.asarray(offsets, dtype=np.int64)
+    chosen = np.empty(n_steps, dtype=np.int64)
+    for i in range(n_steps):
+        a = int(values[i + 1].take(here + step_offsets).argmax())  # first best action, as in ``actions`` order
+        chosen[i] = a
+        here += offsets[a]
     cells = np.empty((n_steps + 1, 2), dtype=np.int64)
     cells[0] = start
-    for i in range(n_steps):
-        ix, iy = cells[i]
-        cells[i + 1] = cells[i] + moves[policy[i, iy, ix]]
+    np.cumsum(moves[chosen], axis=0, out=cells[1:])
+    cells[1:] += cells[0]
     return DPSolution(cells=cells, optimal_value=optimal_value)

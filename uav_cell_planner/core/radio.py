@@ -12,8 +12,8 @@ import numpy as np
 from .layout import Layout
 from .mission import Mission
 
-#: Positions per block when rates are computed for many UAV positions (bounds memory to ~tens of MB).
-_BLOCK_ELEMENTS = 1 << 20
+#: Positions per block when rates are computed for many UAV positions (small blocks stay in cache and reuse freed memory).
+_BLOCK_ELEMENTS = 1 << 16
 
 
 def hata_suburban_db(distance_km: np.ndarray | float, f_mhz: float, h_b_m: float, h_m_m: float) -> np.ndarray:
@@ -111,5 +111,5 @@ class RadioModel:
         return np.log2(1.0 + sir) / cell_load
 
     def block_size(self) -> int:
-        """Positions per block so that one (block, K) float array stays near 8 MiB."""
+        """Positions per block so that one (block, K) float array stays near 512 KiB (cache-sized: no page faults per block)."""
         return max(1, _BLOCK_ELEMENTS // max(1, self.n_ues))
