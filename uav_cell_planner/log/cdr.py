@@ -3,11 +3,13 @@
 ``rclpy.serialization.serialize_message`` returns a buffer as long as Fast CDR's size
 *estimate*, which counts alignment for empty 8-byte sequences that is never written: the tail
 holds a few uninitialised bytes (e.g. 8 per ``rcl_interfaces/Parameter``), and strict readers such
-as ``rosbags`` reject the message. :func:`serialize_exact` cuts the buffer to the true XCDR1 size
-(computed from the message's ``SLOT_TYPES``), which is the payload a subscriber receives.
+as ``rosbags`` reject the message; alignment padding is uninitialised too. :func:`serialize_exact`
+cuts the buffer to the true XCDR1 size and zeroes the padding (both computed from the message's
+``SLOT_TYPES``): the payload a subscriber receives from Fast DDS, byte for byte.
 """
 from __future__ import annotations
 
+import threading
 from typing import Any
 
 from rosidl_parser.definition import (
@@ -20,9 +22,15 @@ _SIZES = {
 }
 
 
+_LOCK = threading.Lock()
+_PADS: list[tuple[int, int]] = []  # padding (start, length) found by the last walk (held under _walk)
+
+
 def _align(pos: int, size: int) -> int:
-    size = min(size, 8)
-    return pos + (-pos) % size
+    pad = (-pos) % min(size, 8)
+    if pad:
+        _PADS.append((pos, pad))
+    return pos + pad
 
 
 def _elements(value: Any, item_type: Any, count: int, pos: int) -> int:
@@ -60,15 +68,27 @@ def _message(msg: Any, pos: int) -> int:
     return pos
 
 
+def _walk(msg: Any) -> tuple[int, list[tuple[int, int]]]:
+    with _LOCK:
+        _PADS.clear()
+        size = 4 + _message(msg, 0)
+        return size, [(4 + start, length) for start, length in _PADS]
+
+
 def cdr_size(msg: Any) -> int:
     """Size in bytes of the CDR payload of ``msg``, the 4-byte encapsulation header included."""
-    return 4 + _message(msg, 0)
+    return _walk(msg)[0]
 
 
 def serialize_exact(msg: Any) -> bytes:
-    """``serialize_message(msg)`` without the uninitialised tail (see the module docstring)."""
+    """``serialize_message(msg)`` cut to its true size, alignment padding zeroed: the DDS payload."""
     from rclpy.serialization import serialize_message
 
     data = serialize_message(msg)
-    size = cdr_size(msg)
-    return data[:size] if size <= len(data) else data
+    size, pads = _walk(msg)
+    if size > len(data):  # a type this walk gets wrong: keep rclpy's bytes untouched
+        return data
+    out = bytearray(data[:size])
+    for start, length in pads:
+        out[start:start + length] = bytes(length)
+    return bytes(out)

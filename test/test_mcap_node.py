@@ -1,0 +1,158 @@
+"""The recorder on a real planner node over DDS: layouts byte-identical, --check passes, SIGKILL loses < 1 s,
+and a --publish replay into a fresh planner gives the same Path."""
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseArray
+from mcap_ros2.reader import read_ros2_messages
+from nav_msgs.msg import Path as PathMsg
+from rcl_interfaces.msg import ParameterEvent
+from rclpy.serialization import deserialize_message
+from rosbags.highlevel import AnyReader
+
+from ros_helpers import NodeProcess, Probe, executable, ros_context, ros_domain  # noqa: F401 (fixtures)
+from uav_cell_planner.core import DEFAULT_MISSION, random_layout
+from uav_cell_planner.log import topics as T
+from uav_cell_planner.log.check import check_log
+from uav_cell_planner.log.reader import read_log
+from uav_cell_planner.ros import conversions as conv
+from uav_cell_planner.ros.interfaces import DIAGNOSTICS_QOS, LATCHED_QOS
+
+SCRIPT = Path(__file__).with_name("mcap_planner.py")
+START_S = 1000.5
+TIMEOUT = 20.0
+
+
+@pytest.fixture
+def probe(ros_context):
+    p = Probe(ros_context, "mcap_probe")
+    yield p
+    p.close()
+
+
+class Inputs:
+    """Layout publishers plus raw collectors of what DDS delivers on the layout topics and the paths."""
+
+    def __init__(self, probe: Probe) -> None:
+        node = probe.node
+        self.probe = probe
+        self.pubs = {t: node.create_publisher(PoseArray, t, LATCHED_QOS) for t in (T.UE_LAYOUT, T.MBS_LAYOUT)}
+        self.raw: dict[str, list[bytes]] = {t: [] for t in self.pubs}
+        for topic in self.pubs:
+            node.create_subscription(PoseArray, topic, self.raw[topic].append, LATCHED_QOS, raw=True)
+        self.paths = probe.collect(PathMsg, T.PLANNED_PATH, LATCHED_QOS)
+        self.diagnostics = probe.collect(DiagnosticArray, T.DIAGNOSTICS, DIAGNOSTICS_QOS)
+
+    def publish(self, seed: int, frame_id: str = "map") -> None:
+        layout = random_layout(seed, 4, 40, DEFAULT_MISSION.area)
+        self.pubs[T.MBS_LAYOUT].publish(conv.xy_to_pose_array(layout.mbs_xy, 30.0, frame_id, 0))
+        self.pubs[T.UE_LAYOUT].publish(conv.xy_to_pose_array(layout.ue_xy, 2.0, frame_id, 0))
+
+    def wait(self, condition, what: str) -> None:
+        assert self.probe.spin_until(condition, TIMEOUT), what
+
+
+def _recording_planner(out: Path, log_dir: Path) -> NodeProcess:
+    return NodeProcess([sys.executable, str(SCRIPT), "--ros-args", "-p", f"mcap_path:={out}",
+                        "-p", f"mission_start_time:={START_S}"], log_dir)
+
+
+@pytest.fixture(scope="module")
+def recorded_run(ros_context, tmp_path_factory):
+    """A recorded node run: layout A (before the node starts), a rejected layout, layout B; SIGINT."""
+    tmp = tmp_path_factory.mktemp("node")
+    probe = Probe(ros_context, "mcap_recorder_probe")
+    inputs = Inputs(probe)
+    out = tmp / "run.mcap"
+    try:
+        inputs.publish(1)
+        with _recording_planner(out, tmp) as node:
+            inputs.wait(lambda: len(inputs.paths) >= 1, f"no first plan: {node.output()}")
+            inputs.publish(2, frame_id="odom")  # rejected by the node, still recorded
+            inputs.wait(lambda: len(inputs.raw[T.UE_LAYOUT]) >= 2, "bad layout not seen")
+            probe.spin_for(0.3)
+            inputs.publish(3)
+            inputs.wait(lambda: len(inputs.paths) >= 2, f"no second plan: {node.output()}")
+            probe.spin_for(0.3)
+            assert node.stop(signal.SIGINT) == 0, node.output()
+            output = node.output()
+    finally:
+        raw = {t: list(v) for t, v in inputs.raw.items()}
+        paths = list(inputs.paths)
+        probe.close()
+    return out, raw, paths, output
+
+
+def test_node_log_read_by_rosbags_and_mcap_ros2_with_layouts_byte_identical(recorded_run):
+    out, raw, _, output = recorded_run
+    assert "Traceback" not in output and "recording the flight log to" in output
+    recorded: dict[str, list[bytes]] = {}
+    with AnyReader([out]) as reader:
+        for connection, _, data in reader.messages():
+            reader.deserialize(data, connection.msgtype)
+            recorded.setdefault(connection.topic, []).append(bytes(data))
+    for topic in (T.UE_LAYOUT, T.MBS_LAYOUT):
+        assert recorded[topic] == raw[topic]  # what DDS delivered, byte for byte, including the rejected one
+        assert len(raw[topic]) == 3
+    decoded = [m for m in read_ros2_messages(str(out))]
+    assert len(decoded) == sum(len(v) for v in recorded.values())
+    assert {m.channel.topic for m in decoded} >= {T.UE_LAYOUT, T.PLANNED_PATH, T.DIAGNOSTICS, T.SIR_MAP,
+                                                  T.LAYOUT_MARKERS, T.PARAMETERS, T.PLAN_INPUTS}
+
+
+def test_node_log_passes_check_and_holds_the_published_paths(recorded_run):
+    out, _, paths, _ = recorded_run
+    contents = read_log(out)
+    assert not contents.truncated  # SIGINT closed the file
+    report = check_log(contents)
+    assert report.ok and len(report.plans) == 2, [p.describe() for p in report.plans] + report.problems
+    recorded = [deserialize_message(m.data, PathMsg) for m in contents.on(T.PLANNED_PATH)]
+    assert [conv.path_stamps_ns(p).tolist() for p in recorded] == [conv.path_stamps_ns(p).tolist() for p in paths]
+    assert all(np.array_equal(conv.path_xy(a), conv.path_xy(b)) for a, b in zip(recorded, paths))
+    params = [T.event_values(deserialize_message(m.data, ParameterEvent)) for m in contents.on(T.PARAMETERS)]
+    assert params and params[0]["mission_start_time"] == START_S and params[0]["mcap_path"] == str(out)
+
+
+def test_publish_replay_into_a_fresh_planner_gives_the_same_path(recorded_run, probe, tmp_path):
+    out, _, _, _ = recorded_run
+    contents = read_log(out)
+    last_recorded = deserialize_message(contents.on(T.PLANNED_PATH)[-1].data, PathMsg)
+    paths = probe.collect(PathMsg, T.PLANNED_PATH, LATCHED_QOS)
+    with NodeProcess([executable("planner"), "--ros-args", "-p", f"mission_start_time:={START_S}"], tmp_path) as node:
+        replay = subprocess.run([executable("uav-cell-replay"), str(out), "--publish", "--rate", "4",
+                                 "--topics", T.UE_LAYOUT, T.MBS_LAYOUT, "--delay", "1.0"],
+                                capture_output=True, text=True, timeout=60)
+        assert replay.returncode == 0, replay.stderr
+        assert "published 6 messages" in replay.stdout
+
+        def same() -> bool:
+            return bool(paths) and np.array_equal(conv.path_xy(paths[-1]), conv.path_xy(last_recorded))
+        assert probe.spin_until(same, TIMEOUT), node.output()
+        np.testing.assert_array_equal(conv.path_stamps_ns(paths[-1]), conv.path_stamps_ns(last_recorded))
+        assert node.stop(signal.SIGINT) == 0
+
+
+def test_sigkilled_node_keeps_everything_older_than_one_second(probe, tmp_path):
+    inputs = Inputs(probe)
+    out = tmp_path / "killed.mcap"
+    inputs.publish(5)
+    with _recording_planner(out, tmp_path) as node:
+        inputs.wait(lambda: len(inputs.paths) >= 1, f"no plan: {node.output()}")
+        probe.spin_for(2.2)  # diagnostics heartbeats at 1 Hz
+        killed_ns = time.time_ns()
+        assert node.stop(signal.SIGKILL) == -signal.SIGKILL
+    contents = read_log(out)
+    assert contents.truncated
+    recorded_stamps = {T.from_time(deserialize_message(m.data, DiagnosticArray).header.stamp)
+                       for m in contents.on(T.DIAGNOSTICS)}
+    seen_old = [T.from_time(d.header.stamp) for d in inputs.diagnostics
+                if T.from_time(d.header.stamp) < killed_ns - 1_000_000_000]
+    assert len(seen_old) >= 2
+    assert set(seen_old) <= recorded_stamps
+    assert len(contents.on(T.PLANNED_PATH)) == 1 and check_log(contents).ok
