@@ -15,6 +15,7 @@ from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Path as PathMsg
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
+from rclpy.serialization import deserialize_message, serialize_message
 from std_srvs.srv import Trigger
 
 from ros_helpers import NodeProcess, Probe, executable, ros_context, ros_domain  # noqa: F401 (fixtures)
@@ -22,7 +23,7 @@ from uav_cell_planner.core import DEFAULT_MISSION, Layout, Mission, Planner, ran
 from uav_cell_planner.ros import conversions as conv
 from uav_cell_planner.ros.interfaces import (DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, LATCHED_QOS, MBS_LAYOUT_TOPIC,
                                              PLANNED_PATH_TOPIC, PLANNER_NODE, UE_LAYOUT_TOPIC, WAYPOINT_PATH_TOPIC)
-from uav_cell_planner.ros.planner_node import DIAGNOSTIC_NAME
+from uav_cell_planner.ros.planner_node import DIAGNOSTIC_NAME, PlannerNode
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -217,3 +218,67 @@ def test_infeasible_startup_parameters_exit_2_with_one_line(tmp_path, ros_domain
         assert planner.wait(TIMEOUT) == 2
         lines = planner.output().strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("planner: error: mission infeasible: duration 72 s")
+
+
+EXTENSION_SOURCE = '''
+attached = []
+closed = []
+
+class Handle:
+    def __init__(self, node):
+        self.node = node
+    def close(self):
+        closed.append(self.node.get_name())
+
+def attach(node):
+    attached.append(node)
+    node.declare_parameter("probe_extension_flag", True)
+    return Handle(node)
+'''
+
+
+def test_adapter_seams_see_every_plan_and_every_message(probe, ros_context, tmp_path, monkeypatch):
+    """In-process: what a MAVLink uploader or an MCAP recorder attached to the node receives."""
+    (tmp_path / "probe_extension.py").write_text(EXTENSION_SOURCE)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    import probe_extension
+
+    node = PlannerNode(extensions=["probe_extension:attach"], context=ros_context,
+                       parameter_overrides=[Parameter("mission_start_time", value=START_S)])
+    try:
+        assert probe_extension.attached == [node] and node.get_parameter("probe_extension_flag").value is True
+        probe.executor.add_node(node)
+        events, records = [], []
+        node.plan_listeners.append(lambda event: 1 / 0)  # a broken adapter must not stop the others
+        node.plan_listeners.append(events.append)
+        node.message_hooks.append(records.append)
+        graph = Graph(probe)
+        wire: list[bytes] = []  # what a raw subscriber of the probe receives
+        probe.node.create_subscription(PoseArray, UE_LAYOUT_TOPIC, wire.append, LATCHED_QOS, raw=True)
+        layout = random_layout(21, 4, 40, DEFAULT_MISSION.area)
+        graph.publish(layout)
+        assert probe.spin_until(lambda: events and graph.paths and wire, TIMEOUT)
+        event = events[0]
+        assert event.sequence == 1 and event.mission_start_ns == START_NS and event.frame_id == "map"
+        assert serialize_message(event.path) == serialize_message(graph.paths[0])
+        _, flown = core_flown(DEFAULT_MISSION, layout)
+        np.testing.assert_array_equal(event.trajectory.xy_m, flown.xy_m)
+        assert event.plan.objective_value == pytest.approx(Planner(DEFAULT_MISSION, layout).plan("pf").objective_value)
+
+        inbound = {r.topic: r for r in records if r.inbound}
+        sent_ue = conv.xy_to_pose_array(layout.ue_xy, 2.0, "map", 0)
+        assert set(inbound) == {"/ue_layout", "/mbs_layout"}
+        assert inbound["/ue_layout"].serialized == wire[0]  # the exact bytes received
+        assert inbound["/ue_layout"].message == sent_ue
+        assert inbound["/ue_layout"].type_name == "geometry_msgs/msg/PoseArray"
+        outbound = [r for r in records if not r.inbound]
+        assert {r.topic for r in outbound} >= {"/planned_path", "/waypoint_path", "/diagnostics"}
+        for record in outbound:
+            assert deserialize_message(record.serialized, type(record.message)) == record.message
+
+        ok, message = node.replan()
+        assert ok and len(events) == 2 and events[1].sequence == 2, message
+    finally:
+        probe.executor.remove_node(node)
+        node.destroy_node()
+    assert probe_extension.closed == [PLANNER_NODE]

@@ -1,0 +1,100 @@
+"""Planner parameters: names, defaults, the params file, and validation of changes on a real node."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+from rclpy.parameter import Parameter
+
+from ros_helpers import ros_context, ros_domain  # noqa: F401 (fixtures)
+from uav_cell_planner.core import DEFAULT_MISSION, ScenarioError
+from uav_cell_planner.ros.parameters import PLANNER_PARAMS, PLANNER_SPECS, params_yaml, settings_from_values
+from uav_cell_planner.ros.planner_node import PlannerNode
+
+CONFIG = Path(__file__).resolve().parents[1] / "config" / "planner.yaml"
+
+#: The names issue 3 asks for, in its words.
+ISSUE_NAMES = {"objective", "area", "grid_step", "start", "goal", "duration", "delta", "v_max", "carrier_mhz",
+               "uav_height", "uav_power_dbm", "mbs_height", "mbs_power_dbm", "ue_height", "outage_threshold",
+               "smoothing", "output_period", "frame_id", "mission_start_time"}
+
+
+def test_names_and_defaults_come_from_the_mission():
+    assert ISSUE_NAMES <= set(PLANNER_SPECS)
+    for name, value in DEFAULT_MISSION.to_dict().items():
+        assert PLANNER_SPECS[name].default == value
+    settings = settings_from_values({})
+    assert settings.mission == DEFAULT_MISSION and settings.objective == "pf" and settings.smoothing == "bezier"
+    assert settings.mission_start_ns is None and settings.frame_id == "map"
+
+
+def test_config_file_is_the_generated_one_and_holds_every_default():
+    assert CONFIG.read_text() == params_yaml(), "regenerate: python -m uav_cell_planner.ros.parameters > config/planner.yaml"
+    loaded = yaml.safe_load(CONFIG.read_text())["uav_cell_planner"]["ros__parameters"]
+    assert loaded == {s.name: s.default for s in PLANNER_PARAMS}
+
+
+def test_settings_refuse_an_infeasible_mission_with_the_core_message():
+    with pytest.raises(ScenarioError, match="mission infeasible: duration 72 s"):
+        settings_from_values({"duration": 72.0})
+
+
+@pytest.fixture
+def node(ros_context):
+    n = PlannerNode(extensions=(), context=ros_context)
+    yield n
+    n.destroy_node()
+
+
+def test_descriptors_have_descriptions_and_ranges(node):
+    for spec in PLANNER_PARAMS:
+        assert node.describe_parameter(spec.name).description == spec.description != ""
+    grid = node.describe_parameter("grid_step")
+    assert grid.floating_point_range[0].from_value == 0.0
+    assert "pf" in node.describe_parameter("objective").additional_constraints
+    assert node.describe_parameter("frame_id").read_only
+
+
+def test_changes_are_validated_as_a_whole_and_never_applied_half_way(node):
+    result = node.set_parameters_atomically([Parameter("duration", value=140.0), Parameter("delta", value=7.0)])
+    assert result.successful, result.reason  # valid together ...
+    assert node.settings.mission.n_steps == 20
+    result = node.set_parameters_atomically([Parameter("duration", value=240.0), Parameter("delta", value=7.0)])
+    assert not result.successful and "not a multiple of delta" in result.reason  # ... and not
+    assert node.get_parameter("duration").value == 140.0 and node.settings.mission.duration == 140.0
+    result = node.set_parameters_atomically([Parameter("objective", value="sum_rate"), Parameter("duration", value=56.0)])
+    assert not result.successful and "infeasible" in result.reason
+    assert node.get_parameter("objective").value == "pf", "the valid part of a refused change must not apply"
+
+
+@pytest.mark.parametrize("parameter, fragment", [
+    (Parameter("grid_step", value="abc"), "grid_step must be a number, got 'abc'"),
+    (Parameter("area", value=[0.0, 0.0, 1000.0]), "area must be a list of 4 numbers"),
+    (Parameter("objective", value="max_min"), "objective must be one of pf, sum_rate, p5"),
+    (Parameter("output_period", value=0.0), "output_period must be > 0"),
+    (Parameter("duration", type_=Parameter.Type.NOT_SET), "duration must be a number, got unset"),
+    (Parameter("start", value=[50.0, 0.0]), "start"),
+    (Parameter("frame_id", value="odom"), "read-only"),
+])
+def test_bad_values_are_refused_with_a_reason(node, parameter, fragment):
+    before = node.settings
+    [result] = node.set_parameters([parameter])
+    assert not result.successful and fragment in result.reason
+    assert node.settings is before
+
+
+def test_integers_are_accepted_for_numbers(node):
+    [result] = node.set_parameters([Parameter("duration", value=160)])
+    assert result.successful and node.settings.mission.duration == 160.0
+
+
+def test_parameters_of_adapters_are_left_to_their_own_callbacks(node):
+    node.declare_parameter("mavlink_url", "")
+    [result] = node.set_parameters([Parameter("mavlink_url", value="udpout:127.0.0.1:14550")])
+    assert result.successful
+
+
+def test_invalid_overrides_fail_the_start(ros_context):
+    with pytest.raises(ScenarioError, match="infeasible"):
+        PlannerNode(extensions=(), context=ros_context, parameter_overrides=[Parameter("duration", value=72.0)])
