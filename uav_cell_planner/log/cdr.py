@@ -61,8 +61,48 @@ def _field(value: Any, field_type: Any, pos: int) -> int:
     raise TypeError(f"unsupported field type {field_type!r}")
 
 
+_MISSING = object()
+#: (class, start offset mod 8) -> (size, padding relative to the start) of fixed-size message classes,
+#: None for classes with strings or sequences. A fixed-size message is laid out the same wherever
+#: it starts with the same offset mod 8, so its fields need not be visited again.
+_FIXED: dict[tuple[type, int], Any] = {}
+
+
+def _is_fixed(field_type: Any, default: Any) -> bool:
+    if isinstance(field_type, BasicType):
+        return True
+    if isinstance(field_type, Array):
+        return isinstance(field_type.value_type, BasicType)
+    if isinstance(field_type, NamespacedType):
+        return _fixed_layout(type(default), 0) is not None
+    return False
+
+
+def _fixed_layout(cls: type, mod: int) -> Any:
+    key = (cls, mod)
+    found = _FIXED.get(key, _MISSING)
+    if found is _MISSING:
+        default = cls()
+        fields = list(zip(cls.get_fields_and_field_types(), cls.SLOT_TYPES))
+        found = None
+        if all(_is_fixed(t, getattr(default, n)) for n, t in fields):
+            mark = len(_PADS)
+            end = mod
+            for name, field_type in fields:
+                end = _field(getattr(default, name), field_type, end)
+            found = (end - mod, tuple((start - mod, length) for start, length in _PADS[mark:]))
+            del _PADS[mark:]
+        _FIXED[key] = found
+    return found
+
+
 def _message(msg: Any, pos: int) -> int:
     cls = type(msg)
+    fixed = _fixed_layout(cls, pos % 8)
+    if fixed is not None:
+        size, pads = fixed
+        _PADS.extend((pos + start, length) for start, length in pads)
+        return pos + size
     for name, field_type in zip(cls.get_fields_and_field_types(), cls.SLOT_TYPES):
         pos = _field(getattr(msg, name), field_type, pos)
     return pos
