@@ -143,12 +143,29 @@ def check_log(contents: LogContents) -> CheckReport:
             pending[msg.topic] = msg
         else:
             problems.append(f"second {msg.topic} after plan {current.index} at {format_time(msg.log_time_ns)}")
+    planners: dict[tuple, Planner] = {}
     for check, paths in groups:
-        _check_one(check, paths, layouts)
+        _check_one(check, paths, layouts, planners)
     return CheckReport(plans=plans, problems=problems)
 
 
-def _check_one(check: PlanCheck, paths: dict[str, RecordedMessage], layouts: dict[str, np.ndarray]) -> None:
+#: Mission fields a Planner may change per plan on the same reward tables (as the node does).
+PER_PLAN_FIELDS = ("duration", "delta", "v_max", "start", "goal")
+
+
+def _planner(inputs: PlanInputs, ue: np.ndarray, mbs: np.ndarray, cache: dict[tuple, Planner]) -> Planner:
+    """A Planner for the plan's layout and radio/grid fields, shared by plans that differ only per plan."""
+    fields = tuple((k, tuple(v) if isinstance(v, list) else v)
+                   for k, v in inputs.mission.to_dict().items() if k not in PER_PLAN_FIELDS)
+    key = (inputs.ue_layout_sha256, inputs.mbs_layout_sha256, fields)
+    if key not in cache:
+        cache.clear()  # one set of reward tables at a time
+        cache[key] = Planner(inputs.mission, Layout(mbs_xy=mbs, ue_xy=ue))
+    return cache[key]
+
+
+def _check_one(check: PlanCheck, paths: dict[str, RecordedMessage], layouts: dict[str, np.ndarray],
+               planners: dict[tuple, Planner]) -> None:
     inputs = check.inputs
     if inputs is None:
         check.differences.append("plan inputs unreadable")
@@ -165,8 +182,7 @@ def _check_one(check: PlanCheck, paths: dict[str, RecordedMessage], layouts: dic
         return
     try:
         mission = inputs.mission
-        planner = Planner(mission, Layout(mbs_xy=mbs, ue_xy=ue))
-        plan = planner.plan(inputs.objective, smoothing=inputs.smoothing, mission=mission)
+        plan = _planner(inputs, ue, mbs, planners).plan(inputs.objective, smoothing=inputs.smoothing, mission=mission)
     except (ScenarioError, ValueError) as err:
         check.differences.append(f"re-planning failed: {err}")
         return
