@@ -33,6 +33,7 @@ from __future__ import annotations
 import sys
 import time
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -71,7 +72,10 @@ class PlanEvent:
     :param planner: the planner that made it (radio model, layout, reward tables).
     :param trajectory: the flown trajectory at the published times (what ``planned_path`` holds).
     :param mission_start_ns: ROS time of mission time 0, ns.
+    :param path_cdr: ``planned_path`` as published (serialized); ``path`` is the message.
+    :param waypoint_path_cdr: ``waypoint_path`` as published; ``waypoint_path`` is the message.
     :param waypoints: capacity/outage of the DP waypoints; ``flown``: of the smoothed trajectory.
+    :param node_seconds: wall time in the node from the start of planning until both paths were published, s.
     :param sequence: 1 for the node's first plan, then counting up.
     """
 
@@ -80,12 +84,27 @@ class PlanEvent:
     trajectory: Trajectory
     mission_start_ns: int
     frame_id: str
-    path: Path
-    waypoint_path: Path
+    path_cdr: bytes
+    waypoint_path_cdr: bytes
     waypoints: Evaluation
     flown: Evaluation
     node_seconds: float
     sequence: int
+
+    @cached_property
+    def path(self) -> Path:
+        """The published ``planned_path`` message (deserialized on first use)."""
+        return deserialize_message(self.path_cdr, Path)
+
+    @cached_property
+    def waypoint_path(self) -> Path:
+        """The published ``waypoint_path`` message (deserialized on first use)."""
+        return deserialize_message(self.waypoint_path_cdr, Path)
+
+    @property
+    def pose_count(self) -> int:
+        """Number of poses of ``planned_path``."""
+        return int(self.trajectory.times_s.shape[0])
 
 
 @dataclass(frozen=True, eq=False)
@@ -93,19 +112,27 @@ class MessageRecord:
     """A message the node received or published, for message hooks (e.g. a recorder).
 
     :param topic: fully qualified topic name, e.g. ``/ue_layout``.
-    :param type_name: e.g. ``geometry_msgs/msg/PoseArray``.
-    :param serialized: CDR bytes: exactly as received for inputs, as serialized for outputs.
+    :param msg_type: the message class; ``type_name`` e.g. ``geometry_msgs/msg/PoseArray``.
+    :param serialized: CDR bytes: exactly as received for inputs, exactly as published for outputs.
     :param inbound: True for a received message.
     :param time_ns: node clock when it was handled, ns.
     """
 
     topic: str
-    type_name: str
-    message: Any
+    msg_type: type
     serialized: bytes
     inbound: bool
     time_ns: int
     qos: QoSProfile
+
+    @property
+    def type_name(self) -> str:
+        return type_name(self.msg_type)
+
+    @cached_property
+    def message(self) -> Any:
+        """The message (deserialized on first use)."""
+        return deserialize_message(self.serialized, self.msg_type)
 
 
 def type_name(msg_type: type) -> str:
@@ -164,11 +191,10 @@ class PlannerNode(Node):
         return callback
 
     def _on_layout(self, topic: str, data: bytes) -> None:
-        msg = deserialize_message(data, PoseArray)
-        self._emit(self._layout_subs[topic].topic_name, msg, data, inbound=True, qos=LATCHED_QOS)
+        self._emit(self._layout_subs[topic].topic_name, PoseArray, data, inbound=True, qos=LATCHED_QOS)
         settings = self.settings
         try:
-            xy = conv.layout_xy(msg, settings.frame_id, topic)
+            xy = conv.layout_xy_from_cdr(data, settings.frame_id, topic)
             check_positions_inside(f"{topic}:", xy, settings.mission.area)
         except ScenarioError as err:
             self._fail(f"layout rejected, keeping the last good one: {err}")
@@ -217,21 +243,22 @@ class PlannerNode(Node):
         if start_ns is None:
             start_ns = self.get_clock().now().nanoseconds
         flown = plan.trajectory(sample_times(mission.duration, settings.output_period))
-        path = conv.trajectory_to_path(flown, mission.uav_height, settings.frame_id, start_ns)
-        waypoint_path = conv.trajectory_to_path(plan.waypoint_trajectory(), mission.uav_height,
-                                                settings.frame_id, start_ns)
-        waypoints_eval = planner.evaluate(plan.waypoint_trajectory())
-        flown_eval = planner.evaluate(plan.trajectory())
+        path = conv.trajectory_to_path_cdr(flown, mission.uav_height, settings.frame_id, start_ns)
+        waypoint_path = conv.trajectory_to_path_cdr(plan.waypoint_trajectory(), mission.uav_height,
+                                                    settings.frame_id, start_ns)
         self._publish(self._path_pub, path, LATCHED_QOS)
         self._publish(self._waypoint_pub, waypoint_path, LATCHED_QOS)
+        node_seconds = time.perf_counter() - began
+        waypoints_eval = planner.evaluate(plan.waypoint_trajectory())
+        flown_eval = planner.evaluate(plan.trajectory())
         sequence = 1 if self.last_plan is None else self.last_plan.sequence + 1
         event = PlanEvent(plan=plan, planner=planner, trajectory=flown, mission_start_ns=start_ns,
-                          frame_id=settings.frame_id, path=path, waypoint_path=waypoint_path,
+                          frame_id=settings.frame_id, path_cdr=path, waypoint_path_cdr=waypoint_path,
                           waypoints=waypoints_eval, flown=flown_eval,
-                          node_seconds=time.perf_counter() - began, sequence=sequence)
+                          node_seconds=node_seconds, sequence=sequence)
         self.last_plan = event
         message = (f"plan {sequence}: {plan.objective} J={plan.objective_value:.6g}, capacity "
-                   f"{flown_eval.capacity:.4g} bps/Hz, outage {flown_eval.outage:.3g}, {len(path.poses)} poses "
+                   f"{flown_eval.capacity:.4g} bps/Hz, outage {flown_eval.outage:.3g}, {event.pose_count} poses "
                    f"over {mission.duration:g} s, planned in {plan.plan_seconds * 1e3:.1f} ms")
         self._set_state("OK", "planned", message)
         self.get_logger().info(message)
@@ -273,8 +300,8 @@ class PlannerNode(Node):
             values |= {
                 "node_time_s": last.node_seconds,
                 "mission_start_s": last.mission_start_ns / conv.NS_PER_S,
-                "poses": len(last.path.poses),
-                "waypoints": len(last.waypoint_path.poses),
+                "poses": last.pose_count,
+                "waypoints": last.plan.mission.n_steps + 1,
                 "plans": last.sequence,
             }
         else:
@@ -297,15 +324,21 @@ class PlannerNode(Node):
         self._publish(self._diag_pub, msg, DIAGNOSTICS_QOS)
 
     def _publish(self, publisher: Any, msg: Any, qos: QoSProfile) -> None:
+        """Publish a message object or its serialized bytes, and show it to the message hooks."""
         publisher.publish(msg)
         if self.message_hooks:
-            self._emit(publisher.topic_name, msg, serialize_message(msg), inbound=False, qos=qos)
+            data = msg if isinstance(msg, bytes) else serialize_message(msg)
+            self._emit(publisher.topic_name, publisher.msg_type, data, inbound=False, qos=qos,
+                       message=None if isinstance(msg, bytes) else msg)
 
-    def _emit(self, topic: str, msg: Any, data: bytes, inbound: bool, qos: QoSProfile) -> None:
+    def _emit(self, topic: str, msg_type: type, data: bytes, inbound: bool, qos: QoSProfile,
+              message: Any = None) -> None:
         if not self.message_hooks:
             return
-        record = MessageRecord(topic=topic, type_name=type_name(type(msg)), message=msg, serialized=bytes(data),
-                               inbound=inbound, time_ns=self.get_clock().now().nanoseconds, qos=qos)
+        record = MessageRecord(topic=topic, msg_type=msg_type, serialized=bytes(data), inbound=inbound,
+                               time_ns=self.get_clock().now().nanoseconds, qos=qos)
+        if message is not None:
+            record.__dict__["message"] = message  # the cached_property's value: no round trip
         for hook in list(self.message_hooks):
             try:
                 hook(record)
