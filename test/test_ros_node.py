@@ -282,3 +282,32 @@ def test_adapter_seams_see_every_plan_and_every_message(probe, ros_context, tmp_
         probe.executor.remove_node(node)
         node.destroy_node()
     assert probe_extension.closed == [PLANNER_NODE]
+
+
+def test_reward_tables_are_reused_when_only_the_deadline_or_objective_changes(probe, ros_context):
+    node = PlannerNode(extensions=(), context=ros_context)  # mission start = time of planning
+    try:
+        probe.executor.add_node(node)
+        events = []
+        node.plan_listeners.append(events.append)
+        graph = Graph(probe)
+        before_ns = node.get_clock().now().nanoseconds
+        graph.publish(random_layout(31, 4, 60, DEFAULT_MISSION.area))
+        assert probe.spin_until(lambda: events, TIMEOUT)
+        assert before_ns <= events[0].mission_start_ns <= node.get_clock().now().nanoseconds
+        assert conv.path_stamps_ns(events[0].path)[0] == events[0].mission_start_ns
+
+        changes = [[Parameter("duration", value=160.0)], [Parameter("objective", value="p5")],
+                   [Parameter("uav_height", value=150.0)]]
+        for change in changes:
+            count = len(events)
+            assert node.set_parameters_atomically(change).successful
+            assert probe.spin_until(lambda: len(events) > count, TIMEOUT)
+        first, short, p5, higher = events
+        assert short.planner is first.planner and p5.planner is first.planner  # same tables, only the DP reran
+        assert higher.planner is not first.planner  # the radio changed: a new planner
+        assert short.plan.mission.n_steps == 20 and p5.plan.objective == "p5"
+        assert {p.pose.position.z for p in higher.path.poses} == {150.0}
+    finally:
+        probe.executor.remove_node(node)
+        node.destroy_node()

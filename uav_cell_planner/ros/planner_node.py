@@ -13,8 +13,12 @@ Graph (names in :mod:`uav_cell_planner.ros.interfaces`, parameters in
 It plans when both layouts are known and again after each layout or parameter change; changes
 within ``coalesce_delay`` of each other give one plan. A rejected layout (other frame, NaN/inf,
 outside the area, empty) is dropped with a log line and an ERROR on /diagnostics; the node keeps its
-last good layout and its last plan stays latched. Planning runs on the executor thread (about 3 ms
-for the paper scenario, 0.7 s for 1,000 UEs on a 101 x 101 grid); the core does all the work.
+last good layout and its last plan stays latched. Planning runs on the executor thread (about 2 ms
+for the paper scenario, 0.5 s for 1,000 UEs on a 101 x 101 grid); the core does all the work, and
+the paths are published as CDR bytes written with numpy (:mod:`uav_cell_planner.ros.cdr`), since
+building them as Python message objects would cost more than the planning.
+The Planner (radio model and reward tables) is kept while the layout and the grid/radio parameters
+stay the same, so a change of duration, delta, v_max, start, goal or objective only reruns the DP.
 
 Seams for adapters (attach them through :mod:`uav_cell_planner.ros.extensions`):
 
