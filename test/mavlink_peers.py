@@ -181,12 +181,13 @@ class ArduPilotStyleResponder:
     :param shuffle: request the items in a seeded random order (then ACK when all arrived).
     :param corrupt_seq: on read-back, report this item with its latitude off by 1e-7 degree.
     :param home: (lat_e7, lon_e7, alt_m) the vehicle reports as item 0.
+    :param mute: send heartbeats but ignore every mission message.
     """
 
     def __init__(self, nack: int | None = None, nack_at_seq: int | None = None,
                  nack_result: int = mavlink.MAV_MISSION_ERROR, duplicate: bool = False, shuffle: bool = False,
-                 corrupt_seq: int | None = None, home: tuple[int, int, float] = (-353632620, 1491652370, 584.0),
-                 request_timeout_s: float = 0.25) -> None:
+                 corrupt_seq: int | None = None, home: tuple[int, int, float] = (-353630000, 1491650000, 600.0),
+                 request_timeout_s: float = 0.25, mute: bool = False) -> None:
         self.port = free_port()
         self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{self.port}", source_system=1, source_component=1,
                                                dialect="common")
@@ -194,6 +195,7 @@ class ArduPilotStyleResponder:
         self.nack, self.nack_at_seq, self.nack_result = nack, nack_at_seq, nack_result
         self.duplicate, self.shuffle, self.corrupt_seq, self.home = duplicate, shuffle, corrupt_seq, home
         self.request_timeout_s = request_timeout_s
+        self.mute = mute
         self.stored: list[MissionItem] = []     # what it holds, as ArduPilot would store it
         self.received: list[MissionItem] = []   # what arrived on the last complete upload, untouched
         self.requests_sent: list[int] = []
@@ -227,7 +229,7 @@ class ArduPilotStyleResponder:
             if self._incoming is not None and now >= self._request_deadline:
                 self._send_request()
             msg = self.conn.recv_match(blocking=True, timeout=0.02)
-            if msg is None:
+            if msg is None or self.mute:
                 continue
             kind = msg.get_type()
             if kind == "MISSION_CLEAR_ALL":
@@ -244,6 +246,8 @@ class ArduPilotStyleResponder:
                     self._rng.shuffle(self._order)
                 self._send_request()
             elif kind == "MISSION_ITEM_INT" and self._incoming is not None:
+                if msg.seq in self._incoming or msg.seq >= self._count:
+                    continue  # a duplicate answer to a duplicate request
                 if msg.seq == self.nack_at_seq:
                     self._incoming = None
                     self.conn.mav.mission_ack_send(255, 190, self.nack_result, 0, 0)

@@ -237,7 +237,9 @@ class MissionTransfer:
         self._deadline = 0.0
         self._attempts = 0          # re-sends of the message awaited now
         self._total_retries = 0
-        self._restarts = 0          # uploads restarted because the final ACK never came
+        self._restarts = 0          # uploads restarted because the vehicle went silent
+        # Items sent at least once, over all restarts: the items are the same in every attempt, so a
+        # vehicle finishing an earlier attempt holds our mission too (the read-back checks it).
         self._sent: set[int] = set()
         self._read: list[MissionItem] = []
         self._read_count = -1
@@ -313,6 +315,7 @@ class MissionTransfer:
 
     # ----- phases --------------------------------------------------------------------------
     def _enter(self, phase: Phase, timeout: float) -> None:
+        self.log.append(f"{self.clock() - self._t0:.3f} s: {phase.value}")
         self.phase = phase
         self._attempts = 0
         self._set_deadline(timeout)
@@ -320,7 +323,6 @@ class MissionTransfer:
     def _start_upload(self) -> None:
         if math.isnan(self._t_upload):
             self._t_upload = self.clock()
-        self._sent.clear()
         if not self.items:  # an empty mission is the clear already done (COUNT 0 deadlocks MAVSDK)
             self._t_accepted = self.clock()
             self._start_readback()
@@ -355,9 +357,8 @@ class MissionTransfer:
         if phase is Phase.HEARTBEAT:
             self._finish(UploadStatus.NO_HEARTBEAT,
                          f"no autopilot heartbeat within {self.heartbeat_timeout_s:g} s")
-        if self._attempts >= self.retries:
+        if self._attempts >= self.retries and phase not in (Phase.ITEMS, Phase.ACK):
             what = {Phase.CLEAR: "MISSION_ACK to MISSION_CLEAR_ALL", Phase.COUNT: "a request after MISSION_COUNT",
-                    Phase.ITEMS: "the next MISSION_REQUEST", Phase.ACK: "the final MISSION_ACK",
                     Phase.READBACK_COUNT: "MISSION_COUNT to MISSION_REQUEST_LIST",
                     Phase.READBACK_ITEMS: f"MISSION_ITEM_INT {len(self._read)} on read-back"}[phase]
             self._finish(UploadStatus.TIMEOUT, f"no {what} after {self.retries + 1} tries")
@@ -369,17 +370,16 @@ class MissionTransfer:
         elif phase is Phase.COUNT:
             self._set_deadline(self.timeout_s)
             self._send_count()
-        elif phase is Phase.ITEMS:
-            # The vehicle drives item transfer and re-requests; we only wait longer (as MAVSDK does).
-            self._set_deadline(self.timeout_s)
-        elif phase is Phase.ACK:
-            # Final ACK lost (or the last item): restart the upload; a resent COUNT is always safe.
+        elif phase in (Phase.ITEMS, Phase.ACK):
+            # The vehicle drives the item transfer and re-requests on its own timeout; silence for
+            # timeout_s means it gave up (MAVSDK does after 5 tries on one item) or the final ACK was
+            # lost. Restart the upload: a new MISSION_COUNT is always safe (a busy vehicle ignores it).
             if self._restarts >= self.retries:
-                self._finish(UploadStatus.TIMEOUT, f"no final MISSION_ACK after {self._restarts + 1} uploads")
+                what = "the final MISSION_ACK" if phase is Phase.ACK else "the next MISSION_REQUEST"
+                self._finish(UploadStatus.TIMEOUT, f"no {what} after {self._restarts + 1} uploads")
             self._restarts += 1
-            self.log.append("final MISSION_ACK missing: restarting the upload from MISSION_COUNT")
+            self.log.append(f"vehicle silent in phase {phase.value}: restarting the upload from MISSION_COUNT")
             self._enter(Phase.COUNT, self.timeout_s)
-            self._sent.clear()
             self._send_count()
         elif phase is Phase.READBACK_COUNT:
             self._set_deadline(self.timeout_s)
@@ -428,8 +428,9 @@ class MissionTransfer:
         if seq >= len(self.items):
             self._finish(UploadStatus.PROTOCOL_ERROR,
                          f"vehicle requested item {seq} of a {len(self.items)}-item mission")
-        if self.phase is not Phase.ITEMS:
+        if self.phase is Phase.COUNT:
             self._enter(Phase.ITEMS, self.timeout_s)
+        self.phase = Phase.ITEMS
         self._attempts = 0  # the vehicle is alive and asking
         self._set_deadline(self.timeout_s)
         it = self.items[seq]
@@ -448,7 +449,7 @@ class MissionTransfer:
             self._start_upload()
         elif self.phase in (Phase.COUNT, Phase.ITEMS, Phase.ACK):
             if result == mavlink.MAV_MISSION_ACCEPTED:
-                if self.phase is Phase.COUNT and not self._sent:
+                if self.phase is Phase.COUNT and not self._sent:  # nothing sent yet: cannot be ours
                     self.log.append("ignored a stale MISSION_ACK(ACCEPTED) before any request")
                     return
                 if len(self._sent) < len(self.items):
