@@ -52,9 +52,10 @@ def stop(process: subprocess.Popen, timeout_s: float = 10.0) -> int:
 
 
 def stamp_text(ns: int) -> str:
-    """ROS time ns as seconds and UTC ISO time."""
-    utc = dt.datetime.fromtimestamp(ns / 1e9, dt.timezone.utc).isoformat(timespec="milliseconds")
-    return f"{ns / 1e9:.3f} s ({utc})"
+    """ROS time ns as exact seconds and as UTC ISO time (to the millisecond, truncated)."""
+    sec, nanosec = divmod(int(ns), 10**9)
+    utc = dt.datetime.fromtimestamp(sec, dt.timezone.utc) + dt.timedelta(milliseconds=nanosec // 10**6)
+    return f"{sec}.{nanosec:09d} s ({utc.isoformat(timespec='milliseconds')})"
 
 
 def main(argv: list[str] | None = None) -> int:

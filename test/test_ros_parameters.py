@@ -98,3 +98,11 @@ def test_parameters_of_adapters_are_left_to_their_own_callbacks(node):
 def test_invalid_overrides_fail_the_start(ros_context):
     with pytest.raises(ScenarioError, match="infeasible"):
         PlannerNode(extensions=(), context=ros_context, parameter_overrides=[Parameter("duration", value=72.0)])
+
+
+def test_every_parameter_is_documented_with_its_default():
+    from uav_cell_planner.ros.layout_publisher import LAYOUT_PARAMS
+
+    doc = (Path(__file__).resolve().parents[1] / "doc" / "ros.md").read_text()
+    for spec in PLANNER_PARAMS + LAYOUT_PARAMS:
+        assert f"| `{spec.name}` |" in doc and spec.description in doc, f"doc/ros.md misses parameter {spec.name}"
