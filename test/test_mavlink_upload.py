@@ -229,10 +229,12 @@ def test_bad_url_is_named(url):
 
 def test_uploader_runs_off_thread_and_newer_plans_cancel_older(raw, mavsdk_udp):
     results: dict[int, object] = {}
+    threads: set[str] = set()
     done = threading.Event()
 
     def callback(job_id, result):
         results[job_id] = result
+        threads.add(threading.current_thread().name)
         if len(results) == 3:
             done.set()
 
@@ -248,8 +250,11 @@ def test_uploader_runs_off_thread_and_newer_plans_cancel_older(raw, mavsdk_udp):
         uploader.cancel()
         assert done.wait(2.0)
         assert [results[i].status for i in ids] == [UploadStatus.CANCELLED] * 3
+        assert threads == {"mission-uploader"}  # never on the caller's (executor's) thread
     finally:
         uploader.close()
+    with pytest.raises(ValueError, match="retries"):
+        MissionUploader(mavsdk_udp.url, callback, retries=-1)
 
     got = threading.Event()
     ok = MissionUploader(mavsdk_udp.url, lambda j, r: (results.__setitem__("ok", r), got.set()))

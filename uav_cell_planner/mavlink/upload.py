@@ -206,7 +206,6 @@ class MissionTransfer:
     :param retries: re-sends per awaited answer before giving up (reset on progress).
     :param heartbeat_timeout_s: how long to wait for an autopilot heartbeat, s.
     :param clear_first: send MISSION_CLEAR_ALL before uploading.
-    :param readback: read the mission back and compare it (success requires it when True).
     :param home_item: item 0 is home (read-back compares only its command).
     :param target_system: autopilot sysid to talk to; 0 = the first autopilot heard.
     :param target_component: autopilot compid; 0 = the one of its heartbeat.
@@ -216,7 +215,7 @@ class MissionTransfer:
 
     def __init__(self, link: Any, items: Sequence[MissionItem], *, timeout_s: float = 1.5,
                  item_timeout_s: float = 0.25, retries: int = 5, heartbeat_timeout_s: float = 3.0,
-                 clear_first: bool = True, readback: bool = True, home_item: bool = True,
+                 clear_first: bool = True, home_item: bool = True,
                  target_system: int = 0, target_component: int = 0, cancel: threading.Event | None = None,
                  clock: Callable[[], float] = time.monotonic) -> None:
         for name, value in (("timeout_s", timeout_s), ("item_timeout_s", item_timeout_s),
@@ -229,7 +228,7 @@ class MissionTransfer:
         self.items = tuple(items)
         self.timeout_s, self.item_timeout_s, self.retries = timeout_s, item_timeout_s, retries
         self.heartbeat_timeout_s = heartbeat_timeout_s
-        self.clear_first, self.do_readback, self.home_item = clear_first, readback, home_item
+        self.clear_first, self.home_item = clear_first, home_item
         self.target = (target_system, target_component)
         self.cancel = cancel or threading.Event()
         self.clock = clock
@@ -334,8 +333,6 @@ class MissionTransfer:
         self._send("mission_count", *self.target, len(self.items), mavlink.MAV_MISSION_TYPE_MISSION, 0)
 
     def _start_readback(self) -> None:
-        if not self.do_readback:
-            self._finish(UploadStatus.SUCCESS, "mission accepted (not read back)")
         self._t_readback = self.clock()
         self._read.clear()
         self._read_count = -1
@@ -521,25 +518,28 @@ def upload_mission(url: str, items: Sequence[MissionItem], **options: Any) -> Up
 class MissionUploader:
     """Runs uploads off the caller's thread; a newer mission cancels the one in flight.
 
-    Made for a ROS node: :meth:`submit` returns at once, the upload runs on a worker thread
-    and ``callback(job_id, result)`` is called *on that worker thread* when it ends (hand it to
-    your executor if it touches ROS state). A job superseded by a newer :meth:`submit` (running
-    or still waiting) ends ``CANCELLED`` and is reported too, so every job id gets one result.
+    Made for a ROS node: :meth:`submit` returns at once, the upload runs on a worker thread and
+    ``callback(job_id, result)`` is called *on that worker thread* when it ends (hand it to your
+    executor if it touches ROS state). A job superseded by a newer :meth:`submit` (running or
+    still waiting) ends ``CANCELLED`` and is reported too, so every job id gets exactly one result.
 
     :param url: pymavlink connection string (see :func:`upload_mission`).
     :param callback: called with ``(job_id, UploadResult)`` once per submitted job.
     :param options: keyword arguments of :class:`MissionTransfer` (not ``cancel``).
+    :raises ValueError: a malformed ``url`` or option.
     """
 
     def __init__(self, url: str, callback: Callable[[int, UploadResult], None], **options: Any) -> None:
         check_url(url)
         if "cancel" in options:
             raise ValueError("MissionUploader manages cancellation itself; do not pass cancel=")
+        MissionTransfer(None, (), **options)  # validates the options now, not in the worker
         self.url = url
         self.callback = callback
         self.options = options
         self._cv = threading.Condition()
         self._pending: tuple[int, tuple[MissionItem, ...]] | None = None
+        self._reports: list[tuple[int, UploadResult]] = []
         self._running_cancel: threading.Event | None = None
         self._running_id: int | None = None
         self._next_id = 1
@@ -560,42 +560,55 @@ class MissionUploader:
                 raise RuntimeError("MissionUploader is closed")
             job_id = self._next_id
             self._next_id += 1
-            superseded = self._pending
+            self._drop_pending("superseded by a newer mission before it started")
             self._pending = (job_id, tuple(items))
             if self._running_cancel is not None:
                 self._running_cancel.set()
             self._cv.notify_all()
-        if superseded is not None:
-            self._report(superseded[0], _cancelled(len(superseded[1]), "superseded before it started"))
         return job_id
 
     def cancel(self) -> None:
         """Cancel the running and the waiting job (both are reported ``CANCELLED``)."""
         with self._cv:
-            superseded, self._pending = self._pending, None
+            self._drop_pending("cancelled before it started")
             if self._running_cancel is not None:
                 self._running_cancel.set()
-        if superseded is not None:
-            self._report(superseded[0], _cancelled(len(superseded[1]), "cancelled before it started"))
+            self._cv.notify_all()
 
     def close(self, timeout_s: float = 5.0) -> None:
-        """Cancel everything and stop the worker thread (waits up to ``timeout_s``)."""
-        self.cancel()
+        """Cancel everything, report it, and stop the worker thread (waits up to ``timeout_s``)."""
         with self._cv:
+            self._drop_pending("cancelled: uploader closed")
+            if self._running_cancel is not None:
+                self._running_cancel.set()
             self._closed = True
             self._cv.notify_all()
         self._thread.join(timeout_s)
 
+    def _drop_pending(self, why: str) -> None:
+        if self._pending is not None:
+            job_id, items = self._pending
+            self._reports.append((job_id, UploadResult(UploadStatus.CANCELLED, why, Phase.HEARTBEAT, total_s=0.0,
+                                                       item_count=len(items))))
+            self._pending = None
+
     def _work(self) -> None:
         while True:
             with self._cv:
-                while self._pending is None and not self._closed:
+                while self._pending is None and not self._reports and not self._closed:
                     self._cv.wait()
-                if self._pending is None:
+                reports, self._reports = self._reports, []
+                job, self._pending = self._pending, None
+                if job is None and not reports and self._closed:
                     return
-                (job_id, items), self._pending = self._pending, None
                 cancel = threading.Event()
-                self._running_cancel, self._running_id = cancel, job_id
+                if job is not None:
+                    self._running_cancel, self._running_id = cancel, job[0]
+            for job_id, result in reports:
+                self._report(job_id, result)
+            if job is None:
+                continue
+            job_id, items = job
             try:
                 result = upload_mission(self.url, items, cancel=cancel, **self.options)
             except Exception as err:  # a bug must not kill the worker silently
@@ -612,7 +625,3 @@ class MissionUploader:
             import traceback
 
             traceback.print_exc()
-
-
-def _cancelled(count: int, why: str) -> UploadResult:
-    return UploadResult(UploadStatus.CANCELLED, why, Phase.HEARTBEAT, total_s=0.0, item_count=count)
