@@ -11,7 +11,8 @@ Use in a test module::
             assert proc.stop() == 0
 
 Isolation: each test module gets its own ``ROS_DOMAIN_ID`` in 1..100 (starting from one derived
-from the pid, the first one no other test process on this machine holds, by a lock file) and
+from the pid, the first one that no other test process on this machine holds, by a lock file, and
+that no earlier module of this process used) and
 ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, both in this process (before ``rclpy.init``) and in
 the environment of every :class:`NodeProcess`. Node processes run in their own session and are
 stopped by process group, so nothing is left running after a test, whatever happens.
@@ -22,6 +23,7 @@ import fcntl
 import os
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import tempfile
@@ -38,22 +40,46 @@ from rclpy.signals import SignalHandlerOptions
 
 DOMAIN_IDS = range(1, 101)
 _LOCK_DIR = Path(tempfile.gettempdir()) / "uav_cell_planner_ros_domains"
+#: Domain ids this process has taken, with their locks: held until the process ends and never
+#: handed out twice, so a module never shares a domain with anything an earlier module left behind.
+_TAKEN: dict[int, Any] = {}
 
 
-def allocate_domain_id() -> tuple[int, Any]:
-    """A ROS domain id in 1..100 that no other process using this helper holds, and its lock (keep it open)."""
+def allocate_domain_id() -> int:
+    """A ROS domain id in 1..100 that no other process using this helper holds and this one has not used."""
     _LOCK_DIR.mkdir(exist_ok=True)
     first = os.getpid() % len(DOMAIN_IDS)
     for k in range(len(DOMAIN_IDS)):
         domain = DOMAIN_IDS[(first + k) % len(DOMAIN_IDS)]
+        if domain in _TAKEN or domain_in_use(domain):
+            continue
         handle = open(_LOCK_DIR / f"{domain}.lock", "w")
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
             handle.close()
             continue
-        return domain, handle
-    raise RuntimeError(f"all ROS domain ids {DOMAIN_IDS.start}..{DOMAIN_IDS.stop - 1} are held by other tests")
+        _TAKEN[domain] = handle
+        return domain
+    raise RuntimeError(f"all ROS domain ids {DOMAIN_IDS.start}..{DOMAIN_IDS.stop - 1} are taken")
+
+
+def domain_in_use(domain: int, participants: int = 4) -> bool:
+    """True if a DDS participant of some process already holds domain ``domain`` on this machine.
+
+    Detected by the RTPS unicast discovery ports (7400 + 250 d + 10 + 2 p, spec 9.6.1.1) of the
+    first ``participants`` participant ids: a live participant has its port bound. This catches
+    ROS processes that do not take their domain through this module (a ``ros2 run`` in a shell).
+    """
+    for participant in range(participants):
+        probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            probe.bind(("0.0.0.0", 7410 + 250 * domain + 2 * participant))
+        except OSError:
+            return True
+        finally:
+            probe.close()
+    return False
 
 
 def ros_environment(domain_id: int) -> dict[str, str]:
@@ -67,7 +93,7 @@ def ros_environment(domain_id: int) -> dict[str, str]:
 @pytest.fixture(scope="module")
 def ros_domain() -> Iterator[int]:
     """The module's private ROS domain id, set in os.environ for the module's duration."""
-    domain, lock = allocate_domain_id()
+    domain = allocate_domain_id()
     saved = {k: os.environ.get(k) for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOCALHOST_ONLY")}
     os.environ.pop("ROS_LOCALHOST_ONLY", None)
     os.environ.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
@@ -79,7 +105,6 @@ def ros_domain() -> Iterator[int]:
                 os.environ.pop(key, None)
             else:
                 os.environ[key] = value
-        lock.close()
 
 
 @pytest.fixture(scope="module")
