@@ -1,5 +1,6 @@
 """The recorder on a real planner node over DDS: layouts byte-identical, --check passes, SIGKILL loses < 1 s,
 and a --publish replay into a fresh planner gives the same Path."""
+import os
 import signal
 import subprocess
 import sys
@@ -156,3 +157,19 @@ def test_sigkilled_node_keeps_everything_older_than_one_second(probe, tmp_path):
     assert len(seen_old) >= 2
     assert set(seen_old) <= recorded_stamps
     assert len(contents.on(T.PLANNED_PATH)) == 1 and check_log(contents).ok
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_publish_loop_ends_cleanly_on_a_signal(recorded_run, ros_domain, sig):
+    out, _, _, _ = recorded_run
+    proc = subprocess.Popen([executable("uav-cell-replay"), str(out), "--publish", "--loop", "--rate", "20"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        time.sleep(2.0)
+        os.killpg(proc.pid, sig)
+        stdout, stderr = proc.communicate(timeout=10)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 0 and "Traceback" not in stderr, stderr
+    assert int(stdout.split("published ")[1].split()[0]) > 0

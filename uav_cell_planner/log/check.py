@@ -107,9 +107,9 @@ def _compare(name: str, msg: Any, xy: np.ndarray, z: float, stamps: np.ndarray, 
         out.differences.append(
             f"{name} pose {i} stamp {int(got_stamps[i])} ns, expected {int(stamps[i])} ns ({bad.size} stamps differ)"
         )
-    wrong_frames = [i for i, f in enumerate(frames) if f != frame_id]
-    if wrong_frames:
-        out.differences.append(f"{name} pose {wrong_frames[0]} frame {frames[wrong_frames[0]]!r}, expected {frame_id!r}")
+    wrong = [i for i, f in enumerate(frames) if f != frame_id]
+    if wrong:
+        out.differences.append(f"{name} pose {wrong[0]} frame {frames[wrong[0]]!r}, expected {frame_id!r}")
 
 
 def check_log(contents: LogContents) -> CheckReport:

@@ -120,8 +120,10 @@ class PublishOptions:
 def publish(contents: LogContents, options: PublishOptions,
             echo: Callable[[str], Any] | None = None) -> int:
     """Publish the recorded messages on ROS; returns how many were published (rclpy must be importable)."""
+    import signal
+
     import rclpy
-    from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
 
     if not options.rate > 0:
         raise ValueError(f"--rate must be > 0, got {options.rate!r}")
@@ -138,7 +140,9 @@ def publish(contents: LogContents, options: PublishOptions,
     begin = messages[0].log_time_ns + int(round(options.start_offset_s * 1e9))
     messages = [m for m in messages if m.log_time_ns >= begin]
     qos = topic_qos(contents)
-    rclpy.init()
+    # Our own handlers: SIGINT/SIGTERM end the replay between two messages, not inside rcl.
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    previous = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
     published = 0
     try:
         node = rclpy.create_node("uav_cell_replay")
@@ -159,12 +163,18 @@ def publish(contents: LogContents, options: PublishOptions,
                 break
         time.sleep(options.hold_s)
         node.destroy_node()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+    except KeyboardInterrupt:
+        if echo:
+            echo("interrupted")
     finally:
-        if rclpy.ok():
-            rclpy.shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        rclpy.try_shutdown()
     return published
+
+
+def _interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
 
 
 def write_lines(lines: list[str], out: TextIO) -> None:
