@@ -29,15 +29,19 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--url", required=True,
                         help="pymavlink connection string, e.g. udpout:127.0.0.1:14550 or tcp:127.0.0.1:5760")
     o = DEFAULT_ORIGIN
-    parser.add_argument("--origin-lat", type=float, default=o.lat_deg, help=f"map origin latitude, deg (default {o.lat_deg})")
-    parser.add_argument("--origin-lon", type=float, default=o.lon_deg, help=f"map origin longitude, deg (default {o.lon_deg})")
-    parser.add_argument("--origin-alt", type=float, default=o.alt_m, help=f"map origin height, m (default {o.alt_m:g})")
+    parser.add_argument("--origin-lat", type=float, default=o.lat_deg,
+                        help=f"map origin latitude, deg (default {o.lat_deg}, ArduPilot SITL home)")
+    parser.add_argument("--origin-lon", type=float, default=o.lon_deg,
+                        help=f"map origin longitude, deg (default {o.lon_deg})")
+    parser.add_argument("--origin-alt", type=float, default=o.alt_m,
+                        help=f"map origin WGS-84 height, m (default {o.alt_m:g})")
     parser.add_argument("--tolerance", type=float, default=0.5,
                         help="max distance of the mission from the plan at any time, m (default 0.5)")
     parser.add_argument("--no-home-item", action="store_true", help="do not make item 0 a home item (PX4 style)")
     parser.add_argument("--wpl", metavar="OUT.waypoints", help="also write the mission as a QGC WPL 110 file")
     parser.add_argument("--timeout", type=float, default=1.5, help="mission protocol timeout, s (default 1.5)")
-    parser.add_argument("--item-timeout", type=float, default=0.25, help="per-item timeout on read-back, s (default 0.25)")
+    parser.add_argument("--item-timeout", type=float, default=0.25,
+                        help="per-item timeout on read-back, s (default 0.25)")
     parser.add_argument("--retries", type=int, default=5, help="re-sends per message (default 5)")
     parser.add_argument("--heartbeat-timeout", type=float, default=3.0,
                         help="how long to wait for the autopilot's heartbeat, s (default 3)")
@@ -95,7 +99,8 @@ def _summary(doc: dict) -> str:
         f"objective        {doc['objective']}  J = {doc['objective_value']:.6g} ({doc['smoothing']})",
         f"mission          {doc['items']} items: {doc['waypoints']} waypoints, {doc['speed_changes']} speed changes, "
         f"T = {doc['duration_s']:g} s, tolerance {doc['tolerance_m']:g} m",
-        f"upload           {up['status']} to {doc['url']} (sys {up['target'][0]}, comp {up['target'][1]}): {up['message']}",
+        f"upload           {up['status']} to {doc['url']} (sys {up['target'][0]}, comp {up['target'][1]}): "
+        f"{up['message']}",
         f"timings          upload {up['upload_s']:.3f} s, read-back {up['readback_s']:.3f} s, "
         f"total {up['total_s']:.3f} s, {up['retries']} retries",
     ]

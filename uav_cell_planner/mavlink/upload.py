@@ -309,8 +309,9 @@ class MissionTransfer:
         now = self.clock()
         raise _Finished(UploadResult(
             status=status, message=message, phase=self.phase, mav_result=mav_result,
-            upload_s=self._t_accepted - self._t_upload, readback_s=now - self._t_readback, total_s=now - self._t0, retries=self._total_retries,
-            item_count=len(self.items), target=self.target, readback=tuple(self._read)))
+            upload_s=self._t_accepted - self._t_upload, readback_s=now - self._t_readback, total_s=now - self._t0,
+            retries=self._total_retries, item_count=len(self.items), target=self.target,
+            readback=tuple(self._read)))
 
     # ----- phases --------------------------------------------------------------------------
     def _enter(self, phase: Phase, timeout: float) -> None:
@@ -396,7 +397,9 @@ class MissionTransfer:
     def _on_message(self, msg: Any) -> None:
         kind = msg.get_type()
         if self.phase is Phase.HEARTBEAT:
-            if kind == "HEARTBEAT" and msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID and msg.type != mavlink.MAV_TYPE_GCS:
+            is_autopilot = kind == "HEARTBEAT" and msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID \
+                and msg.type != mavlink.MAV_TYPE_GCS
+            if is_autopilot:
                 sysid, compid = msg.get_srcSystem(), msg.get_srcComponent()
                 if self.target[0] in (0, sysid) and self.target[1] in (0, compid):
                     self.target = (sysid, compid)
