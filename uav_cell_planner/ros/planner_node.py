@@ -243,6 +243,12 @@ class PlannerNode(Node):
             message = f"cannot plan, keeping the last plan: {err}"
             self._fail(message)
             return False, message
+        except MemoryError:
+            grid = mission.grid
+            message = (f"cannot plan, keeping the last plan: out of memory for a {grid.nx} x {grid.ny} grid "
+                       f"and {ue.shape[0]} UEs")
+            self._fail(message)
+            return False, message
         start_ns = settings.mission_start_ns
         if start_ns is None:
             start_ns = self.get_clock().now().nanoseconds
