@@ -22,6 +22,7 @@ from uav_cell_planner.core import DEFAULT_MISSION, random_layout
 from uav_cell_planner.log import topics as T
 from uav_cell_planner.log.check import check_log
 from uav_cell_planner.log.reader import read_log
+from uav_cell_planner.log.replay import summary_lines
 from uav_cell_planner.ros import conversions as conv
 from uav_cell_planner.ros.interfaces import DIAGNOSTICS_QOS, LATCHED_QOS
 
@@ -118,6 +119,22 @@ def test_node_log_passes_check_and_holds_the_published_paths(recorded_run):
     assert all(np.array_equal(conv.path_xy(a), conv.path_xy(b)) for a, b in zip(recorded, paths))
     params = [T.event_values(deserialize_message(m.data, ParameterEvent)) for m in contents.on(T.PARAMETERS)]
     assert params and params[0]["mission_start_time"] == START_S and params[0]["mcap_path"] == str(out)
+    plan_lines = [line for line in summary_lines(contents) if line.strip().startswith("plan ")]
+    assert len(plan_lines) == 2 and all("; diagnostics: J=" in line for line in plan_lines)
+
+
+def test_publish_start_offset_and_rate(recorded_run):
+    out, _, _, _ = recorded_run
+    records = read_log(out).on(T.PLAN_INPUTS)
+    gap_s = (records[1].log_time_ns - records[0].log_time_ns) / 1e9
+    base = [executable("uav-cell-replay"), str(out), "--publish", "--topics", T.PLAN_INPUTS, "--hold", "0"]
+    began = time.monotonic()
+    run = subprocess.run(base + ["--rate", "0.5"], capture_output=True, text=True, timeout=60)
+    elapsed = time.monotonic() - began
+    assert run.returncode == 0 and "published 2 messages" in run.stdout, run.stderr
+    assert elapsed >= gap_s / 0.5  # recorded spacing stretched by 1 / rate
+    run = subprocess.run(base + ["--start-offset", f"{gap_s - 1e-3:.6f}"], capture_output=True, text=True, timeout=60)
+    assert run.returncode == 0 and "published 1 messages" in run.stdout, run.stderr
 
 
 def test_publish_replay_into_a_fresh_planner_gives_the_same_path(recorded_run, probe, tmp_path):

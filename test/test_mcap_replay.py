@@ -99,7 +99,7 @@ def test_summary_lists_topics_and_plans_with_figures(log, capsys):
     ev = planner.evaluate(plan.trajectory())
     assert f"plan 1 at" in out
     line = [ln for ln in out.splitlines() if ln.strip().startswith("plan 1 at")][0]
-    assert f"J={plan.objective_value:.6g}" in line and f"capacity={ev.capacity:.6g} bps/Hz" in line
+    assert f"J={plan.objective_value:.6g}" in line and f"flown capacity={ev.capacity:.6g} bps/Hz" in line
 
 
 def test_user_errors_are_one_line_exit_2(tmp_path):

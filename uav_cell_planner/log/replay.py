@@ -27,19 +27,31 @@ def topic_qos(contents: LogContents) -> dict[str, Qos]:
     return out
 
 
-_DIAG_KEYS = {"j": "J", "objective_value": "J", "capacity": "capacity", "outage": "outage"}
+#: Diagnostic keys shown with a plan (the node's names; matched case-insensitively).
+DIAGNOSTIC_KEYS = ("J", "capacity", "outage", "smooth_capacity", "smooth_outage")
 
 
 def _diagnostic_figures(msg: RecordedMessage) -> dict[str, str]:
-    """J / capacity / outage values found in a DiagnosticArray's key-values (by key name)."""
-    found: dict[str, str] = {}
+    """The :data:`DIAGNOSTIC_KEYS` values of the first status of a DiagnosticArray that has a ``J``."""
+    wanted = {k.lower(): k for k in DIAGNOSTIC_KEYS}
     for status in deserialize(msg).status:
-        for kv in status.values:
-            key = kv.key.strip().lower().replace(" ", "_")
-            for pattern, label in _DIAG_KEYS.items():
-                if key == pattern or (len(pattern) > 1 and key.startswith(pattern)):
-                    found.setdefault(label, kv.value)
-    return found
+        values = {kv.key.strip().lower(): kv.value for kv in status.values}
+        if "j" in values:
+            return {wanted[k]: values[k] for k in wanted if k in values}
+    return {}
+
+
+def _plan_diagnostics(inputs: PlanInputs, candidates: list[RecordedMessage]) -> dict[str, str]:
+    """Figures of the diagnostics that report this plan (same J), if any."""
+    for msg in candidates:
+        figures = _diagnostic_figures(msg)
+        try:
+            j = float(figures.get("J", "nan"))
+        except ValueError:
+            continue
+        if abs(j - inputs.objective_value) <= 1e-9 * max(1.0, abs(j)):
+            return figures
+    return {}
 
 
 def summary_lines(contents: LogContents, name: str = "") -> list[str]:
@@ -73,15 +85,15 @@ def summary_lines(contents: LogContents, name: str = "") -> list[str]:
         except Exception as err:  # a damaged record must not hide the others
             lines.append(f"  plan ? at {format_time(record.log_time_ns)}: unreadable record ({err})")
             continue
+        since = records[i - 1].log_time_ns if i > 0 else -1
         until = records[i + 1].log_time_ns if i + 1 < len(records) else None
-        after = [d for d in diagnostics if d.log_time_ns >= record.log_time_ns
-                 and (until is None or d.log_time_ns < until)]
-        figures = _diagnostic_figures(after[0]) if after else {}
+        window = [d for d in diagnostics if d.log_time_ns > since and (until is None or d.log_time_ns < until)]
+        figures = _plan_diagnostics(inputs, window)
         m = inputs.mission
         lines.append(
             f"  plan {inputs.index} at {format_time(record.log_time_ns)}: {inputs.objective}/{inputs.smoothing}, "
-            f"T={m.duration:g} s, J={inputs.objective_value:.6g}, capacity={inputs.capacity:.6g} bps/Hz, "
-            f"outage={inputs.outage:.4g}"
+            f"T={m.duration:g} s, J={inputs.objective_value:.6g}, flown capacity={inputs.capacity:.6g} bps/Hz, "
+            f"flown outage={inputs.outage:.4g}"
             + (f"; diagnostics: " + ", ".join(f"{k}={v}" for k, v in figures.items()) if figures else "")
         )
     return lines
