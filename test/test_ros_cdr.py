@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Path
 from rclpy.serialization import deserialize_message, serialize_message
 
