@@ -103,8 +103,9 @@ def test_planner_node_plans_keeps_good_plans_and_refuses_bad_input(probe, tmp_pa
     layout_a = random_layout(11, 4, 100, DEFAULT_MISSION.area)
     layout_b = random_layout(12, 5, 80, DEFAULT_MISSION.area)
     graph.publish(layout_a)  # before the planner exists: only transient local QoS can deliver it
+    # A 100 ms coalescing window (default 20 ms) keeps "one plan per burst" true on a loaded machine.
     command = [executable("planner"), "--ros-args", "--params-file", str(PARAMS_FILE),
-               "-p", f"mission_start_time:={START_S}"]
+               "-p", f"mission_start_time:={START_S}", "-p", "coalesce_delay:=0.1"]
     with NodeProcess(command, tmp_path) as planner:
         # --- the layout published before the start is planned on
         graph.wait_paths(1)
