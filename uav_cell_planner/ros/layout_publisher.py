@@ -25,9 +25,11 @@ _AREA = next(s for s in MISSION_PARAMS if s.name == "area")
 
 #: Parameters of the layout publisher.
 LAYOUT_PARAMS: tuple[ParamSpec, ...] = (
-    ParamSpec("seed", 1, "seed of the random layout (numpy default_rng)", "integer", minimum=0),
-    ParamSpec("mbs", 4, "number of macro base stations of the random layout", "integer", minimum=1),
-    ParamSpec("ues", 100, "number of user equipments of the random layout", "integer", minimum=1),
+    ParamSpec("seed", 1, "seed of the random layout (numpy default_rng)", "integer", minimum=0, maximum=2**32 - 1),
+    ParamSpec("mbs", 4, "number of macro base stations of the random layout", "integer", minimum=1,
+              maximum=10_000),
+    ParamSpec("ues", 100, "number of user equipments of the random layout", "integer", minimum=1,
+              maximum=1_000_000),
     ParamSpec("area", _AREA.default, "area of the random layout [x_min, y_min, x_max, y_max], m, map frame",
               "double_array"),
     ParamSpec("scenario", "", "scenario file (YAML/JSON) whose layout to publish instead of a random one; "
