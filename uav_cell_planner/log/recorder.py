@@ -162,6 +162,7 @@ class McapRecorder:
         self._file: Any = None
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
+        self._sync_fd: int | None = None
         #: Path of the open (or last) file.
         self.path: Path | None = None
         #: Why the recorder disabled itself, or ``''``.
@@ -195,6 +196,9 @@ class McapRecorder:
             self._bag, self._file, self.path, self.error = bag, stream, target, ""
             self._stop.clear()
             if self.flush_period_s > 0:
+                # The flush thread fsyncs its own descriptor outside the lock, so that a slow disk
+                # never blocks a writer; it stays valid until close() has joined the thread.
+                self._sync_fd = os.dup(stream.fileno())
                 self._thread = threading.Thread(target=self._flush_loop, name="mcap-flush", daemon=True)
                 self._thread.start()
             atexit.register(self.close)
@@ -206,6 +210,9 @@ class McapRecorder:
         thread, self._thread = self._thread, None
         if thread is not None and thread is not threading.current_thread():
             thread.join(timeout=5.0)
+        sync_fd, self._sync_fd = self._sync_fd, None
+        if sync_fd is not None:
+            os.close(sync_fd)
         with self._lock:
             bag, stream = self._bag, self._file
             self._bag = self._file = None
@@ -317,7 +324,17 @@ class McapRecorder:
             with self._lock:
                 if self._bag is None:
                     return
-                self._guard(lambda: self._flush_locked(fsync=True))
+                pending = self._bag.pending
+                if not (pending and self._guard(lambda: self._flush_locked(fsync=False))):
+                    continue
+            try:
+                os.fsync(self._sync_fd)
+            except (OSError, TypeError) as err:
+                with self._lock:
+                    if self._bag is not None:
+                        self._disable(f"MCAP log {str(self.path)!r} disabled after a write error: {err}; "
+                                      "planning goes on without recording")
+                return
 
     def _guard(self, action: Callable[[], None]) -> bool:
         """Run ``action``; on an I/O error disable the recorder and report once."""
