@@ -182,12 +182,13 @@ class ArduPilotStyleResponder:
     :param corrupt_seq: on read-back, report this item with its latitude off by 1e-7 degree.
     :param home: (lat_e7, lon_e7, alt_m) the vehicle reports as item 0.
     :param mute: send heartbeats but ignore every mission message.
+    :param stall_at_seq: after receiving this item, stop requesting (a vehicle gone quiet mid-transfer).
     """
 
     def __init__(self, nack: int | None = None, nack_at_seq: int | None = None,
                  nack_result: int = mavlink.MAV_MISSION_ERROR, duplicate: bool = False, shuffle: bool = False,
                  corrupt_seq: int | None = None, home: tuple[int, int, float] = (-353630000, 1491650000, 600.0),
-                 request_timeout_s: float = 0.25, mute: bool = False) -> None:
+                 request_timeout_s: float = 0.25, mute: bool = False, stall_at_seq: int | None = None) -> None:
         self.port = free_port()
         self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{self.port}", source_system=1, source_component=1,
                                                dialect="common")
@@ -196,6 +197,8 @@ class ArduPilotStyleResponder:
         self.duplicate, self.shuffle, self.corrupt_seq, self.home = duplicate, shuffle, corrupt_seq, home
         self.request_timeout_s = request_timeout_s
         self.mute = mute
+        self.stall_at_seq = stall_at_seq
+        self.acks_received: list[int] = []       # MISSION_ACK types the GCS sent us
         self.stored: list[MissionItem] = []     # what it holds, as ArduPilot would store it
         self.received: list[MissionItem] = []   # what arrived on the last complete upload, untouched
         self.requests_sent: list[int] = []
@@ -232,7 +235,9 @@ class ArduPilotStyleResponder:
             if msg is None or self.mute:
                 continue
             kind = msg.get_type()
-            if kind == "MISSION_CLEAR_ALL":
+            if kind == "MISSION_ACK":
+                self.acks_received.append(msg.type)
+            elif kind == "MISSION_CLEAR_ALL":
                 self.stored = []
                 self.conn.mav.mission_ack_send(255, 190, mavlink.MAV_MISSION_ACCEPTED, 0, 0)
             elif kind == "MISSION_COUNT":
@@ -256,6 +261,10 @@ class ArduPilotStyleResponder:
                     seq=msg.seq, frame=msg.frame, command=msg.command, current=msg.current,
                     autocontinue=msg.autocontinue, param1=msg.param1, param2=msg.param2, param3=msg.param3,
                     param4=msg.param4, x=msg.x, y=msg.y, z=msg.z)
+                if msg.seq == self.stall_at_seq:
+                    self._request_deadline = math.inf
+                    self._order = []
+                    continue
                 if len(self._incoming) == self._count:
                     self.received = [self._incoming[s] for s in range(self._count)]
                     self.stored = [self._as_stored(it) for it in self.received]

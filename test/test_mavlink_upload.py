@@ -14,8 +14,8 @@ from uav_cell_planner.core import Mission, Planner, Trajectory, random_layout
 from uav_cell_planner.mavlink.geodesy import DEFAULT_ORIGIN
 from uav_cell_planner.mavlink.mission import (MAV_CMD_DO_CHANGE_SPEED, MAV_CMD_NAV_WAYPOINT, MissionItem,
                                               build_mission, mission_from_plan)
-from uav_cell_planner.mavlink.upload import (MissionUploader, UploadStatus, check_url, compare_items,
-                                             upload_mission)
+from uav_cell_planner.mavlink.upload import (MissionTransfer, MissionUploader, Phase, UploadStatus, check_url,
+                                             compare_items, open_link, upload_mission)
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -121,6 +121,28 @@ def test_lossy_link_never_reports_a_false_success(raw, mavsdk_udp):
     assert UploadStatus.SUCCESS in outcomes  # the retries do recover from loss
 
 
+def test_lossy_link_with_legacy_requests(raw):
+    """The same loss against the ArduPilot-style vehicle (legacy MISSION_REQUEST, its own re-requests)."""
+    outcomes = []
+    for seed in (0, 1):
+        vehicle = ArduPilotStyleResponder()
+        relay = LossyUdpRelay(vehicle.port, drop=0.2, seed=seed)
+        try:
+            result = upload_mission(relay.url, raw.items, timeout_s=0.8, item_timeout_s=0.1, heartbeat_timeout_s=6.0)
+            assert relay.counts["up_dropped"] > 0 and relay.counts["down_dropped"] > 0
+            if result.ok:
+                assert same_items(vehicle.received, raw.items), "reported success, vehicle differs"
+            else:
+                assert result.status in FAILURES and result.message
+            outcomes.append(result.status)
+        finally:
+            relay.close()
+            vehicle.close()
+        if result.ok:
+            break  # one recovered upload is the point; a second seed only if the first failed (named)
+    assert UploadStatus.SUCCESS in outcomes, outcomes
+
+
 def test_no_autopilot_is_a_named_timeout_within_bound():
     began = time.monotonic()
     result = upload_mission(f"udpout:127.0.0.1:{free_port()}", [], heartbeat_timeout_s=0.8)
@@ -177,6 +199,33 @@ def test_ardupilot_style_legacy_requests(paper, kwargs):
         if kwargs.get("shuffle"):
             assert vehicle.requests_sent[:len(paper.items)] != sorted(vehicle.requests_sent[:len(paper.items)])
     finally:
+        vehicle.close()
+
+
+def test_cancel_mid_transfer_tells_the_vehicle(raw):
+    vehicle = ArduPilotStyleResponder(stall_at_seq=5)
+    link = open_link(vehicle.url)
+    cancel = threading.Event()
+    transfer = MissionTransfer(link, raw.items, cancel=cancel, timeout_s=5.0)
+    out = []
+    worker = threading.Thread(target=lambda: out.append(transfer.run()))
+    try:
+        worker.start()
+        end = time.monotonic() + 5.0
+        while transfer.phase is not Phase.ITEMS and time.monotonic() < end:
+            time.sleep(0.01)
+        time.sleep(0.2)  # the vehicle has gone quiet after item 5
+        cancel.set()
+        worker.join(1.0)
+        assert out and out[0].status is UploadStatus.CANCELLED and out[0].phase is Phase.ITEMS
+        end = time.monotonic() + 1.0
+        while mavlink.MAV_MISSION_OPERATION_CANCELLED not in vehicle.acks_received and time.monotonic() < end:
+            time.sleep(0.01)
+        assert mavlink.MAV_MISSION_OPERATION_CANCELLED in vehicle.acks_received
+    finally:
+        cancel.set()
+        worker.join(2.0)
+        link.close()
         vehicle.close()
 
 
