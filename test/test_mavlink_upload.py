@@ -102,7 +102,7 @@ def test_hover_hold_reaches_mavsdk(raw, mavsdk_udp):
 def test_lossy_link_never_reports_a_false_success(raw, mavsdk_udp):
     """20 % of the datagrams dropped each way (seeded): success only if MAVSDK really holds our mission."""
     outcomes = []
-    for seed in (1, 2):
+    for seed in (0, 3):
         relay = LossyUdpRelay(mavsdk_udp.port, drop=0.2, seed=seed)
         try:
             mark = mavsdk_udp.mark()
