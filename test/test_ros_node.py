@@ -312,3 +312,29 @@ def test_reward_tables_are_reused_when_only_the_deadline_or_objective_changes(pr
     finally:
         probe.executor.remove_node(node)
         node.destroy_node()
+
+
+def test_waiting_and_failed_plans_report_and_keep_the_latched_plan(probe, ros_context):
+    node = PlannerNode(extensions=(), context=ros_context)
+    try:
+        ok, message = node.replan()
+        assert not ok and message == "waiting for ue_layout and mbs_layout"
+        assert node.diagnostic_status().level == DiagnosticStatus.WARN
+        probe.executor.add_node(node)
+        events = []
+        node.plan_listeners.append(events.append)
+        graph = Graph(probe)
+        graph.publish(random_layout(41, 4, 60, DEFAULT_MISSION.area))
+        assert probe.spin_until(lambda: events and graph.paths, TIMEOUT)
+        # A smaller area is a valid mission, but the layout no longer fits in it: the plan fails.
+        change = [Parameter("area", value=[0.0, 0.0, 500.0, 500.0]), Parameter("goal", value=[500.0, 500.0])]
+        assert node.set_parameters_atomically(change).successful
+        status = graph.wait_status(0, DiagnosticStatus.ERROR, "outside the area")
+        assert "cannot plan, keeping the last plan" in conv.diagnostic_values(status)["last_error"]
+        assert len(events) == 1 and node.last_plan is events[0]
+        late = probe.collect(PathMsg, PLANNED_PATH_TOPIC, LATCHED_QOS)
+        assert probe.spin_until(lambda: late, TIMEOUT)
+        assert late[0] == events[0].path
+    finally:
+        probe.executor.remove_node(node)
+        node.destroy_node()
