@@ -145,9 +145,13 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", choices=[*SCENARIOS, "both"], default="both")
     parser.add_argument("--plans", type=int, default=20, help="measured plans per scenario (default: 20)")
-    parser.add_argument("--domain-id", type=int, default=1 + os.getpid() % 100)
+    parser.add_argument("--domain-id", type=int, default=None, help="default: a free one in 1..100")
     parser.add_argument("--log-dir", type=Path, default=Path("out"), help="planner logs (default: out)")
     args = parser.parse_args(argv)
+    if args.domain_id is None:
+        from uav_cell_planner.ros.domain import free_domain_id
+
+        args.domain_id = free_domain_id()
     args.log_dir.mkdir(parents=True, exist_ok=True)
     os.environ.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     os.environ.pop("ROS_LOCALHOST_ONLY", None)

@@ -65,9 +65,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--mbs", type=int, default=4, help="number of MBSs (default: 4)")
     parser.add_argument("--ues", type=int, default=100, help="number of UEs (default: 100)")
     parser.add_argument("--timeout", type=float, default=60.0, help="wait for the first plan, s (default: 60)")
-    parser.add_argument("--domain-id", type=int, default=1 + os.getpid() % 100,
-                        help="ROS_DOMAIN_ID of the demo graph (default: derived from the pid, 1..100)")
+    parser.add_argument("--domain-id", type=int, default=None,
+                        help="ROS_DOMAIN_ID of the demo graph (default: a free one in 1..100)")
     args = parser.parse_args(argv)
+    if args.domain_id is None:
+        from uav_cell_planner.ros.domain import free_domain_id
+
+        args.domain_id = free_domain_id()
     args.out.mkdir(parents=True, exist_ok=True)
 
     env = dict(os.environ, ROS_DOMAIN_ID=str(args.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",

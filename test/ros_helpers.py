@@ -23,7 +23,6 @@ import fcntl
 import os
 import shutil
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -38,7 +37,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-DOMAIN_IDS = range(1, 101)
+from uav_cell_planner.ros.domain import DOMAIN_IDS, domain_in_use
+
 _LOCK_DIR = Path(tempfile.gettempdir()) / "uav_cell_planner_ros_domains"
 #: Domain ids this process has taken, with their locks: held until the process ends and never
 #: handed out twice, so a module never shares a domain with anything an earlier module left behind.
@@ -62,24 +62,6 @@ def allocate_domain_id() -> int:
         _TAKEN[domain] = handle
         return domain
     raise RuntimeError(f"all ROS domain ids {DOMAIN_IDS.start}..{DOMAIN_IDS.stop - 1} are taken")
-
-
-def domain_in_use(domain: int, participants: int = 4) -> bool:
-    """True if a DDS participant of some process already holds domain ``domain`` on this machine.
-
-    Detected by the RTPS unicast discovery ports (7400 + 250 d + 10 + 2 p, spec 9.6.1.1) of the
-    first ``participants`` participant ids: a live participant has its port bound. This catches
-    ROS processes that do not take their domain through this module (a ``ros2 run`` in a shell).
-    """
-    for participant in range(participants):
-        probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        try:
-            probe.bind(("0.0.0.0", 7410 + 250 * domain + 2 * participant))
-        except OSError:
-            return True
-        finally:
-            probe.close()
-    return False
 
 
 def ros_environment(domain_id: int) -> dict[str, str]:
