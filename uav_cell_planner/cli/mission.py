@@ -93,6 +93,10 @@ def main(argv: list[str] | None = None) -> int:
     return run_cli(body)
 
 
+def _s(seconds: float | None) -> str:
+    return "-" if seconds is None else f"{seconds:.3f} s"
+
+
 def _summary(doc: dict) -> str:
     up = doc["upload"]
     lines = [
@@ -101,8 +105,8 @@ def _summary(doc: dict) -> str:
         f"T = {doc['duration_s']:g} s, tolerance {doc['tolerance_m']:g} m",
         f"upload           {up['status']} to {doc['url']} (sys {up['target'][0]}, comp {up['target'][1]}): "
         f"{up['message']}",
-        f"timings          upload {up['upload_s']:.3f} s, read-back {up['readback_s']:.3f} s, "
-        f"total {up['total_s']:.3f} s, {up['retries']} retries",
+        f"timings          upload {_s(up['upload_s'])}, read-back {_s(up['readback_s'])}, "
+        f"total {_s(up['total_s'])}, {up['retries']} retries",
     ]
     if doc["wpl"]:
         lines.append(f"WPL file         {doc['wpl']}")

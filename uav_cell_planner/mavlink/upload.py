@@ -113,10 +113,13 @@ class UploadResult:
         return self.status is UploadStatus.SUCCESS
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-friendly summary (no items)."""
+        """JSON-friendly summary (no items); times never reached are None."""
+        def sec(v: float) -> float | None:
+            return None if math.isnan(v) else v
+
         return {"status": self.status.value, "message": self.message, "phase": self.phase.value,
-                "mav_result": self.mav_result, "upload_s": self.upload_s, "readback_s": self.readback_s,
-                "total_s": self.total_s, "retries": self.retries, "item_count": self.item_count,
+                "mav_result": self.mav_result, "upload_s": sec(self.upload_s), "readback_s": sec(self.readback_s),
+                "total_s": sec(self.total_s), "retries": self.retries, "item_count": self.item_count,
                 "target": list(self.target)}
 
 
