@@ -80,8 +80,8 @@ def test_item_encoding(planner):
     # The last waypoint is the goal (1000, 1000) m.
     xy = geodetic_to_map_xy(e7_to_degrees([nav[-1].x]), e7_to_degrees([nav[-1].y]), DEFAULT_ORIGIN, 120.0)
     np.testing.assert_allclose(xy[0], [1000.0, 1000.0], atol=0.02)
-    assert not built.home_item or len(mission_from_plan(planner.plan("pf"), DEFAULT_ORIGIN, home_item=False).items) \
-        == len(items) - 1
+    no_home = mission_from_plan(planner.plan("pf"), DEFAULT_ORIGIN, home_item=False).items
+    assert len(no_home) == len(items) - 1 and no_home[0].current == 1 and no_home[0].frame == 6
 
 
 def test_raw_dp_hover_is_a_hold_and_turns_are_the_only_waypoints(planner):
