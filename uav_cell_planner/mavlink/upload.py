@@ -11,9 +11,10 @@ download, 5 retries):
 ``COUNT``          MISSION_COUNT until the first request; resent on timeout.
 ``ITEMS``          answer every MISSION_REQUEST_INT *and* legacy MISSION_REQUEST with
                    MISSION_ITEM_INT, duplicates and out-of-order requests included; the
-                   vehicle drives re-requests, we only count silent timeouts.
-``ACK``            all items sent, waiting for MISSION_ACK. Only MAV_MISSION_ACCEPTED counts;
-                   if the final ACK is lost the whole upload is restarted from COUNT.
+                   vehicle drives re-requests.
+``ACK``            all items sent, waiting for MISSION_ACK. Only MAV_MISSION_ACCEPTED counts.
+                   Silence for ``timeout_s`` in ITEMS or ACK (the vehicle gave up, or the final
+                   ACK was lost) restarts the upload from COUNT, at most ``retries`` times.
 ``READBACK_COUNT`` MISSION_REQUEST_LIST until MISSION_COUNT.
 ``READBACK_ITEMS`` MISSION_REQUEST_INT per item (re-requested after ``item_timeout_s``), then
                    MISSION_ACK(ACCEPTED); the read mission is compared item by item.
