@@ -6,7 +6,6 @@ The Path conversion here is a small local one following the log contract
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
 from geometry_msgs.msg import Pose, PoseArray, PoseStamped
@@ -16,11 +15,6 @@ from rclpy.serialization import serialize_message
 from uav_cell_planner.core import Mission, Planner, random_layout, sample_times
 from uav_cell_planner.log.planner_log import PlannerLog, pose_stamp_ns
 from uav_cell_planner.log.topics import to_time
-
-
-def domain_id() -> int:
-    """A ROS_DOMAIN_ID in 1..100 derived from this process id."""
-    return 1 + os.getpid() % 100
 
 
 def layout_msg(xy: np.ndarray, frame_id: str = "map", stamp_ns: int = 0) -> PoseArray:
