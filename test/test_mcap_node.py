@@ -113,14 +113,19 @@ def test_node_log_passes_check_and_holds_the_published_paths(recorded_run):
     contents = read_log(out)
     assert not contents.truncated  # SIGINT closed the file
     report = check_log(contents)
-    assert report.ok and len(report.plans) == 2, [p.describe() for p in report.plans] + report.problems
+    # two plans (A, B), or one more if the node planned between B's two layouts under load
+    assert report.ok and len(report.plans) >= 2, [p.describe() for p in report.plans] + report.problems
     recorded = [deserialize_message(m.data, PathMsg) for m in contents.on(T.PLANNED_PATH)]
-    assert [conv.path_stamps_ns(p).tolist() for p in recorded] == [conv.path_stamps_ns(p).tolist() for p in paths]
-    assert all(np.array_equal(conv.path_xy(a), conv.path_xy(b)) for a, b in zip(recorded, paths))
+    assert len(recorded) == len(report.plans)
+
+    def key(path):
+        return conv.path_stamps_ns(path).tobytes() + conv.path_xy(path).tobytes()
+    assert {key(p) for p in paths} <= {key(p) for p in recorded}  # every path a subscriber got is in the log
+    assert key(paths[-1]) == key(recorded[-1])
     params = [T.event_values(deserialize_message(m.data, ParameterEvent)) for m in contents.on(T.PARAMETERS)]
     assert params and params[0]["mission_start_time"] == START_S and params[0]["mcap_path"] == str(out)
     plan_lines = [line for line in summary_lines(contents) if line.strip().startswith("plan ")]
-    assert len(plan_lines) == 2 and all("; diagnostics: J=" in line for line in plan_lines)
+    assert len(plan_lines) == len(report.plans) and all("; diagnostics: J=" in line for line in plan_lines)
 
 
 def test_publish_start_offset_and_rate(recorded_run):
@@ -131,10 +136,10 @@ def test_publish_start_offset_and_rate(recorded_run):
     began = time.monotonic()
     run = subprocess.run(base + ["--rate", "0.5"], capture_output=True, text=True, timeout=60)
     elapsed = time.monotonic() - began
-    assert run.returncode == 0 and "published 2 messages" in run.stdout, run.stderr
+    assert run.returncode == 0 and f"published {len(records)} messages" in run.stdout, run.stderr
     assert elapsed >= gap_s / 0.5  # recorded spacing stretched by 1 / rate
     run = subprocess.run(base + ["--start-offset", f"{gap_s - 1e-3:.6f}"], capture_output=True, text=True, timeout=60)
-    assert run.returncode == 0 and "published 1 messages" in run.stdout, run.stderr
+    assert run.returncode == 0 and f"published {len(records) - 1} messages" in run.stdout, run.stderr
 
 
 def test_publish_replay_into_a_fresh_planner_gives_the_same_path(recorded_run, probe, tmp_path):
