@@ -314,3 +314,23 @@ def test_uploader_runs_off_thread_and_newer_plans_cancel_older(raw, mavsdk_udp):
         assert same_items(mavsdk_udp.received_after(mark), raw.items)
     finally:
         ok.close()
+
+
+def test_on_message_observes_the_protocol_exchange(raw, mavsdk_udp):
+    """The observer sees every item we send and the vehicle's ACK; a failing observer never fails the upload."""
+    seen: list[tuple[str, str, dict]] = []
+
+    def observe(direction, fields):
+        seen.append((direction, fields["mavpackettype"], fields))
+        raise RuntimeError("observer bug")
+
+    result = upload_mission(mavsdk_udp.url, raw.items, on_message=observe)
+    assert result.ok, result
+    sent_items = [f for d, k, f in seen if d == "sent" and k == "MISSION_ITEM_INT"]
+    assert sorted({f["seq"] for f in sent_items}) == list(range(len(raw.items)))
+    assert all(f["x"] == raw.items[f["seq"]].x and f["y"] == raw.items[f["seq"]].y for f in sent_items)
+    acks = [f for d, k, f in seen if d == "received" and k == "MISSION_ACK"]
+    assert any(f["type"] == mavlink.MAV_MISSION_ACCEPTED for f in acks)
+    assert ("received", "MISSION_COUNT") in {(d, k) for d, k, _ in seen}  # the read-back's count
+    assert {k for _, k, _ in seen} <= {"MISSION_CLEAR_ALL", "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_REQUEST_INT",
+                                       "MISSION_REQUEST", "MISSION_REQUEST_LIST", "MISSION_ACK"}  # no heartbeats

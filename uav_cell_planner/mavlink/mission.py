@@ -37,6 +37,9 @@ MAV_FRAME_MISSION = mavlink.MAV_FRAME_MISSION
 #: DO_CHANGE_SPEED param1: ground speed.
 SPEED_TYPE_GROUND = 1.0
 
+#: Default simplification tolerance, m: how far the mission may put the UAV from the plan.
+DEFAULT_TOLERANCE_M = 0.5
+
 #: A leg shorter than this (m) is a hover: below the 1e-7 degree (~1 cm) resolution of the positions.
 HOVER_EPS_M = 1e-3
 #: Along-track slack, m: a leg keeps the speed in force (no DO_CHANGE_SPEED) while that puts the
@@ -178,8 +181,8 @@ def _leg_speeds(leg_len_m: np.ndarray, arrival_s: np.ndarray, hold_s: np.ndarray
     return speeds
 
 
-def build_mission(trajectory: Trajectory, origin: GeoOrigin, height_m: float, tolerance_m: float = 0.5,
-                  home_item: bool = True) -> BuiltMission:
+def build_mission(trajectory: Trajectory, origin: GeoOrigin, height_m: float,
+                  tolerance_m: float = DEFAULT_TOLERANCE_M, home_item: bool = True) -> BuiltMission:
     """The mission that flies ``trajectory`` (map frame, times from mission start) at ``height_m``.
 
     :param trajectory: planned positions against time; the UAV is at ``xy_m[0]`` at ``times_s[0]``.
@@ -234,8 +237,8 @@ def build_mission(trajectory: Trajectory, origin: GeoOrigin, height_m: float, to
                         tolerance_m=float(tolerance_m))
 
 
-def mission_from_plan(plan: Plan, origin: GeoOrigin, tolerance_m: float = 0.5, home_item: bool = True,
-                      sample_period_s: float = 0.5) -> BuiltMission:
+def mission_from_plan(plan: Plan, origin: GeoOrigin, tolerance_m: float = DEFAULT_TOLERANCE_M,
+                      home_item: bool = True, sample_period_s: float = 0.5) -> BuiltMission:
     """The mission of a core :class:`Plan`: its flown trajectory at ``mission.uav_height``.
 
     A Bezier-smoothed plan is sampled every ``sample_period_s`` (s) and simplified to

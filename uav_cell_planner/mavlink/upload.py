@@ -43,6 +43,9 @@ _FRAME_CLASS = {
     mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT: 3, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: 3,
     mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT: 10, mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT: 10,
 }
+#: Messages of the mission protocol a vehicle sends us (others, e.g. MISSION_CURRENT, are telemetry).
+_PROTOCOL_KINDS = frozenset({"MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK", "MISSION_COUNT",
+                             "MISSION_ITEM_INT"})
 _MISSION_RESULT_NAMES = {v: e.name for v, e in mavlink.enums["MAV_MISSION_RESULT"].items()}
 
 #: Our MAVLink identity: a ground station (sysid 255, MAV_COMP_ID_MISSIONPLANNER).
@@ -50,6 +53,17 @@ GCS_SYSTEM_ID = 255
 GCS_COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER
 
 URL_PREFIXES = ("udpin:", "udpout:", "udp:", "udpbcast:", "tcp:", "tcpin:")
+
+#: Protocol defaults (MAVLink mission protocol): per-operation timeout, s; read-back per-item
+#: timeout, s; re-sends per awaited answer; how long to wait for an autopilot heartbeat, s.
+DEFAULT_TIMEOUT_S = 1.5
+DEFAULT_ITEM_TIMEOUT_S = 0.25
+DEFAULT_RETRIES = 5
+DEFAULT_HEARTBEAT_TIMEOUT_S = 3.0
+
+#: ``on_message(direction, fields)`` observer of a transfer: ``direction`` is ``"sent"`` or
+#: ``"received"``, ``fields`` the message as ``pymavlink`` ``to_dict()`` (``mavpackettype`` = kind).
+MessageObserver = Callable[[str, dict], None]
 
 
 class UploadStatus(str, enum.Enum):
@@ -215,13 +229,17 @@ class MissionTransfer:
     :param target_component: autopilot compid; 0 = the one of its heartbeat.
     :param cancel: set it to cancel the transfer (it then ends CANCELLED, telling the vehicle).
     :param clock: monotonic clock, s (for tests).
+    :param on_message: observer of every mission-protocol message sent (heartbeats excluded) and
+        every one received from the target, called on the transfer's thread; its errors are
+        logged in :attr:`log` and never end the transfer.
     """
 
-    def __init__(self, link: Any, items: Sequence[MissionItem], *, timeout_s: float = 1.5,
-                 item_timeout_s: float = 0.25, retries: int = 5, heartbeat_timeout_s: float = 3.0,
+    def __init__(self, link: Any, items: Sequence[MissionItem], *, timeout_s: float = DEFAULT_TIMEOUT_S,
+                 item_timeout_s: float = DEFAULT_ITEM_TIMEOUT_S, retries: int = DEFAULT_RETRIES,
+                 heartbeat_timeout_s: float = DEFAULT_HEARTBEAT_TIMEOUT_S,
                  clear_first: bool = True, home_item: bool = True,
                  target_system: int = 0, target_component: int = 0, cancel: threading.Event | None = None,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic, on_message: MessageObserver | None = None) -> None:
         for name, value in (("timeout_s", timeout_s), ("item_timeout_s", item_timeout_s),
                             ("heartbeat_timeout_s", heartbeat_timeout_s)):
             if not (value > 0 and math.isfinite(value)):
@@ -236,6 +254,7 @@ class MissionTransfer:
         self.target = (target_system, target_component)
         self.cancel = cancel or threading.Event()
         self.clock = clock
+        self.on_message = on_message
         self.phase = Phase.HEARTBEAT
         self._deadline = 0.0
         self._attempts = 0          # re-sends of the message awaited now
@@ -297,10 +316,22 @@ class MissionTransfer:
 
     def _send(self, name: str, *args: Any) -> None:
         try:
-            getattr(self.link.mav, name + "_send")(*args)
+            msg = getattr(self.link.mav, name + "_encode")(*args)
+            self.link.mav.send(msg)
         except OSError as err:
             if self.phase is not Phase.HEARTBEAT:
                 self._finish(UploadStatus.CONNECTION_ERROR, f"link write failed ({name}): {err}")
+            return
+        if name != "heartbeat":
+            self._observe("sent", msg)
+
+    def _observe(self, direction: str, msg: Any) -> None:
+        if self.on_message is None:
+            return
+        try:
+            self.on_message(direction, msg.to_dict())
+        except Exception as err:  # an observer's bug must not end the transfer
+            self.log.append(f"on_message observer failed: {err!r}")
 
     def _send_heartbeat(self, now: float) -> None:
         self._send("heartbeat", mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE)
@@ -335,7 +366,7 @@ class MissionTransfer:
         self._send_count()
 
     def _send_count(self) -> None:
-        self._send("mission_count", *self.target, len(self.items), mavlink.MAV_MISSION_TYPE_MISSION, 0)
+        self._send("mission_count", *self.target, len(self.items), mavlink.MAV_MISSION_TYPE_MISSION)
 
     def _start_readback(self) -> None:
         self._t_readback = self.clock()
@@ -350,7 +381,7 @@ class MissionTransfer:
     def _cancel(self) -> None:
         if self.phase in (Phase.COUNT, Phase.ITEMS, Phase.ACK, Phase.READBACK_ITEMS):
             self._send("mission_ack", *self.target, mavlink.MAV_MISSION_OPERATION_CANCELLED,
-                       mavlink.MAV_MISSION_TYPE_MISSION, 0)
+                       mavlink.MAV_MISSION_TYPE_MISSION)
         self._finish(UploadStatus.CANCELLED, f"cancelled by the caller in phase {self.phase.value}")
 
     # ----- events --------------------------------------------------------------------------
@@ -415,6 +446,8 @@ class MissionTransfer:
             return
         if not self._from_target(msg):
             return
+        if kind in _PROTOCOL_KINDS:
+            self._observe("received", msg)
         if kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
             self._on_request(msg)
         elif kind == "MISSION_ACK":
@@ -487,7 +520,7 @@ class MissionTransfer:
             return  # a late duplicate; the timeout re-requests what we still need
         self._read.append(_item_from_msg(msg))
         if len(self._read) == self._read_count:
-            self._send("mission_ack", *self.target, mavlink.MAV_MISSION_ACCEPTED, mavlink.MAV_MISSION_TYPE_MISSION, 0)
+            self._send("mission_ack", *self.target, mavlink.MAV_MISSION_ACCEPTED, mavlink.MAV_MISSION_TYPE_MISSION)
             self._complete_readback()
         self._attempts = 0
         self._set_deadline(self.item_timeout_s)
