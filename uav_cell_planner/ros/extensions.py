@@ -19,7 +19,10 @@ import importlib
 from typing import Any, Sequence
 
 #: Extensions attached to every ``planner`` node, in order.
-EXTENSIONS: tuple[str, ...] = ()
+EXTENSIONS: tuple[str, ...] = (
+    "uav_cell_planner.log.node_recorder:attach",  # first: it sets node.mcap_log for the uploader
+    "uav_cell_planner.mavlink.node_uploader:attach",
+)
 
 
 def load_extensions(node: Any, names: Sequence[str]) -> list[Any]:
