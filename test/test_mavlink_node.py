@@ -1,0 +1,209 @@
+"""The MAVLink adapter in a real planner node (subprocess, DDS) against MAVSDK's autopilot (subprocess):
+verified uploads of the core's mission on every plan, the WPL file and the MCAP records, on_service mode,
+parameter validation, and no autopilot (a named failure, planning goes on)."""
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseArray
+from mcap_ros2.reader import read_ros2_messages
+from nav_msgs.msg import Path as PathMsg
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from std_srvs.srv import Trigger
+
+from mavlink_peers import MavsdkAutopilot, free_port, same_items
+from ros_helpers import NodeProcess, Probe, executable, ros_context, ros_domain  # noqa: F401 (fixtures)
+from uav_cell_planner.core import DEFAULT_MISSION, Layout, Planner, random_layout
+from uav_cell_planner.log import topics as T
+from uav_cell_planner.mavlink.geodesy import DEFAULT_ORIGIN
+from uav_cell_planner.mavlink.mission import mission_from_plan
+from uav_cell_planner.mavlink.node_uploader import DIAGNOSTIC_NAME, WPL_SUFFIX
+from uav_cell_planner.mavlink.wpl import read_wpl
+from uav_cell_planner.ros import conversions as conv
+from uav_cell_planner.ros.interfaces import DIAGNOSTICS_QOS, LATCHED_QOS, MBS_LAYOUT_TOPIC, PLANNER_NODE, UE_LAYOUT_TOPIC
+
+pytestmark = pytest.mark.timeout(120)
+
+TIMEOUT = 20.0
+MBS_XY = random_layout(1, 4, 40, DEFAULT_MISSION.area).mbs_xy  # fixed: a new layout only changes the UEs
+
+
+def layout(seed: int) -> Layout:
+    return Layout(mbs_xy=MBS_XY, ue_xy=random_layout(seed, 4, 40, DEFAULT_MISSION.area).ue_xy)
+
+
+def core_items(seed: int) -> tuple:
+    """The mission the core and the MAVLink library make for layout ``seed`` with the node's defaults."""
+    plan = Planner(DEFAULT_MISSION, layout(seed)).plan("pf", smoothing="bezier")
+    return mission_from_plan(plan, DEFAULT_ORIGIN).items
+
+
+class Graph:
+    """Layout publishers (latched) and collectors of the paths and of the adapter's diagnostics."""
+
+    def __init__(self, probe: Probe) -> None:
+        self.probe = probe
+        node = probe.node
+        self.pubs = {t: node.create_publisher(PoseArray, t, LATCHED_QOS) for t in (UE_LAYOUT_TOPIC, MBS_LAYOUT_TOPIC)}
+        self.paths = probe.collect(PathMsg, "planned_path", LATCHED_QOS)
+        self.statuses: list[tuple[float, object]] = []
+        node.create_subscription(DiagnosticArray, T.DIAGNOSTICS, self._on_diagnostics, DIAGNOSTICS_QOS)
+        self.upload = node.create_client(Trigger, f"/{PLANNER_NODE}/upload_mission")
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name == DIAGNOSTIC_NAME:
+                self.statuses.append((time.monotonic(), status))
+
+    def publish(self, seed: int, mbs: bool = True) -> None:
+        lay = layout(seed)
+        if mbs:
+            self.pubs[MBS_LAYOUT_TOPIC].publish(conv.xy_to_pose_array(lay.mbs_xy, 30.0, "map", 0))
+        self.pubs[UE_LAYOUT_TOPIC].publish(conv.xy_to_pose_array(lay.ue_xy, 2.0, "map", 0))
+
+    def status(self, state: str, plan: int | None = None):
+        """The first diagnostic status in ``state`` (for plan ``plan``), with its arrival time."""
+        for t, s in self.statuses:
+            values = conv.diagnostic_values(s)
+            if values["status"] == state and (plan is None or values["plan"] == str(plan)):
+                return t, s, values
+        return None
+
+    def wait_status(self, state: str, plan: int | None, node: NodeProcess, timeout: float = TIMEOUT):
+        assert self.probe.spin_until(lambda: self.status(state, plan) is not None, timeout), \
+            f"no {state} status for plan {plan}: {[conv.diagnostic_values(s) for _, s in self.statuses[-3:]]}\n" \
+            f"{node.output()}"
+        return self.status(state, plan)
+
+
+@pytest.fixture(scope="module")
+def peer():
+    p = MavsdkAutopilot("udp")
+    yield p
+    p.stop()
+
+
+@pytest.fixture(scope="module")
+def graph(ros_context):
+    probe = Probe(ros_context, "mavlink_node_probe")
+    yield Graph(probe)
+    probe.close()
+
+
+@pytest.fixture(scope="module")
+def on_plan_run(graph, peer, tmp_path_factory):
+    """A recording node in on_plan mode: layout 1 (published before it starts), then layout 2; SIGINT."""
+    tmp = tmp_path_factory.mktemp("on_plan")
+    mcap = tmp / "run.mcap"
+    graph.publish(1)
+    marks = [peer.mark()]
+    with NodeProcess([executable("planner"), "--ros-args", "-p", f"mavlink_url:={peer.url}",
+                      "-p", f"mcap_path:={mcap}"], tmp) as node:
+        first = graph.wait_status("verified", 1, node)
+        received = [peer.received_after(marks[0])]
+        marks.append(peer.mark())
+        graph.publish(2, mbs=False)
+        assert graph.probe.spin_until(lambda: len(graph.paths) >= 2, TIMEOUT), node.output()
+        second = graph.wait_status("verified", 2, node)
+        received.append(peer.received_after(marks[1]))
+        code = node.stop()
+    return {"mcap": mcap, "statuses": [first, second], "received": received, "code": code,
+            "output": node.output(), "paths": len(graph.paths)}
+
+
+def test_every_plan_is_uploaded_and_verified_as_the_core_plans_it(on_plan_run):
+    run = on_plan_run
+    assert run["code"] == 0, run["output"]
+    for seed, (_, status, values), got in zip((1, 2), run["statuses"], run["received"]):
+        expected = core_items(seed)
+        assert got is not None and same_items(got, expected), f"MAVSDK holds another mission for layout {seed}"
+        assert status.level == b"\x00" and "verified" in status.message
+        assert values["result"] == "SUCCESS" and values["items"] == str(len(expected)) and values["reason"] == ""
+        assert float(values["upload_s"]) < 2.0 and float(values["readback_s"]) < 2.0 and int(values["retries"]) >= 0
+    assert run["paths"] == 2  # one plan per layout, so one upload each
+
+
+def test_wpl_file_next_to_the_log_is_the_last_mission(on_plan_run):
+    wpl = on_plan_run["mcap"].with_name("run" + WPL_SUFFIX)
+    assert same_items(read_wpl(wpl), core_items(2))
+    assert not list(wpl.parent.glob("*.tmp"))
+
+
+def test_mcap_log_holds_the_items_sent_and_the_acks_received(on_plan_run):
+    records: dict[str, list[dict]] = {}
+    for m in read_ros2_messages(str(on_plan_run["mcap"]), topics=[T.MAVLINK_MISSION]):
+        for status in m.ros_msg.status:
+            records.setdefault(status.name, []).append(conv.diagnostic_values(status))
+    sent = {(int(v["seq"]), int(v["x"]), int(v["y"])) for v in records["mavlink/sent/MISSION_ITEM_INT"]}
+    for seed in (1, 2):
+        assert {(it.seq, it.x, it.y) for it in core_items(seed)} <= sent
+    assert any(v["type"] == "0" for v in records["mavlink/received/MISSION_ACK"])  # MAV_MISSION_ACCEPTED
+    assert [v["status"] for v in records["mavlink/received/UPLOAD_RESULT"]] == ["SUCCESS", "SUCCESS"]
+    assert len(records["mavlink/sent/MISSION_COUNT"]) >= 2 and "mavlink/sent/MISSION_CLEAR_ALL" in records
+
+
+def test_on_service_mode_then_no_autopilot(graph, peer, on_plan_run, tmp_path):
+    """on_service: nothing goes out until ~/upload_mission, which answers with the verified result. Then the
+    URL is pointed at a port without an autopilot: a named failure within the heartbeat bound, planning goes on."""
+    env_log = tmp_path / "ros_log"
+    import os
+
+    env = dict(os.environ, ROS_LOG_DIR=str(env_log), PYTHONUNBUFFERED="1")
+    with NodeProcess([executable("planner"), "--ros-args", "-p", f"mavlink_url:={peer.url}",
+                      "-p", "mavlink_upload:=on_service", "-p", "mcap_path:=\"\""], tmp_path, env=env) as node:
+        graph.statuses.clear()
+        paths_before = len(graph.paths)
+        mark = peer.mark()
+        assert graph.probe.spin_until(lambda: len(graph.paths) > paths_before, TIMEOUT), node.output()
+        graph.wait_status("idle", None, node)
+        graph.probe.spin_for(1.0)
+        assert not [e for e in peer.events[mark:] if e["event"] in ("mission", "clear_all")], "uploaded unasked"
+        assert graph.status("uploading", None) is None
+
+        # the service uploads the last plan and answers with the result
+        assert graph.upload.wait_for_service(TIMEOUT)
+        response = graph.probe.result(graph.upload.call_async(Trigger.Request()), TIMEOUT)
+        assert response.success and "verified" in response.message, response.message
+        assert same_items(peer.received_after(mark), core_items(2))
+        wpl = list((env_log / "uav_cell_planner").glob("*" + WPL_SUFFIX))  # next to where the log would be
+        assert len(wpl) == 1 and same_items(read_wpl(wpl[0]), core_items(2))
+
+        # parameters are validated as a whole, refused with the reason
+        params = AsyncParameterClient(graph.probe.node, PLANNER_NODE)
+        assert params.wait_for_services(TIMEOUT)
+        for bad, words in (([Parameter("mavlink_url", value="serial:/dev/ttyUSB0")], "udpout:HOST:PORT"),
+                           ([Parameter("origin_lat", value=91.0)], "origin_lat"),
+                           ([Parameter("mavlink_upload", value="always")], "on_plan"),
+                           ([Parameter("mavlink_retries", value=1.5)], "integer")):
+            refused = graph.probe.result(params.set_parameters_atomically(bad), TIMEOUT).result
+            assert not refused.successful and words in refused.reason, refused.reason
+
+        # no autopilot at the address: NO_HEARTBEAT within the configured bound, planning goes on
+        dead = f"udpout:127.0.0.1:{free_port()}"
+        accepted = graph.probe.result(params.set_parameters_atomically(
+            [Parameter("mavlink_url", value=dead), Parameter("mavlink_upload", value="on_plan"),
+             Parameter("mavlink_heartbeat_timeout", value=1.0)]), TIMEOUT).result
+        assert accepted.successful, accepted.reason
+        paths_before = len(graph.paths)
+        graph.publish(3, mbs=False)
+        assert graph.probe.spin_until(lambda: len(graph.paths) > paths_before, TIMEOUT), node.output()
+        planned_at = time.monotonic()
+        t_failed, status, values = graph.wait_status("failed", 2, node, timeout=5.0)  # this node's 2nd plan
+        assert status.level == b"\x02" and values["reason"] == "NO_HEARTBEAT" and "NO_HEARTBEAT" in status.message
+        assert t_failed - planned_at < 1.0 + 1.0, "failure reported later than the heartbeat bound + 1 s"
+        assert not math.isnan(float(values["total_s"])) and float(values["total_s"]) < 1.5
+
+        # still planning; a newer plan cancels the upload in flight (reported once, as cancelled)
+        for seed in (4, 5):
+            paths_before = len(graph.paths)
+            graph.publish(seed, mbs=False)
+            assert graph.probe.spin_until(lambda: len(graph.paths) > paths_before, TIMEOUT), node.output()
+        _, status, values = graph.wait_status("failed", 4, node, timeout=5.0)
+        assert values["uploads_cancelled"] == "1" and values["uploads_failed"] == "2", values
+        assert node.alive
+        assert node.stop() == 0
