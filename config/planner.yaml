@@ -42,3 +42,26 @@ uav_cell_planner:
     ue_height: 2.0
     # a UE is in outage below this rate, bps/Hz
     outage_threshold: 0.05
+    # --- MAVLink upload (uav_cell_planner.mavlink.node_uploader) ---
+    # pymavlink connection string of the autopilot (udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT); empty disables uploading
+    mavlink_url: ""
+    # when to upload: on_plan (every new plan) or on_service (only when ~/upload_mission is called)
+    mavlink_upload: "on_plan"
+    # latitude of the map frame origin, deg north (WGS-84)
+    origin_lat: -35.363262
+    # longitude of the map frame origin, deg east (WGS-84)
+    origin_lon: 149.165237
+    # WGS-84 ellipsoidal height of the map frame origin (the ground), m
+    origin_alt: 584.0
+    # largest distance of the mission from the plan at any time when merging legs, m
+    mavlink_tolerance: 0.5
+    # mission protocol timeout per operation (clear, count, request list, silence between requests), s
+    mavlink_timeout: 1.5
+    # per-item re-request timeout of the read-back, s
+    mavlink_item_timeout: 0.25
+    # re-sends per awaited answer before an upload fails
+    mavlink_retries: 5
+    # how long to wait for the autopilot's heartbeat before NO_HEARTBEAT, s
+    mavlink_heartbeat_timeout: 3.0
+    # item 0 is home (ArduPilot's convention); false for PX4
+    mavlink_home_item: true

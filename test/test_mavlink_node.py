@@ -22,7 +22,9 @@ from uav_cell_planner.core import DEFAULT_MISSION, Layout, Planner, random_layou
 from uav_cell_planner.log import topics as T
 from uav_cell_planner.mavlink.geodesy import DEFAULT_ORIGIN
 from uav_cell_planner.mavlink.mission import mission_from_plan
-from uav_cell_planner.mavlink.node_uploader import DIAGNOSTIC_NAME, WPL_SUFFIX
+from uav_cell_planner.mavlink.node_uploader import (DIAGNOSTIC_NAME, MAVLINK_PARAMS, WPL_SUFFIX, config_from_values,
+                                                    params_yaml_block, wpl_path_for)
+from uav_cell_planner.mavlink.upload import DEFAULT_HEARTBEAT_TIMEOUT_S, DEFAULT_RETRIES, DEFAULT_TIMEOUT_S
 from uav_cell_planner.mavlink.wpl import read_wpl
 from uav_cell_planner.ros import conversions as conv
 from uav_cell_planner.ros.interfaces import DIAGNOSTICS_QOS, LATCHED_QOS, MBS_LAYOUT_TOPIC, PLANNER_NODE, UE_LAYOUT_TOPIC
@@ -41,6 +43,35 @@ def core_items(seed: int) -> tuple:
     """The mission the core and the MAVLink library make for layout ``seed`` with the node's defaults."""
     plan = Planner(DEFAULT_MISSION, layout(seed)).plan("pf", smoothing="bezier")
     return mission_from_plan(plan, DEFAULT_ORIGIN).items
+
+
+CONFIG = Path(__file__).resolve().parents[1] / "config" / "planner.yaml"
+
+
+def test_defaults_come_from_the_library_and_config_holds_them():
+    config = config_from_values({})
+    assert not config.enabled and config.mode == "on_plan" and config.home_item
+    assert config.origin == DEFAULT_ORIGIN  # the CLI's default origin
+    assert (config.timeout_s, config.retries, config.heartbeat_timeout_s) == (
+        DEFAULT_TIMEOUT_S, DEFAULT_RETRIES, DEFAULT_HEARTBEAT_TIMEOUT_S)
+    assert params_yaml_block() in CONFIG.read_text(), "append: python -m uav_cell_planner.mavlink.node_uploader"
+    assert all(spec.description for spec in MAVLINK_PARAMS)
+
+
+@pytest.mark.parametrize("values, words", [
+    ({"mavlink_url": "udpout:127.0.0.1"}, "udpout:HOST:PORT"),
+    ({"mavlink_url": "tcp:127.0.0.1:70000"}, "1..65535"),
+    ({"origin_lon": 181.0}, "origin_lon"),
+    ({"mavlink_timeout": 0.0}, "timeout_s"),
+])
+def test_invalid_values_are_refused_naming_them(values, words):
+    with pytest.raises(ValueError, match=words):
+        config_from_values(values)
+
+
+def test_wpl_path_follows_the_log():
+    assert wpl_path_for(Path("/logs/run.mcap"), Path("/d/x.mcap")) == Path("/logs/run_mission.waypoints")
+    assert wpl_path_for(None, Path("/d/x.mcap")) == Path("/d/x_mission.waypoints")
 
 
 class Graph:

@@ -30,8 +30,10 @@ Attach it after the MCAP recorder (it uses ``node.mcap_log``). Through the node'
 """
 from __future__ import annotations
 
+import json
 import math
 import os
+import sys
 import threading
 import time
 from dataclasses import dataclass, replace
@@ -131,6 +133,16 @@ def config_from_values(values: Mapping[str, Any]) -> MavlinkConfig:
         retries=int(v["mavlink_retries"]), heartbeat_timeout_s=float(v["mavlink_heartbeat_timeout"]))
     MissionTransfer(None, (), **config.uploader_options())  # raises ValueError for a bad option
     return config
+
+
+def params_yaml_block() -> str:
+    """This extension's lines of ``config/planner.yaml`` (under ``ros__parameters``), with the defaults."""
+    lines = ["    # --- MAVLink upload (uav_cell_planner.mavlink.node_uploader) ---"]
+    for spec in MAVLINK_PARAMS:
+        value = json.dumps(spec.default) if isinstance(spec.default, str) else repr(spec.default)
+        lines += [f"    # {spec.description}", f"    {spec.name}: {value}"]
+    lines += [f"    # {_HOME_ITEM_DESCRIPTION}", f"    {_HOME_ITEM}: true"]
+    return "\n".join(lines) + "\n"
 
 
 def wpl_path_for(log_path: Path | None, default_log: Path) -> Path:
@@ -476,3 +488,7 @@ class NodeUploader:
 def attach(node: Any) -> NodeUploader:
     """Extension entry point: upload ``node``'s plans over MAVLink (see the module docstring)."""
     return NodeUploader(node)
+
+
+if __name__ == "__main__":
+    sys.stdout.write(params_yaml_block())
