@@ -334,3 +334,45 @@ def test_on_message_observes_the_protocol_exchange(raw, mavsdk_udp):
     assert ("received", "MISSION_COUNT") in {(d, k) for d, k, _ in seen}  # the read-back's count
     assert {k for _, k, _ in seen} <= {"MISSION_CLEAR_ALL", "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_REQUEST_INT",
                                        "MISSION_REQUEST", "MISSION_REQUEST_LIST", "MISSION_ACK"}  # no heartbeats
+
+
+def test_kept_link_skips_the_heartbeat_wait_and_still_fails_by_name(raw, paper, mavsdk_udp):
+    """keep_link: the second upload starts without waiting for a heartbeat (MAVSDK's come at 1 Hz) and
+    is still verified; with nobody at the address it is still NO_HEARTBEAT within the bound."""
+    results: list = []
+    got = threading.Condition()
+
+    def callback(job_id, result):
+        with got:
+            results.append(result)
+            got.notify_all()
+
+    def wait(n):
+        with got:
+            assert got.wait_for(lambda: len(results) >= n, 10.0)
+        return results[n - 1]
+
+    uploader = MissionUploader(mavsdk_udp.url, callback, keep_link=True)
+    try:
+        first = wait(uploader.submit(raw.items))
+        time.sleep(1.5)  # idle: the worker keeps reading the link (heartbeats) and sending ours
+        mark = mavsdk_udp.mark()
+        second = wait(uploader.submit(paper.items))
+        assert first.ok and second.ok, (first, second)
+        assert same_items(mavsdk_udp.received_after(mark), paper.items)
+        assert second.total_s - second.upload_s - second.readback_s < 0.1  # no heartbeat wait
+    finally:
+        uploader.close()
+    with pytest.raises(ValueError, match="target_heard"):
+        MissionUploader(mavsdk_udp.url, callback, target_heard=True)
+
+    results.clear()
+    dead = MissionUploader(f"udpout:127.0.0.1:{free_port()}", callback, keep_link=True, heartbeat_timeout_s=0.5)
+    try:
+        dead.submit(raw.items)
+        time.sleep(0.8)
+        dead.submit(raw.items)  # after the first failure: the link is reopened
+        assert [wait(n).status for n in (1, 2)] == [UploadStatus.NO_HEARTBEAT] * 2
+        assert all(r.total_s < 1.0 for r in results)
+    finally:
+        dead.close()

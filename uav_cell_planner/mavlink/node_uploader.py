@@ -360,7 +360,7 @@ class NodeUploader:
         options = config.uploader_options()
         if getattr(self.node, "mcap_log", None) is not None:
             options["on_message"] = self._record_message
-        self._uploader = MissionUploader(config.url, self._on_result, **options)
+        self._uploader = MissionUploader(config.url, self._on_result, keep_link=True, **options)
         self._uploader_key = config.link_key
         return self._uploader
 

@@ -53,6 +53,8 @@ GCS_SYSTEM_ID = 255
 GCS_COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER
 
 URL_PREFIXES = ("udpin:", "udpout:", "udp:", "udpbcast:", "tcp:", "tcpin:")
+#: How often an idle :class:`MissionUploader` with a kept link reads it, s.
+IDLE_POLL_S = 0.1
 
 #: Protocol defaults (MAVLink mission protocol): per-operation timeout, s; read-back per-item
 #: timeout, s; re-sends per awaited answer; how long to wait for an autopilot heartbeat, s.
@@ -232,6 +234,8 @@ class MissionTransfer:
     :param on_message: observer of every mission-protocol message sent (heartbeats excluded) and
         every one received from the target, called on the transfer's thread; its errors are
         logged in :attr:`log` and never end the transfer.
+    :param target_heard: the caller heard the target (both ids given) within ``heartbeat_timeout_s``
+        on this link: skip the wait for a heartbeat (:class:`MissionUploader` with ``keep_link``).
     """
 
     def __init__(self, link: Any, items: Sequence[MissionItem], *, timeout_s: float = DEFAULT_TIMEOUT_S,
@@ -239,13 +243,17 @@ class MissionTransfer:
                  heartbeat_timeout_s: float = DEFAULT_HEARTBEAT_TIMEOUT_S,
                  clear_first: bool = True, home_item: bool = True,
                  target_system: int = 0, target_component: int = 0, cancel: threading.Event | None = None,
-                 clock: Callable[[], float] = time.monotonic, on_message: MessageObserver | None = None) -> None:
+                 clock: Callable[[], float] = time.monotonic, on_message: MessageObserver | None = None,
+                 target_heard: bool = False) -> None:
         for name, value in (("timeout_s", timeout_s), ("item_timeout_s", item_timeout_s),
                             ("heartbeat_timeout_s", heartbeat_timeout_s)):
             if not (value > 0 and math.isfinite(value)):
                 raise ValueError(f"{name} must be a finite time > 0 s, got {value!r}")
         if not (isinstance(retries, int) and retries >= 0):
             raise ValueError(f"retries must be an int >= 0, got {retries!r}")
+        if target_heard and not (target_system and target_component):
+            raise ValueError("target_heard needs target_system and target_component")
+        self.target_heard = target_heard
         self.link = link
         self.items = tuple(items)
         self.timeout_s, self.item_timeout_s, self.retries = timeout_s, item_timeout_s, retries
@@ -278,6 +286,9 @@ class MissionTransfer:
             if problem:
                 self._finish(UploadStatus.INVALID_MISSION, problem)
             self._set_deadline(self.heartbeat_timeout_s)
+            if self.target_heard:
+                self._send_heartbeat(self.clock())
+                self._on_target_found()
             while True:
                 if self.cancel.is_set():
                     self._cancel()
@@ -438,11 +449,7 @@ class MissionTransfer:
                 sysid, compid = msg.get_srcSystem(), msg.get_srcComponent()
                 if self.target[0] in (0, sysid) and self.target[1] in (0, compid):
                     self.target = (sysid, compid)
-                    if self.clear_first or not self.items:
-                        self._enter(Phase.CLEAR, self.timeout_s)
-                        self._send("mission_clear_all", *self.target, mavlink.MAV_MISSION_TYPE_MISSION)
-                    else:
-                        self._start_upload()
+                    self._on_target_found()
             return
         if not self._from_target(msg):
             return
@@ -456,6 +463,13 @@ class MissionTransfer:
             self._on_count(msg)
         elif kind == "MISSION_ITEM_INT":
             self._on_item(msg)
+
+    def _on_target_found(self) -> None:
+        if self.clear_first or not self.items:
+            self._enter(Phase.CLEAR, self.timeout_s)
+            self._send("mission_clear_all", *self.target, mavlink.MAV_MISSION_TYPE_MISSION)
+        else:
+            self._start_upload()
 
     def _on_request(self, msg: Any) -> None:
         if self.phase not in (Phase.COUNT, Phase.ITEMS, Phase.ACK):
@@ -563,17 +577,30 @@ class MissionUploader:
     executor if it touches ROS state). A job superseded by a newer :meth:`submit` (running or
     still waiting) ends ``CANCELLED`` and is reported too, so every job id gets exactly one result.
 
+    With ``keep_link`` the link stays open between jobs, as a ground station's does: while idle
+    the worker reads it every :data:`IDLE_POLL_S` and sends our 1 Hz GCS heartbeat (so an
+    autopilot's GCS failsafe does not see the ground station come and go), and a job whose target
+    was heard within ``heartbeat_timeout_s`` skips the wait for its heartbeat (up to 1 s at 1 Hz).
+    The link is reopened after ``NO_HEARTBEAT`` or ``CONNECTION_ERROR``.
+
     :param url: pymavlink connection string (see :func:`upload_mission`).
     :param callback: called with ``(job_id, UploadResult)`` once per submitted job.
-    :param options: keyword arguments of :class:`MissionTransfer` (not ``cancel``).
+    :param keep_link: keep the link open between jobs (see above); default: one link per job.
+    :param options: keyword arguments of :class:`MissionTransfer` (not ``cancel``, ``target_heard``).
     :raises ValueError: a malformed ``url`` or option.
     """
 
-    def __init__(self, url: str, callback: Callable[[int, UploadResult], None], **options: Any) -> None:
+    def __init__(self, url: str, callback: Callable[[int, UploadResult], None], keep_link: bool = False,
+                 **options: Any) -> None:
         check_url(url)
-        if "cancel" in options:
-            raise ValueError("MissionUploader manages cancellation itself; do not pass cancel=")
+        for name in ("cancel", "target_heard"):
+            if name in options:
+                raise ValueError(f"MissionUploader manages {name} itself; do not pass {name}=")
         MissionTransfer(None, (), **options)  # validates the options now, not in the worker
+        self.keep_link = keep_link
+        self._link: Any = None
+        self._heard: dict[tuple[int, int], float] = {}  # autopilot (sysid, compid) -> monotonic time heard
+        self._next_heartbeat = 0.0
         self.url = url
         self.callback = callback
         self.options = options
@@ -633,10 +660,16 @@ class MissionUploader:
             self._pending = None
 
     def _work(self) -> None:
+        try:
+            self._serve()
+        finally:
+            self._close_link()
+
+    def _serve(self) -> None:
         while True:
             with self._cv:
-                while self._pending is None and not self._reports and not self._closed:
-                    self._cv.wait()
+                if self._pending is None and not self._reports and not self._closed:
+                    self._cv.wait(None if self._link is None else IDLE_POLL_S)
                 reports, self._reports = self._reports, []
                 job, self._pending = self._pending, None
                 if job is None and not reports and self._closed:
@@ -647,16 +680,75 @@ class MissionUploader:
             for job_id, result in reports:
                 self._report(job_id, result)
             if job is None:
+                self._idle()
                 continue
             job_id, items = job
             try:
-                result = upload_mission(self.url, items, cancel=cancel, **self.options)
+                result = self._upload(items, cancel)
             except Exception as err:  # a bug must not kill the worker silently
                 result = UploadResult(UploadStatus.CONNECTION_ERROR, f"uploader failed: {err!r}", Phase.HEARTBEAT,
                                       item_count=len(items))
             with self._cv:
                 self._running_cancel, self._running_id = None, None
             self._report(job_id, result)
+
+    def _upload(self, items: Sequence[MissionItem], cancel: threading.Event) -> UploadResult:
+        if not self.keep_link:
+            return upload_mission(self.url, items, cancel=cancel, **self.options)
+        began = time.monotonic()
+        if self._link is None:
+            try:
+                self._link = open_link(self.url)
+            except OSError as err:
+                return UploadResult(UploadStatus.CONNECTION_ERROR, f"cannot open {self.url}: {err}", Phase.HEARTBEAT,
+                                    total_s=time.monotonic() - began, item_count=len(items))
+            self._heard.clear()
+        self._idle()  # drop what arrived since the last job, noting heartbeats
+        options = dict(self.options)
+        want = (options.get("target_system", 0), options.get("target_component", 0))
+        window = options.get("heartbeat_timeout_s", DEFAULT_HEARTBEAT_TIMEOUT_S)
+        heard = [(t, ids) for ids, t in self._heard.items() if began - t <= window
+                 and want[0] in (0, ids[0]) and want[1] in (0, ids[1])]
+        if heard:
+            ids = max(heard)[1]
+            options.update(target_system=ids[0], target_component=ids[1], target_heard=True)
+        result = MissionTransfer(self._link, items, cancel=cancel, **options).run()
+        if result.status in (UploadStatus.NO_HEARTBEAT, UploadStatus.CONNECTION_ERROR):
+            self._close_link()
+        elif result.status in (UploadStatus.SUCCESS, UploadStatus.ERROR_ACK, UploadStatus.READBACK_MISMATCH,
+                               UploadStatus.PROTOCOL_ERROR):  # the vehicle answered just now
+            self._heard[result.target] = time.monotonic()
+        return result
+
+    def _idle(self) -> None:
+        """Kept link: read what arrived (noting autopilot heartbeats) and send our 1 Hz heartbeat."""
+        link = self._link
+        if link is None:
+            return
+        try:
+            for _ in range(10_000):
+                msg = link.recv_match(blocking=False)
+                if msg is None:
+                    break
+                if msg.get_type() == "HEARTBEAT" and msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID \
+                        and msg.type != mavlink.MAV_TYPE_GCS:
+                    self._heard[(msg.get_srcSystem(), msg.get_srcComponent())] = time.monotonic()
+            now = time.monotonic()
+            if now >= self._next_heartbeat:
+                link.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+                                        mavlink.MAV_STATE_ACTIVE)
+                self._next_heartbeat = now + 1.0
+        except OSError:  # e.g. ICMP port unreachable on UDP: nobody there (yet); keep trying
+            pass
+
+    def _close_link(self) -> None:
+        link, self._link = self._link, None
+        self._heard.clear()
+        if link is not None:
+            try:
+                link.close()
+            except OSError:
+                pass
 
     def _report(self, job_id: int, result: UploadResult) -> None:
         try:
