@@ -4,6 +4,8 @@ parameter validation, and no autopilot (a named failure, planning goes on)."""
 from __future__ import annotations
 
 import math
+import os
+import subprocess
 import time
 from pathlib import Path
 
@@ -67,6 +69,13 @@ def test_defaults_come_from_the_library_and_config_holds_them():
 def test_invalid_values_are_refused_naming_them(values, words):
     with pytest.raises(ValueError, match=words):
         config_from_values(values)
+
+
+def test_bad_mavlink_parameters_at_start_exit_2_with_one_line(tmp_path):
+    done = subprocess.run([executable("planner"), "--ros-args", "-p", "mavlink_url:=serial0", "-p",
+                           f"mcap_path:={tmp_path}/x.mcap"], capture_output=True, text=True, timeout=30)
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert done.stderr.strip().splitlines()[-1].startswith("planner: error: MAVLink URL"), done.stderr
 
 
 def test_wpl_path_follows_the_log():
@@ -182,8 +191,6 @@ def test_on_service_mode_then_no_autopilot(graph, peer, on_plan_run, tmp_path):
     """on_service: nothing goes out until ~/upload_mission, which answers with the verified result. Then the
     URL is pointed at a port without an autopilot: a named failure within the heartbeat bound, planning goes on."""
     env_log = tmp_path / "ros_log"
-    import os
-
     env = dict(os.environ, ROS_LOG_DIR=str(env_log), PYTHONUNBUFFERED="1")
     with NodeProcess([executable("planner"), "--ros-args", "-p", f"mavlink_url:={peer.url}",
                       "-p", "mavlink_upload:=on_service", "-p", "mcap_path:=\"\""], tmp_path, env=env) as node:
@@ -191,7 +198,11 @@ def test_on_service_mode_then_no_autopilot(graph, peer, on_plan_run, tmp_path):
         paths_before = len(graph.paths)
         mark = peer.mark()
         assert graph.probe.spin_until(lambda: len(graph.paths) > paths_before, TIMEOUT), node.output()
-        graph.wait_status("idle", None, node)
+        def waiting() -> list[dict]:
+            return [v for _, s in graph.statuses if (v := conv.diagnostic_values(s))["latest_plan"] == "1"]
+
+        assert graph.probe.spin_until(waiting, TIMEOUT), node.output()
+        assert waiting()[0]["status"] == "idle" and waiting()[0]["verified_plan"] == "0"
         graph.probe.spin_for(1.0)
         assert not [e for e in peer.events[mark:] if e["event"] in ("mission", "clear_all")], "uploaded unasked"
         assert graph.status("uploading", None) is None

@@ -190,7 +190,10 @@ class NodeUploader:
             node.declare_parameter(spec.name, spec.default, spec.descriptor())
         node.declare_parameter(_HOME_ITEM, True, ParameterDescriptor(
             description=_HOME_ITEM_DESCRIPTION, type=ParameterType.PARAMETER_BOOL))
-        self.config = config_from_values(self._values())  # raises ScenarioError/ValueError: exit 2
+        try:
+            self.config = config_from_values(self._values())
+        except ValueError as err:  # the planner's main() reports a ScenarioError in one line, exit 2
+            raise ScenarioError(str(err)) from None
         node.add_on_set_parameters_callback(self._validate)
         node.add_post_set_parameters_callback(self._applied)
 
@@ -199,9 +202,11 @@ class NodeUploader:
         self.wpl_path = wpl_path_for(log_path, default_log_path())
         # State shown on /diagnostics (guarded by _lock).
         self._state = "idle"
-        self._message = ""
+        self._message = "no plan yet"
         self._last: UploadResult | None = None
-        self._last_plan = 0
+        self._last_plan = 0       # plan of the last upload started
+        self._latest_plan = 0     # newest plan seen
+        self._verified_plan = 0   # plan of the last verified upload
         self._items = 0
         self._build_ms = math.nan
         self._plan_to_result_s = math.nan
@@ -266,6 +271,8 @@ class NodeUploader:
                 self._uploader.cancel()  # non-blocking; the worker replaces the uploader
             if not config.enabled:
                 self._state, self._message = "disabled", "disabled (mavlink_url is empty)"
+            elif self._state == "disabled":
+                self._state, self._message = "idle", "enabled: the next plan (or ~/upload_mission) is uploaded"
         self.node.get_logger().info(f"MAVLink parameters changed: {', '.join(p.name for p in params)}")
         self.node.publish_diagnostics()
 
@@ -305,8 +312,11 @@ class NodeUploader:
                 self._message = f"uploading plan {job.event.sequence} to {job.config.url}"
             elif not job.config.enabled:
                 self._state, self._message = "disabled", "disabled (mavlink_url is empty)"
-            elif self._state == "idle" or self._state == "disabled":
-                self._state, self._message = "idle", "waiting for ~/upload_mission"
+            else:  # on_service: the vehicle keeps what it has
+                held = f"; the vehicle holds plan {self._verified_plan}" if self._verified_plan else ""
+                self._state = "idle"
+                self._message = f"plan {job.event.sequence} not uploaded: waiting for ~/upload_mission{held}"
+            self._latest_plan = job.event.sequence
             self._cv.notify_all()
         if superseded is not None and superseded.reply is not None:
             self._finish_later(superseded, UploadResult(UploadStatus.CANCELLED, "superseded by a newer plan",
@@ -406,6 +416,7 @@ class NodeUploader:
                 message = f"plan {job.event.sequence}: {self._summary(result)}"
                 if result.ok:
                     self._state, self._message = "verified", message
+                    self._verified_plan = job.event.sequence
                 elif result.status is not UploadStatus.CANCELLED:
                     self._state, self._message = "failed", message
                 elif self._job is None:  # cancelled and nothing newer waiting (e.g. the link changed)
@@ -457,6 +468,7 @@ class NodeUploader:
             config, state, message, last = self.config, self._state, self._message, self._last
             values: dict[str, object] = {
                 "status": state, "url": config.url, "mode": config.mode, "plan": self._last_plan,
+                "latest_plan": self._latest_plan, "verified_plan": self._verified_plan,
                 "items": self._items, "build_ms": self._build_ms, "wpl": str(self.wpl_path),
                 "uploads_verified": self._counts["verified"], "uploads_failed": self._counts["failed"],
                 "uploads_cancelled": self._counts["cancelled"], "plan_to_result_s": self._plan_to_result_s,
