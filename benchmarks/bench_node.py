@@ -6,7 +6,8 @@
 For each scenario the ``planner`` executable is started as a subprocess (own process group,
 private ROS domain, localhost discovery) with the scenario's parameters; this process publishes a
 new random layout (both topics, latched QoS) and waits for the Path, ``--plans`` times after one
-warm-up plan (discovery). Every layout is new, so each plan recomputes the reward tables. Printed:
+warm-up plan (discovery), ``--gap`` s apart so that each layout meets an idle node (the node's
+adapters, e.g. the MCAP recorder, work on each plan after publishing it). Every layout is new, so each plan recomputes the reward tables. Printed:
 median / min / max latency (until the Path's bytes are in this process; the time a
 Python subscriber then spends deserializing it is printed apart), the node's own time (planning + conversion + evaluation) and the core's
 planning time from /diagnostics, and the planner's peak RSS.
@@ -50,7 +51,7 @@ def peak_rss_mib(pid: int) -> float:
     return float("nan")
 
 
-def run(name: str, plans: int, domain_id: int, context, log_dir: Path) -> None:
+def run(name: str, plans: int, domain_id: int, context, log_dir: Path, gap_s: float) -> None:
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import PoseArray
     from nav_msgs.msg import Path as PathMsg
@@ -81,7 +82,8 @@ def run(name: str, plans: int, domain_id: int, context, log_dir: Path) -> None:
     diagnostics: list[DiagnosticArray] = []
     node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, diagnostics.append, DIAGNOSTICS_QOS)
 
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               ROS_LOG_DIR=str(log_dir.resolve()))  # node logs and its default MCAP log
     command = [executable("planner"), "--ros-args"] + [a for p in spec["params"] for a in ("-p", p)]
     log = open(log_dir / f"bench_node_{name}.log", "wb")
     proc = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True)
@@ -104,6 +106,9 @@ def run(name: str, plans: int, domain_id: int, context, log_dir: Path) -> None:
     latencies, node_times, plan_times, decode_times = [], [], [], []
     try:
         for i in range(plans + 1):  # plan 0 is the warm-up (discovery, first imports)
+            settle = time.monotonic() + gap_s  # let the node finish the previous plan's listeners
+            while time.monotonic() < settle:
+                executor.spin_once(timeout_sec=0.01)
             layout = random_layout(1000 + i, spec["mbs"], spec["ues"], mission.area)
             count = len(arrivals)
             began = time.perf_counter()
@@ -147,6 +152,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--plans", type=int, default=20, help="measured plans per scenario (default: 20)")
     parser.add_argument("--domain-id", type=int, default=None, help="default: a free one in 1..100")
     parser.add_argument("--log-dir", type=Path, default=Path("out"), help="planner logs (default: out)")
+    parser.add_argument("--gap", type=float, default=0.5,
+                        help="pause between plans, s, so that each layout meets an idle node (default: 0.5; "
+                             "0 measures back-to-back layouts)")
     args = parser.parse_args(argv)
     if args.domain_id is None:
         from uav_cell_planner.ros.domain import free_domain_id
@@ -164,7 +172,7 @@ def main(argv: list[str] | None = None) -> int:
     rclpy.init(context=context, domain_id=args.domain_id, signal_handler_options=SignalHandlerOptions.NO)
     try:
         for name in (SCENARIOS if args.scenario == "both" else [args.scenario]):
-            run(name, args.plans, args.domain_id, context, args.log_dir)
+            run(name, args.plans, args.domain_id, context, args.log_dir, args.gap)
     finally:
         rclpy.try_shutdown(context=context)
     return 0

@@ -74,8 +74,9 @@ def main(argv: list[str] | None = None) -> int:
         args.domain_id = free_domain_id()
     args.out.mkdir(parents=True, exist_ok=True)
 
+    # ROS_LOG_DIR: the ROS log files and the planner's default MCAP flight log go to <out>/ros_log.
     env = dict(os.environ, ROS_DOMAIN_ID=str(args.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-               PYTHONUNBUFFERED="1")
+               PYTHONUNBUFFERED="1", ROS_LOG_DIR=str((args.out / "ros_log").resolve()))
     env.pop("ROS_LOCALHOST_ONLY", None)
     os.environ.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     os.environ.pop("ROS_LOCALHOST_ONLY", None)
@@ -118,6 +119,7 @@ def main(argv: list[str] | None = None) -> int:
         return next((s for s in reversed(statuses) if s.level == DiagnosticStatus.OK), None)
 
     began = time.monotonic()
+    began_wall = time.time()
     print(f"demo: ROS_DOMAIN_ID={args.domain_id}, localhost discovery; logs in {args.out}/")
     publisher = start([executable("layout_publisher"), "--ros-args", "-p", f"seed:={args.seed}",
                        "-p", f"mbs:={args.mbs}", "-p", f"ues:={args.ues}"], args.out / "layout_publisher.log", env)
@@ -167,6 +169,9 @@ def main(argv: list[str] | None = None) -> int:
             code = 1
         else:
             print("stopped planner and layout_publisher (exit code 0)")
+            for log in sorted(args.out.glob("**/*.mcap")):
+                if log.stat().st_mtime >= began_wall:
+                    print(f"  flight log: {log}")
     return code
 
 

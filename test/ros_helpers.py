@@ -113,7 +113,8 @@ class NodeProcess:
 
     :param command: argv, e.g. ``[executable("planner"), "--ros-args", "-p", "duration:=160.0"]``.
     :param log_dir: where ``<name>.log`` (stdout and stderr) goes.
-    :param env: environment (default: os.environ, which the ``ros_domain`` fixture has set, unbuffered).
+    :param env: environment (default: os.environ, which the ``ros_domain`` fixture has set, unbuffered,
+        with ``ROS_LOG_DIR`` = ``log_dir``).
     """
 
     def __init__(self, command: Sequence[str], log_dir: Path | str, env: dict[str, str] | None = None) -> None:
@@ -121,8 +122,8 @@ class NodeProcess:
         name = Path(self.command[0]).name
         self.log_path = Path(log_dir) / f"{name}-{time.monotonic_ns()}.log"
         self._log = open(self.log_path, "wb")
-        if env is None:
-            env = dict(os.environ, PYTHONUNBUFFERED="1")
+        if env is None:  # ROS_LOG_DIR: node logs (and default MCAP logs) stay in the test's directory
+            env = dict(os.environ, PYTHONUNBUFFERED="1", ROS_LOG_DIR=str(log_dir))
         self.process = subprocess.Popen(self.command, stdin=subprocess.DEVNULL, stdout=self._log,
                                         stderr=subprocess.STDOUT, env=env, start_new_session=True)
 

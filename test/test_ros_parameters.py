@@ -29,10 +29,12 @@ def test_names_and_defaults_come_from_the_mission():
     assert settings.mission_start_ns is None and settings.frame_id == "map"
 
 
-def test_config_file_is_the_generated_one_and_holds_every_default():
-    assert CONFIG.read_text() == params_yaml(), "regenerate: python -m uav_cell_planner.ros.parameters > config/planner.yaml"
+def test_config_file_starts_with_the_generated_planner_section_and_holds_every_default():
+    # Adapters (MAVLink upload, ...) append their own parameters after the planner's.
+    assert CONFIG.read_text().startswith(params_yaml()), (
+        "regenerate the planner's section: python -m uav_cell_planner.ros.parameters")
     loaded = yaml.safe_load(CONFIG.read_text())["uav_cell_planner"]["ros__parameters"]
-    assert loaded == {s.name: s.default for s in PLANNER_PARAMS}
+    assert {k: v for k, v in loaded.items() if k in PLANNER_SPECS} == {s.name: s.default for s in PLANNER_PARAMS}
 
 
 def test_settings_refuse_an_infeasible_mission_with_the_core_message():
