@@ -80,6 +80,8 @@ def main() -> int:
                                              (total - up - rb) * 1e3, up * 1e3, rb * 1e3)):
                     rows[key].append(value)
                 probe.spin_for(0.2)
+            status = Path(f"/proc/{node.process.pid}/status").read_text()
+            peak_mb = int(next(ln for ln in status.splitlines() if ln.startswith("VmHWM")).split()[1]) / 1024
         finally:
             node.stop()
             probe.close()
@@ -89,6 +91,7 @@ def main() -> int:
     print(f"{'':<44} {'median':>8} {'min':>8} {'max':>8}")
     for name, values in rows.items():
         print(_row(name, values))
+    print(f"peak RSS of the planner node (recorder + MAVLink adapter): {peak_mb:.0f} MB")
     return 0
 
 

@@ -29,7 +29,8 @@ from uav_cell_planner.mavlink.node_uploader import (DIAGNOSTIC_NAME, MAVLINK_PAR
 from uav_cell_planner.mavlink.upload import DEFAULT_HEARTBEAT_TIMEOUT_S, DEFAULT_RETRIES, DEFAULT_TIMEOUT_S
 from uav_cell_planner.mavlink.wpl import read_wpl
 from uav_cell_planner.ros import conversions as conv
-from uav_cell_planner.ros.interfaces import DIAGNOSTICS_QOS, LATCHED_QOS, MBS_LAYOUT_TOPIC, PLANNER_NODE, UE_LAYOUT_TOPIC
+from uav_cell_planner.ros.interfaces import (DIAGNOSTICS_QOS, LATCHED_QOS, MBS_LAYOUT_TOPIC, PLANNER_NODE,
+                                             UE_LAYOUT_TOPIC)
 
 pytestmark = pytest.mark.timeout(120)
 
