@@ -14,11 +14,12 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseArray
 from mcap_ros2.reader import read_ros2_messages
 from nav_msgs.msg import Path as PathMsg
+from pymavlink.dialects.v20 import common as mavlink
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from std_srvs.srv import Trigger
 
-from mavlink_peers import MavsdkAutopilot, free_port, same_items
+from mavlink_peers import ArduPilotStyleResponder, MavsdkAutopilot, free_port, same_items
 from ros_helpers import NodeProcess, Probe, executable, ros_context, ros_domain  # noqa: F401 (fixtures)
 from uav_cell_planner.core import DEFAULT_MISSION, Layout, Planner, random_layout
 from uav_cell_planner.log import topics as T
@@ -226,6 +227,18 @@ def test_on_service_mode_then_no_autopilot(graph, peer, on_plan_run, tmp_path):
             refused = graph.probe.result(params.set_parameters_atomically(bad), TIMEOUT).result
             assert not refused.successful and words in refused.reason, refused.reason
 
+        # a vehicle that refuses the mission: the service answers with the named reason
+        vehicle = ArduPilotStyleResponder(nack=mavlink.MAV_MISSION_NO_SPACE)
+        try:
+            assert graph.probe.result(params.set_parameters_atomically(
+                [Parameter("mavlink_url", value=vehicle.url)]), TIMEOUT).result.successful
+            response = graph.probe.result(graph.upload.call_async(Trigger.Request()), TIMEOUT)
+            assert not response.success and "ERROR_ACK:MAV_MISSION_NO_SPACE" in response.message, response.message
+            _, status, values = graph.wait_status("failed", 1, node, timeout=5.0)
+            assert status.level == b"\x02" and values["reason"] == "ERROR_ACK:MAV_MISSION_NO_SPACE"
+        finally:
+            vehicle.close()
+
         # no autopilot at the address: NO_HEARTBEAT within the configured bound, planning goes on
         dead = f"udpout:127.0.0.1:{free_port()}"
         accepted = graph.probe.result(params.set_parameters_atomically(
@@ -247,6 +260,6 @@ def test_on_service_mode_then_no_autopilot(graph, peer, on_plan_run, tmp_path):
             graph.publish(seed, mbs=False)
             assert graph.probe.spin_until(lambda: len(graph.paths) > paths_before, TIMEOUT), node.output()
         _, status, values = graph.wait_status("failed", 4, node, timeout=5.0)
-        assert values["uploads_cancelled"] == "1" and values["uploads_failed"] == "2", values
+        assert values["uploads_cancelled"] == "1" and values["uploads_failed"] == "3", values  # + ERROR_ACK
         assert node.alive
         assert node.stop() == 0
