@@ -218,6 +218,7 @@ class NodeUploader:
         self._done: list[tuple[_Job, UploadResult]] = []  # results to hand to the executor
         self._uploader: MissionUploader | None = None
         self._uploader_key: tuple | None = None
+        self._retire = False      # close the uploader (link parameters changed)
         self._closed = False
 
         self._wake = node.create_guard_condition(self._on_results)
@@ -268,7 +269,9 @@ class NodeUploader:
         with self._lock:
             old, self.config = self.config, config
             if old.link_key != config.link_key and self._uploader is not None:
-                self._uploader.cancel()  # non-blocking; the worker replaces the uploader
+                self._uploader.cancel()  # non-blocking; the worker closes it and its link
+                self._retire = True
+                self._cv.notify_all()
             if not config.enabled:
                 self._state, self._message = "disabled", "disabled (mavlink_url is empty)"
             elif self._state == "disabled":
@@ -307,6 +310,9 @@ class NodeUploader:
             if self._closed:
                 return
             superseded, self._job = self._job, job
+            if superseded is not None and superseded.reply is not None and not job.upload:
+                # a service call still waiting uploads the plan that is newest when it starts
+                job.upload, job.reply, job.config, superseded = True, superseded.reply, superseded.config, None
             if job.upload:
                 self._state = "uploading"
                 self._message = f"uploading plan {job.event.sequence} to {job.config.url}"
@@ -328,16 +334,21 @@ class NodeUploader:
     def _work(self) -> None:
         while True:
             with self._cv:
-                while self._job is None and not self._closed:
+                while self._job is None and not self._closed and not self._retire:
                     self._cv.wait()
                 if self._closed:
                     return
                 job, self._job = self._job, None
+                retire, self._retire = self._retire, False
+            if retire and self._uploader is not None:
+                uploader, self._uploader = self._uploader, None
+                uploader.close()  # reports what it still had as CANCELLED
+            if job is None:
+                continue
             try:
                 self._run(job)
             except Exception as err:  # a bug here must not kill the worker
-                self._finish_later(job, UploadResult(UploadStatus.INVALID_MISSION, f"mission not built: {err!r}",
-                                                     Phase.HEARTBEAT, total_s=0.0))
+                self._not_uploaded(job, f"mission not built: {err!r}")
 
     def _run(self, job: _Job) -> None:
         config, event = job.config, job.event
@@ -346,8 +357,7 @@ class NodeUploader:
             built = mission_from_plan(event.plan, config.origin, tolerance_m=config.tolerance_m,
                                       home_item=config.home_item)
         except ValueError as err:
-            self._finish_later(job, UploadResult(UploadStatus.INVALID_MISSION, f"mission not built: {err}",
-                                                 Phase.HEARTBEAT, total_s=0.0))
+            self._not_uploaded(job, f"mission not built: {err}")
             return
         build_ms = (time.perf_counter() - began) * 1e3
         self._write_wpl(built)
@@ -361,6 +371,15 @@ class NodeUploader:
             self._jobs[job_id] = job
             self._current_upload = job_id
             self._last_plan = event.sequence
+
+    def _not_uploaded(self, job: _Job, why: str) -> None:
+        """``job``'s mission could not be built: INVALID_MISSION (shown if nothing newer waits)."""
+        result = UploadResult(UploadStatus.INVALID_MISSION, why, Phase.HEARTBEAT, total_s=0.0)
+        with self._lock:
+            if self._job is None:
+                self._state, self._message, self._last = "failed", f"plan {job.event.sequence}: {why}", result
+                self._counts["failed"] += 1
+        self._finish_later(job, result)
 
     def _uploader_for(self, config: MavlinkConfig) -> MissionUploader:
         if self._uploader is not None and self._uploader_key == config.link_key:
