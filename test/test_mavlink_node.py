@@ -154,7 +154,8 @@ def on_plan_run(graph, peer, tmp_path_factory):
         second = graph.wait_status("verified", 2, node)
         received.append(peer.received_after(marks[1]))
         code = node.stop()
-    return {"mcap": mcap, "statuses": [first, second], "received": received, "code": code,
+    uploading = [graph.status("uploading", plan) is not None for plan in (1, 2)]
+    return {"mcap": mcap, "statuses": [first, second], "received": received, "code": code, "uploading": uploading,
             "output": node.output(), "paths": len(graph.paths)}
 
 
@@ -167,6 +168,7 @@ def test_every_plan_is_uploaded_and_verified_as_the_core_plans_it(on_plan_run):
         assert status.level == b"\x00" and "verified" in status.message
         assert values["result"] == "SUCCESS" and values["items"] == str(len(expected)) and values["reason"] == ""
         assert float(values["upload_s"]) < 2.0 and float(values["readback_s"]) < 2.0 and int(values["retries"]) >= 0
+    assert run["uploading"] == [True, True]  # shown while in flight
     assert run["paths"] == 2  # one plan per layout, so one upload each
 
 
@@ -262,4 +264,11 @@ def test_on_service_mode_then_no_autopilot(graph, peer, on_plan_run, tmp_path):
         _, status, values = graph.wait_status("failed", 4, node, timeout=5.0)
         assert values["uploads_cancelled"] == "1" and values["uploads_failed"] == "3", values  # + ERROR_ACK
         assert node.alive
+
+        # an empty URL disables uploading
+        assert graph.probe.result(params.set_parameters_atomically([Parameter("mavlink_url", value="")]),
+                                  TIMEOUT).result.successful
+        graph.wait_status("disabled", None, node, timeout=5.0)
+        response = graph.probe.result(graph.upload.call_async(Trigger.Request()), TIMEOUT)
+        assert not response.success and "disabled" in response.message
         assert node.stop() == 0

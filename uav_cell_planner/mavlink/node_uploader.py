@@ -314,6 +314,7 @@ class NodeUploader:
                 # a service call still waiting uploads the plan that is newest when it starts
                 job.upload, job.reply, job.config, superseded = True, superseded.reply, superseded.config, None
             if job.upload:
+                self._last_plan = job.event.sequence
                 self._state = "uploading"
                 self._message = f"uploading plan {job.event.sequence} to {job.config.url}"
             elif not job.config.enabled:
