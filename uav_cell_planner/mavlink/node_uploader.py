@@ -169,7 +169,7 @@ class _Job:
     event: Any
     config: MavlinkConfig
     upload: bool
-    reply: Any = None           # rclpy Future of a service call, or None
+    reply: Any = None           # rclpy Future of a service call (-> (plan sequence, result)), or None
     built_at: float = 0.0       # perf_counter when the plan reached the extension, s
 
 
@@ -300,9 +300,9 @@ class NodeUploader:
             return response
         reply = Future()
         self._enqueue(_Job(event, config, upload=True, reply=reply, built_at=time.perf_counter()))
-        result: UploadResult = await reply
+        sequence, result = await reply  # the plan uploaded: a newer one if it came before the upload began
         response.success = result.ok
-        response.message = f"plan {event.sequence}: {self._summary(result)}"
+        response.message = f"plan {sequence}: {self._summary(result)}"
         return response
 
     def _enqueue(self, job: _Job) -> None:
@@ -467,7 +467,7 @@ class NodeUploader:
                 self.node.get_logger().error(f"MAVLink upload of plan {job.event.sequence} failed: "
                                              f"{reason_of(result)}: {result.message}")
             if job.reply is not None and not job.reply.done():
-                job.reply.set_result(result)
+                job.reply.set_result((job.event.sequence, result))
         if done:
             self.node.publish_diagnostics()
 
