@@ -7,7 +7,9 @@ Typical use (see ``doc/mavlink.md``)::
     write_wpl("mission.waypoints", built.items)
     result = upload_mission("udpout:127.0.0.1:14550", built.items)   # result.ok only if verified
 
-In a node, ``MissionUploader(url, callback).submit(built.items)`` runs it off the executor.
+In a node, ``MissionUploader(url, callback).submit(built.items)`` runs it off the executor; the
+planner node's extension doing that is :mod:`.node_uploader` (the one module here that imports ROS,
+so it is not imported by this package).
 """
 from .geodesy import DEFAULT_ORIGIN, GeoOrigin, geodetic_to_map, geodetic_to_map_xy, map_to_geodetic
 from .mission import BuiltMission, FlownMission, MissionItem, arrival_times, build_mission, fly, mission_from_plan
