@@ -57,7 +57,7 @@ def run(name: str, plans: int, domain_id: int, context, log_dir: Path, gap_s: fl
     from nav_msgs.msg import Path as PathMsg
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
-    from rclpy.serialization import deserialize_message
+    from rclpy.serialization import deserialize_message, serialize_message
 
     from uav_cell_planner.core import random_layout
     from uav_cell_planner.ros import conversions as conv
@@ -110,10 +110,13 @@ def run(name: str, plans: int, domain_id: int, context, log_dir: Path, gap_s: fl
             while time.monotonic() < settle:
                 executor.spin_once(timeout_sec=0.01)
             layout = random_layout(1000 + i, spec["mbs"], spec["ues"], mission.area)
+            # Serialized beforehand so that both topics go out back to back: one burst, one plan.
+            mbs = serialize_message(conv.xy_to_pose_array(layout.mbs_xy, mission.mbs_height, "map", 0))
+            ues = serialize_message(conv.xy_to_pose_array(layout.ue_xy, mission.ue_height, "map", 0))
             count = len(arrivals)
             began = time.perf_counter()
-            mbs_pub.publish(conv.xy_to_pose_array(layout.mbs_xy, mission.mbs_height, "map", 0))
-            ue_pub.publish(conv.xy_to_pose_array(layout.ue_xy, mission.ue_height, "map", 0))
+            mbs_pub.publish(mbs)
+            ue_pub.publish(ues)
             spin_until(lambda: len(arrivals) > count, 60.0)
             received, data = arrivals[-1]
             decode_began = time.perf_counter()
@@ -126,6 +129,9 @@ def run(name: str, plans: int, domain_id: int, context, log_dir: Path, gap_s: fl
                 node_time, plan_time = node_figures(i + 1)
                 node_times.append(node_time)
                 plan_times.append(plan_time)
+        executor.spin_once(timeout_sec=0.2)
+        if len(arrivals) != plans + 1:  # each layout must have given exactly one plan
+            raise SystemExit(f"bench_node: error: {len(arrivals)} paths for {plans + 1} layouts")
         rss = peak_rss_mib(proc.pid)
     finally:
         if proc.poll() is None:

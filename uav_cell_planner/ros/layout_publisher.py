@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import Any, Mapping
 
 from rclpy.node import Node
+from rclpy.serialization import serialize_message
 from geometry_msgs.msg import PoseArray
 
 from ..core import DEFAULT_MISSION, Layout, ScenarioError, random_layout
@@ -82,11 +83,14 @@ class LayoutPublisher(Node):
         self.publish(self.params.settings)
 
     def publish(self, source: LayoutSource) -> None:
-        """Publish ``source`` on both topics with one stamp."""
+        """Publish ``source`` on both topics with one stamp, back to back (one burst for the planner)."""
         stamp_ns = self.get_clock().now().nanoseconds
         lay = source.layout
-        self._mbs_pub.publish(xy_to_pose_array(lay.mbs_xy, source.mbs_height, source.frame_id, stamp_ns))
-        self._ue_pub.publish(xy_to_pose_array(lay.ue_xy, source.ue_height, source.frame_id, stamp_ns))
+        # Serialized first, so that the two messages leave within microseconds of each other.
+        mbs = serialize_message(xy_to_pose_array(lay.mbs_xy, source.mbs_height, source.frame_id, stamp_ns))
+        ues = serialize_message(xy_to_pose_array(lay.ue_xy, source.ue_height, source.frame_id, stamp_ns))
+        self._mbs_pub.publish(mbs)
+        self._ue_pub.publish(ues)
         self.get_logger().info(f"published {source.description}: {lay.mbs_xy.shape[0]} MBSs on {MBS_LAYOUT_TOPIC}, "
                                f"{lay.ue_xy.shape[0]} UEs on {UE_LAYOUT_TOPIC} (frame {source.frame_id!r})")
 
