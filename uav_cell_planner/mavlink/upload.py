@@ -581,7 +581,7 @@ class MissionUploader:
     the worker reads it every :data:`IDLE_POLL_S` and sends our 1 Hz GCS heartbeat (so an
     autopilot's GCS failsafe does not see the ground station come and go), and a job whose target
     was heard within ``heartbeat_timeout_s`` skips the wait for its heartbeat (up to 1 s at 1 Hz).
-    The link is reopened after ``NO_HEARTBEAT`` or ``CONNECTION_ERROR``.
+    The link is reopened after ``NO_HEARTBEAT``, ``CONNECTION_ERROR`` or ``TIMEOUT``.
 
     :param url: pymavlink connection string (see :func:`upload_mission`).
     :param callback: called with ``(job_id, UploadResult)`` once per submitted job.
@@ -713,8 +713,8 @@ class MissionUploader:
             ids = max(heard)[1]
             options.update(target_system=ids[0], target_component=ids[1], target_heard=True)
         result = MissionTransfer(self._link, items, cancel=cancel, **options).run()
-        if result.status in (UploadStatus.NO_HEARTBEAT, UploadStatus.CONNECTION_ERROR):
-            self._close_link()
+        if result.status in (UploadStatus.NO_HEARTBEAT, UploadStatus.CONNECTION_ERROR, UploadStatus.TIMEOUT):
+            self._close_link()  # a fresh link (and heartbeat) next time: e.g. a TCP peer that went away
         elif result.status in (UploadStatus.SUCCESS, UploadStatus.ERROR_ACK, UploadStatus.READBACK_MISMATCH,
                                UploadStatus.PROTOCOL_ERROR):  # the vehicle answered just now
             self._heard[result.target] = time.monotonic()
