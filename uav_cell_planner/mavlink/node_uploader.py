@@ -197,6 +197,9 @@ class NodeUploader:
         node.add_on_set_parameters_callback(self._validate)
         node.add_post_set_parameters_callback(self._applied)
 
+        if not hasattr(node, "mcap_log"):
+            node.get_logger().warning("MAVLink adapter attached without the MCAP recorder before it: "
+                                      "MAVLink messages are not logged")
         log = getattr(node, "mcap_log", None)
         log_path = getattr(getattr(log, "recorder", None), "path", None) if log is not None else None
         self.wpl_path = wpl_path_for(log_path, default_log_path())
