@@ -15,7 +15,7 @@ from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Path as PathMsg
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
-from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.serialization import deserialize_message
 from std_srvs.srv import Trigger
 
 from ros_helpers import NodeProcess, Probe, executable, ros_context, ros_domain  # noqa: F401 (fixtures)
@@ -254,14 +254,17 @@ def test_adapter_seams_see_every_plan_and_every_message(probe, ros_context, tmp_
         node.plan_listeners.append(events.append)
         node.message_hooks.append(records.append)
         graph = Graph(probe)
-        wire: list[bytes] = []  # what a raw subscriber of the probe receives
+        wire: list[bytes] = []  # what raw subscribers of the probe receive
         probe.node.create_subscription(PoseArray, UE_LAYOUT_TOPIC, wire.append, LATCHED_QOS, raw=True)
+        path_wire: list[bytes] = []
+        probe.node.create_subscription(PathMsg, PLANNED_PATH_TOPIC, path_wire.append, LATCHED_QOS, raw=True)
         layout = random_layout(21, 4, 40, DEFAULT_MISSION.area)
         graph.publish(layout)
-        assert probe.spin_until(lambda: events and graph.paths and wire, TIMEOUT)
+        assert probe.spin_until(lambda: events and graph.paths and wire and path_wire, TIMEOUT)
         event = events[0]
         assert event.sequence == 1 and event.mission_start_ns == START_NS and event.frame_id == "map"
-        assert serialize_message(event.path) == serialize_message(graph.paths[0])
+        assert event.path_cdr == path_wire[0]  # the event holds exactly the bytes subscribers get
+        assert event.path == graph.paths[0]  # (not serialize_message: rclpy leaves padding bytes unset)
         _, flown = core_flown(DEFAULT_MISSION, layout)
         np.testing.assert_array_equal(event.trajectory.xy_m, flown.xy_m)
         assert event.plan.objective_value == pytest.approx(Planner(DEFAULT_MISSION, layout).plan("pf").objective_value)
