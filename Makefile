@@ -23,10 +23,13 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(PY) -m pytest -q
 
-## bench: the planner and node benchmarks (figures, not tests)
+## bench: the planner, node, MAVLink and MCAP benchmarks (scripts that print figures, not tests)
 bench: $(STAMP)
 	$(PY) benchmarks/bench_plan.py
 	$(PY) benchmarks/bench_node.py
+	$(PY) benchmarks/bench_mavlink_upload.py
+	$(PY) benchmarks/bench_mavlink_node.py
+	$(PY) benchmarks/bench_mcap.py
 
 ## reproduce: the paper's study into out/study
 reproduce: $(STAMP)

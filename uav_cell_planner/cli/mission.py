@@ -11,8 +11,9 @@ import sys
 
 from ..core import Planner
 from ..mavlink.geodesy import DEFAULT_ORIGIN, GeoOrigin
-from ..mavlink.mission import mission_from_plan
-from ..mavlink.upload import check_url, upload_mission
+from ..mavlink.mission import DEFAULT_TOLERANCE_M, mission_from_plan
+from ..mavlink.upload import (DEFAULT_HEARTBEAT_TIMEOUT_S, DEFAULT_ITEM_TIMEOUT_S, DEFAULT_RETRIES, DEFAULT_TIMEOUT_S,
+                              check_url, upload_mission)
 from ..mavlink.wpl import write_wpl
 from .common import add_scenario_arguments, fail, run_cli, scenario_from_args
 
@@ -35,16 +36,18 @@ def build_parser() -> argparse.ArgumentParser:
                         help=f"map origin longitude, deg (default {o.lon_deg})")
     parser.add_argument("--origin-alt", type=float, default=o.alt_m,
                         help=f"map origin WGS-84 height, m (default {o.alt_m:g})")
-    parser.add_argument("--tolerance", type=float, default=0.5,
-                        help="max distance of the mission from the plan at any time, m (default 0.5)")
+    parser.add_argument("--tolerance", type=float, default=DEFAULT_TOLERANCE_M,
+                        help=f"max distance of the mission from the plan at any time, m (default {DEFAULT_TOLERANCE_M:g})")
     parser.add_argument("--no-home-item", action="store_true", help="do not make item 0 a home item (PX4 style)")
     parser.add_argument("--wpl", metavar="OUT.waypoints", help="also write the mission as a QGC WPL 110 file")
-    parser.add_argument("--timeout", type=float, default=1.5, help="mission protocol timeout, s (default 1.5)")
-    parser.add_argument("--item-timeout", type=float, default=0.25,
-                        help="per-item timeout on read-back, s (default 0.25)")
-    parser.add_argument("--retries", type=int, default=5, help="re-sends per message (default 5)")
-    parser.add_argument("--heartbeat-timeout", type=float, default=3.0,
-                        help="how long to wait for the autopilot's heartbeat, s (default 3)")
+    parser.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT_S,
+                        help=f"mission protocol timeout, s (default {DEFAULT_TIMEOUT_S:g})")
+    parser.add_argument("--item-timeout", type=float, default=DEFAULT_ITEM_TIMEOUT_S,
+                        help=f"per-item timeout on read-back, s (default {DEFAULT_ITEM_TIMEOUT_S:g})")
+    parser.add_argument("--retries", type=int, default=DEFAULT_RETRIES,
+                        help=f"re-sends per message (default {DEFAULT_RETRIES})")
+    parser.add_argument("--heartbeat-timeout", type=float, default=DEFAULT_HEARTBEAT_TIMEOUT_S,
+                        help=f"how long to wait for the autopilot's heartbeat, s (default {DEFAULT_HEARTBEAT_TIMEOUT_S:g})")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
     return parser
 

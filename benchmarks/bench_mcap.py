@@ -1,6 +1,6 @@
 """Figures of the MCAP log: cost and size of recording a plan, and data lost by a SIGKILL.
 
-Run: ``.venv/bin/python test/mcap_bench.py`` (prints figures; not a test).
+Run: ``.venv/bin/python benchmarks/bench_mcap.py`` (prints figures; not a test).
 """
 import os
 import resource
@@ -11,7 +11,7 @@ import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "test"))
 
 from mcap_support import layout_msg, path_msg  # noqa: E402
 from uav_cell_planner.core import Mission, Planner, random_layout, sample_times  # noqa: E402

@@ -3,7 +3,7 @@
 
 Run from the repository root::
 
-    .venv/bin/python test/mavlink_bench_upload.py [--repeat 5]
+    .venv/bin/python benchmarks/bench_mavlink_upload.py [--repeat 5]
 
 Prints one line per (mission, transport): median / min / max of the upload (first MISSION_COUNT to
 MISSION_ACK ACCEPTED) and the read-back (MISSION_REQUEST_LIST to the last item), in ms. The wait
@@ -17,7 +17,7 @@ import statistics
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "test"))
 
 from mavlink_peers import MavsdkAutopilot, same_items  # noqa: E402
 from test_mavlink_upload import big_mission  # noqa: E402

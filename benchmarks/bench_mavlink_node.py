@@ -3,7 +3,7 @@
 
 Run from the repository root::
 
-    .venv/bin/python test/mavlink_bench_node.py [--plans 10]
+    .venv/bin/python benchmarks/bench_mavlink_node.py [--plans 10]
 
 Starts MAVSDK's autopilot (``test/mavsdk_autopilot.py``) and the ``planner`` (with the MCAP
 recorder and the MAVLink adapter, in a private ROS domain), publishes paper-scenario layouts
@@ -21,7 +21,7 @@ import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "test"))
 
 import rclpy  # noqa: E402
 from rclpy.context import Context  # noqa: E402
