@@ -10,18 +10,42 @@ Enable it by adding ``"uav_cell_planner.log.node_recorder:attach"`` to
   An unwritable path is logged as an error, shown on ``/diagnostics`` (``uav_cell_planner: mcap``
   WARN) and planning goes on without a log; so does a later write error (disk full).
 - ``message_hooks``: layouts as the exact bytes received, ``/diagnostics`` as published;
-- ``plan_listeners``: per plan the plan inputs, both paths, markers and the SIR heat map;
+- ``plan_listeners``: per plan the plan inputs, both paths (the CDR bytes the node published,
+  ``event.path_cdr`` / ``event.waypoint_path_cdr``: exactly what subscribers receive, recorded
+  without deserializing), the layout markers and the SIR heat map;
 - post-set parameter callback: a snapshot of all parameters at start and after each change;
 - ``node.mcap_log`` is the :class:`~.planner_log.PlannerLog` (or None), for the MAVLink adapter
-  to call ``record_mavlink``;
-- the returned handle's ``close()`` (node destruction: SIGINT, SIGTERM) closes the file.
+  to call ``record_mavlink`` from its own thread (the log is thread safe);
+- the returned handle's ``close()`` (node destruction: SIGINT, SIGTERM) writes what is queued
+  and closes the file.
+
+Threading (the node's rule: never block planning or the executor): the hooks and the plan
+listener run on the executor and only take what they need from the node (the already
+serialized bytes, the core plan, the node clock's time, which becomes the record's log time) and
+queue it; one worker thread (``mcap-recorder``) does everything heavy in queue order: building
+the plan-inputs record, finding the bytes of the layouts a plan used, the markers, the heat map
+and all writing. So the file holds the same records with the same log times, in the same order,
+as if they were written on the executor.
+
+Bounded backlog: the only expensive job is a plan's visuals (markers and heat map, tens of ms
+for 1,000 UEs), and they coalesce: when the worker reaches a plan's visuals while a newer plan
+is already queued, it skips them (``visuals_skipped`` on /diagnostics), since the newer plan's
+markers and heat map replace them (latched topics). Nothing else is ever dropped: every plan
+record, both paths of every plan, every layout, diagnostics and parameter record is written;
+each is one small record per message the node handled, written much faster than the node can
+handle them, so the queue stays short. The heat map is computed once per radio set-up (a
+Planner) and re-stamped per plan (:class:`~.visuals.SirMapCache`). ``close()`` (and, as a
+fallback, interpreter exit) drains the queue before closing the file: nothing queued is lost.
 """
 from __future__ import annotations
 
+import atexit
 import os
+import threading
 from collections import deque
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -33,6 +57,8 @@ PARAMETER = "mcap_path"
 DIAGNOSTIC_NAME = "uav_cell_planner: mcap"
 #: Received layout messages remembered per topic, to find the bytes a plan was made from.
 LAYOUT_HISTORY = 8
+#: Longest wait in ``close()`` for the worker to write what is queued, s.
+CLOSE_TIMEOUT_S = 30.0
 
 
 def resolve_path(value: str) -> Path | None:
@@ -46,6 +72,23 @@ def resolve_path(value: str) -> Path | None:
     return path
 
 
+@dataclass(frozen=True)
+class _PlanJob:
+    """What the worker needs of one PlanEvent (no Planner: its reward tables may be freed)."""
+
+    sequence: int
+    plan: Any
+    layout: Any
+    path_cdr: bytes
+    waypoint_path_cdr: bytes
+    mission_start_ns: int
+    output_period_s: float
+    frame_id: str
+    capacity: float
+    outage: float
+    log_time_ns: int
+
+
 class NodeRecorder:
     """The attached recorder; see the module docstring."""
 
@@ -55,9 +98,18 @@ class NodeRecorder:
         self.node = node
         self.log: PlannerLog | None = None
         self.error = ""
+        #: Plans whose markers and heat map were skipped because a newer plan was queued.
+        self.visuals_skipped = 0
+        #: Thread id of the worker (None until started), for tests.
+        self.worker_ident: int | None = None
         self._layouts: dict[str, deque[tuple[bytes, np.ndarray]]] = {
             T.UE_LAYOUT: deque(maxlen=LAYOUT_HISTORY), T.MBS_LAYOUT: deque(maxlen=LAYOUT_HISTORY),
         }
+        self._queue: deque[Callable[[], Any]] = deque()
+        self._cond = threading.Condition()
+        self._closing = False
+        self._queued_plans = 0  # plans queued so far (the newest plan's number)
+        self._thread: threading.Thread | None = None
         default = str(default_log_path())
         value = node.declare_parameter(
             PARAMETER, default,
@@ -75,12 +127,17 @@ class NodeRecorder:
         except RecorderError as err:
             self._on_error(f"{err}; planning goes on without recording")
             return
+        self._thread = threading.Thread(target=self._run, name="mcap-recorder", daemon=True)
+        self._thread.start()
+        atexit.register(self.close)  # runs before the recorder's own atexit close (LIFO)
         node.mcap_log = self.log
         node.get_logger().info(f"recording the flight log to {path}")
         node.message_hooks.append(self.on_message)
         node.plan_listeners.append(self.on_plan)
         node.add_post_set_parameters_callback(lambda _params: self.record_parameters())
         self.record_parameters()
+
+    # --- executor side: take what is needed, queue it ---------------------------------------------
 
     def _now(self) -> int:
         return self.node.get_clock().now().nanoseconds
@@ -89,22 +146,80 @@ class NodeRecorder:
         self.error = message
         self.node.get_logger().error(message)
 
+    def _enqueue(self, job: Callable[[], Any]) -> bool:
+        with self._cond:
+            if self._closing:
+                return False
+            self._queue.append(job)
+            self._cond.notify()
+        return True
+
+    @property
+    def pending(self) -> int:
+        """Jobs queued and not yet started."""
+        return len(self._queue)
+
     def record_parameters(self) -> None:
-        if self.log is not None:
+        """Queue a snapshot of every parameter, taken now."""
+        log = self.log
+        if log is not None:
             params = self.node.get_parameters_by_prefix("")
-            self.log.record_parameters({name: p.value for name, p in params.items()}, self._now())
+            values, now = {name: p.value for name, p in params.items()}, self._now()
+            self._enqueue(lambda: log.record_parameters(values, now))
 
     def on_message(self, record: Any) -> None:
         """Message hook: layouts in (exact bytes), diagnostics out; paths go with their plan."""
-        if self.log is None:
+        log = self.log
+        if log is None:
             return
         name = "/" + record.topic.rsplit("/", 1)[-1]
         if record.inbound and name in self._layouts:
-            xy = np.array([(p.position.x, p.position.y) for p in record.message.poses], dtype=np.float64)
-            self._layouts[name].append((record.serialized, xy.reshape(-1, 2)))
-            self.log.record_layout(name, record.serialized, record.time_ns)
+            data, time_ns = record.serialized, record.time_ns
+            self._enqueue(lambda: self._write_layout(name, data, time_ns))
         elif not record.inbound and record.topic == T.DIAGNOSTICS:
-            self.log.record_diagnostics(record.message, record.time_ns)
+            msg, time_ns = record.message, record.time_ns  # the published object (no round trip)
+            self._enqueue(lambda: log.record_diagnostics(msg, time_ns))
+
+    def on_plan(self, event: Any) -> None:
+        """Plan listener: queue the plan (its bytes, core plan and layout); log time = now."""
+        if self.log is None:
+            return
+        with self._cond:
+            self._queued_plans += 1
+            sequence = self._queued_plans
+        job = _PlanJob(
+            sequence=sequence, plan=event.plan, layout=event.planner.radio.layout, path_cdr=event.path_cdr,
+            waypoint_path_cdr=event.waypoint_path_cdr, mission_start_ns=int(event.mission_start_ns),
+            output_period_s=float(self.node.settings.output_period), frame_id=event.frame_id,
+            capacity=float(event.flown.capacity), outage=float(event.flown.outage), log_time_ns=self._now(),
+        )
+        self._enqueue(lambda: self._write_plan(job))
+
+    # --- worker side ---------------------------------------------------------------------------------
+
+    def _run(self) -> None:
+        self.worker_ident = threading.get_ident()
+        while True:
+            with self._cond:
+                while not self._queue and not self._closing:
+                    self._cond.wait()
+                if not self._queue:
+                    return  # closing, and everything is written
+                job = self._queue.popleft()
+            try:
+                job()
+            except Exception as err:  # a recorder bug must not stop the recording of the rest
+                self.node.get_logger().error(f"MCAP recorder job failed: {err!r}")
+
+    def _write_layout(self, topic: str, data: bytes, time_ns: int) -> None:
+        from geometry_msgs.msg import PoseArray
+        from rclpy.serialization import deserialize_message
+
+        assert self.log is not None
+        self.log.record_layout(topic, data, time_ns)
+        msg = deserialize_message(data, PoseArray)
+        xy = np.array([(p.position.x, p.position.y) for p in msg.poses], dtype=np.float64)
+        self._layouts[topic].append((data, xy.reshape(-1, 2)))
 
     def _layout_bytes(self, topic: str, xy: np.ndarray) -> bytes:
         for data, candidate in reversed(self._layouts[topic]):
@@ -112,18 +227,22 @@ class NodeRecorder:
                 return data
         return b""  # not seen: --check will report the plan's layout as missing
 
-    def on_plan(self, event: Any) -> None:
-        """Plan listener: plan inputs, both paths, markers and heat map."""
-        if self.log is None:
-            return
-        layout = event.planner.radio.layout
+    def _write_plan(self, job: _PlanJob) -> None:
+        """Plan inputs and both paths, then markers and heat map unless a newer plan is queued."""
+        assert self.log is not None
         self.log.record_plan(
-            plan=event.plan, planner=event.planner, planned_path=event.path, waypoint_path=event.waypoint_path,
-            mission_start_ns=event.mission_start_ns, output_period_s=self.node.settings.output_period,
-            frame_id=event.frame_id, ue_layout=self._layout_bytes(T.UE_LAYOUT, layout.ue_xy),
-            mbs_layout=self._layout_bytes(T.MBS_LAYOUT, layout.mbs_xy), log_time_ns=self._now(),
-            capacity=float(event.flown.capacity), outage=float(event.flown.outage),
+            plan=job.plan, planned_path=job.path_cdr, waypoint_path=job.waypoint_path_cdr,
+            mission_start_ns=job.mission_start_ns, output_period_s=job.output_period_s, frame_id=job.frame_id,
+            ue_layout=self._layout_bytes(T.UE_LAYOUT, job.layout.ue_xy),
+            mbs_layout=self._layout_bytes(T.MBS_LAYOUT, job.layout.mbs_xy), log_time_ns=job.log_time_ns,
+            capacity=job.capacity, outage=job.outage, visuals=False,
         )
+        if job.sequence < self._queued_plans:
+            self.visuals_skipped += 1  # superseded: the newer plan's visuals replace them
+            return
+        self.log.record_visuals(job.plan.mission, job.layout, job.log_time_ns, job.frame_id)
+
+    # --- status and shutdown -------------------------------------------------------------------------
 
     def diagnostic_status(self) -> Any:
         from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
@@ -136,11 +255,24 @@ class NodeRecorder:
         else:
             level, message = DiagnosticStatus.OK, "recording disabled"
         values = [KeyValue(key="path", value=str(log.recorder.path) if log else ""),
-                  KeyValue(key="plans_recorded", value=str(log.plans if log else 0))]
+                  KeyValue(key="plans_recorded", value=str(log.plans if log else 0)),
+                  KeyValue(key="records_queued", value=str(self.pending)),
+                  KeyValue(key="visuals_skipped", value=str(self.visuals_skipped))]
         return DiagnosticStatus(level=level, name=DIAGNOSTIC_NAME, message=message,
                                 hardware_id=self.node.get_fully_qualified_name(), values=values)
 
-    def close(self) -> None:
+    def close(self, timeout_s: float = CLOSE_TIMEOUT_S) -> None:
+        """Write everything queued, then close the file (idempotent)."""
+        with self._cond:
+            self._closing = True
+            self._cond.notify_all()
+        thread, self._thread = self._thread, None
+        if thread is not None and thread is not threading.current_thread():
+            thread.join(timeout_s)
+            if thread.is_alive():
+                self._on_error(f"MCAP recorder still writing after {timeout_s:g} s; closing the file with "
+                               f"{self.pending} records not written")
+        atexit.unregister(self.close)
         if self.log is not None:
             self.log.close()
 

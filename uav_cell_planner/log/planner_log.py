@@ -10,10 +10,13 @@ Times are the node clock in ns (``node.get_clock().now().nanoseconds``). The nod
    **exact received bytes** (a ``raw=True`` subscription; ``deserialize_message`` them for use),
    whether the layout is then accepted or not.
 3. ``record_plan(...)`` right after publishing a plan, with the published ``planned_path`` and
-   ``waypoint_path`` messages, the core ``Plan`` and ``Planner``, the mission start (ns) the
+   ``waypoint_path`` (messages, or better their CDR bytes exactly as published: recorded as
+   they are, no serialization), the core ``Plan`` and ``Planner``, the mission start (ns) the
    stamps were made from, the output period and frame id, and the raw bytes of the two layout
    messages the plan was made from. It records, in this order, the plan inputs
-   (``/uav_cell_planner/plan_inputs``), both paths, the layout markers and the SIR heat map.
+   (``/uav_cell_planner/plan_inputs``), both paths, the layout markers and the SIR heat map
+   (``visuals=False`` leaves the last two out; :meth:`PlannerLog.record_visuals` writes them alone).
+   The heat map is computed once per radio set-up and re-stamped per plan (:class:`~.visuals.SirMapCache`).
 4. ``record_diagnostics(msg, t)`` for every published ``DiagnosticArray``.
 5. ``record_mavlink(direction, kind, fields, t)`` for every MAVLink mission item sent
    (``direction='sent'``, ``kind='MISSION_ITEM_INT'``, fields of the message) and every ACK /
@@ -30,15 +33,17 @@ recorded plan inputs and layouts and compares on exactly these terms.
 from __future__ import annotations
 
 import hashlib
+import threading
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from ..core import Mission, Plan, Planner
+from ..core import Layout, Mission, Plan, Planner
 from . import topics as T
 from .recorder import McapRecorder, RecorderError  # noqa: F401  (RecorderError re-exported)
 
+PATH_TYPE = "nav_msgs/msg/Path"
 #: Prefix of the Mission fields in a plan-inputs record (``mission.duration`` ...).
 MISSION_PREFIX = "mission."
 
@@ -114,14 +119,23 @@ class PlanInputs:
 class PlannerLog:
     """The node's recorder facade (see the module docstring for the calls the node makes).
 
+    Thread safe: every call may come from any thread (the recorder is locked, plan indices are
+    assigned under a lock); records appear in the file in the order the calls were made.
+
     :param recorder: an open :class:`~.recorder.McapRecorder`.
     :param node_name: fully qualified node name written into the parameter records.
     """
 
     def __init__(self, recorder: McapRecorder, node_name: str = "/uav_cell_planner") -> None:
+        from .visuals import SirMapCache
+
         self.recorder = recorder
         self.node_name = node_name
         self.plans = 0
+        #: The SIR heat map of the newest radio set-up (computed once, re-stamped per plan).
+        self.sir_maps = SirMapCache()
+        self._plan_lock = threading.Lock()  # plan index (any thread may record)
+        self._sir_lock = threading.Lock()  # heat-map cache
         for topic, (type_name, qos) in T.TOPICS.items():
             recorder.add_topic(topic, type_name, qos)
 
@@ -170,6 +184,11 @@ class PlannerLog:
         msg.header.stamp = T.to_time(log_time_ns)
         return self._write(T.MAVLINK_MISSION, msg, log_time_ns)
 
+    def _write_path(self, topic: str, path: Any, log_time_ns: int) -> bool:
+        if isinstance(path, (bytes, bytearray, memoryview)):
+            return self.recorder.write(topic, PATH_TYPE, bytes(path), log_time_ns, qos=T.TOPICS[topic][1])
+        return self._write(topic, path, log_time_ns)
+
     def record_plan(
         self,
         *,
@@ -185,30 +204,43 @@ class PlannerLog:
         planner: Planner | None = None,
         capacity: float = float("nan"),
         outage: float = float("nan"),
+        visuals: bool = True,
     ) -> int:
-        """Record one published plan with its inputs, markers and heat map; returns its index (0, 1, ...).
+        """Record one published plan with its inputs (and markers and heat map); returns its index (0, 1, ...).
 
-        ``capacity``/``outage`` are taken from ``planner.evaluate(plan.trajectory())`` when
-        ``planner`` is given and they are not.
+        ``planned_path``/``waypoint_path``: ``nav_msgs/Path`` messages or their CDR bytes as
+        published (recorded unchanged). ``capacity``/``outage`` are taken from
+        ``planner.evaluate(plan.trajectory())`` when ``planner`` is given and they are not.
+        ``visuals`` (and ``planner`` given): also the layout markers and the SIR heat map.
         """
-        from .visuals import layout_markers, sir_map
-
         if planner is not None and not (np.isfinite(capacity) and np.isfinite(outage)):
             evaluation = planner.evaluate(plan.trajectory())
             capacity, outage = float(evaluation.capacity), float(evaluation.outage)
+        with self._plan_lock:
+            index = self.plans
+            self.plans += 1
         inputs = PlanInputs(
-            index=self.plans, mission=plan.mission, objective=plan.objective, smoothing=plan.smoothing,
+            index=index, mission=plan.mission, objective=plan.objective, smoothing=plan.smoothing,
             output_period_s=float(output_period_s), frame_id=frame_id, mission_start_ns=int(mission_start_ns),
             ue_layout_sha256=layout_digest(ue_layout), mbs_layout_sha256=layout_digest(mbs_layout),
             objective_value=float(plan.objective_value), capacity=capacity, outage=outage,
             plan_seconds=float(plan.plan_seconds),
         )
-        self.plans += 1
         self._write(T.PLAN_INPUTS, T.snapshot_event(inputs.to_values(), self.node_name, log_time_ns), log_time_ns)
-        self._write(T.PLANNED_PATH, planned_path, log_time_ns)
-        self._write(T.WAYPOINT_PATH, waypoint_path, log_time_ns)
-        if planner is not None and self.recorder.active:
-            self._write(T.LAYOUT_MARKERS, layout_markers(plan.mission, planner.radio.layout, log_time_ns, frame_id),
-                        log_time_ns)
-            self._write(T.SIR_MAP, sir_map(plan.mission, planner.radio.layout, log_time_ns, frame_id), log_time_ns)
+        self._write_path(T.PLANNED_PATH, planned_path, log_time_ns)
+        self._write_path(T.WAYPOINT_PATH, waypoint_path, log_time_ns)
+        if visuals and planner is not None:
+            self.record_visuals(plan.mission, planner.radio.layout, log_time_ns, frame_id)
         return inputs.index
+
+    def record_visuals(self, mission: Mission, layout: Layout, log_time_ns: int, frame_id: str = "map") -> bool:
+        """The layout markers and the SIR heat map of a plan's mission and layout, stamped ``log_time_ns``."""
+        from .visuals import layout_markers
+
+        if not self.recorder.active:
+            return False
+        ok = self._write(T.LAYOUT_MARKERS, layout_markers(mission, layout, log_time_ns, frame_id), log_time_ns)
+        with self._sir_lock:
+            data = self.sir_maps.cdr(mission, layout, log_time_ns, frame_id)
+        type_name, qos = T.TOPICS[T.SIR_MAP]
+        return self.recorder.write(T.SIR_MAP, type_name, data, log_time_ns, qos=qos) and ok

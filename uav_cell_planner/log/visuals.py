@@ -9,9 +9,13 @@
   0 is SIR <= -10 dB (where the UAV is needed most), 100 is SIR >= +30 dB; linear in dB in
   between (0.4 dB per step). Cell (row r, column c) is centred at
   ``(x_min + (c + 0.5) res, y_min + (r + 0.5) res)``.
+- :class:`SirMapCache`: the heat map's CDR bytes computed once per radio set-up (mission radio
+  fields, area, grid step, MBS positions, frame) and re-stamped per plan (:func:`restamp_sir_map`),
+  since only the stamps change from one plan to the next.
 """
 from __future__ import annotations
 
+import struct
 from typing import Any
 
 import numpy as np
@@ -76,6 +80,58 @@ def sir_map(mission: Mission, layout: Layout, stamp_ns: int, frame_id: str = "ma
     grid.info.origin.orientation.w = 1.0
     grid.data = cells.ravel().tolist()
     return grid
+
+
+def restamp_sir_map(data: bytes, stamp_ns: int) -> bytes:
+    """CDR bytes of a :func:`sir_map` message with ``header.stamp`` and ``info.map_load_time`` set to ``stamp_ns``.
+
+    Byte for byte what ``serialize_exact(sir_map(..., stamp_ns))`` gives: the 4-byte encapsulation
+    header, then ``header.stamp`` (int32 sec, uint32 nanosec at body offset 0), ``header.frame_id``
+    (uint32 length incl. NUL, chars) and, aligned to 4, ``info.map_load_time``.
+    :raises ValueError: ``data`` is not little-endian CDR (encapsulation ``00 01``).
+    """
+    if bytes(data[:2]) != b"\x00\x01":
+        raise ValueError(f"expected little-endian CDR (00 01), got encapsulation {bytes(data[:4]).hex()!r}")
+    sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
+    out = bytearray(data)
+    struct.pack_into("<iI", out, 4, sec, nanosec)
+    (length,) = struct.unpack_from("<I", out, 12)
+    body = 12 + length
+    struct.pack_into("<iI", out, 4 + body + (-body) % 4, sec, nanosec)
+    return bytes(out)
+
+
+class SirMapCache:
+    """The SIR heat map as CDR bytes, computed once per radio set-up and re-stamped per plan.
+
+    The map depends only on the mission's area, grid step and radio fields and on the MBS
+    positions (not on the UEs, start, goal or deadline), so one computation serves every plan of a
+    Planner (and of later Planners with the same MBSs). Holds one entry (the newest key) and no
+    reference to the Planner, so the planner's reward tables are freed when the node drops it.
+    """
+
+    def __init__(self) -> None:
+        self._key: tuple | None = None
+        self._data = b""
+        #: Number of heat maps computed (not re-stamped), for tests and figures.
+        self.computed = 0
+
+    @staticmethod
+    def key(mission: Mission, layout: Layout, frame_id: str) -> tuple:
+        mbs = np.ascontiguousarray(layout.mbs_xy, dtype=np.float64)
+        return (tuple(mission.area), mission.grid_step, mission.mbs_height, mission.ue_height,
+                mission.carrier_mhz, mission.mbs_power_dbm, mbs.shape, mbs.tobytes(), frame_id)
+
+    def cdr(self, mission: Mission, layout: Layout, stamp_ns: int, frame_id: str = "map") -> bytes:
+        """CDR bytes of ``sir_map(mission, layout, stamp_ns, frame_id)`` (serialized exactly as DDS sends it)."""
+        from .cdr import serialize_exact
+
+        key = self.key(mission, layout, frame_id)
+        if key != self._key:
+            self._data = serialize_exact(sir_map(mission, layout, 0, frame_id))
+            self._key = key
+            self.computed += 1
+        return restamp_sir_map(self._data, stamp_ns)
 
 
 def _color(r: float, g: float, b: float, a: float = 1.0) -> Any:
