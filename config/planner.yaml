@@ -65,3 +65,7 @@ uav_cell_planner:
     mavlink_heartbeat_timeout: 3.0
     # item 0 is home (ArduPilot's convention); false for PX4
     mavlink_home_item: true
+    # --- MCAP flight log (uav_cell_planner.log.node_recorder) ---
+    # file to write, or a directory (existing, or ending in /) that gets a timestamped file; "" disables.
+    # Not set: a timestamped file in $ROS_LOG_DIR (or ~/.ros/log)/uav_cell_planner/.
+    # mcap_path: "/var/log/uav_cell_planner/"
