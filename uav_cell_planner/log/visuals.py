@@ -88,11 +88,14 @@ def restamp_sir_map(data: bytes, stamp_ns: int) -> bytes:
     Byte for byte what ``serialize_exact(sir_map(..., stamp_ns))`` gives: the 4-byte encapsulation
     header, then ``header.stamp`` (int32 sec, uint32 nanosec at body offset 0), ``header.frame_id``
     (uint32 length incl. NUL, chars) and, aligned to 4, ``info.map_load_time``.
-    :raises ValueError: ``data`` is not little-endian CDR (encapsulation ``00 01``).
+    :raises ValueError: ``data`` is not little-endian CDR (encapsulation ``00 01``), or the stamp is
+        out of range of ``builtin_interfaces/Time``.
     """
     if bytes(data[:2]) != b"\x00\x01":
         raise ValueError(f"expected little-endian CDR (00 01), got encapsulation {bytes(data[:4]).hex()!r}")
     sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
+    if not 0 <= sec < 2**31:
+        raise ValueError(f"stamp must be 0 <= ns < 2**31 s (builtin_interfaces/Time), got {stamp_ns!r} ns")
     out = bytearray(data)
     struct.pack_into("<iI", out, 4, sec, nanosec)
     (length,) = struct.unpack_from("<I", out, 12)

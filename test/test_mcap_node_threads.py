@@ -1,0 +1,135 @@
+"""The MCAP recorder never works on the node's executor: it only queues; one worker writes, in order.
+
+In-process planner node (real rclpy + DDS, real MCAP file): the recorder's heavy work is held up
+on purpose (the layout markers wait on a gate) while the executor plans on; the plans go out
+at once, every record is written on the worker thread, the log times are those of the events,
+superseded plans lose only their visuals, and closing the node drains the queue.
+"""
+from __future__ import annotations
+
+import threading
+import time
+
+import pytest
+from geometry_msgs.msg import PoseArray
+from rclpy.parameter import Parameter
+
+from ros_helpers import Probe, ros_context, ros_domain  # noqa: F401 (fixtures)
+from uav_cell_planner.core import DEFAULT_MISSION, random_layout
+from uav_cell_planner.log import topics as T
+from uav_cell_planner.log import visuals
+from uav_cell_planner.log.cdr import serialize_exact
+from uav_cell_planner.log.check import check_log
+from uav_cell_planner.log.reader import read_log
+from uav_cell_planner.log.recorder import McapRecorder
+from uav_cell_planner.ros import conversions as conv
+from uav_cell_planner.ros.interfaces import LATCHED_QOS
+from uav_cell_planner.ros.planner_node import PlannerNode
+
+pytestmark = pytest.mark.timeout(120)
+
+RECORDER = "uav_cell_planner.log.node_recorder:attach"
+TIMEOUT = 20.0
+GATE_S = 15.0  # the longest a held-up visual waits (a regression shows as a replan this slow)
+
+
+def test_cached_heat_map_bytes_equal_a_fresh_serialization_and_follow_the_mbs():
+    cache = visuals.SirMapCache()
+    layout = random_layout(3, 4, 30, DEFAULT_MISSION.area)
+    for frame_id in ("map", "world"):  # frame ids of other lengths move map_load_time
+        for stamp_ns in (0, 1_000_500_000_123, (2**31 - 1) * 10**9 + 999_999_999):
+            expected = serialize_exact(visuals.sir_map(DEFAULT_MISSION, layout, stamp_ns, frame_id))
+            assert cache.cdr(DEFAULT_MISSION, layout, stamp_ns, frame_id) == expected
+    assert cache.computed == 2  # once per frame id, not per stamp
+    other_ues = random_layout(4, 4, 50, DEFAULT_MISSION.area)
+    same_mbs = type(layout)(mbs_xy=layout.mbs_xy, ue_xy=other_ues.ue_xy)
+    cache.cdr(DEFAULT_MISSION, same_mbs, 5, "world")
+    assert cache.computed == 2  # the map is of the MBSs only
+    cache.cdr(DEFAULT_MISSION, other_ues, 5, "world")
+    cache.cdr(DEFAULT_MISSION.replace(mbs_power_dbm=40.0), other_ues, 5, "world")
+    assert cache.computed == 4
+    with pytest.raises(ValueError, match="little-endian CDR"):
+        visuals.restamp_sir_map(b"\x00\x00\x00\x00" + bytes(40), 1)
+    with pytest.raises(ValueError, match="2\\*\\*31"):
+        visuals.restamp_sir_map(cache.cdr(DEFAULT_MISSION, layout, 0), 2**31 * 10**9)
+
+
+def test_recorder_only_queues_on_the_executor_and_the_worker_writes_everything(ros_context, tmp_path, monkeypatch):
+    executor_thread = threading.get_ident()  # the probe's executor spins in this thread
+    threads: dict[str, set[int]] = {"write": set(), "markers": set(), "sir_map": set()}
+    gate, held = threading.Event(), threading.Event()
+
+    real_write, real_markers, real_sir_map = McapRecorder.write, visuals.layout_markers, visuals.sir_map
+
+    def write(self, *args, **kwargs):
+        threads["write"].add(threading.get_ident())
+        return real_write(self, *args, **kwargs)
+
+    def markers(*args, **kwargs):
+        threads["markers"].add(threading.get_ident())
+        if not held.is_set():  # hold up the first plan's visuals
+            held.set()
+            gate.wait(GATE_S)
+        return real_markers(*args, **kwargs)
+
+    def sir_map(*args, **kwargs):
+        threads["sir_map"].add(threading.get_ident())
+        return real_sir_map(*args, **kwargs)
+
+    monkeypatch.setattr(McapRecorder, "write", write)
+    monkeypatch.setattr(visuals, "layout_markers", markers)
+    monkeypatch.setattr(visuals, "sir_map", sir_map)
+
+    out = tmp_path / "threads.mcap"
+    probe = Probe(ros_context, "threads_probe")
+    node = PlannerNode(extensions=[RECORDER], context=ros_context,
+                       parameter_overrides=[Parameter("mcap_path", value=str(out)),
+                                            Parameter("mission_start_time", value=1000.5)])
+    events = []
+    try:
+        probe.executor.add_node(node)
+        node.plan_listeners.append(events.append)
+        layout = random_layout(7, 4, 40, DEFAULT_MISSION.area)
+        pubs = {t: probe.node.create_publisher(PoseArray, t, LATCHED_QOS) for t in (T.MBS_LAYOUT, T.UE_LAYOUT)}
+        pubs[T.MBS_LAYOUT].publish(conv.xy_to_pose_array(layout.mbs_xy, 30.0, "map", 0))
+        pubs[T.UE_LAYOUT].publish(conv.xy_to_pose_array(layout.ue_xy, 2.0, "map", 0))
+        assert probe.spin_until(lambda: events and held.is_set(), TIMEOUT), "no plan, or its visuals never began"
+
+        # The worker is stuck in plan 1's markers; the executor must plan on regardless.
+        windows = []
+        for _ in range(2):
+            before = node.get_clock().now().nanoseconds
+            began = time.monotonic()
+            ok, message = node.replan()
+            windows.append((before, node.get_clock().now().nanoseconds))
+            assert ok, message
+            assert time.monotonic() - began < GATE_S / 3  # the listener did not wait for the worker
+        assert not gate.is_set() and len(events) == 3
+        probe.spin_for(0.3)  # executor work (diagnostics) meanwhile
+        gate.set()
+    finally:
+        gate.set()
+        probe.executor.remove_node(node)
+        node.destroy_node()  # the recorder drains its queue and closes the file
+        probe.close()
+
+    # Everything heavy ran on one other thread: the recorder's worker.
+    assert len(threads["write"]) == 1 and executor_thread not in threads["write"]
+    assert threads["markers"] == threads["sir_map"] == threads["write"]
+    # The recorder took the published bytes: no PlanEvent was deserialized.
+    assert all("path" not in e.__dict__ and "waypoint_path" not in e.__dict__ for e in events)
+
+    contents = read_log(out)
+    assert not contents.truncated  # closed properly
+    report = check_log(contents)
+    assert report.ok and len(report.plans) == 3, report.problems
+    assert [m.data for m in contents.on(T.PLANNED_PATH)] == [e.path_cdr for e in events]  # bytes as published
+    assert [m.data for m in contents.on(T.WAYPOINT_PATH)] == [e.waypoint_path_cdr for e in events]
+    # log times are the events' (taken on the executor), not when the held-up worker wrote them
+    plan_times = [m.log_time_ns for m in contents.on(T.PLAN_INPUTS)]
+    for t, (before, after) in zip(plan_times[1:], windows):
+        assert before <= t <= after
+    # plan 2 was superseded by plan 3 before the worker reached it: only its visuals are skipped
+    assert len(contents.on(T.LAYOUT_MARKERS)) == len(contents.on(T.SIR_MAP)) == 2
+    assert [m.log_time_ns for m in contents.on(T.SIR_MAP)] == [plan_times[0], plan_times[2]]
+    assert node.mcap_log.sir_maps.computed == 1  # one planner: one heat-map computation
