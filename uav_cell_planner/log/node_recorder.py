@@ -212,14 +212,16 @@ class NodeRecorder:
                 self.node.get_logger().error(f"MCAP recorder job failed: {err!r}")
 
     def _write_layout(self, topic: str, data: bytes, time_ns: int) -> None:
-        from geometry_msgs.msg import PoseArray
-        from rclpy.serialization import deserialize_message
+        """Record a received layout and remember its positions, to find the bytes a plan was made from."""
+        from ..ros.cdr import CdrError, decode_pose_array
 
         assert self.log is not None
         self.log.record_layout(topic, data, time_ns)
-        msg = deserialize_message(data, PoseArray)
-        xy = np.array([(p.position.x, p.position.y) for p in msg.poses], dtype=np.float64)
-        self._layouts[topic].append((data, xy.reshape(-1, 2)))
+        try:
+            xy = decode_pose_array(data)[2][:, :2]  # numpy view of the bytes, no message objects
+        except CdrError:
+            return  # the node rejects it too: no plan is made from it
+        self._layouts[topic].append((data, np.ascontiguousarray(xy, dtype=np.float64)))
 
     def _layout_bytes(self, topic: str, xy: np.ndarray) -> bytes:
         for data, candidate in reversed(self._layouts[topic]):

@@ -38,13 +38,17 @@ def sir_db_grid(mission: Mission, layout: Layout, resolution_m: float) -> np.nda
     xs = x_min + (np.arange(cols) + 0.5) * resolution_m
     ys = y_min + (np.arange(rows) + 0.5) * resolution_m
     gx, gy = np.meshgrid(xs, ys)  # (rows, cols)
-    mbs = layout.mbs_xy
-    horizontal_sq = (gx[..., None] - mbs[:, 0]) ** 2 + (gy[..., None] - mbs[:, 1]) ** 2
-    d_km = np.sqrt(horizontal_sq + (mission.mbs_height - mission.ue_height) ** 2) / 1000.0
-    loss_db = hata_suburban_db(d_km, mission.carrier_mhz, mission.mbs_height, mission.ue_height)
-    power_mw = np.power(10.0, (mission.mbs_power_dbm - loss_db) / 10.0)  # (rows, cols, M)
-    best = power_mw.max(axis=2)
-    interference = power_mw.sum(axis=2) - best
+    best = np.zeros_like(gx)   # received power of the strongest MBS, mW
+    total = np.zeros_like(gx)  # of all MBSs, mW
+    # One MBS at a time (vectorised over the cells): memory stays O(cells), not O(cells * MBSs),
+    # since the recorder computes this beside a planning node.
+    for x, y in layout.mbs_xy:
+        d_km = np.sqrt((gx - x) ** 2 + (gy - y) ** 2 + (mission.mbs_height - mission.ue_height) ** 2) / 1000.0
+        loss_db = hata_suburban_db(d_km, mission.carrier_mhz, mission.mbs_height, mission.ue_height)
+        power_mw = np.power(10.0, (mission.mbs_power_dbm - loss_db) / 10.0)
+        np.maximum(best, power_mw, out=best)
+        total += power_mw
+    interference = total - best
     with np.errstate(divide="ignore"):
         return 10.0 * np.log10(best) - 10.0 * np.log10(interference)
 
