@@ -42,6 +42,7 @@ from __future__ import annotations
 import atexit
 import os
 import threading
+import time
 from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
@@ -59,6 +60,9 @@ DIAGNOSTIC_NAME = "uav_cell_planner: mcap"
 LAYOUT_HISTORY = 8
 #: Longest wait in ``close()`` for the worker to write what is queued, s.
 CLOSE_TIMEOUT_S = 30.0
+#: Longest time a plan's visuals wait for the plan that a newer layout or parameter change should
+#: bring (none comes if the layout is rejected), s.
+VISUALS_HOLD_S = 2.0
 
 
 def resolve_path(value: str) -> Path | None:
@@ -87,6 +91,7 @@ class _PlanJob:
     capacity: float
     outage: float
     log_time_ns: int
+    queued_ns: int  # time.monotonic_ns() when queued
 
 
 class NodeRecorder:
@@ -109,6 +114,8 @@ class NodeRecorder:
         self._cond = threading.Condition()
         self._closing = False
         self._queued_plans = 0  # plans queued so far (the newest plan's number)
+        self._visuals: _PlanJob | None = None  # the newest plan's visuals, not yet built (guarded by _cond)
+        self._inputs_changed_ns = 0  # time.monotonic_ns() of the last layout received / parameter change
         self._thread: threading.Thread | None = None
         default = str(default_log_path())
         value = node.declare_parameter(
@@ -134,7 +141,7 @@ class NodeRecorder:
         node.get_logger().info(f"recording the flight log to {path}")
         node.message_hooks.append(self.on_message)
         node.plan_listeners.append(self.on_plan)
-        node.add_post_set_parameters_callback(lambda _params: self.record_parameters())
+        node.add_post_set_parameters_callback(self._on_parameters_set)
         self.record_parameters()
 
     # --- executor side: take what is needed, queue it ---------------------------------------------
@@ -159,6 +166,10 @@ class NodeRecorder:
         """Jobs queued and not yet started."""
         return len(self._queue)
 
+    def _on_parameters_set(self, _params: Any) -> None:
+        self._inputs_changed_ns = time.monotonic_ns()  # a plan may follow: visuals wait for it
+        self.record_parameters()
+
     def record_parameters(self) -> None:
         """Queue a snapshot of every parameter, taken now."""
         log = self.log
@@ -174,6 +185,7 @@ class NodeRecorder:
             return
         name = "/" + record.topic.rsplit("/", 1)[-1]
         if record.inbound and name in self._layouts:
+            self._inputs_changed_ns = time.monotonic_ns()  # a plan may follow: visuals wait for it
             data, time_ns = record.serialized, record.time_ns
             self._enqueue(lambda: self._write_layout(name, data, time_ns))
         elif not record.inbound and record.topic == T.DIAGNOSTICS:
@@ -192,6 +204,7 @@ class NodeRecorder:
             waypoint_path_cdr=event.waypoint_path_cdr, mission_start_ns=int(event.mission_start_ns),
             output_period_s=float(self.node.settings.output_period), frame_id=event.frame_id,
             capacity=float(event.flown.capacity), outage=float(event.flown.outage), log_time_ns=self._now(),
+            queued_ns=time.monotonic_ns(),
         )
         self._enqueue(lambda: self._write_plan(job))
 
@@ -200,16 +213,35 @@ class NodeRecorder:
     def _run(self) -> None:
         self.worker_ident = threading.get_ident()
         while True:
-            with self._cond:
-                while not self._queue and not self._closing:
-                    self._cond.wait()
-                if not self._queue:
-                    return  # closing, and everything is written
-                job = self._queue.popleft()
+            job = self._next_job()
+            if job is None:
+                return  # closing, and everything is written
             try:
                 job()
             except Exception as err:  # a recorder bug must not stop the recording of the rest
                 self.node.get_logger().error(f"MCAP recorder job failed: {err!r}")
+
+    def _next_job(self) -> Callable[[], Any] | None:
+        """The next queued record; else the newest plan's visuals once no plan is pending; None at the end."""
+        with self._cond:
+            while True:
+                if self._queue:
+                    return self._queue.popleft()
+                visuals = self._visuals
+                if visuals is None:
+                    if self._closing:
+                        return None
+                    self._cond.wait()
+                    continue
+                # A layout or parameter change after this plan: the node is about to plan (or
+                # planning); visuals now would compete with it for the interpreter, and would be
+                # superseded anyway. Wait for the new plan, at most VISUALS_HOLD_S.
+                changed = self._inputs_changed_ns
+                wait_s = (changed + VISUALS_HOLD_S * 1e9 - time.monotonic_ns()) / 1e9
+                if self._closing or changed <= visuals.queued_ns or wait_s <= 0:
+                    self._visuals = None
+                    return lambda: self._write_visuals(visuals)
+                self._cond.wait(wait_s)
 
     def _write_layout(self, topic: str, data: bytes, time_ns: int) -> None:
         """Record a received layout and remember its positions, to find the bytes a plan was made from."""
@@ -230,7 +262,7 @@ class NodeRecorder:
         return b""  # not seen: --check will report the plan's layout as missing
 
     def _write_plan(self, job: _PlanJob) -> None:
-        """Plan inputs and both paths, then markers and heat map unless a newer plan is queued."""
+        """Plan inputs and both paths now; the visuals go to the one-plan slot (replacing an older plan's)."""
         assert self.log is not None
         self.log.record_plan(
             plan=job.plan, planned_path=job.path_cdr, waypoint_path=job.waypoint_path_cdr,
@@ -239,9 +271,13 @@ class NodeRecorder:
             mbs_layout=self._layout_bytes(T.MBS_LAYOUT, job.layout.mbs_xy), log_time_ns=job.log_time_ns,
             capacity=job.capacity, outage=job.outage, visuals=False,
         )
-        if job.sequence < self._queued_plans:
-            self.visuals_skipped += 1  # superseded: the newer plan's visuals replace them
-            return
+        with self._cond:
+            if self._visuals is not None:
+                self.visuals_skipped += 1  # superseded: this plan's visuals replace them
+            self._visuals = job
+
+    def _write_visuals(self, job: _PlanJob) -> None:
+        assert self.log is not None
         self.log.record_visuals(job.plan.mission, job.layout, job.log_time_ns, job.frame_id)
 
     # --- status and shutdown -------------------------------------------------------------------------
