@@ -133,3 +133,54 @@ def test_recorder_only_queues_on_the_executor_and_the_worker_writes_everything(r
     assert len(contents.on(T.LAYOUT_MARKERS)) == len(contents.on(T.SIR_MAP)) == 2
     assert [m.log_time_ns for m in contents.on(T.SIR_MAP)] == [plan_times[0], plan_times[2]]
     assert node.mcap_log.sir_maps.computed == 1  # one planner: one heat-map computation
+
+
+def test_visuals_wait_while_a_plan_is_pending_and_the_next_plan_replaces_them(ros_context, tmp_path, monkeypatch):
+    from uav_cell_planner.log.planner_log import PlannerLog
+
+    built: list[int] = []  # log times of the visuals built
+    real_visuals, real_record_plan = PlannerLog.record_visuals, PlannerLog.record_plan
+    hold_record, release_record = threading.Event(), threading.Event()
+
+    def record_visuals(self, mission, layout, log_time_ns, frame_id="map"):
+        built.append(log_time_ns)
+        return real_visuals(self, mission, layout, log_time_ns, frame_id)
+
+    def record_plan(self, **kwargs):
+        if hold_record.is_set():  # keep the worker on this plan's record while the test changes a parameter
+            release_record.wait(GATE_S)
+        return real_record_plan(self, **kwargs)
+
+    monkeypatch.setattr(PlannerLog, "record_visuals", record_visuals)
+    monkeypatch.setattr(PlannerLog, "record_plan", record_plan)
+    out = tmp_path / "hold.mcap"
+    probe = Probe(ros_context, "hold_probe")
+    node = PlannerNode(extensions=[RECORDER], context=ros_context,
+                       parameter_overrides=[Parameter("mcap_path", value=str(out))])
+    events = []
+    try:
+        probe.executor.add_node(node)
+        node.plan_listeners.append(events.append)
+        layout = random_layout(8, 4, 40, DEFAULT_MISSION.area)
+        pubs = {t: probe.node.create_publisher(PoseArray, t, LATCHED_QOS) for t in (T.MBS_LAYOUT, T.UE_LAYOUT)}
+        pubs[T.MBS_LAYOUT].publish(conv.xy_to_pose_array(layout.mbs_xy, 30.0, "map", 0))
+        pubs[T.UE_LAYOUT].publish(conv.xy_to_pose_array(layout.ue_xy, 2.0, "map", 0))
+        assert probe.spin_until(lambda: events and built, TIMEOUT), "no plan, or its visuals never built"
+
+        hold_record.set()
+        assert node.replan()[0]  # plan 2, queued; the worker stops in its record
+        assert node.set_parameters([Parameter("objective", value="p5")])[0].successful  # a plan 3 is due
+        release_record.set()
+        time.sleep(0.5)  # executor idle: plan 3 not made yet, so plan 2's visuals must wait
+        assert len(built) == 1
+        assert probe.spin_until(lambda: len(events) == 3 and len(built) == 2, TIMEOUT)
+        assert events[2].plan.objective == "p5"
+    finally:
+        release_record.set()
+        probe.executor.remove_node(node)
+        node.destroy_node()
+        probe.close()
+    contents = read_log(out)
+    plan_times = [m.log_time_ns for m in contents.on(T.PLAN_INPUTS)]
+    assert check_log(contents).ok and len(plan_times) == 3
+    assert built == [m.log_time_ns for m in contents.on(T.SIR_MAP)] == [plan_times[0], plan_times[2]]

@@ -28,14 +28,19 @@ and all writing. So the file holds the same records with the same log times, in 
 as if they were written on the executor.
 
 Bounded backlog: the only expensive job is a plan's visuals (markers and heat map, tens of ms
-for 1,000 UEs), and they coalesce: when the worker reaches a plan's visuals while a newer plan
-is already queued, it skips them (``visuals_skipped`` on /diagnostics), since the newer plan's
-markers and heat map replace them (latched topics). Nothing else is ever dropped: every plan
-record, both paths of every plan, every layout, diagnostics and parameter record is written;
-each is one small record per message the node handled, written much faster than the node can
-handle them, so the queue stays short. The heat map is computed once per radio set-up (a
-Planner) and re-stamped per plan (:class:`~.visuals.SirMapCache`). ``close()`` (and, as a
-fallback, interpreter exit) drains the queue before closing the file: nothing queued is lost.
+for 1,000 UEs), and they coalesce in a one-plan slot: a plan's record and paths are written at
+once, its visuals go to the slot, replacing (skipping, counted as ``visuals_skipped`` on
+/diagnostics) those of an older plan not yet built, since the newer plan's markers and heat
+map replace them on the latched topics anyway. The worker builds the slot's visuals when the
+queue is empty and no plan is pending: after a layout or parameter change newer than the plan,
+it waits for the next plan (at most :data:`VISUALS_HOLD_S`; a rejected layout brings none), so
+that Python work of the recorder does not compete with the node's planning for the interpreter
+lock. Nothing else is ever dropped: every plan record, both paths of every plan, every layout,
+diagnostics and parameter record is written; each is one small record per message the node
+handled, written much faster than the node can handle them, so the queue stays short. The heat
+map is computed once per radio set-up (a Planner) and re-stamped per plan
+(:class:`~.visuals.SirMapCache`). ``close()`` (and, as a fallback, interpreter exit) drains the
+queue and builds the newest plan's visuals before closing the file: nothing queued is lost.
 """
 from __future__ import annotations
 
