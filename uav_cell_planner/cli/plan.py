@@ -5,7 +5,7 @@ import argparse
 import json
 import sys
 
-from ..core import Planner
+from ..core import Plan, Planner, sample_times
 from .common import add_scenario_arguments, run_cli, scenario_from_args
 
 
@@ -21,19 +21,19 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def report(planner: Planner, objective: str, smoothing: str) -> tuple[dict, object]:
+def report(planner: Planner, objective: str, smoothing: str) -> tuple[dict, Plan]:
     """Plan ``objective`` and evaluate the raw and smoothed paths; the JSON document of the CLI."""
     plan = planner.plan(objective, smoothing=smoothing)
-    raw = planner.evaluate(plan.waypoint_trajectory())
-    smooth_path = plan.trajectory() if smoothing == "bezier" else plan.waypoint_trajectory()
-    smooth = planner.evaluate(smooth_path)
+    waypoints = plan.waypoint_trajectory()
+    raw = planner.evaluate(waypoints)
+    smooth = planner.evaluate(plan.trajectory())
     m = plan.mission
     doc = {
         "objective": objective,
         "objective_value": plan.objective_value,
         "optimal_value": plan.optimal_value,
         "waypoints": plan.waypoints_xy.tolist(),
-        "times_s": (plan.waypoint_trajectory().times_s).tolist(),
+        "times_s": waypoints.times_s.tolist(),
         "duration_s": m.duration,
         "delta_s": m.delta,
         "n_steps": m.n_steps,
@@ -62,7 +62,7 @@ def main(argv: list[str] | None = None) -> int:
 
             paths = {"DP waypoints": plan.waypoints_xy}
             if args.smoothing == "bezier":
-                dense = plan.trajectory(times_s=_dense_times(plan.mission.duration))
+                dense = plan.trajectory(times_s=sample_times(plan.mission.duration, plan.mission.duration / 400.0))
                 paths["Bezier-smoothed"] = dense.xy_m
             plot_paths(planner, paths, args.plot, title=f"{args.objective}, T = {plan.mission.duration:g} s")
         if args.json:
@@ -73,12 +73,6 @@ def main(argv: list[str] | None = None) -> int:
         return 0
 
     return run_cli(body)
-
-
-def _dense_times(duration_s: float):
-    from ..core import sample_times
-
-    return sample_times(duration_s, duration_s / 400.0)
 
 
 def _summary(doc: dict, plot: str | None) -> str:

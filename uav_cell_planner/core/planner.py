@@ -9,6 +9,7 @@ import numpy as np
 
 from . import dp
 from .actions import available_actions
+from .errors import ScenarioError
 from .evaluation import Evaluation, evaluate
 from .layout import Layout
 from .mission import Mission
@@ -41,6 +42,8 @@ class Plan:
     optimal_value: float
     smoothing: str
     plan_seconds: float
+    #: The flown trajectory sampled at ``i * delta`` (computed while planning; see :meth:`trajectory`).
+    flown_at_steps: Trajectory
 
     def waypoint_trajectory(self) -> Trajectory:
         """The raw DP path: waypoint i at ``i * delta``."""
@@ -49,10 +52,16 @@ class Plan:
     def trajectory(self, times_s: np.ndarray | None = None) -> Trajectory:
         """The flown trajectory (smoothed or raw) at ``times_s`` (default ``i * delta``)."""
         if times_s is None:
-            times_s = np.arange(self.mission.n_steps + 1) * self.mission.delta
-        if self.smoothing == "bezier":
-            return bezier_trajectory(self.waypoints_xy, self.mission.duration, times_s)
-        return interpolate_waypoints(self.waypoint_trajectory(), np.asarray(times_s, dtype=np.float64))
+            return self.flown_at_steps
+        return flown_trajectory(self.waypoints_xy, self.mission, self.smoothing, times_s)
+
+
+def flown_trajectory(waypoints_xy: np.ndarray, mission: Mission, smoothing: str, times_s: np.ndarray) -> Trajectory:
+    """The trajectory flown through ``waypoints_xy``: the Bezier curve, or the straight legs for ``none``."""
+    times_s = np.asarray(times_s, dtype=np.float64)
+    if smoothing == "bezier":
+        return bezier_trajectory(waypoints_xy, mission.duration, times_s)
+    return interpolate_waypoints(waypoint_trajectory(waypoints_xy, mission.delta), times_s)
 
 
 def interpolate_waypoints(path: Trajectory, times_s: np.ndarray) -> Trajectory:
@@ -98,8 +107,6 @@ class Planner:
         began = time.perf_counter()
         check_objective(objective)
         if smoothing not in SMOOTHING:
-            from .errors import ScenarioError
-
             raise ScenarioError(f"smoothing must be one of {', '.join(SMOOTHING)}, got {smoothing!r}")
         mission = mission or self.mission
         self._check_same_rewards(mission)
@@ -113,28 +120,26 @@ class Planner:
             available_actions(mission),
         )
         value = float(reward[solution.cells[:, 1], solution.cells[:, 0]].sum())
-        plan = Plan(
+        waypoints_xy = grid.xy(solution.cells)
+        step_times = np.arange(mission.n_steps + 1) * mission.delta
+        flown = flown_trajectory(waypoints_xy, mission, smoothing, step_times)  # smoothing is part of planning
+        return Plan(
             mission=mission,
             objective=objective,
             cells=solution.cells,
-            waypoints_xy=grid.xy(solution.cells),
+            waypoints_xy=waypoints_xy,
             objective_value=value,
             optimal_value=solution.optimal_value,
             smoothing=smoothing,
-            plan_seconds=0.0,
+            plan_seconds=time.perf_counter() - began,
+            flown_at_steps=flown,
         )
-        if smoothing == "bezier":
-            plan.trajectory()  # smoothing is part of the planning time
-        object.__setattr__(plan, "plan_seconds", time.perf_counter() - began)
-        return plan
 
     def evaluate(self, trajectory: Trajectory) -> Evaluation:
         """Capacity and outage along ``trajectory`` (sampled where it is)."""
         return evaluate(self.radio, trajectory.xy_m)
 
     def _check_same_rewards(self, mission: Mission) -> None:
-        from .errors import ScenarioError
-
         same = ("area", "grid_step", "carrier_mhz", "uav_height", "uav_power_dbm", "mbs_height", "mbs_power_dbm", "ue_height")
         changed = [k for k in same if getattr(mission, k) != getattr(self.mission, k)]
         if changed:
