@@ -1,7 +1,7 @@
 """Helpers of the MCAP tests: core plans as ROS messages, recorded through the real PlannerLog.
 
 The Path conversion here is a small local one following the log contract
-(:func:`uav_cell_planner.log.planner_log.pose_stamp_ns`, z = UAV height, yaw = heading).
+(:func:`uav_cell_planner.core.mission_stamps_ns`, z = UAV height, yaw = heading).
 """
 from __future__ import annotations
 
@@ -13,7 +13,8 @@ from nav_msgs.msg import Path
 from rclpy.serialization import serialize_message
 
 from uav_cell_planner.core import Mission, Planner, random_layout, sample_times
-from uav_cell_planner.log.planner_log import PlannerLog, pose_stamp_ns
+from uav_cell_planner.core import mission_stamps_ns
+from uav_cell_planner.log.planner_log import PlannerLog
 from uav_cell_planner.log.topics import to_time
 
 
@@ -33,7 +34,7 @@ def path_msg(traj, uav_height: float, mission_start_ns: int, frame_id: str = "ma
     msg = Path()
     msg.header.frame_id = frame_id
     msg.header.stamp = to_time(mission_start_ns)
-    stamps = pose_stamp_ns(mission_start_ns, traj.times_s)
+    stamps = mission_stamps_ns(mission_start_ns, traj.times_s)
     for (x, y), yaw, stamp in zip(traj.xy_m, traj.headings_rad(), stamps):
         pose = PoseStamped()
         pose.header.frame_id = frame_id

@@ -18,12 +18,12 @@ from .objectives import OBJECTIVES, check_objective
 from .planner import SMOOTHING, Plan, Planner, plan
 from .radio import RadioModel, hata_suburban_db
 from .scenario import Scenario, scenario_from_dict, scenario_to_dict
-from .trajectory import Trajectory, bezier_trajectory, sample_times, waypoint_trajectory
+from .trajectory import Trajectory, bezier_trajectory, mission_stamps_ns, sample_times, waypoint_trajectory
 
 __all__ = [
     "ALL_ACTIONS", "available_actions", "InfeasibleMissionError", "ScenarioError", "Evaluation", "evaluate",
     "Grid", "Layout", "random_layout", "DEFAULT_MISSION", "Mission", "minimum_steps", "OBJECTIVES",
     "check_objective", "SMOOTHING", "Plan", "Planner", "plan", "RadioModel", "hata_suburban_db", "Scenario",
-    "scenario_from_dict", "scenario_to_dict", "Trajectory", "bezier_trajectory", "sample_times",
+    "scenario_from_dict", "scenario_to_dict", "Trajectory", "bezier_trajectory", "mission_stamps_ns", "sample_times",
     "waypoint_trajectory",
 ]

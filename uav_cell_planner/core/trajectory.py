@@ -35,6 +35,14 @@ class Trajectory:
         return raw[last]
 
 
+def mission_stamps_ns(mission_start_ns: int, times_s: np.ndarray) -> np.ndarray:
+    """(S,) int64 absolute stamps, ns, of mission times ``times_s`` (s): ``start + round(t * 1e9)``.
+
+    The one rule for the time stamps of published and recorded paths (ties round half to even).
+    """
+    return int(mission_start_ns) + np.rint(np.asarray(times_s, dtype=np.float64) * 1e9).astype(np.int64)
+
+
 def sample_times(duration_s: float, period_s: float) -> np.ndarray:
     """``0, period, 2 period, ...`` up to and always including ``duration_s``, s."""
     if not (period_s > 0 and math.isfinite(period_s)):

@@ -5,7 +5,7 @@ For plan record i (``/uav_cell_planner/plan_inputs``) the layouts are the record
 are the first ``/planned_path`` and ``/waypoint_path`` after the record. A plan is reproduced when
 both paths have the expected number of poses, every pose is within :data:`POSITION_TOL_M` of the
 core's position (x, y; z = UAV height), every pose stamp equals
-:func:`~.planner_log.pose_stamp_ns` exactly, and every frame id matches.
+:func:`uav_cell_planner.core.mission_stamps_ns` exactly, and every frame id matches.
 """
 from __future__ import annotations
 
@@ -15,9 +15,9 @@ from typing import Any
 
 import numpy as np
 
-from ..core import Layout, Planner, ScenarioError, sample_times
+from ..core import Layout, Planner, ScenarioError, mission_stamps_ns, sample_times
 from . import topics as T
-from .planner_log import PlanInputs, layout_digest, pose_stamp_ns
+from .planner_log import PlanInputs, layout_digest
 from .reader import LogContents, RecordedMessage
 
 POSITION_TOL_M = 1e-9
@@ -189,7 +189,7 @@ def _check_one(check: PlanCheck, paths: dict[str, RecordedMessage], layouts: dic
     times = sample_times(mission.duration, inputs.output_period_s)
     flown = plan.trajectory(times)
     _compare("planned_path", deserialize(paths[T.PLANNED_PATH]), flown.xy_m, mission.uav_height,
-             pose_stamp_ns(inputs.mission_start_ns, flown.times_s), inputs.frame_id, check)
+             mission_stamps_ns(inputs.mission_start_ns, flown.times_s), inputs.frame_id, check)
     legs = plan.waypoint_trajectory()
     _compare("waypoint_path", deserialize(paths[T.WAYPOINT_PATH]), legs.xy_m, mission.uav_height,
-             pose_stamp_ns(inputs.mission_start_ns, legs.times_s), inputs.frame_id, check)
+             mission_stamps_ns(inputs.mission_start_ns, legs.times_s), inputs.frame_id, check)

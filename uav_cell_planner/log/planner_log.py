@@ -24,7 +24,7 @@ Times are the node clock in ns (``node.get_clock().now().nanoseconds``). The nod
    message on ``/mavlink/mission`` (name ``mavlink/<direction>/<kind>``, values = fields).
 6. ``close()`` on shutdown (SIGINT, SIGTERM); a SIGKILL loses at most the last 0.5 s.
 
-The stamps of a recorded path must follow :func:`pose_stamp_ns` (mission start + round(t * 1e9)
+The stamps of a recorded path must follow :func:`uav_cell_planner.core.mission_stamps_ns` (mission start + round(t * 1e9)
 ns for the pose at mission time t), z = UAV height, poses of ``planned_path`` at
 ``sample_times(duration, output_period)`` of ``plan.trajectory``, of ``waypoint_path`` at
 ``i * delta`` of ``plan.waypoint_trajectory()``. ``uav-cell-replay --check`` re-plans from the
@@ -46,11 +46,6 @@ from .recorder import McapRecorder, RecorderError  # noqa: F401  (RecorderError 
 PATH_TYPE = "nav_msgs/msg/Path"
 #: Prefix of the Mission fields in a plan-inputs record (``mission.duration`` ...).
 MISSION_PREFIX = "mission."
-
-
-def pose_stamp_ns(mission_start_ns: int, times_s: np.ndarray) -> np.ndarray:
-    """Stamps of poses at mission times ``times_s`` (s): ``mission_start_ns + round(t * 1e9)``, int64 ns."""
-    return int(mission_start_ns) + np.round(np.asarray(times_s, dtype=np.float64) * 1e9).astype(np.int64)
 
 
 def layout_digest(data: bytes) -> str:

@@ -16,7 +16,7 @@ from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Pose, PoseArray, PoseStamped
 from nav_msgs.msg import Path
 
-from ..core import Evaluation, Plan, ScenarioError, Trajectory
+from ..core import Evaluation, Plan, ScenarioError, Trajectory, mission_stamps_ns
 from . import cdr
 
 NS_PER_S = 1_000_000_000
@@ -109,10 +109,9 @@ def yaw_quaternions(yaw_rad: np.ndarray) -> np.ndarray:
 
 def _pose_arrays(trajectory: Trajectory, height_m: float, start_ns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(stamps ns (S,), xyz m (S, 3), quaternions (S, 4)) of the poses of a trajectory's Path."""
-    offsets = np.rint(np.asarray(trajectory.times_s, dtype=np.float64) * NS_PER_S).astype(np.int64)
     xy = np.asarray(trajectory.xy_m, dtype=np.float64).reshape(-1, 2)
     xyz = np.column_stack([xy, np.full(xy.shape[0], float(height_m))])
-    return int(start_ns) + offsets, xyz, yaw_quaternions(trajectory.headings_rad()).reshape(-1, 4)
+    return mission_stamps_ns(start_ns, trajectory.times_s), xyz, yaw_quaternions(trajectory.headings_rad()).reshape(-1, 4)
 
 
 def trajectory_to_path(trajectory: Trajectory, height_m: float, frame_id: str, start_ns: int) -> Path:
