@@ -4,7 +4,8 @@ import itertools
 import numpy as np
 import pytest
 
-from uav_cell_planner.core import ALL_ACTIONS, Mission, Planner, available_actions, random_layout
+from uav_cell_planner.core import (ALL_ACTIONS, PER_PLAN_FIELDS, Mission, Planner, ScenarioError, available_actions,
+                                   random_layout)
 from uav_cell_planner.core.dp import solve
 
 
@@ -107,3 +108,22 @@ def test_planner_reuses_reward_tables_for_other_durations():
     assert short.waypoints_xy.shape == (21, 2)
     fresh = Planner(Mission(duration=160), random_layout(4, 4, 50)).plan("pf")
     np.testing.assert_array_equal(short.cells, fresh.cells)
+
+
+@pytest.mark.parametrize("change", [{"outage_threshold": 0.5}, {"uav_height": 150.0}, {"grid_step": 50.0}])
+def test_plan_with_a_mission_that_needs_new_tables_is_refused_by_name(change):
+    """Issue 10 item 7: outage_threshold (evaluated by the Planner's radio model) was not in the core's list."""
+    planner = Planner(Mission(), random_layout(4, 4, 50))
+    (name,) = change
+    with pytest.raises(ScenarioError, match=f"mission changes {name}: make a new Planner"):
+        planner.plan("pf", mission=Mission(**change))
+
+
+def test_one_definition_of_the_per_plan_fields():
+    """The node's Planner cache and --check key on Mission.planner_key(), which leaves out PER_PLAN_FIELDS only."""
+    mission = Mission()
+    assert set(dict(mission.planner_key())) == set(mission.to_dict()) - set(PER_PLAN_FIELDS)
+    for name, value in [("duration", 160.0), ("v_max", 30.0), ("goal", (900.0, 900.0))]:
+        assert mission.replace(**{name: value}).planner_key() == mission.planner_key()
+    assert mission.replace(outage_threshold=0.5).planner_changes(mission) == ["outage_threshold"]
+    hash(mission.planner_key())

@@ -13,7 +13,7 @@ from .errors import InfeasibleMissionError, ScenarioError
 from .evaluation import Evaluation, evaluate
 from .grid import Grid
 from .layout import Layout, random_layout
-from .mission import DEFAULT_MISSION, Mission, minimum_steps
+from .mission import DEFAULT_MISSION, PER_PLAN_FIELDS, Mission, minimum_steps
 from .objectives import OBJECTIVES, check_objective
 from .planner import SMOOTHING, Plan, Planner, plan
 from .radio import RadioModel, hata_suburban_db
@@ -22,7 +22,7 @@ from .trajectory import Trajectory, bezier_trajectory, mission_stamps_ns, sample
 
 __all__ = [
     "ALL_ACTIONS", "available_actions", "InfeasibleMissionError", "ScenarioError", "Evaluation", "evaluate",
-    "Grid", "Layout", "random_layout", "DEFAULT_MISSION", "Mission", "minimum_steps", "OBJECTIVES",
+    "Grid", "Layout", "random_layout", "DEFAULT_MISSION", "PER_PLAN_FIELDS", "Mission", "minimum_steps", "OBJECTIVES",
     "check_objective", "SMOOTHING", "Plan", "Planner", "plan", "RadioModel", "hata_suburban_db", "Scenario",
     "scenario_from_dict", "scenario_to_dict", "Trajectory", "bezier_trajectory", "mission_stamps_ns", "sample_times",
     "waypoint_trajectory",

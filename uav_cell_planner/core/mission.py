@@ -81,6 +81,25 @@ class Mission:
         """Flat dictionary of the fields (tuples as lists), e.g. for ROS parameters or JSON."""
         return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
 
+    def planner_key(self) -> tuple[tuple[str, Any], ...]:
+        """The fields a :class:`~uav_cell_planner.core.Planner` is built for (all but :data:`PER_PLAN_FIELDS`).
+
+        Two missions with equal keys can share one Planner (radio model, reward tables, outage
+        threshold of its evaluation); hashable, for caches.
+        """
+        return tuple((f.name, getattr(self, f.name)) for f in dataclasses.fields(self)
+                     if f.name not in PER_PLAN_FIELDS)
+
+    def planner_changes(self, other: "Mission") -> list[str]:
+        """Names of the fields outside :data:`PER_PLAN_FIELDS` in which ``other`` differs (they need a new Planner)."""
+        return [name for (name, mine), (_, theirs) in zip(self.planner_key(), other.planner_key()) if mine != theirs]
+
+
+#: Mission fields that :meth:`Planner.plan(mission=...) <uav_cell_planner.core.Planner.plan>` may change on
+#: the same Planner (they only change the dynamic programme); every other field (area, grid, radio,
+#: outage threshold) needs a new Planner. The one definition: the node and ``--check`` use it too.
+PER_PLAN_FIELDS: tuple[str, ...] = ("duration", "delta", "v_max", "start", "goal")
+
 
 _SCALARS = (
     "grid_step", "duration", "delta", "v_max", "carrier_mhz", "uav_height", "uav_power_dbm",

@@ -12,7 +12,7 @@ from .actions import available_actions
 from .errors import ScenarioError
 from .evaluation import Evaluation, evaluate
 from .layout import Layout
-from .mission import Mission
+from .mission import PER_PLAN_FIELDS, Mission
 from .objectives import check_objective, reward_table
 from .radio import RadioModel
 from .trajectory import Trajectory, bezier_trajectory, waypoint_trajectory
@@ -100,9 +100,10 @@ class Planner:
                 self._tables[name] = values.reshape(self.grid.ny, self.grid.nx)
 
     def plan(self, objective: str = "pf", smoothing: str = "bezier", mission: Mission | None = None) -> Plan:
-        """Optimal path for ``objective``; ``mission`` may change duration/delta/v_max/start/goal on the same grid.
+        """Optimal path for ``objective``; ``mission`` may differ from the Planner's in :data:`~.mission.PER_PLAN_FIELDS`.
 
-        :raises ScenarioError: unknown objective or smoothing, or a mission on another grid or radio setup.
+        :raises ScenarioError: unknown objective or smoothing, or a mission that differs in any other
+            field (grid, radio, outage threshold): it needs a new Planner.
         """
         began = time.perf_counter()
         check_objective(objective)
@@ -140,11 +141,11 @@ class Planner:
         return evaluate(self.radio, trajectory.xy_m)
 
     def _check_same_rewards(self, mission: Mission) -> None:
-        same = ("area", "grid_step", "carrier_mhz", "uav_height", "uav_power_dbm", "mbs_height", "mbs_power_dbm", "ue_height")
-        changed = [k for k in same if getattr(mission, k) != getattr(self.mission, k)]
+        """Refuse a mission that differs from the Planner's outside :data:`~.mission.PER_PLAN_FIELDS`."""
+        changed = self.mission.planner_changes(mission)
         if changed:
-            raise ScenarioError(f"mission changes {', '.join(changed)}: make a new Planner for it")
-
+            raise ScenarioError(f"mission changes {', '.join(changed)}: make a new Planner for it "
+                                f"(only {', '.join(PER_PLAN_FIELDS)} may change per plan)")
 
 def plan(mission: Mission, layout: Layout, objective: str = "pf", smoothing: str = "bezier") -> Plan:
     """One-shot: the optimal plan of ``objective`` for ``mission`` and ``layout``."""

@@ -149,15 +149,9 @@ def check_log(contents: LogContents) -> CheckReport:
     return CheckReport(plans=plans, problems=problems)
 
 
-#: Mission fields a Planner may change per plan on the same reward tables (as the node does).
-PER_PLAN_FIELDS = ("duration", "delta", "v_max", "start", "goal")
-
-
 def _planner(inputs: PlanInputs, ue: np.ndarray, mbs: np.ndarray, cache: dict[tuple, Planner]) -> Planner:
     """A Planner for the plan's layout and radio/grid fields, shared by plans that differ only per plan."""
-    fields = tuple((k, tuple(v) if isinstance(v, list) else v)
-                   for k, v in inputs.mission.to_dict().items() if k not in PER_PLAN_FIELDS)
-    key = (inputs.ue_layout_sha256, inputs.mbs_layout_sha256, fields)
+    key = (inputs.ue_layout_sha256, inputs.mbs_layout_sha256, inputs.mission.planner_key())
     if key not in cache:
         cache.clear()  # one set of reward tables at a time
         cache[key] = Planner(inputs.mission, Layout(mbs_xy=mbs, ue_xy=ue))

@@ -59,9 +59,6 @@ from .interfaces import (DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, LATCHED_QOS, MBS_LA
 from .parameters import PLANNER_PARAMS, ParameterSet, PlannerSettings, settings_from_values
 from .runner import run_node
 
-#: Mission fields that :meth:`Planner.plan` may change on the same reward tables; every other
-#: field (grid, radio, outage threshold) needs a new Planner.
-PER_PLAN_FIELDS = ("duration", "delta", "v_max", "start", "goal")
 #: Period of the /diagnostics heartbeat, s.
 DIAGNOSTICS_PERIOD_S = 1.0
 #: Name of the planner's DiagnosticStatus.
@@ -280,10 +277,9 @@ class PlannerNode(Node):
         return True, message
 
     def _planner_for(self, mission: Mission, layout: Layout) -> Planner:
-        """The cached Planner when only per-plan fields changed, else a new one (reward tables recomputed)."""
-        fields = tuple((k, v if not isinstance(v, list) else tuple(v))
-                       for k, v in mission.to_dict().items() if k not in PER_PLAN_FIELDS)
-        key = (fields, layout.mbs_xy.tobytes(), layout.ue_xy.tobytes(), layout.mbs_xy.shape, layout.ue_xy.shape)
+        """The cached Planner when only :data:`~uav_cell_planner.core.PER_PLAN_FIELDS` changed, else a new one."""
+        key = (mission.planner_key(), layout.mbs_xy.tobytes(), layout.ue_xy.tobytes(), layout.mbs_xy.shape,
+               layout.ue_xy.shape)
         if self._planner is None or self._planner[0] != key:
             self._planner = None  # release the old tables before building the new ones
             self._planner = (key, Planner(mission, layout))
