@@ -4,8 +4,8 @@ import itertools
 import numpy as np
 import pytest
 
-from uav_cell_planner.core import (ALL_ACTIONS, PER_PLAN_FIELDS, Mission, Planner, ScenarioError, available_actions,
-                                   random_layout)
+from uav_cell_planner.core import (ALL_ACTIONS, PER_PLAN_FIELDS, InfeasibleMissionError, Mission, Planner,
+                                   ScenarioError, available_actions, random_layout)
 from uav_cell_planner.core.dp import solve
 
 
@@ -127,3 +127,13 @@ def test_one_definition_of_the_per_plan_fields():
         assert mission.replace(**{name: value}).planner_key() == mission.planner_key()
     assert mission.replace(outage_threshold=0.5).planner_changes(mission) == ["outage_threshold"]
     hash(mission.planner_key())
+
+
+def test_unreachable_goal_is_refused_with_a_message_that_reads_right():
+    """Issue 10 item 8: the message said 'shorter than the minimum never (no move is within v_max)'."""
+    with pytest.raises(InfeasibleMissionError) as refused:
+        Mission(v_max=5.0)  # 40 m per 8 s decision interval on a 100 m grid: only hovering is possible
+    message = str(refused.value)
+    assert "never" not in message and "shorter than" not in message
+    assert message.startswith("mission infeasible: goal [1000.0, 1000.0] cannot be reached from start [0.0, 0.0]")
+    assert "v_max 5 m/s the UAV flies 40 m per decision interval of 8 s, less than the grid step 100 m" in message

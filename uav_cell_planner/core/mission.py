@@ -154,11 +154,18 @@ def check_reachable(m: Mission, start: tuple[int, int], goal: tuple[int, int]) -
     """Raise :class:`InfeasibleMissionError` unless the goal is reachable in exactly N steps."""
     actions = available_actions(m)
     needed = min_steps(actions, start, goal)
-    if needed is None or needed > m.n_steps:
-        minimum = "never (no move is within v_max)" if needed is None else f"{needed * m.delta:g} s ({needed} steps)"
+    if needed is None:
+        step_m = m.v_max * m.delta
+        raise InfeasibleMissionError(
+            f"mission infeasible: goal {list(m.goal)} cannot be reached from start {list(m.start)} in any "
+            f"duration: at v_max {m.v_max:g} m/s the UAV flies {step_m:g} m per decision interval of "
+            f"{m.delta:g} s, less than the grid step {m.grid_step:g} m, so no move is possible"
+        )
+    if needed > m.n_steps:
         raise InfeasibleMissionError(
             f"mission infeasible: duration {m.duration:g} s ({m.n_steps} steps of {m.delta:g} s) is shorter than "
-            f"the minimum {minimum} from start {list(m.start)} to goal {list(m.goal)} at v_max {m.v_max:g} m/s"
+            f"the minimum {needed * m.delta:g} s ({needed} steps) from start {list(m.start)} to goal "
+            f"{list(m.goal)} at v_max {m.v_max:g} m/s"
         )
 
 
