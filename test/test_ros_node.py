@@ -172,6 +172,8 @@ def test_planner_node_plans_keeps_good_plans_and_refuses_bad_input(probe, tmp_pa
         assert not refused.results[0].successful and "grid_step must be a number" in refused.results[0].reason
         current = probe.result(client.get_parameters(["duration", "delta", "grid_step"]), TIMEOUT)
         assert [v.double_value for v in current.values] == [240.0, 8.0, 100.0]
+        described = probe.result(client.describe_parameters(["grid_step"]), TIMEOUT)  # `ros2 param describe`
+        assert described.descriptors[0].type == Parameter.Type.DOUBLE.value, "a refused string changed the type"
         probe.spin_for(0.3)
         assert len(graph.paths) == 2, "a refused parameter change must not replan"
 
@@ -179,6 +181,8 @@ def test_planner_node_plans_keeps_good_plans_and_refuses_bad_input(probe, tmp_pa
         accepted = probe.result(client.set_parameters_atomically(
             [Parameter("duration", value=160), Parameter("objective", value="sum_rate")]), TIMEOUT)
         assert accepted.result.successful, accepted.result.reason
+        types = probe.result(client.get_parameter_types(["duration"]), TIMEOUT)
+        assert list(types.types) == [Parameter.Type.DOUBLE.value], "an integer set made duration an integer"
         graph.wait_paths(3)
         short = mission.replace(duration=160.0)
         _, flown_short = core_flown(short, layout_b, "sum_rate")

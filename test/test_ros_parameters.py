@@ -108,3 +108,48 @@ def test_every_parameter_is_documented_with_its_default():
     doc = (Path(__file__).resolve().parents[1] / "doc" / "ros.md").read_text()
     for spec in PLANNER_PARAMS + LAYOUT_PARAMS:
         assert f"| `{spec.name}` |" in doc and spec.description in doc, f"doc/ros.md misses parameter {spec.name}"
+
+
+def test_every_parameter_keeps_its_declared_type(ros_context):
+    """Issue 10 item 2: with dynamic typing an integer set made `duration` an integer, a refused string a string."""
+    overrides = [Parameter("duration", value=160), Parameter("coalesce_delay", value=0),
+                 Parameter("area", value=[0, 0, 1000, 1000])]
+    node = PlannerNode(extensions=(), context=ros_context, parameter_overrides=overrides)
+    try:
+        for spec in PLANNER_PARAMS:  # static types, integer start values stored as their doubles
+            descriptor = node.describe_parameter(spec.name)
+            assert descriptor.type == spec.declared_type.value and not descriptor.dynamic_typing, spec.name
+            assert node.get_parameter(spec.name).type_ == spec.declared_type, spec.name
+        assert node.get_parameter("duration").value == 160.0 and node.settings.mission.duration == 160.0
+        assert node.get_parameter("coalesce_delay").value == 0.0
+
+        [accepted] = node.set_parameters([Parameter("duration", value=240)])  # `ros2 param set ... duration 240`
+        assert accepted.successful, accepted.reason
+        assert node.get_parameter("duration").type_ == Parameter.Type.DOUBLE
+        assert node.get_parameter("duration").value == 240.0
+        [accepted] = node.set_parameters([Parameter("start", value=[100, 0])])
+        assert accepted.successful and node.get_parameter("start").type_ == Parameter.Type.DOUBLE_ARRAY
+
+        for value, expected in [("abc", "parameter duration must be a number, got 'abc' (string)"),
+                                (True, "parameter duration must be a number, got True (bool)"),
+                                ([1.0, 2.0], "parameter duration must be a number, got")]:
+            [refused] = node.set_parameters([Parameter("duration", value=value)])
+            assert not refused.successful and expected in refused.reason
+            assert node.describe_parameter("duration").type == Parameter.Type.DOUBLE.value
+            assert node.get_parameter("duration").type_ == Parameter.Type.DOUBLE
+            assert node.get_parameter("duration").value == 240.0
+        [refused] = node.set_parameters([Parameter("objective", value=3)])
+        assert not refused.successful and refused.reason == "parameter objective must be a string, got 3 (integer)"
+        assert node.describe_parameter("objective").type == Parameter.Type.STRING.value
+        # a refused member refuses the whole atomic change, and nothing drifts
+        refused = node.set_parameters_atomically([Parameter("duration", value=160), Parameter("delta", value="x")])
+        assert not refused.successful and "delta must be a number" in refused.reason
+        assert node.get_parameter("duration").value == 240.0
+        assert node.describe_parameter("delta").type == Parameter.Type.DOUBLE.value
+    finally:
+        node.destroy_node()
+
+
+def test_a_string_start_value_is_refused_by_name(ros_context):
+    with pytest.raises(Exception, match="parameter duration must be a number, got 'abc'"):
+        PlannerNode(extensions=(), context=ros_context, parameter_overrides=[Parameter("duration", value="abc")])

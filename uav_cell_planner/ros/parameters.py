@@ -5,9 +5,18 @@ Names are the scenario-file keys of MODEL.md with nested keys joined by ``_``
 a scenario file say the same thing in the same words; mission defaults come
 from :data:`~uav_cell_planner.core.DEFAULT_MISSION` and nowhere else.
 
-Numbers may be given as integers or doubles (``-p duration:=160`` works), so
-the parameters are declared with ``dynamic_typing`` and their types are checked
-here; a string where a number belongs, or unsetting a parameter, is refused.
+Types: every parameter keeps the type it is declared with (``ros2 param
+describe`` always shows it; rclpy's static typing guarantees it). An integer is
+accepted where a double belongs, as ROS users type it (``-p duration:=160``,
+``ros2 param set ... duration 160``; a list of integers for a list of doubles)
+and stored as the double; any other type, or unsetting a parameter, is refused
+with a reason naming the parameter, the expected type and the value. How: the
+parameters are declared with dynamic typing (so that an integer override on the
+command line reaches the validation below instead of rclpy's type error), the
+start value is converted, then each descriptor is made static
+(``set_descriptor``); at run time a pre-set callback converts integers and,
+for a value it refuses (wrong type, out of bounds), hands rclpy the current
+value instead and remembers the reason, which the on-set callback returns.
 
 A change is validated by building the candidate settings from the current
 values with the changed ones applied; an invalid or infeasible mission is
@@ -23,6 +32,7 @@ from __future__ import annotations
 import json
 import math
 import sys
+import threading
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping, Sequence
 
@@ -46,6 +56,13 @@ _ACCEPTED_TYPES = {
     "double_array": (Parameter.Type.DOUBLE_ARRAY, Parameter.Type.INTEGER_ARRAY),
     "integer": (Parameter.Type.INTEGER,),
     "string": (Parameter.Type.STRING,),
+}
+#: The declared (stored) type of each kind.
+_DECLARED_TYPE = {
+    "double": Parameter.Type.DOUBLE,
+    "double_array": Parameter.Type.DOUBLE_ARRAY,
+    "integer": Parameter.Type.INTEGER,
+    "string": Parameter.Type.STRING,
 }
 
 
@@ -71,9 +88,24 @@ class ParamSpec:
     read_only: bool = False
     check_value: bool = True
 
+    @property
+    def declared_type(self) -> Parameter.Type:
+        """The type the parameter is declared with and always keeps."""
+        return _DECLARED_TYPE[self.kind]
+
+    def parameter(self, value: Any) -> Parameter:
+        """``value`` (as :meth:`coerce` returns it) as a Parameter of the declared type."""
+        return Parameter(self.name, self.declared_type, value)
+
+    def declaration_descriptor(self) -> ParameterDescriptor:
+        """The descriptor to declare with: dynamic typing, no range, writable, so that every start
+        value (an integer for a double too) reaches the validation; :meth:`descriptor` replaces it."""
+        return ParameterDescriptor(description=self.description, dynamic_typing=True)
+
     def descriptor(self) -> ParameterDescriptor:
-        """The ParameterDescriptor (dynamic typing: ints and doubles are both accepted for numbers)."""
-        d = ParameterDescriptor(description=self.description, dynamic_typing=True, read_only=self.read_only)
+        """The ParameterDescriptor: static type, description, ranges and constraints."""
+        d = ParameterDescriptor(description=self.description, type=self.declared_type.value,
+                                read_only=self.read_only)
         if self.choices:
             d.additional_constraints = f"one of: {', '.join(self.choices)}"
         elif self.kind == "double_array":
@@ -95,7 +127,8 @@ class ParamSpec:
         """
         expected = _KIND_TEXT[self.kind].format(n=len(self.default) if self.kind == "double_array" else 0)
         if param.type_ not in _ACCEPTED_TYPES[self.kind]:
-            shown = "unset" if param.type_ == Parameter.Type.NOT_SET else f"{param.value!r} ({param.type_.name})"
+            shown = ("unset" if param.type_ == Parameter.Type.NOT_SET
+                     else f"{param.value!r} ({param.type_.name.lower()})")
             raise ScenarioError(f"parameter {self.name} must be {expected}, got {shown}")
         value = param.value
         if self.kind == "double":
@@ -243,8 +276,9 @@ class ParameterSet:
     """Declares ``specs`` on ``node`` and refuses every change that ``build`` cannot turn into settings.
 
     The last valid settings are in :attr:`settings`; ``on_change(settings, changed_names)`` is called
-    after each applied change (from the node's post-set-parameters callback). Parameters that are
-    not in ``specs`` (declared by adapters) are left to their own callbacks.
+    after each applied change (from the node's post-set-parameters callback). Every parameter keeps
+    its declared type (see the module docstring). Parameters that are not in ``specs`` (declared by
+    adapters) are left to their own callbacks.
 
     :raises ScenarioError: the initial values (defaults + overrides) are invalid.
     """
@@ -256,10 +290,15 @@ class ParameterSet:
         self._build = build
         self._on_change = on_change
         self._ready = False
+        self._refused = threading.local()  # name -> reason of the values the pre-set callback replaced
+        node.add_pre_set_parameters_callback(self._normalize)
         node.add_on_set_parameters_callback(self._validate)
         node.add_post_set_parameters_callback(self._applied)
         for spec in specs:
-            node.declare_parameter(spec.name, spec.default, spec.descriptor())
+            node.declare_parameter(spec.name, spec.default, spec.declaration_descriptor())
+        for spec in specs:  # now the declared type (an integer start value becomes its double), ranges, read-only
+            value = spec.coerce(node.get_parameter(spec.name))
+            node.set_descriptor(spec.name, spec.descriptor(), spec.parameter(value).get_parameter_value())
         self.settings = build(self.values())
         self._ready = True
 
@@ -267,10 +306,37 @@ class ParameterSet:
         """Current coerced values of the parameters of this set."""
         return {name: spec.coerce(self._node.get_parameter(name)) for name, spec in self._specs.items()}
 
+    def _normalize(self, params: list[Parameter]) -> list[Parameter]:
+        """Pre-set callback: an accepted value in its declared type; a refused one replaced by the current value.
+
+        The replaced parameter passes rclpy's own type and range checks unchanged, and
+        :meth:`_validate` refuses the whole request with the remembered reason, so no refused
+        value can ever be stored, and the reason is ours (it names the value).
+        """
+        refused: dict[str, str] = {}
+        self._refused.reasons = refused
+        out = []
+        for param in params:
+            spec = self._specs.get(param.name)
+            if spec is None:
+                out.append(param)
+                continue
+            try:
+                out.append(spec.parameter(spec.coerce(param)))
+            except ScenarioError as err:
+                refused[param.name] = str(err)
+                out.append(self._node.get_parameter(param.name))
+        return out
+
     def _validate(self, params: list[Parameter]) -> SetParametersResult:
         mine = [p for p in params if p.name in self._specs]
         if not mine:
             return SetParametersResult(successful=True)
+        refused: dict[str, str] = getattr(self._refused, "reasons", {})
+        self._refused.reasons = {}
+        for p in mine:
+            if p.name in refused:
+                return SetParametersResult(successful=False, reason=refused[p.name])
         try:
             changed = {p.name: self._specs[p.name].coerce(p) for p in mine}
             if self._ready:  # while declaring, the other parameters do not exist yet
