@@ -345,3 +345,26 @@ def test_waiting_and_failed_plans_report_and_keep_the_latched_plan(probe, ros_co
     finally:
         probe.executor.remove_node(node)
         node.destroy_node()
+
+
+def test_setting_an_unchanged_value_does_not_replan(probe, ros_context):
+    """Issue 10 item 5: `ros2 param set ... duration 240.0` on 240 replanned with a new mission start."""
+    node = PlannerNode(extensions=(), context=ros_context)  # mission start = time of planning
+    try:
+        probe.executor.add_node(node)
+        events = []
+        node.plan_listeners.append(events.append)
+        Graph(probe).publish(random_layout(51, 4, 40, DEFAULT_MISSION.area))
+        assert probe.spin_until(lambda: events, TIMEOUT)
+        for change in ([Parameter("duration", value=240)], [Parameter("duration", value=240.0)],
+                       [Parameter("objective", value="pf")], [Parameter("area", value=[0, 0, 1000, 1000])],
+                       [Parameter("duration", value=240.0), Parameter("delta", value=8)]):
+            assert node.set_parameters_atomically(change).successful
+        probe.spin_for(0.3)  # 15 coalescing delays
+        assert len(events) == 1, "a parameter set to the value it has must not replan"
+        assert node.set_parameters_atomically([Parameter("duration", value=160)]).successful
+        assert probe.spin_until(lambda: len(events) == 2, TIMEOUT)
+        assert events[1].plan.mission.duration == 160.0
+    finally:
+        probe.executor.remove_node(node)
+        node.destroy_node()

@@ -276,7 +276,7 @@ class ParameterSet:
     """Declares ``specs`` on ``node`` and refuses every change that ``build`` cannot turn into settings.
 
     The last valid settings are in :attr:`settings`; ``on_change(settings, changed_names)`` is called
-    after each applied change (from the node's post-set-parameters callback). Every parameter keeps
+    after each applied change of a value (from the post-set-parameters callback). Every parameter keeps
     its declared type (see the module docstring). Parameters that are not in ``specs`` (declared by
     adapters) are left to their own callbacks.
 
@@ -299,7 +299,8 @@ class ParameterSet:
         for spec in specs:  # now the declared type (an integer start value becomes its double), ranges, read-only
             value = spec.coerce(node.get_parameter(spec.name))
             node.set_descriptor(spec.name, spec.descriptor(), spec.parameter(value).get_parameter_value())
-        self.settings = build(self.values())
+        self._values = self.values()  # as of the last applied change, to tell a real change from a no-op
+        self.settings = build(self._values)
         self._ready = True
 
     def values(self) -> dict[str, Any]:
@@ -346,9 +347,18 @@ class ParameterSet:
         return SetParametersResult(successful=True)
 
     def _applied(self, params: list[Parameter]) -> None:
-        changed = [p.name for p in params if p.name in self._specs]
-        if self._ready and changed:
-            self.settings = self._build(self.values())
+        """Post-set callback: new settings and ``on_change`` only if a value really changed.
+
+        Setting a parameter to the value it has (``duration`` 160 -> 160.0, or 160 again) is
+        accepted and changes nothing: no new settings, no ``on_change`` (so the node does not replan).
+        """
+        if not self._ready or not any(p.name in self._specs for p in params):
+            return
+        values = self.values()
+        changed = [name for name, value in values.items() if value != self._values.get(name)]
+        self._values = values
+        if changed:
+            self.settings = self._build(values)
             if self._on_change is not None:
                 self._on_change(self.settings, changed)
 
