@@ -10,9 +10,9 @@ uav_cell_planner:
     output_period: 1.0
     # frame of the layouts (required) and of the paths (set on every pose) (read-only)
     frame_id: "map"
-    # ROS time of the mission start, s since the clock's epoch; 0 = the time of planning
+    # ROS time of the mission start, s since the clock's epoch (>= 0); 0 = the time of planning
     mission_start_time: 0.0
-    # replanning waits this long after the last change so that a burst of changes gives one plan, s (read-only)
+    # replanning waits this long after the last change so that a burst of changes gives one plan, s (0 to 1; read-only)
     coalesce_delay: 0.02
     # mission area [x_min, y_min, x_max, y_max], m, map frame (ENU: x east, y north)
     area: [0.0, 0.0, 1000.0, 1000.0]
@@ -22,25 +22,25 @@ uav_cell_planner:
     start: [0.0, 0.0]
     # goal L_f [x, y], m, map frame; must be a grid point
     goal: [1000.0, 1000.0]
-    # mission duration T (the deadline), s; a multiple of delta
+    # mission duration T (the deadline), s (> 0); a multiple of delta
     duration: 240.0
     # decision interval of the dynamic programme, s (> 0)
     delta: 8.0
-    # UAV speed limit, m/s
+    # UAV speed limit, m/s (>= 0)
     v_max: 17.7
-    # carrier frequency f_c, MHz
+    # carrier frequency f_c, MHz (> 0)
     carrier_mhz: 1500.0
-    # UAV flight height H above ground, m (z of every planned pose)
+    # UAV flight height H above ground, m (> 0, above ue_height; z of every planned pose)
     uav_height: 120.0
     # UAV transmit power, dBm
     uav_power_dbm: 30.0
-    # macro base station antenna height, m
+    # macro base station antenna height, m (> 0, above ue_height)
     mbs_height: 30.0
     # macro base station transmit power, dBm
     mbs_power_dbm: 46.0
-    # user equipment height, m
+    # user equipment height, m (> 0)
     ue_height: 2.0
-    # a UE is in outage below this rate, bps/Hz
+    # a UE is in outage below this rate, bps/Hz (>= 0)
     outage_threshold: 0.05
     # --- MAVLink upload (uav_cell_planner.mavlink.node_uploader) ---
     # pymavlink connection string of the autopilot (udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT); empty disables uploading

@@ -1,6 +1,8 @@
 """Planner parameters: names, defaults, the params file, and validation of changes on a real node."""
 from __future__ import annotations
 
+import math
+import re
 from pathlib import Path
 
 import pytest
@@ -10,6 +12,7 @@ from rclpy.parameter import Parameter
 from ros_helpers import ros_context, ros_domain  # noqa: F401 (fixtures)
 from uav_cell_planner.core import DEFAULT_MISSION, ScenarioError
 from uav_cell_planner.ros.parameters import PLANNER_PARAMS, PLANNER_SPECS, params_yaml, settings_from_values
+from uav_cell_planner.ros.layout_publisher import LAYOUT_PARAMS
 from uav_cell_planner.ros.planner_node import PlannerNode
 
 CONFIG = Path(__file__).resolve().parents[1] / "config" / "planner.yaml"
@@ -53,7 +56,7 @@ def test_descriptors_have_descriptions_and_ranges(node):
     for spec in PLANNER_PARAMS:
         assert node.describe_parameter(spec.name).description == spec.description != ""
     grid = node.describe_parameter("grid_step")
-    assert grid.floating_point_range[0].from_value == 0.0
+    assert grid.floating_point_range[0].from_value == math.nextafter(0.0, 1.0)  # "> 0": the smallest positive double
     assert "pf" in node.describe_parameter("objective").additional_constraints
     assert node.describe_parameter("frame_id").read_only
 
@@ -153,3 +156,40 @@ def test_every_parameter_keeps_its_declared_type(ros_context):
 def test_a_string_start_value_is_refused_by_name(ros_context):
     with pytest.raises(Exception, match="parameter duration must be a number, got 'abc'"):
         PlannerNode(extensions=(), context=ros_context, parameter_overrides=[Parameter("duration", value="abc")])
+
+
+NUMBER_KINDS = ("double", "double_array", "integer")
+
+
+@pytest.mark.parametrize("spec", PLANNER_PARAMS + LAYOUT_PARAMS, ids=lambda s: s.name)
+def test_ranges_agree_with_descriptions_and_every_number_shows_its_unit(spec):
+    """Issue 10 item 8 / issue 11 item 6: `ros2 param describe` showed "min 0.0" where the text says "> 0",
+    and no unit for some parameters."""
+    d = spec.static_descriptor()
+    if spec.kind in NUMBER_KINDS:  # the unit, as a word of the description
+        assert spec.unit and re.search(rf"(?<![\w/]){re.escape(spec.unit)}(?![\w/])", d.description), spec.name
+    if "(> 0" in d.description or "(>= 0" in d.description:
+        assert spec.minimum == 0 and spec.exclusive_minimum == ("(> 0" in d.description), spec.name
+    if spec.minimum is not None:
+        said = (f"> {spec.minimum:g}" if spec.exclusive_minimum
+                else f"{spec.minimum:g} to " if spec.maximum is not None else f">= {spec.minimum:g}")
+        assert f"({said}" in d.description, spec.name
+    if spec.kind == "double" and spec.minimum is not None:  # the range is exactly what the node accepts
+        low = d.floating_point_range[0].from_value
+        assert low == (math.nextafter(spec.minimum, math.inf) if spec.exclusive_minimum else spec.minimum)
+        spec.coerce(Parameter(spec.name, value=low))
+        with pytest.raises(ScenarioError, match=f"parameter {spec.name} must be >"):
+            spec.coerce(Parameter(spec.name, value=math.nextafter(low, -math.inf)))
+    if spec.name in DEFAULT_MISSION.to_dict() and spec.minimum is not None:  # and what the core refuses
+        relation = ">" if spec.exclusive_minimum else ">="
+        below = spec.minimum if spec.exclusive_minimum else math.nextafter(spec.minimum, -math.inf)
+        with pytest.raises(ScenarioError, match=f"{spec.name} must be {relation} 0"):
+            DEFAULT_MISSION.replace(**{spec.name: below})
+
+
+def test_descriptors_on_the_node_are_the_static_ones(node):
+    for spec in PLANNER_PARAMS:
+        d, expected = node.describe_parameter(spec.name), spec.static_descriptor()
+        assert (d.description, d.type, d.read_only, d.additional_constraints) == (
+            expected.description, expected.type, expected.read_only, expected.additional_constraints)
+        assert list(d.floating_point_range) == list(expected.floating_point_range)

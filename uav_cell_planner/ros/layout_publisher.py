@@ -26,13 +26,14 @@ _AREA = next(s for s in MISSION_PARAMS if s.name == "area")
 
 #: Parameters of the layout publisher.
 LAYOUT_PARAMS: tuple[ParamSpec, ...] = (
-    ParamSpec("seed", 1, "seed of the random layout (numpy default_rng)", "integer", minimum=0, maximum=2**32 - 1),
-    ParamSpec("mbs", 4, "number of macro base stations of the random layout", "integer", minimum=1,
-              maximum=10_000),
-    ParamSpec("ues", 100, "number of user equipments of the random layout", "integer", minimum=1,
-              maximum=1_000_000),
+    ParamSpec("seed", 1, "seed of the random layout (numpy default_rng), unit none (0 to 2^32 - 1)", "integer",
+              unit="none", minimum=0, maximum=2**32 - 1),
+    ParamSpec("mbs", 4, "number of macro base stations of the random layout, count (1 to 10000)", "integer",
+              unit="count", minimum=1, maximum=10_000),
+    ParamSpec("ues", 100, "number of user equipments of the random layout, count (1 to 1000000)", "integer",
+              unit="count", minimum=1, maximum=1_000_000),
     ParamSpec("area", _AREA.default, "area of the random layout [x_min, y_min, x_max, y_max], m, map frame",
-              "double_array"),
+              "double_array", unit="m"),
     ParamSpec("scenario", "", "scenario file (YAML/JSON) whose layout to publish instead of a random one; "
               "empty: random", "string"),
     ParamSpec("frame_id", "map", "frame_id of the published PoseArrays", "string"),

@@ -68,25 +68,27 @@ _DECLARED_TYPE = {
 
 @dataclass(frozen=True)
 class ParamSpec:
-    """One parameter: name, default, description and the bounds that apply.
+    """One parameter: name, default, description, unit and the bounds that apply.
 
+    :param description: what ``ros2 param describe`` shows; names the unit and the bounds.
     :param kind: ``double``, ``double_array``, ``integer`` or ``string``.
+    :param unit: unit of a number (``m``, ``s``, ``m/s``, ``MHz``, ``dBm``, ``bps/Hz``; ``count`` for
+        counts, ``none`` for a seed); written in the description. Empty for strings.
     :param minimum: lower bound (numbers), inclusive unless ``exclusive_minimum``.
     :param maximum: upper bound (numbers), inclusive.
     :param choices: allowed strings (empty: any).
-    :param check_value: refuse bounds and choices here (False where the Mission checks them).
     """
 
     name: str
     default: Any
     description: str
     kind: str
+    unit: str = ""
     minimum: float | None = None
     maximum: float | None = None
     exclusive_minimum: bool = False
     choices: tuple[str, ...] = ()
     read_only: bool = False
-    check_value: bool = True
 
     @property
     def declared_type(self) -> Parameter.Type:
@@ -99,23 +101,39 @@ class ParamSpec:
 
     def declaration_descriptor(self) -> ParameterDescriptor:
         """The descriptor to declare with: dynamic typing, no range, writable, so that every start
-        value (an integer for a double too) reaches the validation; :meth:`descriptor` replaces it."""
+        value (an integer for a double too) reaches the validation; :meth:`static_descriptor` replaces it."""
         return ParameterDescriptor(description=self.description, dynamic_typing=True)
 
     def descriptor(self) -> ParameterDescriptor:
-        """The ParameterDescriptor: static type, description, ranges and constraints."""
-        d = ParameterDescriptor(description=self.description, type=self.declared_type.value,
-                                read_only=self.read_only)
+        """A descriptor for declaring the parameter directly (adapters), as before :class:`ParameterSet`:
+        dynamic typing (an integer for a double reaches the adapter's own validation), inclusive bounds.
+        :class:`ParameterSet` uses :meth:`static_descriptor`, which keeps the declared type."""
+        d = self._constraints(ParameterDescriptor(description=self.description, dynamic_typing=True,
+                                                  read_only=self.read_only), exact=False)
+        return d
+
+    def static_descriptor(self) -> ParameterDescriptor:
+        """The descriptor :class:`ParameterSet` gives the parameter: its declared type (static), the
+        description with the unit, read-only, choices, and a range equal to the bounds; a "> 0" bound
+        is ``from_value`` = the smallest positive double, since FloatingPointRange bounds are inclusive."""
+        return self._constraints(ParameterDescriptor(description=self.description, type=self.declared_type.value,
+                                                     read_only=self.read_only), exact=True)
+
+    def _constraints(self, d: ParameterDescriptor, exact: bool) -> ParameterDescriptor:
         if self.choices:
             d.additional_constraints = f"one of: {', '.join(self.choices)}"
         elif self.kind == "double_array":
             d.additional_constraints = f"{len(self.default)} numbers"
         if self.kind == "double" and (self.minimum is not None or self.maximum is not None):
             low = -INF if self.minimum is None else float(self.minimum)
+            if exact and self.exclusive_minimum:
+                low = math.nextafter(low, INF)
             high = INF if self.maximum is None else float(self.maximum)
             d.floating_point_range = [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
         if self.kind == "integer" and (self.minimum is not None or self.maximum is not None):
             low = -(2**63) if self.minimum is None else int(self.minimum)
+            if exact and self.exclusive_minimum:
+                low += 1
             high = 2**63 - 1 if self.maximum is None else int(self.maximum)
             d.integer_range = [IntegerRange(from_value=low, to_value=high, step=1)]
         return d
@@ -139,8 +157,7 @@ class ParamSpec:
                 raise ScenarioError(f"parameter {self.name} must be {expected}, got {value}")
         elif self.kind == "integer":
             value = int(value)
-        if self.check_value:
-            self._check_bounds(value)
+        self._check_bounds(value)
         return value
 
     def _check_bounds(self, value: Any) -> None:
@@ -158,33 +175,33 @@ class ParamSpec:
 
 # --- the planner's parameters ------------------------------------------------------------------
 
-#: Description and inclusive lower bound of each Mission field (the Mission itself checks the rest).
-_MISSION_DOCS: dict[str, tuple[str, float | None]] = {
-    "area": ("mission area [x_min, y_min, x_max, y_max], m, map frame (ENU: x east, y north)", None),
-    "grid_step": ("spacing of the decision grid, m (> 0)", 0.0),
-    "start": ("start L_s [x, y], m, map frame; must be a grid point", None),
-    "goal": ("goal L_f [x, y], m, map frame; must be a grid point", None),
-    "duration": ("mission duration T (the deadline), s; a multiple of delta", 0.0),
-    "delta": ("decision interval of the dynamic programme, s (> 0)", 0.0),
-    "v_max": ("UAV speed limit, m/s", 0.0),
-    "carrier_mhz": ("carrier frequency f_c, MHz", 0.0),
-    "uav_height": ("UAV flight height H above ground, m (z of every planned pose)", 0.0),
-    "uav_power_dbm": ("UAV transmit power, dBm", None),
-    "mbs_height": ("macro base station antenna height, m", 0.0),
-    "mbs_power_dbm": ("macro base station transmit power, dBm", None),
-    "ue_height": ("user equipment height, m", 0.0),
-    "outage_threshold": ("a UE is in outage below this rate, bps/Hz", 0.0),
+#: Description, unit and lower bound (value, exclusive) of each Mission field: the bounds the
+#: Mission checks (relations between fields, such as uav_height > ue_height, it checks itself).
+_MISSION_DOCS: dict[str, tuple[str, str, float | None, bool]] = {
+    "area": ("mission area [x_min, y_min, x_max, y_max], m, map frame (ENU: x east, y north)", "m", None, False),
+    "grid_step": ("spacing of the decision grid, m (> 0)", "m", 0.0, True),
+    "start": ("start L_s [x, y], m, map frame; must be a grid point", "m", None, False),
+    "goal": ("goal L_f [x, y], m, map frame; must be a grid point", "m", None, False),
+    "duration": ("mission duration T (the deadline), s (> 0); a multiple of delta", "s", 0.0, True),
+    "delta": ("decision interval of the dynamic programme, s (> 0)", "s", 0.0, True),
+    "v_max": ("UAV speed limit, m/s (>= 0)", "m/s", 0.0, False),
+    "carrier_mhz": ("carrier frequency f_c, MHz (> 0)", "MHz", 0.0, True),
+    "uav_height": ("UAV flight height H above ground, m (> 0, above ue_height; z of every planned pose)", "m",
+                   0.0, True),
+    "uav_power_dbm": ("UAV transmit power, dBm", "dBm", None, False),
+    "mbs_height": ("macro base station antenna height, m (> 0, above ue_height)", "m", 0.0, True),
+    "mbs_power_dbm": ("macro base station transmit power, dBm", "dBm", None, False),
+    "ue_height": ("user equipment height, m (> 0)", "m", 0.0, True),
+    "outage_threshold": ("a UE is in outage below this rate, bps/Hz (>= 0)", "bps/Hz", 0.0, False),
 }
 if set(_MISSION_DOCS) != set(DEFAULT_MISSION.to_dict()):  # a new Mission field must get a parameter
     raise ImportError(f"parameters.py is out of date with Mission: {sorted(set(_MISSION_DOCS) ^ set(DEFAULT_MISSION.to_dict()))}")
 
 
 def _mission_spec(name: str, default: Any) -> ParamSpec:
-    description, minimum = _MISSION_DOCS[name]
+    description, unit, minimum, exclusive = _MISSION_DOCS[name]
     kind = "double_array" if isinstance(default, list) else "double"
-    # The Mission validates values as a whole, with its own messages; the range is documentation
-    # (and rclpy's first check for doubles).
-    return ParamSpec(name, default, description, kind, minimum=minimum, check_value=False)
+    return ParamSpec(name, default, description, kind, unit=unit, minimum=minimum, exclusive_minimum=exclusive)
 
 
 #: Mission parameters, in Mission field order, defaults from DEFAULT_MISSION.
@@ -200,13 +217,14 @@ NODE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("smoothing", SMOOTHING[0], "flown trajectory: bezier (the paper's Bezier curve over the DP "
               "waypoints) or none (straight DP legs)", "string", choices=tuple(SMOOTHING)),
     ParamSpec("output_period", 1.0, "sampling period of planned_path, s (> 0); the last pose is always at "
-              "mission start + duration", "double", minimum=0.0, exclusive_minimum=True),
+              "mission start + duration", "double", unit="s", minimum=0.0, exclusive_minimum=True),
     ParamSpec("frame_id", "map", "frame of the layouts (required) and of the paths (set on every pose) "
               "(read-only)", "string", read_only=True),
-    ParamSpec("mission_start_time", 0.0, "ROS time of the mission start, s since the clock's epoch; 0 = the time "
-              "of planning", "double", minimum=0.0),
+    ParamSpec("mission_start_time", 0.0, "ROS time of the mission start, s since the clock's epoch (>= 0); "
+              "0 = the time of planning", "double", unit="s", minimum=0.0),
     ParamSpec("coalesce_delay", 0.02, "replanning waits this long after the last change so that a burst of "
-              "changes gives one plan, s (read-only)", "double", minimum=0.0, maximum=1.0, read_only=True),
+              "changes gives one plan, s (0 to 1; read-only)", "double", unit="s", minimum=0.0, maximum=1.0,
+              read_only=True),
 )
 
 PLANNER_PARAMS: tuple[ParamSpec, ...] = NODE_PARAMS + MISSION_PARAMS
@@ -298,7 +316,7 @@ class ParameterSet:
             node.declare_parameter(spec.name, spec.default, spec.declaration_descriptor())
         for spec in specs:  # now the declared type (an integer start value becomes its double), ranges, read-only
             value = spec.coerce(node.get_parameter(spec.name))
-            node.set_descriptor(spec.name, spec.descriptor(), spec.parameter(value).get_parameter_value())
+            node.set_descriptor(spec.name, spec.static_descriptor(), spec.parameter(value).get_parameter_value())
         self._values = self.values()  # as of the last applied change, to tell a real change from a no-op
         self.settings = build(self._values)
         self._ready = True
