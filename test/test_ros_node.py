@@ -138,7 +138,7 @@ def test_planner_node_plans_keeps_good_plans_and_refuses_bad_input(probe, tmp_pa
         assert_equals_core(graph.paths[1], flown_b, START_NS)
         assert not np.allclose(conv.path_xy(graph.paths[1]), conv.path_xy(path_a))
 
-        # --- bad layouts: the node stays up, reports an ERROR, keeps plan B latched
+        # --- bad layouts: the node stays up, reports a WARN (plan B is still held and latched), keeps plan B
         nan_layout = conv.xy_to_pose_array(np.array([[10.0, 20.0], [np.nan, 5.0]]), 2.0, "map", 0)
         bad = [
             (conv.xy_to_pose_array(layout_b.ue_xy, 2.0, "odom", 0), "'odom'"),
@@ -149,7 +149,7 @@ def test_planner_node_plans_keeps_good_plans_and_refuses_bad_input(probe, tmp_pa
         for msg, fragment in bad:
             since = len(graph.diagnostics)
             graph.ue_pub.publish(msg)
-            status = graph.wait_status(since, DiagnosticStatus.ERROR, fragment)
+            status = graph.wait_status(since, DiagnosticStatus.WARN, fragment)
             assert fragment in conv.diagnostic_values(status)["last_error"]
             assert planner.alive
         probe.spin_for(0.3)
@@ -336,8 +336,9 @@ def test_waiting_and_failed_plans_report_and_keep_the_latched_plan(probe, ros_co
         # A smaller area is a valid mission, but the layout no longer fits in it: the plan fails.
         change = [Parameter("area", value=[0.0, 0.0, 500.0, 500.0]), Parameter("goal", value=[500.0, 500.0])]
         assert node.set_parameters_atomically(change).successful
-        status = graph.wait_status(0, DiagnosticStatus.ERROR, "outside the area")
+        status = graph.wait_status(0, DiagnosticStatus.WARN, "outside the area")  # a valid plan is still held
         assert "cannot plan, keeping the last plan" in conv.diagnostic_values(status)["last_error"]
+        assert not any(s.level == DiagnosticStatus.ERROR for s in graph.planner_statuses())
         assert len(events) == 1 and node.last_plan is events[0]
         late = probe.collect(PathMsg, PLANNED_PATH_TOPIC, LATCHED_QOS)
         assert probe.spin_until(lambda: late, TIMEOUT)
@@ -365,6 +366,28 @@ def test_setting_an_unchanged_value_does_not_replan(probe, ros_context):
         assert node.set_parameters_atomically([Parameter("duration", value=160)]).successful
         assert probe.spin_until(lambda: len(events) == 2, TIMEOUT)
         assert events[1].plan.mission.duration == 160.0
+    finally:
+        probe.executor.remove_node(node)
+        node.destroy_node()
+
+
+def test_a_rejected_input_is_an_error_only_while_no_plan_is_held(probe, ros_context):
+    """Issue 10 item 8 / issue 11 item 6: ERROR while a valid plan was still held; WARN is the convention."""
+    node = PlannerNode(extensions=(), context=ros_context)
+    try:
+        probe.executor.add_node(node)
+        graph = Graph(probe)
+        odom = conv.xy_to_pose_array(np.array([[10.0, 20.0]]), 2.0, "odom", 0)
+        graph.ue_pub.publish(odom)  # no plan yet: nothing valid is held
+        status = graph.wait_status(0, DiagnosticStatus.ERROR, "'odom'")
+        assert conv.diagnostic_values(status)["plans"] == "0"
+        graph.publish(random_layout(61, 4, 40, DEFAULT_MISSION.area))
+        graph.wait_status(0, DiagnosticStatus.OK, "plan 1")
+        since = len(graph.diagnostics)
+        graph.ue_pub.publish(odom)
+        status = graph.wait_status(since, DiagnosticStatus.WARN, "'odom'")
+        assert "layout rejected, keeping the last good one" in conv.diagnostic_values(status)["last_error"]
+        assert node.last_plan is not None
     finally:
         probe.executor.remove_node(node)
         node.destroy_node()

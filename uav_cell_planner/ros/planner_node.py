@@ -12,8 +12,8 @@ Graph (names in :mod:`uav_cell_planner.ros.interfaces`, parameters in
 
 It plans when both layouts are known and again after each layout or parameter change; changes
 within ``coalesce_delay`` of each other give one plan. A rejected layout (other frame, NaN/inf,
-outside the area, empty) is dropped with a log line and an ERROR on /diagnostics; the node keeps its
-last good layout and its last plan stays latched. Planning runs on the executor thread (about 2 ms
+outside the area, empty) is dropped with a log line and a WARN on /diagnostics (ERROR if the node holds
+no plan yet); the node keeps its last good layout and its last plan stays latched. Planning runs on the executor thread (about 2 ms
 for the paper scenario, 0.5 s for 1,000 UEs on a 101 x 101 grid); the core does all the work, and
 the paths are published as CDR bytes written with numpy (:mod:`uav_cell_planner.ros.cdr`), since
 building them as Python message objects would cost more than the planning.
@@ -288,9 +288,10 @@ class PlannerNode(Node):
     # --- outputs ---------------------------------------------------------------------------------
 
     def _fail(self, message: str) -> None:
+        """A rejected input or failed plan: WARN while a valid plan is still held (it stays latched), else ERROR."""
         self._last_error = message
         self.get_logger().error(message)
-        self._set_state("ERROR", "error", message)
+        self._set_state("WARN" if self.last_plan is not None else "ERROR", "error", message)
 
     def _set_state(self, level: str, status: str, message: str) -> None:
         self._state = (level, status, message)
