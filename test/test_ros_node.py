@@ -391,3 +391,35 @@ def test_a_rejected_input_is_an_error_only_while_no_plan_is_held(probe, ros_cont
     finally:
         probe.executor.remove_node(node)
         node.destroy_node()
+
+
+def test_use_sim_time_without_a_clock_waits_for_it_and_says_so(probe, ros_context):
+    """Issue 10 item 3: with use_sim_time:=true and no /clock the node planned at once with mission start 0."""
+    from builtin_interfaces.msg import Time
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+
+    node = PlannerNode(extensions=(), context=ros_context, parameter_overrides=[Parameter("use_sim_time", value=True)])
+    clock_pub = probe.node.create_publisher(Clock, "/clock",
+                                            QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
+    try:
+        probe.executor.add_node(node)
+        events = []
+        node.plan_listeners.append(events.append)
+        graph = Graph(probe)
+        graph.publish(random_layout(71, 4, 40, DEFAULT_MISSION.area))
+        status = graph.wait_status(0, DiagnosticStatus.WARN, "waiting for /clock")
+        assert "use_sim_time is true" in status.message
+        probe.spin_for(0.5)
+        assert not events, "planned without a clock: the mission would start at ROS time 0"
+        ok, message = node.replan()  # ~/replan says the same
+        assert not ok and message.startswith("waiting for /clock")
+        sim_ns = 1_234 * 10**9
+        assert probe.spin_until(lambda: clock_pub.publish(Clock(clock=Time(sec=1_234))) or events, TIMEOUT)
+        assert events[0].mission_start_ns == sim_ns
+        assert conv.path_stamps_ns(events[0].path)[0] == sim_ns
+        graph.wait_status(0, DiagnosticStatus.OK, "plan 1")
+    finally:
+        probe.executor.remove_node(node)
+        node.destroy_node()
+        probe.node.destroy_publisher(clock_pub)

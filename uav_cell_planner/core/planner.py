@@ -100,7 +100,7 @@ class Planner:
                 self._tables[name] = values.reshape(self.grid.ny, self.grid.nx)
 
     def plan(self, objective: str = "pf", smoothing: str = "bezier", mission: Mission | None = None) -> Plan:
-        """Optimal path for ``objective``; ``mission`` may differ from the Planner's in :data:`~.mission.PER_PLAN_FIELDS`.
+        """Optimal path for ``objective``; ``mission`` may differ from the Planner's in ``PER_PLAN_FIELDS``.
 
         :raises ScenarioError: unknown objective or smoothing, or a mission that differs in any other
             field (grid, radio, outage threshold): it needs a new Planner.

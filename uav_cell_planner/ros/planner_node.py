@@ -11,9 +11,11 @@ Graph (names in :mod:`uav_cell_planner.ros.interfaces`, parameters in
 - serves ``~/replan`` (std_srvs/Trigger).
 
 It plans when both layouts are known and again after each layout or parameter change; changes
-within ``coalesce_delay`` of each other give one plan. A rejected layout (other frame, NaN/inf,
-outside the area, empty) is dropped with a log line and a WARN on /diagnostics (ERROR if the node holds
-no plan yet); the node keeps its last good layout and its last plan stays latched. Planning runs on the executor thread (about 2 ms
+within ``coalesce_delay`` of each other give one plan. With ``use_sim_time:=true`` and the mission
+starting at the time of planning, it waits for the first ``/clock`` message (WARN on /diagnostics).
+A rejected layout (other frame, NaN/inf, outside the area, empty) is dropped with a log line and a
+WARN on /diagnostics (ERROR if the node holds no plan yet); the node keeps its last good layout and
+its last plan stays latched. Planning runs on the executor thread (about 2 ms
 for the paper scenario, 0.5 s for 1,000 UEs on a 101 x 101 grid); the core does all the work, and
 the paths are published as CDR bytes written with numpy (:mod:`uav_cell_planner.ros.cdr`), since
 building them as Python message objects would cost more than the planning.
@@ -61,6 +63,10 @@ from .runner import run_node
 
 #: Period of the /diagnostics heartbeat, s.
 DIAGNOSTICS_PERIOD_S = 1.0
+#: Topic of the simulation clock (``use_sim_time:=true``); absolute, as rclpy's TimeSource uses it.
+CLOCK_TOPIC = "/clock"
+#: How often a plan waiting for the first ``/clock`` message looks again (steady time), s.
+CLOCK_POLL_PERIOD_S = 0.05
 #: Name of the planner's DiagnosticStatus.
 DIAGNOSTIC_NAME = f"{PLANNER_NODE}: planner"
 
@@ -165,6 +171,8 @@ class PlannerNode(Node):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._replan_timer = self.create_timer(self.settings.coalesce_delay, self._on_replan_timer,
                                                clock=steady, autostart=False)
+        self._clock_timer = self.create_timer(CLOCK_POLL_PERIOD_S, self._on_clock_timer, clock=steady,
+                                              autostart=False)
         self._path_pub = self.create_publisher(Path, PLANNED_PATH_TOPIC, LATCHED_QOS)
         self._waypoint_pub = self.create_publisher(Path, WAYPOINT_PATH_TOPIC, LATCHED_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
@@ -216,6 +224,16 @@ class PlannerNode(Node):
         self._replan_timer.cancel()
         self.replan()
 
+    def _waiting_for_clock(self) -> bool:
+        """True while ``use_sim_time`` is on and no ``/clock`` message has set the ROS time yet (it reads 0)."""
+        clock = self.get_clock()
+        return bool(getattr(clock, "ros_time_is_active", False)) and clock.now().nanoseconds == 0
+
+    def _on_clock_timer(self) -> None:
+        if not self._waiting_for_clock():
+            self._clock_timer.cancel()
+            self.replan()
+
     def _on_replan_service(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         response.success, response.message = self.replan()
         return response
@@ -230,8 +248,17 @@ class PlannerNode(Node):
             missing = " and ".join(t for t, xy in ((UE_LAYOUT_TOPIC, ue), (MBS_LAYOUT_TOPIC, mbs)) if xy is None)
             self._set_state("WARN", "waiting", f"waiting for {missing}")
             return False, f"waiting for {missing}"
-        began = time.perf_counter()
         settings = self.settings
+        if settings.mission_start_ns is None and self._waiting_for_clock():
+            # The mission starts at the time of planning, and simulated time has not started: a plan
+            # now would start at ROS time 0. Plan when the first /clock message arrives.
+            message = f"waiting for {CLOCK_TOPIC} (use_sim_time is true and no clock message has arrived)"
+            self._set_state("WARN", "waiting", message)
+            if self._clock_timer.is_canceled():  # first time: log once, then poll until the clock runs
+                self.get_logger().warning(message)
+                self._clock_timer.reset()
+            return False, message
+        began = time.perf_counter()
         mission = settings.mission
         try:
             planner = self._planner_for(mission, Layout(mbs_xy=mbs, ue_xy=ue))
