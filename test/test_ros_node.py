@@ -225,6 +225,21 @@ def test_infeasible_startup_parameters_exit_2_with_one_line(tmp_path, ros_domain
     assert len(lines) == 1 and lines[0].startswith("planner: error: mission infeasible: duration 72 s")
 
 
+@pytest.mark.parametrize("ros_args, expected", [
+    (["--params-file", "/nonexistent.yaml"],
+     "bad ROS arguments: couldn't parse params file '--params-file /nonexistent.yaml': Error opening YAML file"),
+    (["-p", "x:="], "bad ROS arguments: couldn't parse parameter override rule '-p x:='"),
+    (["-r", "__ns:=uav1"], "bad ROS arguments: couldn't parse remap rule '-r __ns:=uav1'"),
+    (["--log-level", "loud"], "bad ROS arguments: couldn't parse log level '--log-level loud'"),
+])
+def test_bad_ros_arguments_exit_2_with_one_line(tmp_path, ros_domain, ros_args, expected):
+    """Issue 10 item 4: they ended in rcl's log line and an rclpy traceback, exit 1."""
+    with NodeProcess([executable("planner"), "--ros-args", *ros_args], tmp_path) as planner:
+        assert planner.wait(TIMEOUT) == 2
+        lines = planner.output().strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"planner: error: {expected}"), lines
+
+
 EXTENSION_SOURCE = '''
 attached = []
 closed = []
