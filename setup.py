@@ -36,8 +36,8 @@ setup(
     python_requires=">=3.10",
     entry_points={
         "console_scripts": [
-            "planner = uav_cell_planner.ros.planner_node:main",
-            "layout_publisher = uav_cell_planner.ros.layout_publisher:main",
+            "planner = uav_cell_planner.ros.entry_points:planner",
+            "layout_publisher = uav_cell_planner.ros.entry_points:layout_publisher",
             "uav-cell-plan = uav_cell_planner.cli.plan:main",
             "uav-cell-reproduce = uav_cell_planner.cli.reproduce:main",
             "uav-cell-mission = uav_cell_planner.cli.mission:main",

@@ -19,8 +19,10 @@ stopped by process group, so nothing is left running after a test, whatever happ
 """
 from __future__ import annotations
 
+import atexit
 import fcntl
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -100,12 +102,39 @@ def ros_context(ros_domain: int) -> Iterator[Context]:
         rclpy.try_shutdown(context=context)
 
 
+_REPO = Path(__file__).resolve().parents[1]
+_SCRIPTS: dict[str, str] = {}  # console script name -> path of the script written for it
+
+
+def console_scripts() -> dict[str, str]:
+    """``name -> "module:function"`` of the console scripts that ``setup.py`` of the tree under test declares."""
+    return dict(re.findall(r'"([\w-]+) = ([\w.]+:\w+)"', (_REPO / "setup.py").read_text()))
+
+
 def executable(name: str) -> str:
-    """Path of console script ``name`` next to the running interpreter (the venv's bin)."""
-    found = shutil.which(name, path=str(Path(sys.executable).parent))
-    if found is None:
-        raise FileNotFoundError(f"executable {name!r} not found next to {sys.executable}; is the package installed?")
-    return found
+    """Path of console script ``name`` as ``setup.py`` of the tree under test declares it.
+
+    Written (once per test process, into a temporary directory) the way pip writes console scripts,
+    with this interpreter: the venv's installed scripts may come from another checkout or an older
+    ``setup.py`` (an editable install made before an entry point moved). Names that ``setup.py``
+    does not declare are looked up next to the interpreter (the venv's bin).
+    """
+    entry = console_scripts().get(name)
+    if entry is None:
+        found = shutil.which(name, path=str(Path(sys.executable).parent))
+        if found is None:
+            raise FileNotFoundError(f"executable {name!r} not found next to {sys.executable}; is it installed?")
+        return found
+    if name not in _SCRIPTS:
+        module, function = entry.split(":")
+        directory = Path(tempfile.mkdtemp(prefix="uav_cell_planner_scripts_"))
+        atexit.register(shutil.rmtree, directory, ignore_errors=True)
+        script = directory / name
+        script.write_text(f"#!{sys.executable}\nimport sys\nfrom {module} import {function}\n"
+                          f"if __name__ == '__main__':\n    sys.exit({function}())\n")
+        script.chmod(0o755)
+        _SCRIPTS[name] = str(script)
+    return _SCRIPTS[name]
 
 
 class NodeProcess:

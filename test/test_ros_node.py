@@ -5,7 +5,10 @@ localhost discovery) and talks to them from a probe node in this process.
 """
 from __future__ import annotations
 
+import random
 import signal
+import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -438,3 +441,70 @@ def test_use_sim_time_without_a_clock_waits_for_it_and_says_so(probe, ros_contex
         probe.executor.remove_node(node)
         node.destroy_node()
         probe.node.destroy_publisher(clock_pub)
+
+
+def _handles_sigterm(pid: int) -> bool:
+    """True once process ``pid`` catches SIGTERM (its SigCgt mask): the entry point's first line has run."""
+    try:
+        with open(f"/proc/{pid}/status") as status:
+            mask = next(int(line.split()[1], 16) for line in status if line.startswith("SigCgt:"))
+    except (OSError, StopIteration):
+        return False
+    return bool(mask & (1 << (signal.SIGTERM - 1)))
+
+
+def test_sigint_or_sigterm_at_any_moment_exits_0_without_traceback(probe, tmp_path):
+    """Issue 10 item 1: a stop while publishing on the invalidated context, or while spin built its wait set,
+    raised RCLError (exit 1); one during the imports gave a KeyboardInterrupt traceback or a kill by SIGTERM.
+
+    Stops at random moments from the entry point's first line (before that, only the interpreter's own
+    start-up runs, ~30 ms, which no program can handle) through the imports, rclpy.init, the node's
+    construction, the first plans, while layouts keep arriving every 30 ms (MCAP log recording); then
+    the same signal again while it shuts down (NodeProcess.stop), as a second Ctrl-C would.
+    """
+    graph = Graph(probe)
+    layouts = [random_layout(80 + k, 4, 200, DEFAULT_MISSION.area) for k in range(3)]
+    done = threading.Event()
+
+    def feed() -> None:  # a new layout every 30 ms: the node plans again and again while it is stopped
+        k = 0
+        while not done.wait(0.03):
+            graph.publish(layouts[k % len(layouts)])
+            k += 1
+
+    feeder = threading.Thread(target=feed, daemon=True)
+    feeder.start()
+    def command(log: str) -> list[str]:
+        return [executable("planner"), "--ros-args", "-p", "coalesce_delay:=0.0", "-p", f"mcap_path:={tmp_path / log}"]
+
+    try:
+        with NodeProcess(command("warm_up.mcap"), tmp_path) as warm_up:  # time to the first plan, here and now
+            began = time.monotonic()
+            assert probe.spin_until(lambda: "plan 1:" in warm_up.output(), TIMEOUT), warm_up.output()
+            first_plan_s = time.monotonic() - began
+            assert warm_up.stop(signal.SIGTERM) == 0
+        rng = random.Random(1)
+        phases = {"before ready": 0, "after the first plan": 0}
+        for run in range(12):  # two planners at a time (more load, half the time): 24 stops
+            planners = [NodeProcess(command(f"run{run}_{k}.mcap"), tmp_path) for k in range(2)]
+            stops = []
+            for k, planner in enumerate(planners):
+                deadline = time.monotonic() + TIMEOUT
+                while not _handles_sigterm(planner.process.pid) and planner.alive:
+                    assert time.monotonic() < deadline, "the entry point never installed its handlers"
+                    time.sleep(0.001)
+                stops.append((time.monotonic() + rng.uniform(0.0, min(1.5 * first_plan_s, 2.0)),
+                              (signal.SIGINT, signal.SIGTERM)[(run + k) % 2], planner))
+            for when, sig, planner in sorted(stops, key=lambda s: s[0]):
+                time.sleep(max(0.0, when - time.monotonic()))
+                planner._signal_group(sig)
+            for when, sig, planner in stops:
+                code, output = planner.stop(sig), planner.output()
+                assert code == 0 and "Traceback" not in output, (
+                    f"run {run}: {sig.name} at a random moment: exit {code}\n{output[-3000:]}")
+                phases["before ready"] += "ready:" not in output
+                phases["after the first plan"] += "plan 1:" in output
+        assert all(phases.values()), f"the stops did not cover the phases: {phases}"
+    finally:
+        done.set()
+        feeder.join(5.0)

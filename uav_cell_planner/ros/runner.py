@@ -1,4 +1,16 @@
-"""``main()`` of every node of the package: init, spin, clean shutdown (ros2/examples minimal_publisher style)."""
+"""``main()`` of every node of the package: init, spin, clean shutdown (ros2/examples minimal_publisher style).
+
+The shutdown rule: a SIGINT or SIGTERM at any moment -- during the imports, ``rclpy.init``, the
+node's construction, a plan, a publish, the destruction of the node -- ends the process with exit
+code 0 and no traceback. "Any moment" starts with the first line of the console entry point
+(:mod:`.entry_points`); before it only the interpreter's own start-up runs (about 30 ms), where the
+operating system's defaults apply, as for any program. :mod:`.stop_signals` makes both signals a recorded request (no
+``KeyboardInterrupt``); rclpy's handler, installed by ``rclpy.init`` and chained to it, shuts the
+context down, which ends ``spin``. What a shut-down context makes fail on the way (a publish on an
+invalidated context, ``spin`` failing to build its wait set, a parameter event during
+construction: ``RCLError``) is part of stopping, not an error, once a stop was requested or the
+context is no longer ok; any other exception still propagates.
+"""
 from __future__ import annotations
 
 import os
@@ -14,38 +26,71 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 
 from ..core import ScenarioError
+from . import stop_signals
 
-#: Exit code of a user error (bad parameter, unreadable scenario), as argparse uses it.
+#: Exit code of a user error (bad parameter, unreadable scenario, bad ROS arguments), as argparse uses it.
 EXIT_USAGE = 2
 
 
 def run_node(make_node: Callable[[], Node], prog: str, args: list[str] | None = None) -> int:
     """Create the node, spin it until SIGINT or SIGTERM, destroy it; returns the exit code.
 
-    0 after SIGINT/SIGTERM (rclpy's handlers shut the context down and end ``spin``); 2 with one
+    0 after SIGINT/SIGTERM, whenever it arrives (see the module docstring); 2 with one
     ``<prog>: error: ...`` line on stderr when the ROS arguments (``--ros-args ...``: a params file
     that cannot be read, ``-p x:=``, a bad remap) or the parameters are invalid.
     """
+    stop_signals.install()  # the entry points did already, before the imports; idempotent
     try:
-        init_ros(args)  # installs the SIGINT and SIGTERM handlers
+        return _run(make_node, prog, args)
+    finally:
+        stop_signals.ignore()  # done: a second signal now must not kill the exiting interpreter
+
+
+def _run(make_node: Callable[[], Node], prog: str, args: list[str] | None) -> int:
+    if stop_signals.requested():
+        return 0
+    try:
+        init_ros(args)  # adds rclpy's SIGINT/SIGTERM handler (shuts the context down), chained to ours
     except BadRosArguments as err:
         print(f"{prog}: error: {err}", file=sys.stderr)
         return EXIT_USAGE
     node = None
     code = 0
     try:
-        node = make_node()
-        rclpy.spin(node)
+        if not stopping():
+            node = make_node()
+        if not stopping():  # a stop from here on shuts the context down, which ends spin
+            rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ScenarioError, InvalidParameterValueException, InvalidParameterTypeException) as err:
         print(f"{prog}: error: {user_message(err)}", file=sys.stderr)
         code = EXIT_USAGE
+    except Exception:
+        if not stopping():
+            raise
     finally:
         if node is not None:
-            node.destroy_node()
+            _destroy(node, prog)
         rclpy.try_shutdown()
     return code
+
+
+def stopping() -> bool:
+    """True once a stop was requested (SIGINT/SIGTERM) or the default context was shut down."""
+    return stop_signals.requested() or not rclpy.ok()
+
+
+def _destroy(node: Node, prog: str) -> None:
+    """Destroy ``node`` (closing its adapters: the MCAP log is finished here); never raises while stopping."""
+    try:
+        node.destroy_node()
+    except Exception as err:
+        if not stopping():
+            raise
+        if not isinstance(err, (_rclpy.RCLError, _rclpy.InvalidHandle)):  # those: the context is gone, as expected
+            print(f"{prog}: warning: while shutting down: {' '.join(str(err).split()) or type(err).__name__}",
+                  file=sys.stderr)
 
 
 class BadRosArguments(ValueError):
