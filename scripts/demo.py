@@ -94,12 +94,12 @@ def main(argv: list[str] | None = None) -> int:
     from uav_cell_planner.core import Layout, Planner
     from uav_cell_planner.ros import conversions as conv
     from uav_cell_planner.ros.interfaces import (DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, LATCHED_QOS, MBS_LAYOUT_TOPIC,
-                                                 PLANNED_PATH_TOPIC, PLANNER_NODE, UE_LAYOUT_TOPIC,
+                                                 PLANNED_PATH_TOPIC, UE_LAYOUT_TOPIC,
                                                  WAYPOINT_PATH_TOPIC)
-    from uav_cell_planner.ros.parameters import PLANNER_SPECS, settings_from_values
+    from uav_cell_planner.ros.parameters import PARAMS_FILE_KEY, PLANNER_SPECS, settings_from_values
     from uav_cell_planner.ros.planner_node import DIAGNOSTIC_NAME
 
-    values = yaml.safe_load(PARAMS_FILE.read_text())[PLANNER_NODE]["ros__parameters"]
+    values = yaml.safe_load(PARAMS_FILE.read_text())[PARAMS_FILE_KEY]["ros__parameters"]
     settings = settings_from_values({k: v for k, v in values.items() if k in PLANNER_SPECS})
 
     context = Context()

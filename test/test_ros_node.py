@@ -508,3 +508,36 @@ def test_sigint_or_sigterm_at_any_moment_exits_0_without_traceback(probe, tmp_pa
     finally:
         done.set()
         feeder.join(5.0)
+
+
+def test_under_a_namespace_the_params_file_applies_and_the_log_records_the_resolved_topics(probe, tmp_path):
+    """Issue 10 item 6: under -r __ns:=/uav1 config/planner.yaml (keyed by the node name) was silently not
+    applied, and the log recorded the topics under the root namespace."""
+    from uav_cell_planner.cli.replay import main as replay
+    from uav_cell_planner.log import topics as T
+    from uav_cell_planner.log.reader import read_log
+
+    params = tmp_path / "planner.yaml"  # the shipped file with one value changed
+    text = PARAMS_FILE.read_text()
+    assert "\n    output_period: 1.0\n" in text
+    params.write_text(text.replace("\n    output_period: 1.0\n", "\n    output_period: 2.5\n"))
+    log = tmp_path / "uav1.mcap"
+    ue_pub = probe.node.create_publisher(PoseArray, "/uav1/ue_layout", LATCHED_QOS)
+    mbs_pub = probe.node.create_publisher(PoseArray, "/uav1/mbs_layout", LATCHED_QOS)
+    paths = probe.collect(PathMsg, "/uav1/planned_path", LATCHED_QOS)
+    layout = random_layout(91, 4, 40, DEFAULT_MISSION.area)
+    mbs_pub.publish(conv.xy_to_pose_array(layout.mbs_xy, 30.0, "map", 0))
+    ue_pub.publish(conv.xy_to_pose_array(layout.ue_xy, 2.0, "map", 0))
+    command = [executable("planner"), "--ros-args", "-r", "__ns:=/uav1", "--params-file", str(params),
+               "-p", f"mission_start_time:={START_S}", "-p", f"mcap_path:={log}"]
+    with NodeProcess(command, tmp_path) as planner:
+        assert probe.spin_until(lambda: paths, TIMEOUT), planner.output()
+        assert len(paths[0].poses) == 97, "output_period 2.5 s of the params file was not applied"
+        assert planner.stop(signal.SIGINT) == 0
+    contents = read_log(log)
+    recorded = set(contents.topics())
+    assert {"/uav1/ue_layout", "/uav1/mbs_layout", "/uav1/planned_path", "/uav1/waypoint_path",
+            "/uav1/uav_cell_planner/parameters", "/uav1/uav_cell_planner/plan_inputs", "/diagnostics",
+            "/uav1/layout_markers", "/uav1/sir_map", "/uav1/mavlink/mission"} == recorded
+    assert contents.topic(T.PLANNED_PATH) == "/uav1/planned_path" and len(contents.on(T.PLANNED_PATH)) == 1
+    assert replay([str(log), "--check"]) == 0

@@ -36,7 +36,7 @@ def test_config_file_starts_with_the_generated_planner_section_and_holds_every_d
     # Adapters (MAVLink upload, ...) append their own parameters after the planner's.
     assert CONFIG.read_text().startswith(params_yaml()), (
         "regenerate the planner's section: python -m uav_cell_planner.ros.parameters")
-    loaded = yaml.safe_load(CONFIG.read_text())["uav_cell_planner"]["ros__parameters"]
+    loaded = yaml.safe_load(CONFIG.read_text())["/**"]["ros__parameters"]
     assert {k: v for k, v in loaded.items() if k in PLANNER_SPECS} == {s.name: s.default for s in PLANNER_PARAMS}
 
 

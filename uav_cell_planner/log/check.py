@@ -116,16 +116,19 @@ def check_log(contents: LogContents) -> CheckReport:
     """Re-plan every plan record of ``contents`` and compare (see the module docstring)."""
     problems: list[str] = []
     layouts: dict[str, np.ndarray] = {}
+    # recorded (resolved) name -> the topic's role (its name in topics.TOPICS)
+    role = {contents.topic(t): t for t in (T.UE_LAYOUT, T.MBS_LAYOUT, T.PLAN_INPUTS, T.PLANNED_PATH, T.WAYPOINT_PATH)}
     for msg in contents.messages:
-        if msg.topic in (T.UE_LAYOUT, T.MBS_LAYOUT):
+        if role.get(msg.topic) in (T.UE_LAYOUT, T.MBS_LAYOUT):
             layouts.setdefault(layout_digest(msg.data), pose_array_xy(deserialize(msg)))
-    relevant = [m for m in contents.messages if m.topic in (T.PLAN_INPUTS, T.PLANNED_PATH, T.WAYPOINT_PATH)]
+    relevant = [(role[m.topic], m) for m in contents.messages
+                if role.get(m.topic) in (T.PLAN_INPUTS, T.PLANNED_PATH, T.WAYPOINT_PATH)]
     plans: list[PlanCheck] = []
     current: PlanCheck | None = None
     pending: dict[str, RecordedMessage] = {}
     groups: list[tuple[PlanCheck, dict[str, RecordedMessage]]] = []
-    for msg in relevant:
-        if msg.topic == T.PLAN_INPUTS:
+    for kind, msg in relevant:
+        if kind == T.PLAN_INPUTS:
             values = T.event_values(deserialize(msg))
             try:
                 inputs: PlanInputs | None = PlanInputs.from_values(values)
@@ -139,8 +142,8 @@ def check_log(contents: LogContents) -> CheckReport:
             groups.append((current, pending))
         elif current is None:
             problems.append(f"{msg.topic} at {format_time(msg.log_time_ns)} has no plan record before it")
-        elif msg.topic not in pending:
-            pending[msg.topic] = msg
+        elif kind not in pending:
+            pending[kind] = msg
         else:
             problems.append(f"second {msg.topic} after plan {current.index} at {format_time(msg.log_time_ns)}")
     planners: dict[tuple, Planner] = {}

@@ -134,8 +134,12 @@ class NodeRecorder:
         if path is None:
             node.get_logger().info("MCAP recording disabled (mcap_path is empty)")
             return
+        topics = T.resolved_topics(node.resolve_topic_name)  # as the node names them: namespace, remaps
+        #: Recorded (resolved) topic name -> its name in :data:`.topics.TOPICS`.
+        self._default_names = {resolved: default for default, resolved in topics.items()}
         try:
-            self.log = PlannerLog.open(path, node_name=node.get_fully_qualified_name(), on_error=self._on_error)
+            self.log = PlannerLog.open(path, node_name=node.get_fully_qualified_name(), on_error=self._on_error,
+                                       topics=topics)
         except RecorderError as err:
             self._on_error(f"{err}; planning goes on without recording")
             return
@@ -188,12 +192,12 @@ class NodeRecorder:
         log = self.log
         if log is None:
             return
-        name = "/" + record.topic.rsplit("/", 1)[-1]
+        name = self._default_names.get(record.topic, "")
         if record.inbound and name in self._layouts:
             self._inputs_changed_ns = time.monotonic_ns()  # a plan may follow: visuals wait for it
             data, time_ns = record.serialized, record.time_ns
             self._enqueue(lambda: self._write_layout(name, data, time_ns))
-        elif not record.inbound and record.topic == T.DIAGNOSTICS:
+        elif not record.inbound and name == T.DIAGNOSTICS:
             msg, time_ns = record.message, record.time_ns  # the published object (no round trip)
             self._enqueue(lambda: log.record_diagnostics(msg, time_ns))
 

@@ -119,26 +119,35 @@ class PlannerLog:
 
     :param recorder: an open :class:`~.recorder.McapRecorder`.
     :param node_name: fully qualified node name written into the parameter records.
+    :param topics: each topic of :data:`.topics.TOPICS` -> the name to record it under (the node's
+        resolved names, :func:`.topics.resolved_topics`); default: the names of :data:`.topics.TOPICS`.
+        The calls below always take the :data:`.topics.TOPICS` names.
     """
 
-    def __init__(self, recorder: McapRecorder, node_name: str = "/uav_cell_planner") -> None:
+    def __init__(self, recorder: McapRecorder, node_name: str = "/uav_cell_planner",
+                 topics: Mapping[str, str] | None = None) -> None:
+        import json
+
         from .visuals import SirMapCache
 
         self.recorder = recorder
         self.node_name = node_name
+        #: Recorded (resolved) name of each topic of :data:`.topics.TOPICS`.
+        self.topics: dict[str, str] = {t: (topics or {}).get(t, t) for t in T.TOPICS}
         self.plans = 0
         #: The SIR heat map of the newest radio set-up (computed once, re-stamped per plan).
         self.sir_maps = SirMapCache()
         self._plan_lock = threading.Lock()  # plan index (any thread may record)
         self._sir_lock = threading.Lock()  # heat-map cache
+        recorder.add_metadata(T.METADATA_NAME, {"node": node_name, "topics": json.dumps(self.topics)})
         for topic, (type_name, qos) in T.TOPICS.items():
-            recorder.add_topic(topic, type_name, qos)
+            recorder.add_topic(self.topics[topic], type_name, qos)
 
     @classmethod
     def open(cls, path: Any, node_name: str = "/uav_cell_planner", on_error: Callable[[str], Any] | None = None,
-             **recorder_options: Any) -> "PlannerLog":
+             topics: Mapping[str, str] | None = None, **recorder_options: Any) -> "PlannerLog":
         """Open ``path`` for recording; raise :class:`~.recorder.RecorderError` if it cannot be written."""
-        return cls(McapRecorder(on_error=on_error, **recorder_options).open(path), node_name)
+        return cls(McapRecorder(on_error=on_error, **recorder_options).open(path), node_name, topics)
 
     @property
     def active(self) -> bool:
@@ -148,7 +157,7 @@ class PlannerLog:
         self.recorder.close()
 
     def _write(self, topic: str, msg: Any, log_time_ns: int) -> bool:
-        return self.recorder.write_message(topic, msg, log_time_ns, qos=T.TOPICS[topic][1])
+        return self.recorder.write_message(self.topics[topic], msg, log_time_ns, qos=T.TOPICS[topic][1])
 
     def record_layout(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None) -> bool:
         """A received layout, ``topic`` ``ue_layout`` or ``mbs_layout``, as the exact CDR bytes."""
@@ -156,7 +165,7 @@ class PlannerLog:
         if name not in (T.UE_LAYOUT, T.MBS_LAYOUT):
             raise ValueError(f"layout topic must be ue_layout or mbs_layout, got {topic!r}")
         type_name, qos = T.TOPICS[name]
-        return self.recorder.write(name, type_name, data, log_time_ns, publish_time_ns, qos)
+        return self.recorder.write(self.topics[name], type_name, data, log_time_ns, publish_time_ns, qos)
 
     def record_parameters(self, params: Mapping[str, Any], log_time_ns: int) -> bool:
         """Snapshot of every node parameter (at start and after each change)."""
@@ -181,7 +190,8 @@ class PlannerLog:
 
     def _write_path(self, topic: str, path: Any, log_time_ns: int) -> bool:
         if isinstance(path, (bytes, bytearray, memoryview)):
-            return self.recorder.write(topic, PATH_TYPE, bytes(path), log_time_ns, qos=T.TOPICS[topic][1])
+            return self.recorder.write(self.topics[topic], PATH_TYPE, bytes(path), log_time_ns,
+                                       qos=T.TOPICS[topic][1])
         return self._write(topic, path, log_time_ns)
 
     def record_plan(
@@ -238,4 +248,4 @@ class PlannerLog:
         with self._sir_lock:
             data = self.sir_maps.cdr(mission, layout, log_time_ns, frame_id)
         type_name, qos = T.TOPICS[T.SIR_MAP]
-        return self.recorder.write(T.SIR_MAP, type_name, data, log_time_ns, qos=qos) and ok
+        return self.recorder.write(self.topics[T.SIR_MAP], type_name, data, log_time_ns, qos=qos) and ok

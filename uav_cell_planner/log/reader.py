@@ -13,6 +13,8 @@ from mcap.exceptions import McapError
 from mcap.records import Channel, Footer, Header, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 
+from .topics import METADATA_NAME
+
 
 class LogReadError(RuntimeError):
     """The file is not an MCAP log at all (missing or unreadable, or a bad magic)."""
@@ -53,9 +55,26 @@ class LogContents:
             out[channel.topic] = schema.name if schema else ""
         return out
 
+    def topic(self, name: str) -> str:
+        """The recorded name of topic ``name`` of :data:`.topics.TOPICS` (``/ue_layout`` -> ``/uav1/ue_layout``
+        in the log of a node under ``/uav1``), from the log's topic metadata record; ``name`` if it has none."""
+        import json
+
+        for record in self.metadata:
+            if record.name == METADATA_NAME:
+                try:
+                    names = json.loads(record.metadata.get("topics", "{}"))
+                except ValueError:
+                    break
+                if isinstance(names, dict) and isinstance(names.get(name), str):
+                    return names[name]
+                break
+        return name
+
     def on(self, topic: str) -> list[RecordedMessage]:
-        """The messages of one topic, in file order."""
-        return [m for m in self.messages if m.topic == topic]
+        """The messages of one topic (a :data:`.topics.TOPICS` name, resolved by :meth:`topic`), in file order."""
+        name = self.topic(topic)
+        return [m for m in self.messages if m.topic == name]
 
 
 def read_log(path: str | Path) -> LogContents:

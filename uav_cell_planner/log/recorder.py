@@ -294,6 +294,15 @@ class McapRecorder:
                 ok = self._guard(lambda: self._flush_locked(fsync=False))
             return ok
 
+    def add_metadata(self, name: str, data: dict[str, str]) -> bool:
+        """Write a metadata record (name, string map) now; False if not recording or it failed."""
+        with self._lock:
+            bag = self._bag
+            if bag is None:
+                return False
+            items = {str(k): str(v) for k, v in data.items()}
+            return self._guard(lambda: bag.writer.add_metadata(name, items))
+
     def write_message(self, topic: str, msg: Any, log_time_ns: int, publish_time_ns: int | None = None,
                       qos: Any = None) -> bool:
         """Serialize an rclpy message (the bytes a DDS publisher sends, :func:`.cdr.serialize_exact`) and record it."""

@@ -17,6 +17,12 @@ topic                           type                                  QoS (offer
 ``/sir_map``                    ``nav_msgs/msg/OccupancyGrid``        reliable, transient local, 1
 =============================== ===================================== ==========================
 
+The names above are those of a node ``/uav_cell_planner`` in the root namespace: a log records
+every topic as the node resolves it (namespace and remaps applied: under ``-r __ns:=/uav1`` the
+layouts are ``/uav1/ue_layout``, the parameter records ``/uav1/uav_cell_planner/parameters``;
+``/diagnostics`` stays absolute), and names the mapping in a metadata record
+(:data:`METADATA_NAME`), by which readers find each topic (:meth:`~.reader.LogContents.topic`).
+
 Parameter records are ``ParameterEvent`` snapshots (``node`` = the planner's node name, every
 value in ``new_parameters``) on private topics, not on ``/parameter_events``, so that replaying a
 log never injects parameter events into a live graph.
@@ -24,7 +30,7 @@ log never injects parameter events into a live graph.
 from __future__ import annotations
 
 import math
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 from .rosbag2_format import Qos
 
@@ -38,6 +44,22 @@ PLAN_INPUTS = "/uav_cell_planner/plan_inputs"
 MAVLINK_MISSION = "/mavlink/mission"
 LAYOUT_MARKERS = "/layout_markers"
 SIR_MAP = "/sir_map"
+
+#: Each topic as the node names it (resolved against the node's namespace and name, and its remaps).
+RELATIVE: dict[str, str] = {
+    UE_LAYOUT: "ue_layout",
+    MBS_LAYOUT: "mbs_layout",
+    PLANNED_PATH: "planned_path",
+    WAYPOINT_PATH: "waypoint_path",
+    DIAGNOSTICS: "/diagnostics",
+    PARAMETERS: "~/parameters",
+    PLAN_INPUTS: "~/plan_inputs",
+    MAVLINK_MISSION: "mavlink/mission",
+    LAYOUT_MARKERS: "layout_markers",
+    SIR_MAP: "sir_map",
+}
+#: Name of the log's metadata record that maps each topic above to its recorded (resolved) name.
+METADATA_NAME = "uav_cell_planner"
 
 LATCHED = Qos(depth=1, reliable=True, transient_local=True)
 
@@ -54,6 +76,11 @@ TOPICS: dict[str, tuple[str, Qos]] = {
     LAYOUT_MARKERS: ("visualization_msgs/msg/MarkerArray", LATCHED),
     SIR_MAP: ("nav_msgs/msg/OccupancyGrid", LATCHED),
 }
+
+
+def resolved_topics(resolve: Callable[[str], str]) -> dict[str, str]:
+    """Each topic of :data:`TOPICS` -> its name resolved by ``resolve`` (``node.resolve_topic_name``)."""
+    return {topic: resolve(RELATIVE[topic]) for topic in TOPICS}
 
 
 def to_time(stamp_ns: int) -> Any:
