@@ -128,6 +128,17 @@ def test_node_log_passes_check_and_holds_the_published_paths(recorded_run):
     assert len(plan_lines) == len(report.plans) and all("; diagnostics: J=" in line for line in plan_lines)
 
 
+def test_plans_are_numbered_in_the_log_as_the_node_numbers_them(recorded_run):
+    """Issue 10 item 8: the node logged "plan 1" for the record with plan_index 0."""
+    out, _, _, output = recorded_run
+    import re
+
+    logged = [int(n) for n in re.findall(r"\] \[uav_cell_planner\]: plan (\d+): ", output)]
+    recorded = [int(T.event_values(deserialize_message(m.data, ParameterEvent))["plan_index"])
+                for m in read_log(out).on(T.PLAN_INPUTS)]
+    assert logged and recorded == logged == list(range(1, len(logged) + 1))
+
+
 def test_publish_start_offset_and_rate(recorded_run):
     out, _, _, _ = recorded_run
     records = read_log(out).on(T.PLAN_INPUTS)

@@ -23,13 +23,14 @@ def log(tmp_path_factory):
 
 
 def rewrite(src, dst, edit):
-    """Copy a log message by message; ``edit(plan_index_or_None, message)`` returns the bytes to write."""
+    """Copy a log message by message; ``edit(plan_number, message)`` returns the bytes to write (the number of
+    the last plan record before the message, from 1 as the node numbers them; 0 before the first)."""
     contents = read_log(src)
     qos = topic_qos(contents)
     rec = McapRecorder().open(dst)
     for topic, type_name in contents.topics().items():
         rec.add_topic(topic, type_name, qos[topic])
-    plan = -1
+    plan = 0
     for msg in contents.messages:
         plan += msg.topic == T.PLAN_INPUTS
         rec.write(msg.topic, msg.type_name, edit(plan, msg), msg.log_time_ns, msg.publish_time_ns)
@@ -63,19 +64,19 @@ def _shift_pose(index, topic, field):
 ])
 def test_tampered_path_fails_check_and_names_the_plan(log, tmp_path, capsys, topic, field, expected):
     bad = tmp_path / "tampered.mcap"
-    contents = rewrite(log, bad, _shift_pose(1, topic, field))
+    contents = rewrite(log, bad, _shift_pose(2, topic, field))
     assert main([str(bad), "--check"]) == 1
     out = capsys.readouterr().out
     plan_time = contents.on(T.PLAN_INPUTS)[1].log_time_ns
     differs = [line for line in out.splitlines() if "DIFFERS" in line]
-    assert len(differs) == 1 and differs[0].startswith("plan 1 at ") and f"({plan_time} ns)" in differs[0]
+    assert len(differs) == 1 and differs[0].startswith("plan 2 at ") and f"({plan_time} ns)" in differs[0]
     assert expected in differs[0]
     assert "check: 2 of 3 plans reproduced exactly -- FAILED" in out
 
 
 def test_check_fails_when_a_plan_layout_is_not_in_the_log(log, tmp_path, capsys):
     def edit(plan, msg):
-        if plan == 1 and msg.topic == T.MBS_LAYOUT:  # recorded after plan 1, used by plan 2
+        if plan == 2 and msg.topic == T.MBS_LAYOUT:  # recorded after plan 2, used by plan 3
             layout = deserialize(msg)
             layout.poses[0].position.y += 1.0
             return serialize_exact(layout)
@@ -84,7 +85,7 @@ def test_check_fails_when_a_plan_layout_is_not_in_the_log(log, tmp_path, capsys)
     rewrite(log, bad, edit)
     assert main([str(bad), "--check"]) == 1
     differs = [line for line in capsys.readouterr().out.splitlines() if "DIFFERS" in line]
-    assert len(differs) == 1 and differs[0].startswith("plan 2 at ")
+    assert len(differs) == 1 and differs[0].startswith("plan 3 at ")
     assert "mbs_layout of the plan not found in the log" in differs[0]
 
 
@@ -97,8 +98,8 @@ def test_summary_lists_topics_and_plans_with_figures(log, capsys):
     planner = Planner(mission, random_layout(5, 4, 30, mission.area))
     plan = planner.plan("pf")
     ev = planner.evaluate(plan.trajectory())
-    assert f"plan 1 at" in out
-    line = [ln for ln in out.splitlines() if ln.strip().startswith("plan 1 at")][0]
+    assert "plan 2 at" in out  # seed 5: the second plan, numbered from 1 as the node numbers its plans
+    line = [ln for ln in out.splitlines() if ln.strip().startswith("plan 2 at")][0]
     assert f"J={plan.objective_value:.6g}" in line and f"flown capacity={ev.capacity:.6g} bps/Hz" in line
 
 

@@ -85,7 +85,7 @@ def resolve_path(value: str) -> Path | None:
 class _PlanJob:
     """What the worker needs of one PlanEvent (no Planner: its reward tables may be freed)."""
 
-    sequence: int
+    sequence: int  # the node's plan number (PlanEvent.sequence): the record's plan_index
     plan: Any
     layout: Any
     path_cdr: bytes
@@ -118,7 +118,6 @@ class NodeRecorder:
         self._queue: deque[Callable[[], Any]] = deque()
         self._cond = threading.Condition()
         self._closing = False
-        self._queued_plans = 0  # plans queued so far (the newest plan's number)
         self._visuals: _PlanJob | None = None  # the newest plan's visuals, not yet built (guarded by _cond)
         self._inputs_changed_ns = 0  # time.monotonic_ns() of the last layout received / parameter change
         self._thread: threading.Thread | None = None
@@ -205,12 +204,9 @@ class NodeRecorder:
         """Plan listener: queue the plan (its bytes, core plan and layout); log time = now."""
         if self.log is None:
             return
-        with self._cond:
-            self._queued_plans += 1
-            sequence = self._queued_plans
         job = _PlanJob(
-            sequence=sequence, plan=event.plan, layout=event.planner.radio.layout, path_cdr=event.path_cdr,
-            waypoint_path_cdr=event.waypoint_path_cdr, mission_start_ns=int(event.mission_start_ns),
+            sequence=int(event.sequence), plan=event.plan, layout=event.planner.radio.layout,
+            path_cdr=event.path_cdr, waypoint_path_cdr=event.waypoint_path_cdr, mission_start_ns=int(event.mission_start_ns),
             output_period_s=float(self.node.settings.output_period), frame_id=event.frame_id,
             capacity=float(event.flown.capacity), outage=float(event.flown.outage), log_time_ns=self._now(),
             queued_ns=time.monotonic_ns(),
@@ -278,7 +274,7 @@ class NodeRecorder:
             mission_start_ns=job.mission_start_ns, output_period_s=job.output_period_s, frame_id=job.frame_id,
             ue_layout=self._layout_bytes(T.UE_LAYOUT, job.layout.ue_xy),
             mbs_layout=self._layout_bytes(T.MBS_LAYOUT, job.layout.mbs_xy), log_time_ns=job.log_time_ns,
-            capacity=job.capacity, outage=job.outage, visuals=False,
+            capacity=job.capacity, outage=job.outage, visuals=False, index=job.sequence,
         )
         with self._cond:
             if self._visuals is not None:

@@ -210,8 +210,13 @@ class PlannerLog:
         capacity: float = float("nan"),
         outage: float = float("nan"),
         visuals: bool = True,
+        index: int | None = None,
     ) -> int:
-        """Record one published plan with its inputs (and markers and heat map); returns its index (0, 1, ...).
+        """Record one published plan with its inputs (and markers and heat map); returns its number.
+
+        ``index``: the plan's number, recorded as ``plan_index``: the node's (``PlanEvent.sequence``,
+        the N of its ``plan N`` log line and /diagnostics ``plans``), 1 for its first plan; default:
+        the count of plans recorded so far, from 1.
 
         ``planned_path``/``waypoint_path``: ``nav_msgs/Path`` messages or their CDR bytes as
         published (recorded unchanged). ``capacity``/``outage`` are taken from
@@ -222,8 +227,9 @@ class PlannerLog:
             evaluation = planner.evaluate(plan.trajectory())
             capacity, outage = float(evaluation.capacity), float(evaluation.outage)
         with self._plan_lock:
-            index = self.plans
             self.plans += 1
+            if index is None:
+                index = self.plans
         inputs = PlanInputs(
             index=index, mission=plan.mission, objective=plan.objective, smoothing=plan.smoothing,
             output_period_s=float(output_period_s), frame_id=frame_id, mission_start_ns=int(mission_start_ns),
