@@ -39,18 +39,49 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
     return scenario
 
 
-def fail(message: str, code: int = EXIT_USAGE) -> NoReturn:
-    """Print one line ``<prog>: error: <message>`` on stderr and exit with ``code``."""
+#: Exit code when stdout was closed before everything was written (``... | head``): 128 + SIGPIPE,
+#: what a tool that the signal ends reports.
+EXIT_BROKEN_PIPE = 141
+
+
+def print_error(message: str) -> None:
+    """Print one line ``<prog>: error: <message>`` on stderr (the caller picks the exit code)."""
     prog = sys.argv[0].rsplit("/", 1)[-1] if sys.argv and sys.argv[0] else "uav-cell"
     print(f"{prog}: error: {' '.join(str(message).split())}", file=sys.stderr)
+
+
+def fail(message: str, code: int = EXIT_USAGE) -> NoReturn:
+    """Print one line ``<prog>: error: <message>`` on stderr and exit with ``code``."""
+    print_error(message)
     raise SystemExit(code)
 
 
 def run_cli(body: Callable[[], int]) -> int:
-    """Run ``body``; a :class:`ScenarioError` becomes exit 2 with one line on stderr, never a traceback."""
+    """Run ``body``; a :class:`ScenarioError` becomes exit 2 with one line on stderr, never a traceback.
+
+    A closed stdout (``| head``) ends the command quietly with :data:`EXIT_BROKEN_PIPE`.
+    """
     try:
-        return body()
-    except ScenarioError as err:
-        fail(str(err))
-    except KeyboardInterrupt:
-        return 130
+        try:
+            code = body()
+            sys.stdout.flush()  # a closed pipe shows here at the latest, not at interpreter exit
+            return code
+        except ScenarioError as err:
+            fail(str(err))
+        except KeyboardInterrupt:
+            return 130
+    except BrokenPipeError:
+        _silence_stdout()
+        return EXIT_BROKEN_PIPE
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null, so that the interpreter's final flush does not fail again."""
+    import os
+
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):
+        pass

@@ -23,15 +23,27 @@ from .reader import LogContents, RecordedMessage
 POSITION_TOL_M = 1e-9
 
 
+class UndecodableMessage(ValueError):
+    """A recorded message that is not a valid CDR message of its type (or whose type is not installed)."""
+
+
 def deserialize(msg: RecordedMessage) -> Any:
-    """The rclpy message object of a recorded message (its type must be installed)."""
+    """The rclpy message object of a recorded message (its type must be installed).
+
+    :raises UndecodableMessage: naming the topic, log time and type (never rclpy's RMWError).
+    """
     import importlib
 
     from rclpy.serialization import deserialize_message
 
-    package, namespace, name = msg.type_name.split("/")
-    cls = getattr(importlib.import_module(f"{package}.{namespace}"), name)
-    return deserialize_message(msg.data, cls)
+    try:
+        package, namespace, name = msg.type_name.split("/")
+        cls = getattr(importlib.import_module(f"{package}.{namespace}"), name)
+        return deserialize_message(msg.data, cls)
+    except Exception as err:  # rclpy raises RMWError (not exported) for bytes that are not the type
+        reason = " ".join(str(err).split()) or type(err).__name__
+        raise UndecodableMessage(f"{msg.topic} message at {format_time(msg.log_time_ns)} is not a valid "
+                                 f"{msg.type_name or 'message of an unknown type'}: {reason[:200]}") from None
 
 
 def pose_array_xy(msg: Any) -> np.ndarray:
@@ -120,7 +132,10 @@ def check_log(contents: LogContents) -> CheckReport:
     role = {contents.topic(t): t for t in (T.UE_LAYOUT, T.MBS_LAYOUT, T.PLAN_INPUTS, T.PLANNED_PATH, T.WAYPOINT_PATH)}
     for msg in contents.messages:
         if role.get(msg.topic) in (T.UE_LAYOUT, T.MBS_LAYOUT):
-            layouts.setdefault(layout_digest(msg.data), pose_array_xy(deserialize(msg)))
+            try:
+                layouts.setdefault(layout_digest(msg.data), pose_array_xy(deserialize(msg)))
+            except UndecodableMessage as err:
+                problems.append(str(err))
     relevant = [(role[m.topic], m) for m in contents.messages
                 if role.get(m.topic) in (T.PLAN_INPUTS, T.PLANNED_PATH, T.WAYPOINT_PATH)]
     plans: list[PlanCheck] = []
@@ -129,10 +144,9 @@ def check_log(contents: LogContents) -> CheckReport:
     groups: list[tuple[PlanCheck, dict[str, RecordedMessage]]] = []
     for kind, msg in relevant:
         if kind == T.PLAN_INPUTS:
-            values = T.event_values(deserialize(msg))
             try:
-                inputs: PlanInputs | None = PlanInputs.from_values(values)
-            except (KeyError, ValueError, TypeError, ScenarioError) as err:
+                inputs: PlanInputs | None = PlanInputs.from_values(T.event_values(deserialize(msg)))
+            except (KeyError, ValueError, TypeError, ScenarioError) as err:  # UndecodableMessage too
                 inputs = None
                 problems.append(f"plan record at {format_time(msg.log_time_ns)} is unreadable: {err}")
             current = PlanCheck(index=inputs.index if inputs else len(plans), log_time_ns=msg.log_time_ns,
@@ -185,8 +199,13 @@ def _check_one(check: PlanCheck, paths: dict[str, RecordedMessage], layouts: dic
         return
     times = sample_times(mission.duration, inputs.output_period_s)
     flown = plan.trajectory(times)
-    _compare("planned_path", deserialize(paths[T.PLANNED_PATH]), flown.xy_m, mission.uav_height,
-             mission_stamps_ns(inputs.mission_start_ns, flown.times_s), inputs.frame_id, check)
     legs = plan.waypoint_trajectory()
-    _compare("waypoint_path", deserialize(paths[T.WAYPOINT_PATH]), legs.xy_m, mission.uav_height,
+    try:
+        recorded = deserialize(paths[T.PLANNED_PATH]), deserialize(paths[T.WAYPOINT_PATH])
+    except UndecodableMessage as err:
+        check.differences.append(str(err))
+        return
+    _compare("planned_path", recorded[0], flown.xy_m, mission.uav_height,
+             mission_stamps_ns(inputs.mission_start_ns, flown.times_s), inputs.frame_id, check)
+    _compare("waypoint_path", recorded[1], legs.xy_m, mission.uav_height,
              mission_stamps_ns(inputs.mission_start_ns, legs.times_s), inputs.frame_id, check)

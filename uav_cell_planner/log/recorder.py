@@ -6,6 +6,10 @@ with the full definition as rosbag2 writes it (:mod:`.msgdefs`); one channel per
 with ``serialized_metadata`` (:mod:`.rosbag2_format`), then the summary and footer. Chunks are
 uncompressed (rosbag2's default), so ``ros2 bag``, Foxglove, ``rosbags`` and ``mcap_ros2`` all read it.
 
+Integrity: every chunk carries the CRC of its records, and the data-end record the CRC of the whole
+data section (header, chunks, indexes, metadata), the footer that of the summary; the reader
+(:mod:`.reader`) checks all of them, so damage is found and named, never read as data.
+
 Crash safety: a chunk is closed and handed to the OS when it reaches ``chunk_size`` bytes, and a
 background thread closes the open chunk at least every ``flush_period_s`` (0.5 s) and fsyncs, so a
 SIGKILL loses at most the messages of the last ``flush_period_s``; everything before is complete
@@ -22,6 +26,7 @@ import atexit
 import datetime as _dt
 import logging
 import os
+import tempfile
 import threading
 from pathlib import Path
 from typing import Any, Callable
@@ -77,7 +82,10 @@ class _BagWriter:
     def __init__(self, stream: Any, chunk_size: int, file_name: str) -> None:
         self.stream = stream
         self.file_name = file_name
-        self.writer = Writer(stream, chunk_size=chunk_size, compression=CompressionType.NONE)
+        # Chunk CRCs (the default) protect the messages; the data-section CRC (in DataEnd) everything
+        # else a complete file holds before its summary: header, indexes, metadata.
+        self.writer = Writer(stream, chunk_size=chunk_size, compression=CompressionType.NONE,
+                             enable_data_crcs=True)
         self.schema_ids: dict[str, int] = {}
         self.channel_ids: dict[str, int] = {}
         self.topics: dict[str, TopicStats] = {}
@@ -373,21 +381,36 @@ class McapRecorder:
             pass
 
 
-def recover(in_path: str | os.PathLike, out_path: str | os.PathLike) -> LogContents:
-    """Rewrite a (possibly truncated) log into a valid, indexed MCAP file at ``out_path``.
+class NothingRecoveredError(RecorderError):
+    """:func:`recover` found no intact message in its input (cut inside the first chunk, only the magic, ...)."""
 
-    Every complete message is kept, with its channel metadata, schema text and times; the
-    ``rosbag2`` metadata record is rebuilt from what was kept. Returns what was read.
-    :raises ~.reader.LogReadError: if ``in_path`` is not an MCAP file.
-    :raises RecorderError: if ``out_path`` cannot be written.
+
+def recover(in_path: str | os.PathLike, out_path: str | os.PathLike) -> LogContents:
+    """Rewrite a truncated or damaged log into a valid, indexed MCAP file at ``out_path``.
+
+    Every intact message is kept, with its channel metadata, schema text and times; what is damaged
+    (a chunk whose CRC does not match, unreadable bytes: see :mod:`.reader`) is dropped and listed
+    in the returned contents' ``damage`` (how many messages and bytes); the ``rosbag2`` metadata
+    record is rebuilt from what was kept. ``out_path`` appears only when complete (written to a
+    temporary file beside it, then renamed).
+
+    :raises ~.reader.LogReadError: ``in_path`` is not an MCAP file.
+    :raises NothingRecoveredError: ``in_path`` holds no intact message (``out_path`` is not written).
+    :raises RecorderError: ``out_path`` cannot be written, or is ``in_path``.
     """
     contents = read_log(in_path)
     target = Path(out_path)
     if target.resolve() == Path(in_path).resolve():
         raise RecorderError(f"recover would overwrite its input {str(target)!r}; give another output path")
+    if not contents.messages:
+        raise NothingRecoveredError(f"nothing to recover from {str(in_path)!r}: no intact message "
+                                    f"({contents.state()})")
+    temporary: Path | None = None
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
-        with open(target, "wb") as stream:
+        with tempfile.NamedTemporaryFile("wb", dir=target.parent, prefix=f".{target.name}.", suffix=".part",
+                                         delete=False) as stream:
+            temporary = Path(stream.name)
             bag = _BagWriter(stream, DEFAULT_CHUNK_SIZE, target.name)
             bag.start()
             for channel in contents.channels.values():
@@ -396,7 +419,7 @@ def recover(in_path: str | os.PathLike, out_path: str | os.PathLike) -> LogConte
                     continue
                 profiles = parse_offered_qos_profiles(channel.metadata.get("offered_qos_profiles", ""))
                 bag.add_topic(channel.topic, schema.name, profiles[0] if profiles else Qos(),
-                              schema_text=schema.data.decode("utf-8"),
+                              schema_text=schema.data.decode("utf-8", errors="replace"),
                               type_digest=channel.metadata.get("topic_type_hash", ""))
             for msg in contents.messages:
                 if msg.topic in bag.channel_ids:
@@ -406,6 +429,11 @@ def recover(in_path: str | os.PathLike, out_path: str | os.PathLike) -> LogConte
                     bag.writer.add_metadata(meta.name, dict(meta.metadata))
             bag.finish()
             os.fsync(stream.fileno())
+        os.replace(temporary, target)
+        temporary = None
     except OSError as err:
         raise RecorderError(f"cannot write recovered log {str(target)!r}: {err.strerror or err}") from err
+    finally:
+        if temporary is not None:
+            temporary.unlink(missing_ok=True)
     return contents

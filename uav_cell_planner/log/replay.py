@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from typing import Any, Callable, Iterable, TextIO
 
 from . import topics as T
-from .check import check_log, deserialize, format_time
+from .check import UndecodableMessage, check_log, deserialize, format_time
 from .planner_log import PlanInputs
 from .reader import LogContents, RecordedMessage
 from .rosbag2_format import Qos, parse_offered_qos_profiles
@@ -34,7 +34,11 @@ DIAGNOSTIC_KEYS = ("J", "capacity", "outage", "smooth_capacity", "smooth_outage"
 def _diagnostic_figures(msg: RecordedMessage) -> dict[str, str]:
     """The :data:`DIAGNOSTIC_KEYS` values of the first status of a DiagnosticArray that has a ``J``."""
     wanted = {k.lower(): k for k in DIAGNOSTIC_KEYS}
-    for status in deserialize(msg).status:
+    try:
+        statuses = deserialize(msg).status
+    except UndecodableMessage:
+        return {}
+    for status in statuses:
         values = {kv.key.strip().lower(): kv.value for kv in status.values}
         if "j" in values:
             return {wanted[k]: values[k] for k in wanted if k in values}
@@ -55,12 +59,14 @@ def _plan_diagnostics(inputs: PlanInputs, candidates: list[RecordedMessage]) -> 
 
 
 def summary_lines(contents: LogContents, name: str = "") -> list[str]:
-    """The ``--summary`` text: file state, time span, topics with counts and QoS, the plans."""
+    """The ``--summary`` text: file state (complete, truncated, damaged: each damaged part), time span,
+    topics with counts and QoS, the plans."""
     lines = [f"file: {name}" if name else "file:"]
     header = contents.header
-    state = "complete" if not contents.truncated else f"TRUNCATED ({contents.stop_reason}); use --recover"
+    state = contents.state() + ("" if contents.complete else "; use --recover")
     lines.append(f"  state: {state}; profile {header.profile if header else '?'!r}, "
                  f"library {header.library if header else '?'!r}")
+    lines.extend(f"  damaged: {d.describe()}" for d in contents.damage)
     if contents.messages:
         first = min(m.log_time_ns for m in contents.messages)
         last = max(m.log_time_ns for m in contents.messages)
