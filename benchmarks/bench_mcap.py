@@ -11,7 +11,10 @@ import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "test"))
+TEST_DIR = Path(__file__).resolve().parent.parent / "test"
+#: The recorder the SIGKILL figure kills (a test helper: it lives in test/, not here).
+RECORD_FOREVER = TEST_DIR / "mcap_record_forever.py"
+sys.path.insert(0, str(TEST_DIR))
 
 from mcap_support import layout_msg, path_msg  # noqa: E402
 from uav_cell_planner.core import Mission, Planner, random_layout, sample_times  # noqa: E402
@@ -59,8 +62,9 @@ def record_cost(tmp: Path) -> None:
               f"--check of 10 plans {check_s:.2f} s ({'ok' if ok else 'FAILED'})")
 
 
-def sigkill_loss(tmp: Path, runs: int = 5) -> None:
-    script = Path(__file__).with_name("mcap_record_forever.py")
+def sigkill_loss(tmp: Path, runs: int = 5) -> list[float]:
+    """Kill a recorder ``runs`` times; prints and returns how old the newest message on disk was, s."""
+    script = RECORD_FOREVER
     gaps = []
     for k in range(runs):
         out = tmp / f"killed{k}.mcap"
@@ -75,6 +79,7 @@ def sigkill_loss(tmp: Path, runs: int = 5) -> None:
         gaps.append((killed - last) / 1e9)
     print(f"SIGKILL of a recorder writing at 100 Hz: newest message on disk {min(gaps):.2f}..{max(gaps):.2f} s "
           f"older than the kill over {runs} runs (bound 0.5 s + one message)")
+    return gaps
 
 
 if __name__ == "__main__":

@@ -29,3 +29,12 @@ def test_longest_path_value_equals_dp_optimum(actions, seed):
     assert set(map(tuple, np.diff(cells, axis=0).tolist())) <= set(actions)
     value = reward[cells[:, 1], cells[:, 0]].sum()
     assert value == pytest.approx(solution.optimal_value, rel=1e-12, abs=1e-12)
+
+
+def test_bench_mcap_finds_its_recorder_script_and_measures_a_sigkill(tmp_path):
+    """Issue 10 item 21: bench_mcap.py looked for mcap_record_forever.py in benchmarks/ (it is in test/)."""
+    import bench_mcap
+
+    assert bench_mcap.RECORD_FOREVER.is_file()
+    [gap] = bench_mcap.sigkill_loss(tmp_path, runs=1)
+    assert 0.0 <= gap < 1.0
