@@ -83,3 +83,33 @@ def random_layout(seed: int, n_mbs: int, n_ues: int, area: tuple[float, float, f
     mbs = rng.uniform(low, high, size=(n_mbs, 2))
     ues = rng.uniform(low, high, size=(n_ues, 2))
     return Layout(mbs_xy=mbs, ue_xy=ues)
+
+
+def nested_layout(
+    seed: int,
+    n_mbs: int,
+    n_ues: int,
+    area: tuple[float, float, float, float] = (0, 0, 1000, 1000),
+    base_mbs: int = 4,
+) -> Layout:
+    """A layout of a paired family: the same UEs and the same first MBSs for every MBS count.
+
+    From ``numpy.random.default_rng(seed)``: ``base_mbs`` MBS positions, then the
+    ``n_ues`` UE positions, then the MBSs beyond ``base_mbs``; the layout keeps the
+    first ``n_mbs`` MBSs. So ``nested_layout(s, base_mbs, K)`` equals
+    ``random_layout(s, base_mbs, K)`` bit for bit, and the layout with one MBS more
+    is the same network with one MBS added (uniform in ``area``).
+
+    :raises ScenarioError: a count below 1.
+    """
+    if n_mbs < 1 or n_ues < 1 or base_mbs < 1:
+        raise ScenarioError(
+            f"a layout needs at least one MBS and one UE, got mbs={n_mbs}, ues={n_ues}, base_mbs={base_mbs}"
+        )
+    rng = np.random.default_rng(seed)
+    x_min, y_min, x_max, y_max = area
+    low, high = np.array([x_min, y_min]), np.array([x_max, y_max])
+    base = rng.uniform(low, high, size=(base_mbs, 2))
+    ues = rng.uniform(low, high, size=(n_ues, 2))
+    extra = rng.uniform(low, high, size=(max(0, n_mbs - base_mbs), 2))
+    return Layout(mbs_xy=np.concatenate([base, extra])[:n_mbs], ue_xy=ues)

@@ -4,7 +4,8 @@ Figure 1: (a) PF, sum-rate and 5pSE paths over the SIR heat map of one layout
 at T = 240 s, (b) per-UE capacity against T, (c) outage against T.
 Figure 2: the same three for PF against Bezier-smoothed PF.
 The example layout is the first layout (network 0) of the 4-MBS family (or of the
-first MBS count swept), i.e. seed ``seed_offset + 4000``.
+first MBS count swept): seed ``seed_offset + 4000`` in both designs
+(the paired design's 4-MBS layouts are the independent design's).
 """
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core import Planner, random_layout
+from ..core import Planner
 from .plots import plot_metric, plot_paths
 from .sweep import SweepConfig, SweepResult
 
@@ -35,9 +36,7 @@ FIGURE_FILES = (
 def example_planner(config: SweepConfig) -> tuple[Planner, int, int]:
     """The planner of the example layout: ``(planner, n_mbs, seed)``."""
     n_mbs = 4 if 4 in config.mbs_counts else config.mbs_counts[0]
-    seed = config.seed(n_mbs, 0)
-    mission = config.mission
-    return Planner(mission, random_layout(seed, n_mbs, config.n_ues, mission.area)), n_mbs, seed
+    return Planner(config.mission, config.layout(n_mbs, 0)), n_mbs, config.seed(n_mbs, 0)
 
 
 def write_figures(result: SweepResult, out_dir: str | Path) -> list[Path]:

@@ -129,22 +129,29 @@ def plot_metric(
 ) -> None:
     """Write a PNG of ``metric`` ('capacity' or 'outage'), mean over layouts, against T.
 
-    One colour per method, one line style per MBS count.
+    One colour per method, one line style per MBS count; a shaded band is the 95 % t confidence
+    interval of the mean (none with one layout). Methods the sweep lacks are skipped.
     """
     from .sweep import METHOD_LABELS
 
-    mean = result.mean(metric)
+    mean, half = result.mean(metric), result.ci95(metric)
     fig = _new_figure()
     ax = fig.add_subplot()
     for i, n_mbs in enumerate(result.config.mbs_counts):
         for method in methods:
+            if method not in result.methods:
+                continue
             m = result.methods.index(method)
-            ax.plot(result.durations_s, mean[i, :, m], c=_COLOURS.get(method, "black"),
+            colour = _COLOURS.get(method, "black")
+            ax.plot(result.durations_s, mean[i, :, m], c=colour,
                     ls=_LINESTYLES[i % len(_LINESTYLES)], lw=1.6, label=f"{METHOD_LABELS.get(method, method)}, {n_mbs} MBSs")
+            if np.isfinite(half[i, :, m]).all():
+                ax.fill_between(result.durations_s, mean[i, :, m] - half[i, :, m], mean[i, :, m] + half[i, :, m],
+                                color=colour, alpha=0.15, lw=0)
     ax.set_xlabel("mission duration T [s]")
     ax.set_ylabel("mean per-UE capacity [bps/Hz]" if metric == "capacity" else "outage probability")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, ncol=len(result.config.mbs_counts))
-    if title:
-        ax.set_title(title, fontsize=10)
+    title = f"{title} (bands: 95 % CI of the mean)" if title else "bands: 95 % CI of the mean"
+    ax.set_title(title, fontsize=10)
     _save(fig, path_png)
