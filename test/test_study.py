@@ -41,8 +41,10 @@ def test_bad_sweep_configs_are_rejected_naming_the_value(kwargs, needle):
 
 
 def test_layout_seeds_are_deterministic_and_distinct():
-    seeds = {SweepConfig().seed(m, j) for m in (4, 5, 6) for j in range(20)}
-    assert len(seeds) == 60
+    independent = SweepConfig(design="independent")
+    assert len({independent.seed(m, j) for m in (4, 5, 6) for j in range(20)}) == 60
+    # Paired: one seed per layout index, shared by the MBS counts.
+    assert {SweepConfig().seed(m, j) for m in (4, 5, 6) for j in range(20)} == set(range(4000, 4020))
     a, b = sweep_layout(SMALL, 4, 1), sweep_layout(SMALL, 4, 1)
     assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
 

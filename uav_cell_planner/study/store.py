@@ -146,7 +146,14 @@ class ResultStore:
             self._file.flush()
 
     def append(self, n_mbs: int, network: int, capacity: np.ndarray, outage: np.ndarray) -> None:
-        """Write one finished layout's rows and flush them."""
+        """Write one finished layout's rows and flush them.
+
+        :raises ValueError: ``capacity`` or ``outage`` not of shape (n_T, n_methods).
+        """
+        shape = (len(self._durations), len(self.config.methods))
+        if np.shape(capacity) != shape or np.shape(outage) != shape:
+            raise ValueError(f"layout ({n_mbs} MBSs, {network}): results of shape {np.shape(capacity)} and "
+                             f"{np.shape(outage)}, expected {shape} (T, methods)")
         self._open()
         seed = self.config.seed(n_mbs, network)
         self._writer.writerows(
