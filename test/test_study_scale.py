@@ -261,3 +261,12 @@ def test_t_range_and_methods_are_swept_as_given():
         SweepConfig(t_start_s=100.0)
     capacity, outage = sweep_module.sweep_layout(config, 4, 0)
     assert capacity.shape == (3, 2) and math.isfinite(float(outage.sum()))
+
+
+def test_the_large_grid_example_sweep_file_is_valid():
+    from uav_cell_planner.cli.reproduce import DEFAULTS, _configs
+    from uav_cell_planner.study.sweep_file import load_sweep_file
+
+    (sub, config), = _configs({**DEFAULTS, **load_sweep_file(REPO / "config" / "sweeps" / "large_grid.yaml")})
+    assert sub == "" and config.mission.grid.nx * config.mission.grid.ny == 10_201 and config.n_ues == 1000
+    assert config.durations()[0] == config.t_min_s and config.durations()[-1] == 600.0

@@ -103,18 +103,20 @@ def _configs(values: dict[str, Any]) -> list[tuple[str, Any]]:
     """``(sub-directory, SweepConfig)`` per (UE count, grid step); ``""`` when there is only one."""
     from ..study.sweep import METHODS, SweepConfig
 
-    try:
-        base = DEFAULT_MISSION.replace(**values["mission"])
-    except TypeError as err:
-        raise ScenarioError(f"sweep file: unknown mission key ({err})") from None
+    unknown = sorted(set(values["mission"]) - set(DEFAULT_MISSION.to_dict()))
+    if unknown:
+        raise ScenarioError(f"sweep file: unknown mission key(s) {', '.join(map(str, unknown))}")
     combos = list(itertools.product(values["ues"], values["grid_step"]))
     if len(set(combos)) != len(combos):
         raise ScenarioError(f"UE counts {values['ues']} and grid steps {values['grid_step']} must be distinct")
     configs = []
     for n_ues, step in combos:
+        # One replace, so that the overrides are validated together; the duration is swept (the largest
+        # T here only makes the base mission valid, the key leaves it out).
+        mission = DEFAULT_MISSION.replace(**{**values["mission"], "grid_step": step, "duration": values["t_max"]})
         config = SweepConfig(
             mbs_counts=tuple(values["mbs"]), n_ues=n_ues, networks=values["networks"], t_max_s=values["t_max"],
-            t_step_s=values["t_step"], t_start_s=values["t_min"], mission=base.replace(grid_step=step),
+            t_step_s=values["t_step"], t_start_s=values["t_min"], mission=mission,
             methods=tuple(values["methods"] or METHODS), seed_offset=values["seed_offset"], design=values["design"],
         )
         configs.append(("" if len(combos) == 1 else f"ues{n_ues}_grid{step:g}m", config))

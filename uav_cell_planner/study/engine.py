@@ -120,7 +120,11 @@ class DaskEngine:
         self.workers = max(1, sum(self._client.nthreads().values()))
 
     def map_unordered(self, fn: Callable[[Any], Any], tasks: Sequence[Any]) -> Iterator[Any]:
-        """Submit every task (``pure=False``: never deduplicated), yield results as they complete."""
+        """Submit every task (``pure=False``: never deduplicated), yield results as they complete.
+
+        Results are collected on the client's event loop (``with_results``), not fetched one
+        round trip at a time.
+        """
         from distributed import as_completed as dask_completed
 
         tasks = list(tasks)
@@ -128,11 +132,11 @@ class DaskEngine:
             return
         futures = self._client.map(fn, tasks, pure=False)
         try:
-            for future in dask_completed(futures):
-                yield future.result()
-                future.release()
+            for _, result in dask_completed(futures, with_results=True):
+                yield result
         finally:
             self._client.cancel(futures)
+            del futures
 
     def describe(self) -> str:
         if self.scheduler is not None:
