@@ -94,8 +94,9 @@ def main() -> int:
     with DaskEngine(workers=2) as engine:
         dask_task = _overhead(engine, args.noop_tasks)
     pool_task = _overhead(PoolEngine(2), args.noop_tasks)
+    task_ms = f" (a layout task is ~{walls[min(walls)] * min(walls) / config.layouts * 1e3:.0f} ms of one worker)" if walls else ""
     print(f"per-task overhead, {args.noop_tasks} no-op tasks on 2 workers: Dask {dask_task * 1e6:.0f} us, "
-          f"local pool {pool_task * 1e6:.0f} us (a layout task is ~{min(walls.values(), default=0) / max(1, config.layouts) * 1e3:.0f} ms)")
+          f"local pool {pool_task * 1e6:.0f} us{task_ms}")
     return 0
 
 

@@ -109,7 +109,7 @@ class DaskEngine:
             count = workers if workers is not None else (os.cpu_count() or 1)
             self._cluster = LocalCluster(
                 n_workers=count, threads_per_worker=1, processes=True, host="127.0.0.1",
-                dashboard_address=None, silence_logs=logging.ERROR,
+                dashboard_address=None, silence_logs=logging.CRITICAL,  # shutdown races log ERRORs; task errors still raise
             )
             self._client = Client(self._cluster)
         else:
