@@ -147,7 +147,7 @@ def plot_metric(
                     ls=_LINESTYLES[i % len(_LINESTYLES)], lw=1.6, label=f"{METHOD_LABELS.get(method, method)}, {n_mbs} MBSs")
             if np.isfinite(half[i, :, m]).all():
                 ax.fill_between(result.durations_s, mean[i, :, m] - half[i, :, m], mean[i, :, m] + half[i, :, m],
-                                color=colour, alpha=0.15, lw=0)
+                                color=colour, alpha=0.10, lw=0)
     ax.set_xlabel("mission duration T [s]")
     ax.set_ylabel("mean per-UE capacity [bps/Hz]" if metric == "capacity" else "outage probability")
     ax.grid(alpha=0.3)
