@@ -80,7 +80,7 @@ def test_summary_and_findings_carry_cis(local_result):
 
 # ---- engines -------------------------------------------------------------------------------------------------
 
-def test_dask_local_cluster_gives_bit_identical_results(local_result):
+def test_dask_local_cluster_gives_bit_identical_results(local_result, tmp_path, capsys):
     from uav_cell_planner.study.engine import DaskEngine
 
     with DaskEngine(workers=2) as engine:
@@ -89,6 +89,14 @@ def test_dask_local_cluster_gives_bit_identical_results(local_result):
         assert len(set(pids.values())) == 2 and os.getpid() not in pids.values()
         assert all(address.startswith("tcp://127.0.0.1:") for address in pids)
         result = run_sweep(SMALL, progress=None, engine=engine)
+        # The CLI on the same, existing, scheduler (as a dask-jobqueue cluster would be given).
+        address = engine._cluster.scheduler_address
+        argv = ["--mbs", "4", "6", "--networks", "2", "--t-max", "240", "--t-step", "80", "--no-figures"]
+        assert main(["--out", str(tmp_path / "dask"), "--scheduler", address, *argv]) == 0
+        assert f"Dask scheduler {address}" in capsys.readouterr().err
+        assert engine._client.nthreads() == {a: 1 for a in pids}  # the CLI left the cluster running
+    assert main(["--out", str(tmp_path / "pool"), "--workers", "1", *argv]) == 0
+    assert _per_layout(tmp_path / "dask" / RESULTS_FILE) == _per_layout(tmp_path / "pool" / RESULTS_FILE)
     assert np.array_equal(result.capacity, local_result.capacity)
     assert np.array_equal(result.outage, local_result.outage)
 
