@@ -57,7 +57,6 @@ class Telemetry:
         of the latest position message).
     :param prearm_ok: SYS_STATUS says the pre-arm checks pass (ArduPilot's PREARM_CHECK bit).
     :param gps_fix: GPS_RAW_INT.fix_type (3 = 3D fix).
-    :param ekf_flags: EKF_STATUS_REPORT.flags (ArduPilot).
     :param status_texts: the last STATUSTEXTs (at most 20).
     """
 
@@ -76,7 +75,6 @@ class Telemetry:
     reached: dict[int, float] = field(default_factory=dict)
     prearm_ok: bool = False
     gps_fix: int = 0
-    ekf_flags: int = 0
     status_texts: tuple[str, ...] = ()
 
     @property
@@ -152,7 +150,10 @@ class VehicleLink:
             self.connection = open_link(url)
         except OSError as err:
             raise LinkError(f"cannot open {url}: {err}") from err
+        if hasattr(self.connection, "handle_eof"):  # pymavlink TCP: prints and returns b"" forever on EOF
+            self.connection.handle_eof = _raise_eof
         self.url = url
+        self.lost: str | None = None   # why the reader stopped (peer closed the link), None while alive
         self.on_message = on_message
         self.observer_errors = 0
         self.closed = False
@@ -234,6 +235,12 @@ class VehicleLink:
                 return int(ack.result)
         raise LinkError(f"no COMMAND_ACK to {command_name(command)} after {retries + 1} tries")
 
+    def send_command(self, command: int, params: tuple[float, ...] = ()) -> None:
+        """Send COMMAND_LONG ``command`` without waiting for its ACK (e.g. a speed change in flight)."""
+        p = list(params) + [0.0] * (7 - len(params))
+        sysid, compid = self.telemetry().target
+        self.send(self.connection.mav.command_long_encode(sysid or 1, compid or 1, command, 0, *p))
+
     def read_param(self, name: str, timeout_s: float = 1.0, retries: int = 2) -> float:
         """The value of vehicle parameter ``name`` (PARAM_REQUEST_READ).
 
@@ -269,10 +276,9 @@ class VehicleLink:
 
     def close(self) -> None:
         """Stop the reader thread and close the connection (idempotent)."""
-        if self.closed:
-            return
         self.closed = True
-        self._thread.join(2.0)
+        if self._thread.is_alive() and threading.current_thread() is not self._thread:
+            self._thread.join(2.0)
         with self._state_lock:
             self._state_lock.notify_all()
         try:
@@ -299,6 +305,12 @@ class VehicleLink:
                     pass  # e.g. UDP port unreachable before the vehicle listens
             try:
                 msg = self.connection.recv_match(blocking=True, timeout=POLL_S)
+            except ConnectionError as err:  # the peer closed the link: nothing more will come
+                self.lost = f"link to {self.url} lost: {err}"
+                self.closed = True
+                with self._state_lock:
+                    self._state_lock.notify_all()
+                return
             except OSError:
                 if self.closed:
                     return
@@ -370,8 +382,6 @@ class VehicleLink:
             return t if ok == t.prearm_ok else replace(t, prearm_ok=ok)
         if kind == "GPS_RAW_INT":
             return t if msg.fix_type == t.gps_fix else replace(t, gps_fix=msg.fix_type)
-        if kind == "EKF_STATUS_REPORT":
-            return t if msg.flags == t.ekf_flags else replace(t, ekf_flags=msg.flags)
         if kind == "STATUSTEXT":
             return replace(t, status_texts=(t.status_texts + (msg.text,))[-20:])
         return t
@@ -380,6 +390,10 @@ class VehicleLink:
         """Forget the MISSION_ITEM_REACHED seen so far (before a new mission starts)."""
         with self._state_lock:
             self._telemetry = replace(self._telemetry, reached={}, reached_seq=-1)
+
+
+def _raise_eof() -> None:
+    raise ConnectionError("the vehicle closed the connection (EOF)")
 
 
 def command_name(command: int) -> str:

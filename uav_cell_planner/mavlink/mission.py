@@ -182,7 +182,8 @@ def _leg_speeds(leg_len_m: np.ndarray, arrival_s: np.ndarray, hold_s: np.ndarray
 
 
 def build_mission(trajectory: Trajectory, origin: GeoOrigin, height_m: float,
-                  tolerance_m: float = DEFAULT_TOLERANCE_M, home_item: bool = True) -> BuiltMission:
+                  tolerance_m: float = DEFAULT_TOLERANCE_M, home_item: bool = True,
+                  keep_all: bool = False) -> BuiltMission:
     """The mission that flies ``trajectory`` (map frame, times from mission start) at ``height_m``.
 
     :param trajectory: planned positions against time; the UAV is at ``xy_m[0]`` at ``times_s[0]``.
@@ -190,13 +191,14 @@ def build_mission(trajectory: Trajectory, origin: GeoOrigin, height_m: float,
     :param height_m: flight height above home (ground at the start), m; z of every waypoint.
     :param tolerance_m: how far (m) the mission may put the UAV from the plan at any sample time.
     :param home_item: make item 0 a home item at the start position (ArduPilot convention).
+    :param keep_all: keep every sample as a waypoint (the trajectory is simplified already).
     :raises ValueError: bad trajectory, tolerance or height.
     """
     if not (math.isfinite(height_m) and height_m > 0):
         raise ValueError(f"flight height must be > 0 m, got {height_m!r}")
     times = np.asarray(trajectory.times_s, dtype=np.float64)
     xy = np.asarray(trajectory.xy_m, dtype=np.float64)
-    keep = simplify_timed_path(times, xy, tolerance_m)
+    keep = np.arange(times.size) if keep_all else simplify_timed_path(times, xy, tolerance_m)
     k_t, k_xy = times[keep] - times[0], xy[keep]
 
     # Group kept points that do not move (hover) into one waypoint with a hold.

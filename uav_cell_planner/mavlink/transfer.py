@@ -240,6 +240,8 @@ class MissionTransfer:
         logged in :attr:`log` and never end the transfer.
     :param target_heard: the caller heard the target (both ids given) within ``heartbeat_timeout_s``
         on this link: skip the wait for a heartbeat (:class:`MissionUploader` with ``keep_link``).
+    :param verify_only: upload nothing: read the vehicle's mission back and compare it with
+        ``items`` (``SUCCESS`` = the vehicle holds exactly them), e.g. before starting a flight.
     """
 
     def __init__(self, link: Any, items: Sequence[MissionItem], *, timeout_s: float = DEFAULT_TIMEOUT_S,
@@ -248,7 +250,7 @@ class MissionTransfer:
                  clear_first: bool = True, home_item: bool = True,
                  target_system: int = 0, target_component: int = 0, cancel: threading.Event | None = None,
                  clock: Callable[[], float] = time.monotonic, on_message: MessageObserver | None = None,
-                 target_heard: bool = False) -> None:
+                 target_heard: bool = False, verify_only: bool = False) -> None:
         for name, value in (("timeout_s", timeout_s), ("item_timeout_s", item_timeout_s),
                             ("heartbeat_timeout_s", heartbeat_timeout_s)):
             if not (value > 0 and math.isfinite(value)):
@@ -258,6 +260,7 @@ class MissionTransfer:
         if target_heard and not (target_system and target_component):
             raise ValueError("target_heard needs target_system and target_component")
         self.target_heard = target_heard
+        self.verify_only = verify_only
         self.link = link
         self.items = tuple(items)
         self.timeout_s, self.item_timeout_s, self.retries = timeout_s, item_timeout_s, retries
@@ -469,7 +472,10 @@ class MissionTransfer:
             self._on_item(msg)
 
     def _on_target_found(self) -> None:
-        if self.clear_first or not self.items:
+        if self.verify_only:
+            self._t_upload = self._t_accepted = self.clock()
+            self._start_readback()
+        elif self.clear_first or not self.items:
             self._enter(Phase.CLEAR, self.timeout_s)
             self._send("mission_clear_all", *self.target, mavlink.MAV_MISSION_TYPE_MISSION)
         else:
@@ -548,4 +554,5 @@ class MissionTransfer:
         problem = compare_items(self.items, self._read, self.home_item)
         if problem:
             self._finish(UploadStatus.READBACK_MISMATCH, f"read-back differs: {problem}")
-        self._finish(UploadStatus.SUCCESS, f"{len(self.items)} items uploaded and verified")
+        done = "on the vehicle, verified" if self.verify_only else "uploaded and verified"
+        self._finish(UploadStatus.SUCCESS, f"{len(self.items)} items {done}")

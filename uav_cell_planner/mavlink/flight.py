@@ -1,0 +1,341 @@
+"""Flying a verified mission on schedule: start-up, the closed loop, and a safe end.
+
+:func:`prepare_flight` waits until the vehicle is ready (autopilot heartbeat, 3D GPS fix, pre-arm
+checks passing), checks that the vehicle holds exactly the verified mission (read-back), then in
+GUIDED arms, takes off to the flight height and flies to the run-up point of the mission
+(:class:`~.flyable.FlyableMission`). :func:`fly_on_schedule` switches to AUTO (the mission clock
+starts ``runup_s`` later, when the vehicle passes L_s at speed) and, with ``closed_loop``, sends
+MAV_CMD_DO_CHANGE_SPEED (COMMAND_LONG, at most every ``speed_period_s`` of vehicle time) from the
+:class:`~.schedule.ScheduleTracker` until the vehicle has passed the goal; then LOITER.
+
+Every failure is a :class:`FlightError` with a reason (``NOT_READY``, ``MISSION_MISMATCH``,
+``MODE_DENIED``, ``ARM_DENIED``, ``TAKEOFF_FAILED``, ``NOT_AT_START``, ``LINK_LOST``,
+``TIMEOUT``). Whatever ends a flight in the air early (an error, Ctrl-C), the vehicle is put in
+LOITER, never left in AUTO unattended (:func:`hold_position`).
+
+Times are the vehicle's ``time_boot_ms`` (simulated time in SITL), except the wall-clock bounds on
+waiting for a vehicle that does not answer.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
+
+from .flyable import FlyableMission
+from .geodesy import GeoOrigin, degrees_to_e7, geodetic_to_map_xy, map_to_geodetic
+from .link import COPTER_MODES, LinkError, Telemetry, VehicleLink, command_name, result_name
+from .schedule import Progress, ScheduleTracker
+from .transfer import MissionTransfer, UploadStatus
+
+#: SET_POSITION_TARGET type mask: position only.
+_POSITION_ONLY = 0b110111111000
+
+
+class FlightError(RuntimeError):
+    """A flight could not start or go on; ``reason`` is one of the names in the module docstring."""
+
+    def __init__(self, reason: str, message: str) -> None:
+        super().__init__(f"{reason}: {message}")
+        self.reason = reason
+
+
+@dataclass(frozen=True)
+class FlightOptions:
+    """How a flight is started and flown.
+
+    :param closed_loop: correct the speed in flight from the schedule error.
+    :param ready_timeout_s: wall time to wait for the vehicle to be ready, s.
+    :param telemetry_timeout_s: wall time without a position message that ends the flight, s.
+    :param speed_period_s: shortest vehicle time between two speed commands, s.
+    :param speed_step_mps: a new speed is sent when it differs this much from the last one sent, m/s.
+    :param start_tolerance_m: how far from the run-up point the vehicle may be when AUTO starts, m.
+    :param catch_up_s: the tracker's catch-up time (see :mod:`.schedule`), s.
+    :param arrival_tolerance: fraction of T after which a predicted arrival is reported at risk.
+    """
+
+    closed_loop: bool = True
+    ready_timeout_s: float = 60.0
+    telemetry_timeout_s: float = 5.0
+    speed_period_s: float = 0.5
+    speed_step_mps: float = 0.1
+    start_tolerance_m: float = 5.0
+    catch_up_s: float = 6.0
+    arrival_tolerance: float = 0.02
+
+
+@dataclass
+class FlightReport:
+    """What a flight did, mission clock (0 = L_s at the planned start), map frame.
+
+    :param times_s: (S,) sample times, s.  :param xy_m: (S, 2) positions.  :param speed_mps: (S,) ground speed.
+    :param planned_xy_m: (S, 2) the plan at the same times.
+    :param arrival_s: time of closest approach to L_f, s (NaN if never).
+    :param commands: (t, speed m/s) of every speed command sent.
+    :param at_risk: (t, predicted arrival) whenever the deadline was at risk.
+    """
+
+    duration_s: float
+    closed_loop: bool
+    times_s: list[float] = field(default_factory=list)
+    xy_m: list[tuple[float, float]] = field(default_factory=list)
+    speed_mps: list[float] = field(default_factory=list)
+    planned_xy_m: list[tuple[float, float]] = field(default_factory=list)
+    arrival_s: float = math.nan
+    runup_s: float = math.nan
+    goal_miss_m: float = math.nan
+    commands: list[tuple[float, float]] = field(default_factory=list)
+    at_risk: list[tuple[float, float]] = field(default_factory=list)
+
+    def summary(self) -> dict:
+        """Figures: arrival vs T, position error at equal times (0 <= t <= T), max speed."""
+        t = np.asarray(self.times_s)
+        inside = (t >= 0) & (t <= self.duration_s)
+        err = np.hypot(*(np.asarray(self.xy_m) - np.asarray(self.planned_xy_m))[inside].T) if inside.any() \
+            else np.array([math.nan])
+        return {
+            "duration_s": self.duration_s, "closed_loop": self.closed_loop, "arrival_s": self.arrival_s,
+            "arrival_error_s": self.arrival_s - self.duration_s,
+            "arrival_error_pct": 100.0 * (self.arrival_s - self.duration_s) / self.duration_s,
+            "goal_miss_m": self.goal_miss_m, "runup_s": self.runup_s,
+            "error_median_m": float(np.median(err)), "error_p95_m": float(np.percentile(err, 95)),
+            "error_max_m": float(np.max(err)),
+            "speed_max_mps": float(np.max(np.asarray(self.speed_mps)[inside])) if inside.any() else math.nan,
+            "speed_commands": len(self.commands), "deadline_at_risk": bool(self.at_risk),
+        }
+
+
+def _wall_bound(deadline_wall: float, what: str) -> None:
+    if time.monotonic() > deadline_wall:
+        raise FlightError("TIMEOUT", what)
+
+
+def set_mode(link: VehicleLink, mode: str) -> None:
+    """Switch to ArduCopter ``mode`` (MAV_CMD_DO_SET_MODE); :class:`FlightError` ``MODE_DENIED`` if refused."""
+    try:
+        result = link.command_long(mavlink.MAV_CMD_DO_SET_MODE,
+                                   (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, COPTER_MODES[mode]))
+    except LinkError as err:
+        raise FlightError("LINK_LOST", f"switching to {mode}: {err}") from err
+    if result != mavlink.MAV_RESULT_ACCEPTED:
+        raise FlightError("MODE_DENIED", f"the vehicle refused mode {mode}: {result_name(result)}")
+
+
+def hold_position(link: VehicleLink) -> bool:
+    """Best effort: put the vehicle in LOITER (hold position; a pilot can take over). True if accepted."""
+    try:
+        set_mode(link, "LOITER")
+        return True
+    except FlightError:
+        return False
+
+
+def vehicle_xy(t: Telemetry, origin: GeoOrigin) -> np.ndarray:
+    """(2,) map position of the vehicle, m."""
+    return geodetic_to_map_xy(np.array([t.lat_deg]), np.array([t.lon_deg]), origin,
+                              up_m=np.array([t.relative_alt_m]))[0]
+
+
+def wait_ready(link: VehicleLink, timeout_s: float) -> Telemetry:
+    """Telemetry once the vehicle has a 3D fix, passes its pre-arm checks and reports a position.
+
+    :raises FlightError: ``NOT_READY`` after ``timeout_s`` (wall), naming what is missing.
+    """
+    try:
+        link.wait_heartbeat(timeout_s)
+    except LinkError as err:
+        raise FlightError("NOT_READY", str(err)) from err
+    ready = link.wait_for(lambda t: t.gps_fix >= 3 and t.prearm_ok and math.isfinite(t.lat_deg), timeout_s)
+    if ready is None:
+        t = link.telemetry()
+        missing = [name for name, ok in (("a 3D GPS fix", t.gps_fix >= 3), ("passing pre-arm checks", t.prearm_ok),
+                                         ("a position", math.isfinite(t.lat_deg))) if not ok]
+        said = [s for s in t.status_texts if "PreArm" in s or "Arm" in s][-2:]
+        raise FlightError("NOT_READY", f"the vehicle is not ready after {timeout_s:g} s: no {' and no '.join(missing)}"
+                          + (f" ({'; '.join(said)})" if said else ""))
+    return ready
+
+
+def verify_on_vehicle(link: VehicleLink, mission: FlyableMission) -> None:
+    """Read the vehicle's mission back; :class:`FlightError` ``MISSION_MISMATCH`` unless it is ``mission``."""
+    with link.channel() as channel:
+        result = MissionTransfer(channel, mission.items, home_item=mission.built.home_item, verify_only=True,
+                                 target_system=link.telemetry().target[0],
+                                 target_component=link.telemetry().target[1], target_heard=True).run()
+    if result.status is not UploadStatus.SUCCESS:
+        raise FlightError("MISSION_MISMATCH", f"the vehicle does not hold the verified mission: "
+                          f"{result.status.value}: {result.message}")
+
+
+def _goto(link: VehicleLink, origin: GeoOrigin, xy_m: np.ndarray, height_m: float) -> None:
+    lat, lon, _ = map_to_geodetic(np.asarray(xy_m, dtype=np.float64)[None, :], origin, up_m=height_m)
+    sysid, compid = link.telemetry().target
+    link.send(link.connection.mav.set_position_target_global_int_encode(
+        0, sysid, compid, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, _POSITION_ONLY,
+        int(degrees_to_e7(lat)[0]), int(degrees_to_e7(lon)[0]), float(height_m), 0, 0, 0, 0, 0, 0, 0, 0))
+
+
+def prepare_flight(link: VehicleLink, mission: FlyableMission, origin: GeoOrigin,
+                   options: FlightOptions = FlightOptions(), log: Callable[[str], None] = lambda s: None) -> None:
+    """Ready, verified, armed, at height over the run-up point, hovering (see the module docstring)."""
+    wait_ready(link, options.ready_timeout_s)
+    verify_on_vehicle(link, mission)
+    log("vehicle ready; mission on the vehicle verified")
+    set_mode(link, "GUIDED")
+    arm_wall = time.monotonic() + options.ready_timeout_s
+    while True:  # pre-arm checks may still settle (e.g. the EKF origin): retry like a GCS, bounded
+        result = link.command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1,))
+        if result == mavlink.MAV_RESULT_ACCEPTED or time.monotonic() > arm_wall:
+            break
+        time.sleep(1.0)
+    if result != mavlink.MAV_RESULT_ACCEPTED:
+        said = link.telemetry().status_texts[-2:]
+        raise FlightError("ARM_DENIED", f"the vehicle refused to arm: {result_name(result)}"
+                          + (f" ({'; '.join(said)})" if said else ""))
+    if link.wait_for(lambda t: t.armed, 5.0) is None:
+        raise FlightError("ARM_DENIED", "the vehicle accepted arming but does not report armed")
+    result = link.command_long(mavlink.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, 0, 0, 0, mission.height_m))
+    if result != mavlink.MAV_RESULT_ACCEPTED:
+        raise FlightError("TAKEOFF_FAILED", f"the vehicle refused {command_name(mavlink.MAV_CMD_NAV_TAKEOFF)}: "
+                          f"{result_name(result)}")
+    log(f"armed; taking off to {mission.height_m:g} m")
+    climb_wall = time.monotonic() + max(60.0, 3.0 * mission.height_m)
+    if link.wait_for(lambda t: t.relative_alt_m >= mission.height_m - 1.0 or not t.armed,
+                     climb_wall - time.monotonic()) is None or not link.telemetry().armed:
+        raise FlightError("TAKEOFF_FAILED", f"did not reach {mission.height_m:g} m "
+                          f"(at {link.telemetry().relative_alt_m:.1f} m, armed={link.telemetry().armed})")
+    target = mission.runup_xy_m
+    log(f"flying to the run-up point ({target[0]:.1f}, {target[1]:.1f}) m")
+    goto_wall = time.monotonic() + 120.0
+    last_sent = -math.inf
+    while True:
+        _wall_bound(goto_wall, "the vehicle did not reach the run-up point within 120 s")
+        t = link.wait_for(lambda t: True, 1.0) or link.telemetry()
+        if time.monotonic() - last_sent > 1.0:
+            _goto(link, origin, target, mission.height_m)
+            last_sent = time.monotonic()
+        dist = float(np.hypot(*(vehicle_xy(t, origin) - target)))
+        if dist < 1.0 and t.ground_speed_mps < 0.3 and abs(t.relative_alt_m - mission.height_m) < 1.5:
+            break
+        time.sleep(0.05)
+    t = link.telemetry()
+    dist = float(np.hypot(*(vehicle_xy(t, origin) - target)))
+    if dist > options.start_tolerance_m:
+        raise FlightError("NOT_AT_START", f"the vehicle is {dist:.1f} m from the run-up point of the mission "
+                          f"(at most {options.start_tolerance_m:g} m)")
+
+
+def check_at_start(link: VehicleLink, mission: FlyableMission, origin: GeoOrigin, tolerance_m: float) -> None:
+    """:class:`FlightError` ``NOT_AT_START`` unless the vehicle hovers at the run-up point, armed, at height."""
+    t = link.telemetry()
+    dist = float(np.hypot(*(vehicle_xy(t, origin) - mission.runup_xy_m)))
+    if not t.armed or dist > tolerance_m or abs(t.relative_alt_m - mission.height_m) > 3.0:
+        raise FlightError("NOT_AT_START", f"the vehicle must hover armed at the run-up point at {mission.height_m:g} m: "
+                          f"it is {dist:.1f} m from it at {t.relative_alt_m:.1f} m, armed={t.armed}")
+
+
+def _wait_for_start_line(link: VehicleLink, mission: FlyableMission, origin: GeoOrigin, t_auto: float,
+                         options: FlightOptions) -> float:
+    """Vehicle time, s, at which the vehicle crosses the line through L_s normal to the run-up (interpolated)."""
+    start = mission.reference.xy_m[0]
+    u = start - mission.runup_xy_m
+    u = u / np.hypot(*u)
+    last_vt, prev = t_auto, None
+    while True:
+        t = link.wait_for(lambda s: s.vehicle_time_s > last_vt, options.telemetry_timeout_s)
+        if t is None:
+            raise FlightError("LINK_LOST", f"no position from the vehicle for {options.telemetry_timeout_s:g} s")
+        last_vt = t.vehicle_time_s
+        if t.custom_mode != COPTER_MODES["AUTO"] or not t.armed:
+            raise FlightError("MODE_DENIED", f"the vehicle left AUTO ({t.mode_name}) during the run-up")
+        along = float((vehicle_xy(t, origin) - start) @ u)
+        if along >= 0:
+            if prev is None or prev[1] >= along:
+                return t.vehicle_time_s
+            return prev[0] + (t.vehicle_time_s - prev[0]) * (-prev[1]) / (along - prev[1])
+        prev = (t.vehicle_time_s, along)
+        if t.vehicle_time_s - t_auto > 4 * mission.runup_s + 30:
+            raise FlightError("TIMEOUT", f"the vehicle did not reach L_s within {t.vehicle_time_s - t_auto:.0f} s of AUTO")
+
+
+def fly_on_schedule(link: VehicleLink, mission: FlyableMission, origin: GeoOrigin, v_max_mps: float,
+                    options: FlightOptions = FlightOptions(),
+                    on_progress: Callable[[Progress, Telemetry, np.ndarray], None] | None = None,
+                    log: Callable[[str], None] = lambda s: None) -> FlightReport:
+    """Start AUTO and fly ``mission`` to its end; the vehicle hovers at the run-up point (see
+    :func:`prepare_flight`). Ends in LOITER (also on any error or Ctrl-C). Returns the report."""
+    check_at_start(link, mission, origin, options.start_tolerance_m)
+    cap = min(v_max_mps, mission.limits.speed_mps)
+    tracker = ScheduleTracker(mission.reference, max_speed_mps=cap, catch_up_s=options.catch_up_s,
+                              arrival_tolerance_s=options.arrival_tolerance * mission.duration_s)
+    report = FlightReport(duration_s=mission.duration_s, closed_loop=options.closed_loop)
+    goal = mission.reference.xy_m[-1]
+    link.clear_reached()
+    try:
+        result = link.command_long(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, (1, 0))
+        if result != mavlink.MAV_RESULT_ACCEPTED:
+            link.send(link.connection.mav.mission_set_current_encode(*link.telemetry().target, 1))
+        set_mode(link, "AUTO")
+        t_auto = link.telemetry().vehicle_time_s
+        t0 = _wait_for_start_line(link, mission, origin, t_auto, options)
+        report.runup_s = t0 - t_auto
+        log(f"AUTO at vehicle time {t_auto:.2f} s; passed L_s at {t0:.2f} s: the mission clock starts "
+            f"(run-up {t0 - t_auto:.2f} s, predicted {mission.runup_s:.2f} s)")
+        last_vt, last_cmd_t, last_cmd, last_seq = t_auto, -math.inf, math.nan, -1
+        prev: tuple[float, np.ndarray] | None = None
+        passed = False
+        best = (math.inf, math.nan)
+        while True:
+            t = link.wait_for(lambda s: s.vehicle_time_s > last_vt, options.telemetry_timeout_s)
+            if t is None:
+                raise FlightError("LINK_LOST", f"no position from the vehicle for {options.telemetry_timeout_s:g} s")
+            last_vt = t.vehicle_time_s
+            if t.custom_mode != COPTER_MODES["AUTO"] or not t.armed:
+                raise FlightError("MODE_DENIED", f"the vehicle left AUTO ({t.mode_name}, armed={t.armed}) during the mission")
+            ts = t.vehicle_time_s - t0
+            xy = vehicle_xy(t, origin)
+            report.times_s.append(ts)
+            report.xy_m.append((float(xy[0]), float(xy[1])))
+            report.speed_mps.append(t.ground_speed_mps)
+            report.planned_xy_m.append(tuple(tracker.planned_xy(ts)))
+            # Closest approach to L_f, interpolated between position samples.
+            if prev is not None and not passed:
+                d = xy - prev[1]
+                L2 = float(d @ d)
+                u = 0.0 if L2 == 0 else min(1.0, max(0.0, float((goal - prev[1]) @ d) / L2))
+                miss = float(np.hypot(*(prev[1] + u * d - goal)))
+                if miss < best[0]:
+                    best = (miss, prev[0] + u * (ts - prev[0]))
+                if best[0] < max(10.0, 2 * mission.limits.wp_radius_m) and miss > best[0] + 0.5:
+                    passed = True
+                    report.arrival_s, report.goal_miss_m = best[1], best[0]
+                    log(f"passed the goal at t = {best[1]:.2f} s (T = {mission.duration_s:g} s), {best[0]:.2f} m off")
+            prev = (ts, xy)
+            if ts >= 0 and not passed:
+                progress = tracker.update(ts, xy)
+                if progress.deadline_at_risk:
+                    report.at_risk.append((ts, progress.predicted_arrival_s))
+                if on_progress is not None:
+                    on_progress(progress, t, xy)
+                if options.closed_loop:
+                    cmd = round(progress.speed_cmd_mps, 2)
+                    # A new leg: the mission's own DO_CHANGE_SPEED just reset the speed, so answer at once.
+                    due = t.mission_seq != last_seq or ts - last_cmd_t >= options.speed_period_s and (
+                        abs(cmd - last_cmd) >= options.speed_step_mps or ts - last_cmd_t >= 2.0)
+                    if due or math.isnan(last_cmd):
+                        link.send_command(mavlink.MAV_CMD_DO_CHANGE_SPEED, (1.0, cmd, -1.0, 0.0))
+                        report.commands.append((ts, cmd))
+                        last_cmd_t, last_cmd, last_seq = ts, cmd, t.mission_seq
+            if mission.end_seq in t.reached or (passed and t.ground_speed_mps < 0.2):
+                break
+            if ts > 2.0 * mission.duration_s + 120.0:
+                raise FlightError("TIMEOUT", f"the mission did not end by t = {ts:.0f} s (T = {mission.duration_s:g} s)")
+        if not passed:
+            report.arrival_s, report.goal_miss_m = best[1], best[0]
+    finally:
+        hold_position(link)
+    return report

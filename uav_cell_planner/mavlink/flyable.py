@@ -1,0 +1,217 @@
+"""A timed plan as a mission that a multicopter's waypoint controller flies on schedule.
+
+:func:`~.mission.build_mission` times a mission for a point mass that changes speed at once.
+ArduCopter flies every leg along a jerk-limited S-curve from and to rest and blends two legs
+only where one ends and the next begins; a leg shorter than the S-curve needs is never flown at
+its speed, the first leg starts from a hover and the copter stops at the last waypoint. So
+:func:`build_flyable_mission` builds the mission against that model (``doc/mavlink.md``,
+"Flying on schedule"):
+
+1. **Checks first.** A plan that needs more speed than the vehicle's waypoint speed limit, or
+   (a smoothed plan) more acceleration than its waypoint acceleration or lean angle allow, is
+   refused with :class:`MissionRefused` naming the limit; nothing is uploaded.
+2. **Fewer, longer legs.** The timed path is simplified in space-time to ``tolerance_m``
+   (default 5 m), then a leg shorter than the S-curve time at its speed
+   (:meth:`~.limits.VehicleLimits.accel_time`) is merged into its neighbours while the merged
+   leg stays within ``max_tolerance_m`` of the plan at every sample time. Each leg's speed is
+   its length over its planned time (a DO_CHANGE_SPEED where it changes), hovers are holds.
+3. **A run-up and a run-out.** The mission begins ``v0 * accel_time(v0)`` before the start L_s,
+   on the line of the first leg, so that the vehicle, starting from a hover there, passes L_s at
+   the plan's initial speed v0 when the mission clock starts; it ends as far beyond the goal on
+   the line of the last leg, so that it passes L_f at the plan's final speed at T and brakes
+   after it. ``runup_s`` is the predicted time from AUTO to L_s.
+
+The mission is then flown with the closed loop of :mod:`.schedule`, which absorbs what this
+model does not capture.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..core import Trajectory
+from .geodesy import GeoOrigin
+from .limits import VehicleLimits
+from .mission import BuiltMission, build_mission, simplify_timed_path
+
+#: Default space-time tolerance of the simplification, m.
+DEFAULT_FLY_TOLERANCE_M = 5.0
+#: A leg is merged away (if it is shorter than the S-curve needs) only while the merged leg stays
+#: this close to the plan, m.
+DEFAULT_MAX_TOLERANCE_M = 15.0
+#: Extra straight run-up (and run-out) beyond the S-curve distance, s at the leg speed.
+RUN_MARGIN_S = 1.0
+#: Slack on the speed check, m/s (float32 rounding of the plan's speeds).
+SPEED_SLACK_MPS = 1e-3
+#: Below this speed, m/s, a leg is a hover.
+HOVER_SPEED_MPS = 1e-3
+
+
+class MissionRefused(ValueError):
+    """The vehicle cannot fly the plan on time; the message names the limit and the values."""
+
+    def __init__(self, message: str, limit: str) -> None:
+        super().__init__(message)
+        self.limit = limit
+
+
+@dataclass(frozen=True, eq=False)
+class FlyableMission:
+    """A mission built for a vehicle's waypoint controller.
+
+    :param built: the items (home, run-up, L_s, ..., L_f, run-out) and their point-mass timing;
+        ``built.arrival_s`` is on the mission clock (0 at L_s, negative for the run-up point).
+    :param reference: the timed plan the vehicle must follow, mission clock 0..T, map frame.
+    :param limits: the vehicle limits it was built for.
+    :param runup_xy_m: (2,) where the vehicle hovers before the mission starts, m, map frame.
+    :param runup_s: predicted time from the start of AUTO to passing L_s, s.
+    :param start_seq: seq of the L_s waypoint; ``goal_seq`` that of L_f; ``end_seq`` the run-out.
+    :param duration_s: T, s.
+    :param height_m: flight height above home, m.
+    :param plan_speed_max_mps: the plan's top speed, m/s.
+    :param plan_accel_max_mps2: the plan's top acceleration, m/s^2 (NaN for the raw DP path).
+    """
+
+    built: BuiltMission
+    reference: Trajectory
+    limits: VehicleLimits
+    runup_xy_m: np.ndarray
+    runup_s: float
+    start_seq: int
+    goal_seq: int
+    end_seq: int
+    duration_s: float
+    height_m: float
+    plan_speed_max_mps: float
+    plan_accel_max_mps2: float
+
+    @property
+    def items(self):
+        return self.built.items
+
+
+def check_flyable(trajectory: Trajectory, limits: VehicleLimits, smooth: bool) -> tuple[float, float]:
+    """(top speed m/s, top acceleration m/s^2) of ``trajectory``; :class:`MissionRefused` if over the limits.
+
+    :param smooth: the trajectory is a smoothed (differentiable) path: check its acceleration too.
+        The raw DP path changes speed at once by definition; the mission's legs absorb that.
+    """
+    times = np.asarray(trajectory.times_s, dtype=np.float64)
+    xy = np.asarray(trajectory.xy_m, dtype=np.float64)
+    leg_speed = np.hypot(*np.diff(xy, axis=0).T) / np.diff(times)
+    sample_speed = np.hypot(*np.asarray(trajectory.velocity_mps).T)
+    speed_max = float(max(leg_speed.max(initial=0.0), sample_speed.max(initial=0.0) if smooth else 0.0))
+    if speed_max > limits.speed_mps + SPEED_SLACK_MPS:
+        k = int(np.argmax(leg_speed))
+        raise MissionRefused(
+            f"the plan needs {speed_max:.2f} m/s (at t = {times[k]:.1f} s); the vehicle's waypoint speed "
+            f"limit {limits.name('speed')} allows {limits.speed_mps:.2f} m/s", limits.name("speed"))
+    accel_max = math.nan
+    if smooth and times.size > 2:
+        vel = np.asarray(trajectory.velocity_mps, dtype=np.float64)
+        accel = np.hypot(*np.diff(vel, axis=0).T) / np.diff(times)
+        accel_max = float(accel.max())
+        k = int(np.argmax(accel))
+        if accel_max > limits.accel_mps2:
+            raise MissionRefused(
+                f"the plan needs {accel_max:.2f} m/s^2 (at t = {times[k]:.1f} s); the vehicle's waypoint "
+                f"acceleration {limits.name('accel')} allows {limits.accel_mps2:.2f} m/s^2", limits.name("accel"))
+        if accel_max > limits.lean_accel_mps2:
+            raise MissionRefused(
+                f"the plan needs {accel_max:.2f} m/s^2; the lean angle limit {limits.name('angle')} = "
+                f"{limits.angle_max_deg:g} deg allows {limits.lean_accel_mps2:.2f} m/s^2", limits.name("angle"))
+    return speed_max, accel_max
+
+
+def _chord_error(times: np.ndarray, xy: np.ndarray, i: int, j: int) -> float:
+    """Largest distance, m, between the straight constant-speed leg i -> j and the samples between."""
+    if j - i < 2:
+        return 0.0
+    frac = (times[i + 1:j] - times[i]) / (times[j] - times[i])
+    model = xy[i] + frac[:, None] * (xy[j] - xy[i])
+    return float(np.hypot(*(model - xy[i + 1:j]).T).max())
+
+
+def merge_short_legs(times: np.ndarray, xy: np.ndarray, keep: np.ndarray, limits: VehicleLimits,
+                     max_tolerance_m: float) -> np.ndarray:
+    """``keep`` with the kept points removed that end legs shorter than the S-curve needs.
+
+    A leg (moving, not a hover) shorter in time than ``limits.accel_time`` of its speed loses the
+    interior end whose removal keeps the merged leg closest to the plan, while that stays within
+    ``max_tolerance_m``; the shortest leg goes first. First and last points always stay.
+    """
+    kept = list(int(k) for k in keep)
+    blocked: set[int] = set()
+    while True:
+        worst, choice = math.inf, None
+        for n in range(len(kept) - 1):
+            a, b = kept[n], kept[n + 1]
+            dt = times[b] - times[a]
+            speed = float(np.hypot(*(xy[b] - xy[a]))) / dt
+            if speed < HOVER_SPEED_MPS or dt >= limits.accel_time(speed) or (a, b) in blocked:
+                continue
+            options = []
+            for m in (n, n + 1):  # drop kept[m], an interior point
+                if 0 < m < len(kept) - 1:
+                    err = _chord_error(times, xy, kept[m - 1], kept[m + 1])
+                    if err <= max_tolerance_m:
+                        options.append((err, m))
+            if not options:
+                blocked.add((a, b))
+                continue
+            if dt < worst:
+                worst, choice = dt, min(options)[1]
+        if choice is None:
+            return np.asarray(kept)
+        del kept[choice]
+
+
+def build_flyable_mission(trajectory: Trajectory, origin: GeoOrigin, height_m: float, limits: VehicleLimits, *,
+                          smooth: bool, tolerance_m: float = DEFAULT_FLY_TOLERANCE_M,
+                          max_tolerance_m: float = DEFAULT_MAX_TOLERANCE_M, home_item: bool = True) -> FlyableMission:
+    """The mission that flies ``trajectory`` (mission clock 0..T) on schedule on a vehicle with ``limits``.
+
+    :param trajectory: the timed plan, densely sampled (e.g. every 0.5 s), map frame.
+    :param origin: geodetic anchor of the map frame.
+    :param height_m: flight height above home, m.
+    :param smooth: the plan is a smoothed path (its acceleration is checked).
+    :param tolerance_m: space-time simplification tolerance, m (>= 0).
+    :param max_tolerance_m: how far a merge of a too-short leg may put the mission from the plan, m.
+    :raises MissionRefused: the vehicle cannot fly the plan on time (names the limit).
+    :raises ValueError: bad trajectory, tolerance or height.
+    """
+    if not (math.isfinite(max_tolerance_m) and max_tolerance_m >= tolerance_m):
+        raise ValueError(f"max_tolerance_m must be >= tolerance_m = {tolerance_m!r}, got {max_tolerance_m!r}")
+    speed_max, accel_max = check_flyable(trajectory, limits, smooth)
+    times = np.asarray(trajectory.times_s, dtype=np.float64)
+    xy = np.asarray(trajectory.xy_m, dtype=np.float64)
+    keep = merge_short_legs(times, xy, simplify_timed_path(times, xy, tolerance_m), limits, max_tolerance_m)
+    k_t, k_xy = times[keep], xy[keep]
+    step = np.diff(k_xy, axis=0)
+    length = np.hypot(*step.T)
+    moving = np.flatnonzero(length / np.diff(k_t) >= HOVER_SPEED_MPS)
+    if moving.size == 0:
+        raise ValueError("the plan never moves: nothing to fly")
+    first, last = moving[0], moving[-1]
+    v0, vf = length[first] / (k_t[first + 1] - k_t[first]), length[last] / (k_t[last + 1] - k_t[last])
+    u0, uf = step[first] / length[first], step[last] / length[last]
+    run_in = v0 * (limits.accel_time(v0) + RUN_MARGIN_S)
+    run_out = vf * (limits.accel_time(vf) + RUN_MARGIN_S)
+    runup_xy = k_xy[0] - u0 * run_in
+    runout_xy = k_xy[-1] + uf * run_out
+    ext_t = np.concatenate([[k_t[0] - run_in / v0], k_t, [k_t[-1] + run_out / vf]])
+    ext_xy = np.vstack([runup_xy, k_xy, runout_xy])
+    path = Trajectory(times_s=ext_t, xy_m=ext_xy, velocity_mps=np.zeros_like(ext_xy))
+    built = build_mission(path, origin, height_m, tolerance_m=0.0, home_item=home_item, keep_all=True)
+    # On the mission clock: 0 at L_s.
+    built = replace(built, arrival_s=built.arrival_s + ext_t[0], tolerance_m=float(tolerance_m),
+                    meta={**built.meta, "runup_m": run_in, "runout_m": run_out})
+    start_seq = int(built.nav_seq[1])
+    goal_w = int(np.argmin(np.abs(built.arrival_s - k_t[-1])))
+    runup_s = 1.5 * limits.accel_time(v0) + RUN_MARGIN_S
+    return FlyableMission(built=built, reference=trajectory, limits=limits, runup_xy_m=runup_xy, runup_s=runup_s,
+                          start_seq=start_seq, goal_seq=int(built.nav_seq[goal_w]), end_seq=int(built.nav_seq[-1]),
+                          duration_s=float(times[-1]), height_m=float(height_m), plan_speed_max_mps=speed_max,
+                          plan_accel_max_mps2=accel_max)

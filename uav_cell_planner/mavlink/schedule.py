@@ -1,0 +1,142 @@
+"""The closed loop of a flight on schedule: where the vehicle is against where the plan says, and
+the speed that absorbs the difference (pure numpy; the flight sends it, :mod:`.flight`).
+
+Along-track progress: the planned path is a polyline of samples (mission clock ``t_k``, map
+position ``p_k``) with arc length ``s_k``. The vehicle's position is projected onto that polyline
+near where it should be, giving its progress ``s_v`` and the plan time ``tau`` at which the plan
+was there. Then
+
+- schedule error, s: ``late_s = t - tau`` (> 0: behind the plan);
+- along-track error, m: ``behind_m = s(t) - s_v``;
+- position error, m: ``|p(t) - p_vehicle|`` (what the flight's figures report);
+- commanded ground speed: ``v = v_plan(t + lead_s) + behind_m / catch_up_s``, clamped to
+  ``[min_speed, max_speed]`` (the mission's v_max and the vehicle's limit);
+- predicted arrival at L_f, s: T while the rest of the path fits in the time left at
+  ``max_speed``, else ``t + (s_total - s_v) / max_speed``; the deadline is at risk when that is
+  after T (+ the tolerance).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core import Trajectory
+
+#: Defaults of the loop: look-ahead of the planned speed, s; time to absorb an along-track error, s;
+#: how far (s of plan time) around the expected point the projection searches.
+DEFAULT_LEAD_S = 2.0
+DEFAULT_CATCH_UP_S = 6.0
+DEFAULT_WINDOW_S = 40.0
+#: The slowest speed the loop commands, m/s (ArduCopter accepts speed changes down to 0.01 m/s).
+DEFAULT_MIN_SPEED_MPS = 0.05
+
+
+@dataclass(frozen=True)
+class Progress:
+    """The vehicle against the plan at one time.
+
+    :param t_s: mission clock, s.
+    :param tau_s: plan time at the vehicle's progress, s.
+    :param late_s: ``t - tau``, s (> 0 behind schedule).
+    :param behind_m: along-track distance behind the plan, m (< 0 ahead).
+    :param error_m: distance to the planned position at ``t``, m.
+    :param cross_m: distance from the planned path, m.
+    :param speed_cmd_mps: the ground speed to command, m/s.
+    :param predicted_arrival_s: predicted time at L_f, s (mission clock).
+    :param deadline_at_risk: even at ``max_speed`` the vehicle arrives after T (+ the tolerance).
+    """
+
+    t_s: float
+    tau_s: float
+    late_s: float
+    behind_m: float
+    error_m: float
+    cross_m: float
+    speed_cmd_mps: float
+    predicted_arrival_s: float
+    deadline_at_risk: bool
+
+
+class ScheduleTracker:
+    """Compares vehicle positions with a timed plan and gives the speed to command (see the module).
+
+    :param reference: the timed plan, mission clock 0..T, map frame (samples every <= 1 s).
+    :param max_speed_mps: the highest speed to command, m/s (mission v_max and vehicle limit).
+    :param min_speed_mps: the lowest, m/s.
+    :param lead_s: look-ahead of the planned speed, s.
+    :param catch_up_s: an along-track error of d metres adds d / catch_up_s m/s.
+    :param arrival_tolerance_s: lateness at T that still counts as on time, s.
+    """
+
+    def __init__(self, reference: Trajectory, max_speed_mps: float, min_speed_mps: float = DEFAULT_MIN_SPEED_MPS,
+                 lead_s: float = DEFAULT_LEAD_S, catch_up_s: float = DEFAULT_CATCH_UP_S,
+                 window_s: float = DEFAULT_WINDOW_S, arrival_tolerance_s: float = 0.0) -> None:
+        if not (max_speed_mps > min_speed_mps > 0):
+            raise ValueError(f"need max_speed > min_speed > 0 m/s, got {max_speed_mps!r}, {min_speed_mps!r}")
+        if not (catch_up_s > 0 and lead_s >= 0 and window_s > 0):
+            raise ValueError("catch_up_s and window_s must be > 0 s, lead_s >= 0 s")
+        self.t = np.asarray(reference.times_s, dtype=np.float64)
+        self.xy = np.asarray(reference.xy_m, dtype=np.float64)
+        seg = np.hypot(*np.diff(self.xy, axis=0).T)
+        self.s = np.concatenate([[0.0], np.cumsum(seg)])
+        self.total_m = float(self.s[-1])
+        self.duration_s = float(self.t[-1])
+        self.max_speed, self.min_speed = float(max_speed_mps), float(min_speed_mps)
+        self.lead_s, self.catch_up_s, self.window_s = float(lead_s), float(catch_up_s), float(window_s)
+        self.arrival_tolerance_s = float(arrival_tolerance_s)
+        self._tau = float(self.t[0])
+
+    def planned_xy(self, t_s: float) -> np.ndarray:
+        """(2,) planned position at mission time ``t_s``, m (held at the ends)."""
+        return np.array([np.interp(t_s, self.t, self.xy[:, 0]), np.interp(t_s, self.t, self.xy[:, 1])])
+
+    def planned_s(self, t_s: float) -> float:
+        """Planned along-track distance at ``t_s``, m."""
+        return float(np.interp(t_s, self.t, self.s))
+
+    def planned_speed(self, t_s: float, span_s: float = 1.0) -> float:
+        """Mean planned speed over ``[t_s, t_s + span_s]``, m/s."""
+        return (self.planned_s(t_s + span_s) - self.planned_s(t_s)) / span_s
+
+    def project(self, xy_m: np.ndarray, t_s: float) -> tuple[float, float, float]:
+        """(s_v, tau, cross distance) of the vehicle at ``xy_m``: the nearest point of the planned
+        polyline within the search window around the last progress (monotone: never backwards)."""
+        lo_t = max(self.t[0], min(self._tau, t_s) - 2.0)
+        hi_t = max(self._tau, t_s) + self.window_s
+        lo = max(0, int(np.searchsorted(self.t, lo_t)) - 1)
+        hi = min(self.t.size - 1, int(np.searchsorted(self.t, hi_t)) + 1)
+        a, b = self.xy[lo:hi], self.xy[lo + 1:hi + 1]
+        if a.shape[0] == 0:
+            return self.total_m, self.duration_s, float(np.hypot(*(xy_m - self.xy[-1])))
+        d = b - a
+        L2 = np.einsum("ij,ij->i", d, d)
+        u = np.where(L2 > 0, np.einsum("ij,ij->i", np.asarray(xy_m) - a, d) / np.where(L2 > 0, L2, 1.0), 0.0)
+        u = np.clip(u, 0.0, 1.0)
+        foot = a + u[:, None] * d
+        dist = np.hypot(*(foot - xy_m).T)
+        # Among equally near points (a hover, a crossing) take the one nearest in time to t.
+        k = int(np.argmin(dist + 1e-3 * np.abs(self.t[lo:hi] - t_s)))
+        s_v = float(self.s[lo + k] + u[k] * (self.s[lo + k + 1] - self.s[lo + k]))
+        # Plan time at that progress: where the plan's arc length first equals s_v after lo_t, in the segment.
+        tau = float(self.t[lo + k] + u[k] * (self.t[lo + k + 1] - self.t[lo + k]))
+        return s_v, tau, float(dist[k])
+
+    def update(self, t_s: float, xy_m: np.ndarray) -> Progress:
+        """The vehicle at ``xy_m`` (map, m) at mission time ``t_s`` against the plan, and the speed to command."""
+        xy_m = np.asarray(xy_m, dtype=np.float64)
+        s_v, tau, cross = self.project(xy_m, t_s)
+        if s_v >= self.planned_s(self._tau) - 1e-9:
+            self._tau = max(self._tau, tau)
+        behind = self.planned_s(t_s) - s_v
+        v_plan = self.planned_speed(min(t_s, self.duration_s) + self.lead_s)
+        cmd = min(self.max_speed, max(self.min_speed, v_plan + behind / self.catch_up_s))
+        remaining = self.total_m - s_v
+        t_left = self.duration_s - t_s
+        # On time if the rest fits at max_speed; else the earliest arrival flying it at max_speed.
+        arrival = self.duration_s if remaining <= self.max_speed * max(t_left, 0.0) else t_s + remaining / self.max_speed
+        at_risk = arrival > self.duration_s + self.arrival_tolerance_s + 1e-9 and remaining > 1.0
+        error = float(np.hypot(*(self.planned_xy(t_s) - xy_m)))
+        return Progress(t_s=t_s, tau_s=tau, late_s=t_s - tau, behind_m=behind, error_m=error, cross_m=cross,
+                        speed_cmd_mps=cmd, predicted_arrival_s=arrival, deadline_at_risk=at_risk)
