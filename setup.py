@@ -8,10 +8,19 @@ PACKAGE = "uav_cell_planner"
 HERE = Path(__file__).resolve().parent
 
 
-def requirements() -> list[str]:
-    """Runtime requirements, read from the single pinned list."""
-    lines = (HERE / "requirements.txt").read_text().splitlines()
-    return [ln.split("#")[0].strip() for ln in lines if ln.split("#")[0].strip()]
+def requirements(name: str) -> list[str]:
+    """The requirements listed in ``name`` (next to this file), the one place of those pins.
+
+    Only plain requirement lines: ``-r`` and other options belong to the pip-only files.
+    """
+    found = []
+    for line in (HERE / name).read_text().splitlines():
+        line = line.split("#")[0].strip()
+        if line.startswith("-"):
+            raise ValueError(f"{name}: setup.py reads plain requirements only, got {line!r}")
+        if line:
+            found.append(line)
+    return found
 
 
 setup(
@@ -26,8 +35,10 @@ setup(
     ],
     include_package_data=True,
     package_data={PACKAGE: ["config/*.yaml"]},
-    # On a ROS machine rosdep provides the ROS parts; pip users get everything.
-    install_requires=requirements(),
+    # What the package imports at run time on any machine; ROS (rclpy, messages) is not here: apt and
+    # rosdep provide it on a ROS machine, requirements.txt's PyPI wheels elsewhere (see README).
+    install_requires=requirements("requirements-runtime.txt"),
+    extras_require={"plot": requirements("requirements-plot.txt")},
     zip_safe=True,
     maintainer="uav_cell_planner developers",
     maintainer_email="uav-cell-planner@example.org",
