@@ -12,6 +12,7 @@ import sys
 from ..core import Planner
 from ..mavlink.geodesy import DEFAULT_ORIGIN, GeoOrigin
 from ..mavlink.mission import DEFAULT_TOLERANCE_M, mission_from_plan
+from ..mavlink.qgc_plan import write_plan
 from ..mavlink.upload import (DEFAULT_HEARTBEAT_TIMEOUT_S, DEFAULT_ITEM_TIMEOUT_S, DEFAULT_RETRIES, DEFAULT_TIMEOUT_S,
                               check_url, upload_mission)
 from ..mavlink.wpl import write_wpl
@@ -40,6 +41,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help=f"max distance of the mission from the plan at any time, m (default {DEFAULT_TOLERANCE_M:g})")
     parser.add_argument("--no-home-item", action="store_true", help="do not make item 0 a home item (PX4 style)")
     parser.add_argument("--wpl", metavar="OUT.waypoints", help="also write the mission as a QGC WPL 110 file")
+    parser.add_argument("--plan-file", metavar="OUT.plan", help="also write the mission as a QGroundControl .plan file")
     parser.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT_S,
                         help=f"mission protocol timeout, s (default {DEFAULT_TIMEOUT_S:g})")
     parser.add_argument("--item-timeout", type=float, default=DEFAULT_ITEM_TIMEOUT_S,
@@ -72,6 +74,11 @@ def main(argv: list[str] | None = None) -> int:
                 write_wpl(args.wpl, built.items)
             except OSError as err:
                 fail(f"cannot write {args.wpl}: {err.strerror or err}")
+        if args.plan_file:
+            try:
+                write_plan(args.plan_file, built)
+            except OSError as err:
+                fail(f"cannot write {args.plan_file}: {err.strerror or err}")
         try:
             result = upload_mission(args.url, built.items, timeout_s=args.timeout, item_timeout_s=args.item_timeout,
                                     retries=args.retries, heartbeat_timeout_s=args.heartbeat_timeout,

@@ -1,10 +1,11 @@
-"""MAVLink adapter of uav_cell_planner (no ROS): geodesy, timed missions, the upload protocol, WPL files.
+"""MAVLink adapter of uav_cell_planner (no ROS): geodesy, timed missions, the upload protocol, mission files.
 
 Typical use (see ``doc/mavlink.md``)::
 
-    from uav_cell_planner.mavlink import GeoOrigin, mission_from_plan, upload_mission, write_wpl
+    from uav_cell_planner.mavlink import GeoOrigin, mission_from_plan, upload_mission, write_plan, write_wpl
     built = mission_from_plan(plan, GeoOrigin(47.3977, 8.5456, 488.0), tolerance_m=0.5)
     write_wpl("mission.waypoints", built.items)
+    write_plan("mission.plan", built)                                # QGroundControl opens and edits it
     result = upload_mission("udpout:127.0.0.1:14550", built.items)   # result.ok only if verified
 
 In a node, ``MissionUploader(url, callback).submit(built.items)`` runs it off the executor; the
@@ -15,6 +16,7 @@ from .geodesy import DEFAULT_ORIGIN, GeoOrigin, geodetic_to_map, geodetic_to_map
 from .mission import BuiltMission, FlownMission, MissionItem, arrival_times, build_mission, fly, mission_from_plan
 from .upload import (MissionTransfer, MissionUploader, Phase, UploadResult, UploadStatus, check_url,
                      compare_items, upload_mission)
+from .qgc_plan import QgcPlan, parse_plan, read_plan, write_plan
 from .wpl import parse_wpl, read_wpl, write_wpl
 
 __all__ = [
@@ -22,4 +24,5 @@ __all__ = [
     "FlownMission", "MissionItem", "arrival_times", "build_mission", "fly", "mission_from_plan",
     "MissionTransfer", "MissionUploader", "Phase", "UploadResult", "UploadStatus", "check_url", "compare_items",
     "upload_mission", "parse_wpl", "read_wpl", "write_wpl",
+    "QgcPlan", "parse_plan", "read_plan", "write_plan",
 ]

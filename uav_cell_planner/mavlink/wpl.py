@@ -28,6 +28,25 @@ _FROM_FILE = {v: k for k, v in _TO_FILE.items()}
 _GLOBAL = set(_TO_FILE) | set(_FROM_FILE)
 
 
+def file_frame(frame: int) -> int:
+    """The MAV_FRAME a mission file (WPL, QGC ``.plan``) carries for an item's ``frame``.
+
+    Files carry degrees, so the global _INT frames go under their float names.
+    """
+    return _TO_FILE.get(frame, frame)
+
+
+def item_frame(frame: int) -> int:
+    """The MISSION_ITEM_INT frame of a file's ``frame``: float global frames back to _INT, except
+    ``MAV_FRAME_GLOBAL`` (0, the home item's frame), which stays as it is."""
+    return frame if frame == mavlink.MAV_FRAME_GLOBAL else _FROM_FILE.get(frame, frame)
+
+
+def is_global(frame: int) -> bool:
+    """Whether x, y of ``frame`` are latitude, longitude (degrees * 1e7 in MISSION_ITEM_INT)."""
+    return frame in _GLOBAL
+
+
 def _num(value: float) -> str:
     return "nan" if math.isnan(value) else repr(float(value))
 
@@ -36,8 +55,8 @@ def format_wpl(items: Sequence[MissionItem]) -> str:
     """The WPL 110 text of ``items`` (MAV_FRAME_GLOBAL home kept as is)."""
     lines = [HEADER]
     for it in items:
-        frame = _TO_FILE.get(it.frame, it.frame)
-        if it.frame in _GLOBAL:
+        frame = file_frame(it.frame)
+        if is_global(it.frame):
             x, y = f"{it.x / 1e7:.7f}", f"{it.y / 1e7:.7f}"
         else:
             x, y = str(it.x), str(it.y)
@@ -69,12 +88,11 @@ def parse_wpl(text: str, source: str = "<text>") -> list[MissionItem]:
             raise ValueError(f"{source}:{number}: need 12 fields, got {len(cols)}")
         try:
             frame = int(cols[2])
-            is_global = frame in _GLOBAL
-            x = round(float(cols[8]) * 1e7) if is_global else int(float(cols[8]))
-            y = round(float(cols[9]) * 1e7) if is_global else int(float(cols[9]))
-            if frame != mavlink.MAV_FRAME_GLOBAL:
-                frame = _FROM_FILE.get(frame, frame)
-            items.append(MissionItem(seq=int(cols[0]), current=int(cols[1]), frame=frame, command=int(cols[3]),
+            degrees = is_global(frame)
+            x = round(float(cols[8]) * 1e7) if degrees else int(float(cols[8]))
+            y = round(float(cols[9]) * 1e7) if degrees else int(float(cols[9]))
+            items.append(MissionItem(seq=int(cols[0]), current=int(cols[1]), frame=item_frame(frame),
+                                     command=int(cols[3]),
                                      param1=float(cols[4]), param2=float(cols[5]), param3=float(cols[6]),
                                      param4=float(cols[7]), x=x, y=y, z=float(cols[10]),
                                      autocontinue=int(cols[11])))
