@@ -12,7 +12,7 @@ median / min / max latency (until the Path's bytes are in this process; the time
 Python subscriber then spends deserializing it is printed apart), the node's own time (planning + conversion + evaluation) and the core's
 planning time from /diagnostics, and the planner's peak RSS.
 
-Scenarios: ``paper`` = the defaults of MODEL.md (1 km, 100 m grid, 4 MBSs, 100 UEs, T = 240 s),
+Scenarios: ``paper`` = the defaults of doc/model.md (1 km, 100 m grid, 4 MBSs, 100 UEs, T = 240 s),
 ``large`` = 20 MBSs and 1,000 UEs on a 2 km area with a 20 m grid (101 x 101 points),
 T = 600 s, delta = 1.6 s (N = 375).
 """

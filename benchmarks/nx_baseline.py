@@ -51,7 +51,7 @@ def build_graph(
     reward: np.ndarray, n_steps: int, start: tuple[int, int], goal: tuple[int, int],
     actions: tuple[tuple[int, int], ...],
 ) -> TimeExpandedGraph:
-    """The pruned time-expanded graph of the DP of MODEL.md (reward ``[iy, ix]``, cells ``(ix, iy)``)."""
+    """The pruned time-expanded graph of the DP of doc/model.md (reward ``[iy, ix]``, cells ``(ix, iy)``)."""
     reward = np.asarray(reward, dtype=np.float64)
     ny, nx_ = reward.shape
     size = nx_ * ny

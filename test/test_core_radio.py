@@ -1,4 +1,4 @@
-"""Radio model against values computed by hand and a scalar re-implementation of MODEL.md."""
+"""Radio model against values computed by hand and a scalar re-implementation of doc/model.md."""
 import math
 
 import numpy as np
@@ -26,7 +26,7 @@ def test_hata_suburban_matches_hand_computation(d_km, f_mhz, h_b, h_m, expected_
 
 
 def _scalar_rates(mission: Mission, mbs, ues, uav):
-    """Straight transcription of MODEL.md, one UE at a time, for a single UAV position."""
+    """Straight transcription of doc/model.md, one UE at a time, for a single UAV position."""
     def power(p_dbm, tx, h_b, ue):
         d = math.sqrt((tx[0] - ue[0]) ** 2 + (tx[1] - ue[1]) ** 2 + (h_b - mission.ue_height) ** 2) / 1000
         lf = math.log10(mission.carrier_mhz)

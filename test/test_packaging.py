@@ -117,7 +117,8 @@ def test_every_third_party_import_is_a_runtime_requirement_or_a_lazy_extra(setup
         assert names & extras, f"{module} (imported by {sorted(files)}) is neither in install_requires nor an extra"
         eager = sorted(f for f, top in files.items() if top)
         assert not eager, f"extra {module} imported at module level by {eager}: import it inside the function"
-    assert imported_at_top == runtime, f"install_requires not imported by the package: {sorted(runtime - imported_at_top)}"
+    unused = sorted(runtime - imported_at_top)
+    assert not unused, f"install_requires that the package does not import at module level: {unused}"
 
 
 def test_every_ros_package_imported_is_an_exec_depend_of_package_xml():

@@ -14,7 +14,7 @@ EXIT_USAGE = 2
 
 def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
     """Add ``SCENARIO`` / ``--random-layout --seed --mbs --ues`` and ``--objective`` to ``parser``."""
-    parser.add_argument("scenario", nargs="?", help="scenario file (YAML or JSON, keys of MODEL.md)")
+    parser.add_argument("scenario", nargs="?", help="scenario file (YAML or JSON, keys of doc/model.md)")
     parser.add_argument("--objective", choices=list(OBJECTIVES), default="pf", help="reward to maximise (default: pf)")
     parser.add_argument("--smoothing", choices=list(SMOOTHING), default="bezier", help="flown trajectory (default: bezier)")
     parser.add_argument("--random-layout", action="store_true", help="use a seeded random layout on the default mission")

@@ -13,7 +13,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="uav-cell-plan",
         description="Plan the UAV trajectory that maximises the network objective summed over the mission "
-        "(MODEL.md), smooth it, and report capacity and outage.",
+        "(doc/model.md), smooth it, and report capacity and outage.",
     )
     add_scenario_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")

@@ -1,4 +1,4 @@
-"""The planning core of MODEL.md: numpy only, no ROS, no I/O.
+"""The planning core of doc/model.md: numpy only, no ROS, no I/O.
 
 Typical use::
 

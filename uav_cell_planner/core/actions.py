@@ -1,4 +1,4 @@
-"""The action set of the dynamic programme: hover and single-cell moves (MODEL.md)."""
+"""The action set of the dynamic programme: hover and single-cell moves (doc/model.md)."""
 from __future__ import annotations
 
 import math

@@ -1,4 +1,4 @@
-"""The time-expanded dynamic programme of MODEL.md on a grid of per-state rewards."""
+"""The time-expanded dynamic programme of doc/model.md on a grid of per-state rewards."""
 from __future__ import annotations
 
 from dataclasses import dataclass

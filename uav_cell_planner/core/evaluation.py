@@ -1,4 +1,4 @@
-"""Evaluation of a trajectory (MODEL.md): per-UE capacity and outage probability."""
+"""Evaluation of a trajectory (doc/model.md): per-UE capacity and outage probability."""
 from __future__ import annotations
 
 from dataclasses import dataclass

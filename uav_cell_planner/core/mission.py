@@ -2,7 +2,7 @@
 
 All lengths are metres in the local ENU ``map`` frame (x east, y north),
 heights are above ground, times are seconds, powers dBm, the carrier MHz.
-Field names are the scenario-file keys of MODEL.md with nested keys joined by
+Field names are the scenario-file keys of doc/model.md with nested keys joined by
 ``_`` (``uav: {height}`` -> ``uav_height``), which are also the ROS parameter
 names of the planner node.
 """
@@ -21,7 +21,7 @@ from .grid import Grid
 
 @dataclass(frozen=True)
 class Mission:
-    """Mission parameters, defaults from the paper's numerical section (MODEL.md).
+    """Mission parameters, defaults from the paper's numerical section (doc/model.md).
 
     :param area: ``(x_min, y_min, x_max, y_max)`` of the square area, m, map frame.
     :param grid_step: spacing of the decision grid, m.
@@ -149,5 +149,5 @@ def minimum_steps(m: Mission) -> int | None:
     return min_steps(available_actions(m), grid.cell_of(m.start, "start"), grid.cell_of(m.goal, "goal"))
 
 
-#: The defaults of MODEL.md, the single source for every adapter.
+#: The defaults of doc/model.md, the single source for every adapter.
 DEFAULT_MISSION = Mission()

@@ -1,4 +1,4 @@
-"""Per-step rewards C(s) of MODEL.md, and their table over many UAV positions."""
+"""Per-step rewards C(s) of doc/model.md, and their table over many UAV positions."""
 from __future__ import annotations
 
 from typing import Callable, Iterable

@@ -1,4 +1,4 @@
-"""Radio model of MODEL.md: Okumura-Hata suburban path loss, association, SIR, round-robin rate.
+"""Radio model of doc/model.md: Okumura-Hata suburban path loss, association, SIR, round-robin rate.
 
 Positions are map-frame metres; distances in the path-loss formula are 3-D and in km;
 powers are dBm (received powers mW); rates are spectral efficiencies in bps/Hz.

@@ -1,4 +1,4 @@
-"""Scenario documents of MODEL.md (a mission and a layout) to and from plain dictionaries.
+"""Scenario documents of doc/model.md (a mission and a layout) to and from plain dictionaries.
 
 This module does no I/O: :mod:`uav_cell_planner.scenario_file` reads and writes YAML/JSON.
 """

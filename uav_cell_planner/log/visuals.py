@@ -4,7 +4,7 @@
   per MBS (antenna height tall), the UEs as one blue sphere list at UE height, the start (green)
   and goal (orange) at UAV height.
 - :func:`sir_map`: ``nav_msgs/OccupancyGrid`` of the downlink SIR a ground UE would get from the
-  MBSs alone (no UAV: best MBS serves, all other MBSs interfere), MODEL.md's path loss. Cell value
+  MBSs alone (no UAV: best MBS serves, all other MBSs interfere), doc/model.md's path loss. Cell value
   ``round(100 * clip((SIR_dB - SIR_MAP_MIN_DB) / (SIR_MAP_MAX_DB - SIR_MAP_MIN_DB), 0, 1))``:
   0 is SIR <= -10 dB (where the UAV is needed most), 100 is SIR >= +30 dB; linear in dB in
   between (0.4 dB per step). Cell (row r, column c) is centred at

@@ -175,7 +175,7 @@ def plan_values(plan: Plan, waypoints: Evaluation, flown: Evaluation) -> dict[st
     """Diagnostic key/values of a plan.
 
     ``capacity``/``outage`` evaluate the DP waypoints and ``smooth_capacity``/``smooth_outage``
-    the flown (smoothed) trajectory, both sampled at ``t_i = i * delta`` as MODEL.md evaluates.
+    the flown (smoothed) trajectory, both sampled at ``t_i = i * delta`` as doc/model.md evaluates.
     """
     m = plan.mission
     return {

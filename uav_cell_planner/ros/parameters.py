@@ -1,6 +1,6 @@
 """ROS parameters of the planner node: declared with descriptors, validated as a whole, turned into a Mission.
 
-Names are the scenario-file keys of MODEL.md with nested keys joined by ``_``
+Names are the scenario-file keys of doc/model.md with nested keys joined by ``_``
 (the :class:`~uav_cell_planner.core.Mission` field names), so a params file and
 a scenario file say the same thing in the same words; mission defaults come
 from :data:`~uav_cell_planner.core.DEFAULT_MISSION` and nowhere else.

@@ -12,7 +12,7 @@ Methods (the columns of the results):
 - ``pf``, ``sum_rate``, ``p5``: the raw DP path of that objective, flown as
   straight legs, evaluated at ``t_i = i * delta`` (the waypoints);
 - ``pf_bezier``: the PF path smoothed by the global Bezier curve, evaluated at
-  the same times (MODEL.md, "Evaluation of a trajectory").
+  the same times (doc/model.md, "Evaluation of a trajectory").
 """
 from __future__ import annotations
 
