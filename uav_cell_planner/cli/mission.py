@@ -1,7 +1,11 @@
-"""``uav-cell-mission``: plan a scenario, build its timed MAVLink mission and upload it, verified.
+"""``uav-cell-mission``: plan a scenario, build its timed MAVLink mission and upload it, verified;
+with ``--fly``, fly it on schedule with the closed loop.
 
-Exit code 0 only when the autopilot accepted the mission and the read-back matched; 1 for a
-named upload failure (reason on stderr); 2 for a user error (bad scenario, URL or option).
+Exit codes: 0 only when the autopilot accepted the mission and the read-back matched (and, with
+``--fly``, the flight ended at the goal); 1 a named upload failure; 2 a user error (bad scenario,
+URL or option); 3 the vehicle cannot fly the plan on time (the limit is named, nothing is
+uploaded); 4 the flight could not start or go on (the reason is named; the vehicle is left in
+LOITER); 130 Ctrl-C (the vehicle is left in LOITER).
 """
 from __future__ import annotations
 
@@ -15,10 +19,17 @@ from ..mavlink.mission import DEFAULT_TOLERANCE_M, mission_from_plan
 from ..mavlink.qgc_plan import write_plan
 from ..mavlink.upload import (DEFAULT_HEARTBEAT_TIMEOUT_S, DEFAULT_ITEM_TIMEOUT_S, DEFAULT_RETRIES, DEFAULT_TIMEOUT_S,
                               check_url, upload_mission)
+from ..mavlink.flight import FlightError, FlightOptions
+from ..mavlink.flyable import DEFAULT_FLY_TOLERANCE_M, MissionRefused
+from ..mavlink.link import LinkError
+from ..mavlink.vehicle_mission import VehicleRun, run_on_vehicle
 from ..mavlink.wpl import write_wpl
 from .common import add_scenario_arguments, fail, run_cli, scenario_from_args
 
 EXIT_UPLOAD_FAILED = 1
+EXIT_REFUSED = 3
+EXIT_FLIGHT_FAILED = 4
+EXIT_INTERRUPTED = 130
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -51,6 +62,19 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--heartbeat-timeout", type=float, default=DEFAULT_HEARTBEAT_TIMEOUT_S,
                         help=f"how long to wait for the autopilot's heartbeat, s (default {DEFAULT_HEARTBEAT_TIMEOUT_S:g})")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
+    fly = parser.add_argument_group("flying on schedule (the mission is built for the vehicle's limits, read over MAVLink)")
+    fly.add_argument("--fly", action="store_true",
+                     help="after the verified upload: wait until ready, arm, take off in GUIDED, fly to the run-up "
+                     "point, AUTO, and fly on schedule to the goal (then LOITER)")
+    fly.add_argument("--vehicle-timing", action="store_true",
+                     help="build the mission for the vehicle's limits (as --fly does) but only upload it")
+    fly.add_argument("--open-loop", action="store_true", help="with --fly: no speed corrections in flight")
+    fly.add_argument("--legs", choices=("spline", "waypoint"), default="spline",
+                     help="mission legs from L_s to L_f (default spline)")
+    fly.add_argument("--fly-tolerance", type=float, default=DEFAULT_FLY_TOLERANCE_M,
+                     help=f"simplification tolerance of a vehicle-timed mission, m (default {DEFAULT_FLY_TOLERANCE_M:g})")
+    fly.add_argument("--ready-timeout", type=float, default=FlightOptions.ready_timeout_s,
+                     help=f"how long to wait for the vehicle to be ready, s (default {FlightOptions.ready_timeout_s:g})")
     return parser
 
 
@@ -65,6 +89,8 @@ def main(argv: list[str] | None = None) -> int:
             fail(str(err))
         scenario = scenario_from_args(args)
         plan = Planner(scenario.mission, scenario.layout).plan(args.objective, smoothing=args.smoothing)
+        if args.fly or args.vehicle_timing:
+            return _on_vehicle(args, plan, origin)
         try:
             built = mission_from_plan(plan, origin, tolerance_m=args.tolerance, home_item=not args.no_home_item)
         except ValueError as err:
@@ -101,6 +127,60 @@ def main(argv: list[str] | None = None) -> int:
         return 0
 
     return run_cli(body)
+
+
+def _on_vehicle(args: argparse.Namespace, plan, origin: GeoOrigin) -> int:
+    """``--fly`` / ``--vehicle-timing``: the mission built for the vehicle, uploaded, maybe flown."""
+    if not (args.ready_timeout > 0 and args.fly_tolerance >= 0):
+        fail("--ready-timeout must be > 0 s and --fly-tolerance >= 0 m")
+
+    def write_files(mission) -> None:
+        for path, write in ((args.wpl, lambda p: write_wpl(p, mission.items)),
+                            (args.plan_file, lambda p: write_plan(p, mission.built))):
+            if path:
+                try:
+                    write(path)
+                except OSError as err:
+                    fail(f"cannot write {path}: {err.strerror or err}")
+
+    log = (lambda s: None) if args.json else (lambda s: print(s, file=sys.stderr, flush=True))
+    run = VehicleRun()
+    code = 0
+    try:
+        run_on_vehicle(args.url, plan, origin, fly=args.fly, tolerance_m=args.fly_tolerance,
+                       home_item=not args.no_home_item, legs=args.legs, heartbeat_timeout_s=args.heartbeat_timeout,
+                       options=FlightOptions(closed_loop=not args.open_loop, ready_timeout_s=args.ready_timeout),
+                       upload_options=dict(timeout_s=args.timeout, item_timeout_s=args.item_timeout,
+                                           retries=args.retries),
+                       on_built=write_files, log=log, run=run)
+    except MissionRefused as err:
+        fail(f"refused: {err} (nothing was uploaded)", EXIT_REFUSED)
+    except LinkError as err:
+        fail(f"upload failed: {err}", EXIT_UPLOAD_FAILED)
+    except FlightError as err:
+        print(f"uav-cell-mission: error: flight failed: {err}", file=sys.stderr)
+        code = EXIT_FLIGHT_FAILED
+    except KeyboardInterrupt:
+        print("uav-cell-mission: interrupted: the vehicle was put in LOITER", file=sys.stderr)
+        code = EXIT_INTERRUPTED
+    doc = {"objective": plan.objective, "objective_value": plan.objective_value, "smoothing": plan.smoothing,
+           "duration_s": plan.mission.duration, "url": args.url,
+           "limits": run.limits.to_dict() if run.limits else None,
+           "items": len(run.mission.items) if run.mission else None,
+           "legs": args.legs, "runup_s": run.mission.runup_s if run.mission else None,
+           "upload": run.upload.to_dict() if run.upload else None,
+           "flight": run.report.summary() if run.report else None}
+    if args.json:
+        json.dump(doc, sys.stdout)
+        sys.stdout.write("\n")
+    else:
+        print(json.dumps(doc, indent=1))
+    if code:
+        return code
+    if run.upload is None or not run.upload.ok:
+        fail(f"upload failed: {run.upload.status.value}: {run.upload.message}" if run.upload else "upload failed",
+             EXIT_UPLOAD_FAILED)
+    return 0
 
 
 def _s(seconds: float | None) -> str:

@@ -155,7 +155,7 @@ def wait_ready(link: VehicleLink, timeout_s: float) -> Telemetry:
         missing = [name for name, ok in (("a 3D GPS fix", t.gps_fix >= 3), ("passing pre-arm checks", t.prearm_ok),
                                          ("a position", math.isfinite(t.lat_deg))) if not ok]
         said = [s for s in t.status_texts if "PreArm" in s or "Arm" in s][-2:]
-        raise FlightError("NOT_READY", f"the vehicle is not ready after {timeout_s:g} s: no {' and no '.join(missing)}"
+        raise FlightError("NOT_READY", f"the vehicle is not ready after {timeout_s:g} s: missing {' and '.join(missing)}"
                           + (f" ({'; '.join(said)})" if said else ""))
     return ready
 

@@ -8,13 +8,18 @@ its speed, the first leg starts from a hover and the copter stops at the last wa
 "Flying on schedule"):
 
 1. **Checks first.** A plan that needs more speed than the vehicle's waypoint speed limit, or
-   (a smoothed plan) more acceleration than its waypoint acceleration or lean angle allow, is
-   refused with :class:`MissionRefused` naming the limit; nothing is uploaded.
-2. **Fewer, longer legs.** The timed path is simplified in space-time to ``tolerance_m``
+   (a smoothed plan) more acceleration than its lean angle allows (``g tan(ANGLE_MAX)``), is
+   refused with :class:`MissionRefused` naming the limit; nothing is uploaded. A plan whose peak
+   acceleration is above the waypoint acceleration (WPNAV_ACCEL) is flown: the S-curve lags
+   there and the closed loop catches up (SITL, WPNAV_ACCEL 100: doc/mavlink.md).
+2. **Fewer, longer legs, curved.** The timed path is simplified in space-time to ``tolerance_m``
    (default 5 m), then a leg shorter than the S-curve time at its speed
    (:meth:`~.limits.VehicleLimits.accel_time`) is merged into its neighbours while the merged
    leg stays within ``max_tolerance_m`` of the plan at every sample time. Each leg's speed is
    its length over its planned time (a DO_CHANGE_SPEED where it changes), hovers are holds.
+   The points from L_s to L_f are spline waypoints: flown in SITL, straight legs cut the corners
+   of the curve and cap the speed at the blends (paper scenario, T = 240 s, closed loop: max
+   error 42 m, top speed 15.3 of the 17.4 m/s planned), splines follow it (max 8 m).
 3. **A run-up and a run-out.** The mission begins ``v0 * accel_time(v0)`` before the start L_s,
    on the line of the first leg, so that the vehicle, starting from a hover there, passes L_s at
    the plan's initial speed v0 when the mission clock starts; it ends as far beyond the goal on
@@ -34,7 +39,10 @@ import numpy as np
 from ..core import Trajectory
 from .geodesy import GeoOrigin
 from .limits import VehicleLimits
-from .mission import BuiltMission, build_mission, simplify_timed_path
+from .mission import MAV_CMD_NAV_SPLINE_WAYPOINT, BuiltMission, build_mission, simplify_timed_path
+
+#: Leg kinds: ``spline`` (default, measured best in SITL: doc/mavlink.md) or straight ``waypoint`` legs.
+LEG_KINDS = ("spline", "waypoint")
 
 #: Default space-time tolerance of the simplification, m.
 DEFAULT_FLY_TOLERANCE_M = 5.0
@@ -114,10 +122,6 @@ def check_flyable(trajectory: Trajectory, limits: VehicleLimits, smooth: bool) -
         accel = np.hypot(*np.diff(vel, axis=0).T) / np.diff(times)
         accel_max = float(accel.max())
         k = int(np.argmax(accel))
-        if accel_max > limits.accel_mps2:
-            raise MissionRefused(
-                f"the plan needs {accel_max:.2f} m/s^2 (at t = {times[k]:.1f} s); the vehicle's waypoint "
-                f"acceleration {limits.name('accel')} allows {limits.accel_mps2:.2f} m/s^2", limits.name("accel"))
         if accel_max > limits.lean_accel_mps2:
             raise MissionRefused(
                 f"the plan needs {accel_max:.2f} m/s^2; the lean angle limit {limits.name('angle')} = "
@@ -170,7 +174,8 @@ def merge_short_legs(times: np.ndarray, xy: np.ndarray, keep: np.ndarray, limits
 
 def build_flyable_mission(trajectory: Trajectory, origin: GeoOrigin, height_m: float, limits: VehicleLimits, *,
                           smooth: bool, tolerance_m: float = DEFAULT_FLY_TOLERANCE_M,
-                          max_tolerance_m: float = DEFAULT_MAX_TOLERANCE_M, home_item: bool = True) -> FlyableMission:
+                          max_tolerance_m: float = DEFAULT_MAX_TOLERANCE_M, home_item: bool = True,
+                          legs: str = "spline") -> FlyableMission:
     """The mission that flies ``trajectory`` (mission clock 0..T) on schedule on a vehicle with ``limits``.
 
     :param trajectory: the timed plan, densely sampled (e.g. every 0.5 s), map frame.
@@ -179,9 +184,13 @@ def build_flyable_mission(trajectory: Trajectory, origin: GeoOrigin, height_m: f
     :param smooth: the plan is a smoothed path (its acceleration is checked).
     :param tolerance_m: space-time simplification tolerance, m (>= 0).
     :param max_tolerance_m: how far a merge of a too-short leg may put the mission from the plan, m.
+    :param legs: ``spline``: the points from L_s to L_f are MAV_CMD_NAV_SPLINE_WAYPOINTs (the
+        run-up and run-out stay straight); ``waypoint``: straight MAV_CMD_NAV_WAYPOINT legs.
     :raises MissionRefused: the vehicle cannot fly the plan on time (names the limit).
     :raises ValueError: bad trajectory, tolerance or height.
     """
+    if legs not in LEG_KINDS:
+        raise ValueError(f"legs must be one of {LEG_KINDS}, got {legs!r}")
     if not (math.isfinite(max_tolerance_m) and max_tolerance_m >= tolerance_m):
         raise ValueError(f"max_tolerance_m must be >= tolerance_m = {tolerance_m!r}, got {max_tolerance_m!r}")
     speed_max, accel_max = check_flyable(trajectory, limits, smooth)
@@ -208,6 +217,12 @@ def build_flyable_mission(trajectory: Trajectory, origin: GeoOrigin, height_m: f
     # On the mission clock: 0 at L_s.
     built = replace(built, arrival_s=built.arrival_s + ext_t[0], tolerance_m=float(tolerance_m),
                     meta={**built.meta, "runup_m": run_in, "runout_m": run_out})
+    if legs == "spline":
+        items = list(built.items)
+        for seq in built.nav_seq[1:-1]:
+            items[seq] = replace(items[seq], command=MAV_CMD_NAV_SPLINE_WAYPOINT, param4=0.0)
+        built = replace(built, items=tuple(items))
+    built = replace(built, meta={**built.meta, "legs": legs})
     start_seq = int(built.nav_seq[1])
     goal_w = int(np.argmin(np.abs(built.arrival_s - k_t[-1])))
     runup_s = 1.5 * limits.accel_time(v0) + RUN_MARGIN_S

@@ -30,6 +30,7 @@ from ..core import Plan, Trajectory, sample_times
 from .geodesy import GeoOrigin, degrees_to_e7, e7_to_degrees, geodetic_to_map_xy, map_to_geodetic
 
 MAV_CMD_NAV_WAYPOINT = mavlink.MAV_CMD_NAV_WAYPOINT
+MAV_CMD_NAV_SPLINE_WAYPOINT = mavlink.MAV_CMD_NAV_SPLINE_WAYPOINT
 MAV_CMD_DO_CHANGE_SPEED = mavlink.MAV_CMD_DO_CHANGE_SPEED
 MAV_FRAME_GLOBAL = mavlink.MAV_FRAME_GLOBAL
 MAV_FRAME_GLOBAL_RELATIVE_ALT_INT = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
@@ -297,7 +298,7 @@ def fly(items: list[MissionItem] | tuple[MissionItem, ...], origin: GeoOrigin, h
     for item in list(items)[1 if home_item else 0:]:
         if item.command == MAV_CMD_DO_CHANGE_SPEED:
             speed = item.param2
-        elif item.command == MAV_CMD_NAV_WAYPOINT:
+        elif item.command in (MAV_CMD_NAV_WAYPOINT, MAV_CMD_NAV_SPLINE_WAYPOINT):
             if seqs:
                 if not speed > 0:
                     raise ValueError(f"no positive ground speed commanded before waypoint seq {item.seq}")
