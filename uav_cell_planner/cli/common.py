@@ -22,6 +22,7 @@ def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mbs", type=int, default=4, help="MBS count of --random-layout (default: 4)")
     parser.add_argument("--ues", type=int, default=100, help="UE count of --random-layout (default: 100)")
     parser.add_argument("--duration", type=float, help="override the mission duration T, s")
+    parser.add_argument("--grid-step", type=float, help="override the grid step, m (start and goal must stay grid points)")
 
 
 def scenario_from_args(args: argparse.Namespace) -> Scenario:
@@ -34,8 +35,10 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
         mission = DEFAULT_MISSION
         layout = random_layout(args.seed, args.mbs, args.ues, mission.area)
         scenario = Scenario(mission=mission, layout=layout, meta={"seed": args.seed})
-    if args.duration is not None:
-        scenario = Scenario(scenario.mission.replace(duration=args.duration), scenario.layout, scenario.meta)
+    changes = {k: v for k, v in (("duration", args.duration), ("grid_step", getattr(args, "grid_step", None)))
+               if v is not None}
+    if changes:
+        scenario = Scenario(scenario.mission.replace(**changes), scenario.layout, scenario.meta)
     return scenario
 
 

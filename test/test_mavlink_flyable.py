@@ -1,0 +1,133 @@
+"""Missions built for a vehicle's waypoint controller (mavlink/flyable.py, limits.py) and the
+closed-loop schedule tracker (mavlink/schedule.py): pure, no vehicle."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from uav_cell_planner.core import Mission, Planner, Trajectory, random_layout, sample_times
+from uav_cell_planner.mavlink.flyable import MAV_CMD_NAV_SPLINE_WAYPOINT, MissionRefused, build_flyable_mission
+from uav_cell_planner.mavlink.geodesy import DEFAULT_ORIGIN
+from uav_cell_planner.mavlink.limits import VehicleLimits, accel_time
+from uav_cell_planner.mavlink.mission import MAV_CMD_NAV_WAYPOINT, fly
+from uav_cell_planner.mavlink.schedule import ScheduleTracker
+
+LIMITS = VehicleLimits(speed_mps=17.7, accel_mps2=2.5, jerk_mps3=1.0, angle_max_deg=60.0, wp_radius_m=2.0)
+
+
+@pytest.fixture(scope="module")
+def plan():
+    return Planner(Mission(), random_layout(seed=1, n_mbs=4, n_ues=100)).plan("pf")
+
+
+@pytest.fixture(scope="module")
+def reference(plan):
+    return plan.trajectory(sample_times(plan.mission.duration, 0.5))
+
+
+def test_accel_time_closed_forms() -> None:
+    assert accel_time(12.5, 2.5, 1.0) == pytest.approx(12.5 / 2.5 + 2.5)  # the acceleration limit is reached
+    assert accel_time(1.0, 2.5, 1.0) == pytest.approx(2.0)                 # jerk only: 2 sqrt(dv / j)
+    assert accel_time(6.25, 2.5, 1.0) == pytest.approx(5.0)                # both forms meet at a^2 / j
+    assert LIMITS.accel_distance(12.5) == pytest.approx(0.5 * 12.5 * 7.5)
+
+
+def test_too_fast_for_the_vehicle_is_refused_naming_the_limit(reference) -> None:
+    slow = VehicleLimits(speed_mps=10.0)
+    with pytest.raises(MissionRefused, match=r"needs 17\.\d+ m/s .*WPNAV_SPEED allows 10\.00 m/s") as err:
+        build_flyable_mission(reference, DEFAULT_ORIGIN, 120.0, slow, smooth=True)
+    assert err.value.limit == "WPNAV_SPEED"
+
+
+def test_acceleration_beyond_the_lean_angle_is_refused(reference) -> None:
+    tilted = VehicleLimits(angle_max_deg=1.0)  # g tan(1 deg) = 0.17 m/s^2
+    with pytest.raises(MissionRefused, match="ANGLE_MAX") as err:
+        build_flyable_mission(reference, DEFAULT_ORIGIN, 120.0, tilted, smooth=True)
+    assert err.value.limit == "ANGLE_MAX"
+    # Below WPNAV_ACCEL only: flown (the loop absorbs the S-curve's lag), not refused.
+    build_flyable_mission(reference, DEFAULT_ORIGIN, 120.0, VehicleLimits(accel_mps2=1.0), smooth=True)
+
+
+def test_mission_shape_run_up_legs_run_out(plan, reference) -> None:
+    fm = build_flyable_mission(reference, DEFAULT_ORIGIN, 120.0, LIMITS, smooth=True)
+    b = fm.built
+    nav = [fm.items[s] for s in b.nav_seq]
+    # Run-up and run-out straight, the curve between them splines with param4 = 0 (ArduCopter refuses NaN).
+    assert nav[0].command == nav[-1].command == MAV_CMD_NAV_WAYPOINT
+    assert all(it.command == MAV_CMD_NAV_SPLINE_WAYPOINT and it.param4 == 0.0 for it in nav[1:-1])
+    start, goal = reference.xy_m[0], reference.xy_m[-1]
+    assert np.allclose(b.nav_xy_m[1], start, atol=0.02) and fm.start_seq == b.nav_seq[1]
+    assert np.allclose(b.nav_xy_m[-2], goal, atol=0.02) and fm.goal_seq == b.nav_seq[-2]
+    # The run-up lies on the line of the first leg, long enough to reach its speed from a hover.
+    first = b.nav_xy_m[2] - b.nav_xy_m[1]
+    run_in = b.nav_xy_m[1] - b.nav_xy_m[0]
+    v0 = b.leg_speed_mps[1]
+    assert np.hypot(*run_in) >= LIMITS.accel_distance(v0) * 2 - 0.05
+    u, w = first / np.hypot(*first), run_in / np.hypot(*run_in)
+    assert abs(u[0] * w[1] - u[1] * w[0]) < 1e-6
+    assert b.leg_speed_mps[0] == pytest.approx(v0, rel=1e-6)
+    assert b.arrival_s[1] == pytest.approx(0.0, abs=1e-6) and b.arrival_s[-2] == pytest.approx(240.0, abs=1e-6)
+    # Fewer and longer legs than the point-mass mission (69 waypoints at 0.5 m).
+    assert len(b.nav_seq) < 30
+    legs = np.diff(b.arrival_s[1:-1]) - b.hold_s[1:-2]
+    moving = b.leg_speed_mps[1:-1] > 0.05
+    assert np.all(legs[moving] > 2.0)
+    assert fm.runup_s > LIMITS.accel_time(v0)
+
+
+def test_mission_stays_within_the_merge_tolerance_at_every_sample(reference) -> None:
+    fm = build_flyable_mission(reference, DEFAULT_ORIGIN, 120.0, LIMITS, smooth=True, tolerance_m=5.0,
+                               max_tolerance_m=15.0)
+    flown = fly(fm.items, DEFAULT_ORIGIN, start_time_s=float(fm.built.arrival_s[0]))
+    err = np.hypot(*(flown.position(reference.times_s) - reference.xy_m).T)
+    assert err.max() <= 15.0 + 0.05
+    assert np.median(err) <= 5.0
+
+
+def test_raw_dp_plan_is_flyable_without_acceleration_check(plan) -> None:
+    raw = Planner(plan.mission, random_layout(seed=1, n_mbs=4, n_ues=100)).plan("pf", smoothing="none")
+    ref = raw.trajectory(sample_times(raw.mission.duration, raw.mission.delta))
+    fm = build_flyable_mission(ref, DEFAULT_ORIGIN, 120.0, LIMITS, smooth=False, legs="waypoint")
+    assert all(fm.items[s].command == MAV_CMD_NAV_WAYPOINT for s in fm.built.nav_seq)
+    assert math.isnan(fm.plan_accel_max_mps2)
+
+
+def _straight(v: float = 10.0, duration: float = 100.0) -> Trajectory:
+    t = np.arange(0.0, duration + 0.25, 0.5)
+    xy = np.column_stack([v * t, np.zeros_like(t)])
+    return Trajectory(t, xy, np.tile([v, 0.0], (t.size, 1)))
+
+
+def test_tracker_on_plan_behind_and_ahead() -> None:
+    tracker = ScheduleTracker(_straight(), max_speed_mps=17.7, catch_up_s=5.0, lead_s=1.0)
+    on = tracker.update(10.0, np.array([100.0, 0.0]))
+    assert on.late_s == pytest.approx(0.0, abs=1e-9) and on.error_m == pytest.approx(0.0, abs=1e-9)
+    assert on.speed_cmd_mps == pytest.approx(10.0)
+    behind = ScheduleTracker(_straight(), max_speed_mps=17.7, catch_up_s=5.0).update(10.0, np.array([80.0, 3.0]))
+    assert behind.behind_m == pytest.approx(20.0) and behind.late_s == pytest.approx(2.0)
+    assert behind.cross_m == pytest.approx(3.0) and behind.speed_cmd_mps == pytest.approx(14.0)
+    ahead = ScheduleTracker(_straight(), max_speed_mps=17.7, catch_up_s=5.0).update(10.0, np.array([150.0, 0.0]))
+    assert ahead.speed_cmd_mps == pytest.approx(tracker.min_speed)  # clamped, never backwards
+    capped = ScheduleTracker(_straight(), max_speed_mps=12.0, catch_up_s=1.0).update(10.0, np.array([50.0, 0.0]))
+    assert capped.speed_cmd_mps == pytest.approx(12.0)
+
+
+def test_tracker_predicts_a_missed_deadline() -> None:
+    tracker = ScheduleTracker(_straight(v=10.0), max_speed_mps=12.0)
+    fine = tracker.update(50.0, np.array([450.0, 0.0]))  # 50 m behind: 550 m in 50 s fits at 12 m/s
+    assert not fine.deadline_at_risk and fine.predicted_arrival_s == pytest.approx(100.0)
+    late = ScheduleTracker(_straight(v=10.0), max_speed_mps=12.0).update(80.0, np.array([500.0, 0.0]))
+    assert late.deadline_at_risk and late.predicted_arrival_s == pytest.approx(80.0 + 500.0 / 12.0)
+
+
+def test_tracker_progress_is_monotone_on_a_path_that_comes_back() -> None:
+    """Out and back along the same line: the vehicle near the turn is matched to the nearer time."""
+    t = np.arange(0.0, 100.25, 0.5)
+    x = np.where(t <= 50, 10 * t, 10 * (100 - t))
+    ref = Trajectory(t, np.column_stack([x, np.zeros_like(t)]), np.zeros((t.size, 2)))
+    tracker = ScheduleTracker(ref, max_speed_mps=17.7)
+    for ts in np.arange(0.0, 90.0, 1.0):
+        p = tracker.update(ts, tracker.planned_xy(ts))
+        assert abs(p.late_s) < 1.0, ts
