@@ -138,7 +138,7 @@ def test_planner_node_plans_keeps_good_plans_and_refuses_bad_input(probe, tmp_pa
         assert_equals_core(graph.paths[1], flown_b, START_NS)
         assert not np.allclose(conv.path_xy(graph.paths[1]), conv.path_xy(path_a))
 
-        # --- bad layouts: the node stays up, reports an ERROR, keeps plan B latched
+        # --- bad layouts: the node stays up, reports a WARN (plan B is still held and latched), keeps plan B
         nan_layout = conv.xy_to_pose_array(np.array([[10.0, 20.0], [np.nan, 5.0]]), 2.0, "map", 0)
         bad = [
             (conv.xy_to_pose_array(layout_b.ue_xy, 2.0, "odom", 0), "'odom'"),
@@ -149,7 +149,7 @@ def test_planner_node_plans_keeps_good_plans_and_refuses_bad_input(probe, tmp_pa
         for msg, fragment in bad:
             since = len(graph.diagnostics)
             graph.ue_pub.publish(msg)
-            status = graph.wait_status(since, DiagnosticStatus.ERROR, fragment)
+            status = graph.wait_status(since, DiagnosticStatus.WARN, fragment)
             assert fragment in conv.diagnostic_values(status)["last_error"]
             assert planner.alive
         probe.spin_for(0.3)
@@ -172,6 +172,8 @@ def test_planner_node_plans_keeps_good_plans_and_refuses_bad_input(probe, tmp_pa
         assert not refused.results[0].successful and "grid_step must be a number" in refused.results[0].reason
         current = probe.result(client.get_parameters(["duration", "delta", "grid_step"]), TIMEOUT)
         assert [v.double_value for v in current.values] == [240.0, 8.0, 100.0]
+        described = probe.result(client.describe_parameters(["grid_step"]), TIMEOUT)  # `ros2 param describe`
+        assert described.descriptors[0].type == Parameter.Type.DOUBLE.value, "a refused string changed the type"
         probe.spin_for(0.3)
         assert len(graph.paths) == 2, "a refused parameter change must not replan"
 
@@ -179,6 +181,8 @@ def test_planner_node_plans_keeps_good_plans_and_refuses_bad_input(probe, tmp_pa
         accepted = probe.result(client.set_parameters_atomically(
             [Parameter("duration", value=160), Parameter("objective", value="sum_rate")]), TIMEOUT)
         assert accepted.result.successful, accepted.result.reason
+        types = probe.result(client.get_parameter_types(["duration"]), TIMEOUT)
+        assert list(types.types) == [Parameter.Type.DOUBLE.value], "an integer set made duration an integer"
         graph.wait_paths(3)
         short = mission.replace(duration=160.0)
         _, flown_short = core_flown(short, layout_b, "sum_rate")
@@ -219,6 +223,21 @@ def test_infeasible_startup_parameters_exit_2_with_one_line(tmp_path, ros_domain
         assert planner.wait(TIMEOUT) == 2
         lines = planner.output().strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("planner: error: mission infeasible: duration 72 s")
+
+
+@pytest.mark.parametrize("ros_args, expected", [
+    (["--params-file", "/nonexistent.yaml"],
+     "bad ROS arguments: couldn't parse params file '--params-file /nonexistent.yaml': Error opening YAML file"),
+    (["-p", "x:="], "bad ROS arguments: couldn't parse parameter override rule '-p x:='"),
+    (["-r", "__ns:=uav1"], "bad ROS arguments: couldn't parse remap rule '-r __ns:=uav1'"),
+    (["--log-level", "loud"], "bad ROS arguments: couldn't parse log level '--log-level loud'"),
+])
+def test_bad_ros_arguments_exit_2_with_one_line(tmp_path, ros_domain, ros_args, expected):
+    """Issue 10 item 4: they ended in rcl's log line and an rclpy traceback, exit 1."""
+    with NodeProcess([executable("planner"), "--ros-args", *ros_args], tmp_path) as planner:
+        assert planner.wait(TIMEOUT) == 2
+        lines = planner.output().strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"planner: error: {expected}"), lines
 
 
 EXTENSION_SOURCE = '''
@@ -332,8 +351,9 @@ def test_waiting_and_failed_plans_report_and_keep_the_latched_plan(probe, ros_co
         # A smaller area is a valid mission, but the layout no longer fits in it: the plan fails.
         change = [Parameter("area", value=[0.0, 0.0, 500.0, 500.0]), Parameter("goal", value=[500.0, 500.0])]
         assert node.set_parameters_atomically(change).successful
-        status = graph.wait_status(0, DiagnosticStatus.ERROR, "outside the area")
+        status = graph.wait_status(0, DiagnosticStatus.WARN, "outside the area")  # a valid plan is still held
         assert "cannot plan, keeping the last plan" in conv.diagnostic_values(status)["last_error"]
+        assert not any(s.level == DiagnosticStatus.ERROR for s in graph.planner_statuses())
         assert len(events) == 1 and node.last_plan is events[0]
         late = probe.collect(PathMsg, PLANNED_PATH_TOPIC, LATCHED_QOS)
         assert probe.spin_until(lambda: late, TIMEOUT)
@@ -341,3 +361,80 @@ def test_waiting_and_failed_plans_report_and_keep_the_latched_plan(probe, ros_co
     finally:
         probe.executor.remove_node(node)
         node.destroy_node()
+
+
+def test_setting_an_unchanged_value_does_not_replan(probe, ros_context):
+    """Issue 10 item 5: `ros2 param set ... duration 240.0` on 240 replanned with a new mission start."""
+    node = PlannerNode(extensions=(), context=ros_context)  # mission start = time of planning
+    try:
+        probe.executor.add_node(node)
+        events = []
+        node.plan_listeners.append(events.append)
+        Graph(probe).publish(random_layout(51, 4, 40, DEFAULT_MISSION.area))
+        assert probe.spin_until(lambda: events, TIMEOUT)
+        for change in ([Parameter("duration", value=240)], [Parameter("duration", value=240.0)],
+                       [Parameter("objective", value="pf")], [Parameter("area", value=[0, 0, 1000, 1000])],
+                       [Parameter("duration", value=240.0), Parameter("delta", value=8)]):
+            assert node.set_parameters_atomically(change).successful
+        probe.spin_for(0.3)  # 15 coalescing delays
+        assert len(events) == 1, "a parameter set to the value it has must not replan"
+        assert node.set_parameters_atomically([Parameter("duration", value=160)]).successful
+        assert probe.spin_until(lambda: len(events) == 2, TIMEOUT)
+        assert events[1].plan.mission.duration == 160.0
+    finally:
+        probe.executor.remove_node(node)
+        node.destroy_node()
+
+
+def test_a_rejected_input_is_an_error_only_while_no_plan_is_held(probe, ros_context):
+    """Issue 10 item 8 / issue 11 item 6: ERROR while a valid plan was still held; WARN is the convention."""
+    node = PlannerNode(extensions=(), context=ros_context)
+    try:
+        probe.executor.add_node(node)
+        graph = Graph(probe)
+        odom = conv.xy_to_pose_array(np.array([[10.0, 20.0]]), 2.0, "odom", 0)
+        graph.ue_pub.publish(odom)  # no plan yet: nothing valid is held
+        status = graph.wait_status(0, DiagnosticStatus.ERROR, "'odom'")
+        assert conv.diagnostic_values(status)["plans"] == "0"
+        graph.publish(random_layout(61, 4, 40, DEFAULT_MISSION.area))
+        graph.wait_status(0, DiagnosticStatus.OK, "plan 1")
+        since = len(graph.diagnostics)
+        graph.ue_pub.publish(odom)
+        status = graph.wait_status(since, DiagnosticStatus.WARN, "'odom'")
+        assert "layout rejected, keeping the last good one" in conv.diagnostic_values(status)["last_error"]
+        assert node.last_plan is not None
+    finally:
+        probe.executor.remove_node(node)
+        node.destroy_node()
+
+
+def test_use_sim_time_without_a_clock_waits_for_it_and_says_so(probe, ros_context):
+    """Issue 10 item 3: with use_sim_time:=true and no /clock the node planned at once with mission start 0."""
+    from builtin_interfaces.msg import Time
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+
+    node = PlannerNode(extensions=(), context=ros_context, parameter_overrides=[Parameter("use_sim_time", value=True)])
+    clock_pub = probe.node.create_publisher(Clock, "/clock",
+                                            QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
+    try:
+        probe.executor.add_node(node)
+        events = []
+        node.plan_listeners.append(events.append)
+        graph = Graph(probe)
+        graph.publish(random_layout(71, 4, 40, DEFAULT_MISSION.area))
+        status = graph.wait_status(0, DiagnosticStatus.WARN, "waiting for /clock")
+        assert "use_sim_time is true" in status.message
+        probe.spin_for(0.5)
+        assert not events, "planned without a clock: the mission would start at ROS time 0"
+        ok, message = node.replan()  # ~/replan says the same
+        assert not ok and message.startswith("waiting for /clock")
+        sim_ns = 1_234 * 10**9
+        assert probe.spin_until(lambda: clock_pub.publish(Clock(clock=Time(sec=1_234))) or events, TIMEOUT)
+        assert events[0].mission_start_ns == sim_ns
+        assert conv.path_stamps_ns(events[0].path)[0] == sim_ns
+        graph.wait_status(0, DiagnosticStatus.OK, "plan 1")
+    finally:
+        probe.executor.remove_node(node)
+        node.destroy_node()
+        probe.node.destroy_publisher(clock_pub)

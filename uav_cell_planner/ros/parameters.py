@@ -5,9 +5,18 @@ Names are the scenario-file keys of doc/model.md with nested keys joined by ``_`
 a scenario file say the same thing in the same words; mission defaults come
 from :data:`~uav_cell_planner.core.DEFAULT_MISSION` and nowhere else.
 
-Numbers may be given as integers or doubles (``-p duration:=160`` works), so
-the parameters are declared with ``dynamic_typing`` and their types are checked
-here; a string where a number belongs, or unsetting a parameter, is refused.
+Types: every parameter keeps the type it is declared with (``ros2 param
+describe`` always shows it; rclpy's static typing guarantees it). An integer is
+accepted where a double belongs, as ROS users type it (``-p duration:=160``,
+``ros2 param set ... duration 160``; a list of integers for a list of doubles)
+and stored as the double; any other type, or unsetting a parameter, is refused
+with a reason naming the parameter, the expected type and the value. How: the
+parameters are declared with dynamic typing (so that an integer override on the
+command line reaches the validation below instead of rclpy's type error), the
+start value is converted, then each descriptor is made static
+(``set_descriptor``); at run time a pre-set callback converts integers and,
+for a value it refuses (wrong type, out of bounds), hands rclpy the current
+value instead and remembers the reason, which the on-set callback returns.
 
 A change is validated by building the candidate settings from the current
 values with the changed ones applied; an invalid or infeasible mission is
@@ -23,6 +32,7 @@ from __future__ import annotations
 import json
 import math
 import sys
+import threading
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping, Sequence
 
@@ -47,43 +57,83 @@ _ACCEPTED_TYPES = {
     "integer": (Parameter.Type.INTEGER,),
     "string": (Parameter.Type.STRING,),
 }
+#: The declared (stored) type of each kind.
+_DECLARED_TYPE = {
+    "double": Parameter.Type.DOUBLE,
+    "double_array": Parameter.Type.DOUBLE_ARRAY,
+    "integer": Parameter.Type.INTEGER,
+    "string": Parameter.Type.STRING,
+}
 
 
 @dataclass(frozen=True)
 class ParamSpec:
-    """One parameter: name, default, description and the bounds that apply.
+    """One parameter: name, default, description, unit and the bounds that apply.
 
+    :param description: what ``ros2 param describe`` shows; names the unit and the bounds.
     :param kind: ``double``, ``double_array``, ``integer`` or ``string``.
+    :param unit: unit of a number (``m``, ``s``, ``m/s``, ``MHz``, ``dBm``, ``bps/Hz``; ``count`` for
+        counts, ``none`` for a seed); written in the description. Empty for strings.
     :param minimum: lower bound (numbers), inclusive unless ``exclusive_minimum``.
     :param maximum: upper bound (numbers), inclusive.
     :param choices: allowed strings (empty: any).
-    :param check_value: refuse bounds and choices here (False where the Mission checks them).
     """
 
     name: str
     default: Any
     description: str
     kind: str
+    unit: str = ""
     minimum: float | None = None
     maximum: float | None = None
     exclusive_minimum: bool = False
     choices: tuple[str, ...] = ()
     read_only: bool = False
-    check_value: bool = True
+
+    @property
+    def declared_type(self) -> Parameter.Type:
+        """The type the parameter is declared with and always keeps."""
+        return _DECLARED_TYPE[self.kind]
+
+    def parameter(self, value: Any) -> Parameter:
+        """``value`` (as :meth:`coerce` returns it) as a Parameter of the declared type."""
+        return Parameter(self.name, self.declared_type, value)
+
+    def declaration_descriptor(self) -> ParameterDescriptor:
+        """The descriptor to declare with: dynamic typing, no range, writable, so that every start
+        value (an integer for a double too) reaches the validation; :meth:`static_descriptor` replaces it."""
+        return ParameterDescriptor(description=self.description, dynamic_typing=True)
 
     def descriptor(self) -> ParameterDescriptor:
-        """The ParameterDescriptor (dynamic typing: ints and doubles are both accepted for numbers)."""
-        d = ParameterDescriptor(description=self.description, dynamic_typing=True, read_only=self.read_only)
+        """A descriptor for declaring the parameter directly (adapters), as before :class:`ParameterSet`:
+        dynamic typing (an integer for a double reaches the adapter's own validation), inclusive bounds.
+        :class:`ParameterSet` uses :meth:`static_descriptor`, which keeps the declared type."""
+        d = self._constraints(ParameterDescriptor(description=self.description, dynamic_typing=True,
+                                                  read_only=self.read_only), exact=False)
+        return d
+
+    def static_descriptor(self) -> ParameterDescriptor:
+        """The descriptor :class:`ParameterSet` gives the parameter: its declared type (static), the
+        description with the unit, read-only, choices, and a range equal to the bounds; a "> 0" bound
+        is ``from_value`` = the smallest positive double, since FloatingPointRange bounds are inclusive."""
+        return self._constraints(ParameterDescriptor(description=self.description, type=self.declared_type.value,
+                                                     read_only=self.read_only), exact=True)
+
+    def _constraints(self, d: ParameterDescriptor, exact: bool) -> ParameterDescriptor:
         if self.choices:
             d.additional_constraints = f"one of: {', '.join(self.choices)}"
         elif self.kind == "double_array":
             d.additional_constraints = f"{len(self.default)} numbers"
         if self.kind == "double" and (self.minimum is not None or self.maximum is not None):
             low = -INF if self.minimum is None else float(self.minimum)
+            if exact and self.exclusive_minimum:
+                low = math.nextafter(low, INF)
             high = INF if self.maximum is None else float(self.maximum)
             d.floating_point_range = [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
         if self.kind == "integer" and (self.minimum is not None or self.maximum is not None):
             low = -(2**63) if self.minimum is None else int(self.minimum)
+            if exact and self.exclusive_minimum:
+                low += 1
             high = 2**63 - 1 if self.maximum is None else int(self.maximum)
             d.integer_range = [IntegerRange(from_value=low, to_value=high, step=1)]
         return d
@@ -95,7 +145,8 @@ class ParamSpec:
         """
         expected = _KIND_TEXT[self.kind].format(n=len(self.default) if self.kind == "double_array" else 0)
         if param.type_ not in _ACCEPTED_TYPES[self.kind]:
-            shown = "unset" if param.type_ == Parameter.Type.NOT_SET else f"{param.value!r} ({param.type_.name})"
+            shown = ("unset" if param.type_ == Parameter.Type.NOT_SET
+                     else f"{param.value!r} ({param.type_.name.lower()})")
             raise ScenarioError(f"parameter {self.name} must be {expected}, got {shown}")
         value = param.value
         if self.kind == "double":
@@ -106,8 +157,7 @@ class ParamSpec:
                 raise ScenarioError(f"parameter {self.name} must be {expected}, got {value}")
         elif self.kind == "integer":
             value = int(value)
-        if self.check_value:
-            self._check_bounds(value)
+        self._check_bounds(value)
         return value
 
     def _check_bounds(self, value: Any) -> None:
@@ -125,33 +175,33 @@ class ParamSpec:
 
 # --- the planner's parameters ------------------------------------------------------------------
 
-#: Description and inclusive lower bound of each Mission field (the Mission itself checks the rest).
-_MISSION_DOCS: dict[str, tuple[str, float | None]] = {
-    "area": ("mission area [x_min, y_min, x_max, y_max], m, map frame (ENU: x east, y north)", None),
-    "grid_step": ("spacing of the decision grid, m (> 0)", 0.0),
-    "start": ("start L_s [x, y], m, map frame; must be a grid point", None),
-    "goal": ("goal L_f [x, y], m, map frame; must be a grid point", None),
-    "duration": ("mission duration T (the deadline), s; a multiple of delta", 0.0),
-    "delta": ("decision interval of the dynamic programme, s (> 0)", 0.0),
-    "v_max": ("UAV speed limit, m/s", 0.0),
-    "carrier_mhz": ("carrier frequency f_c, MHz", 0.0),
-    "uav_height": ("UAV flight height H above ground, m (z of every planned pose)", 0.0),
-    "uav_power_dbm": ("UAV transmit power, dBm", None),
-    "mbs_height": ("macro base station antenna height, m", 0.0),
-    "mbs_power_dbm": ("macro base station transmit power, dBm", None),
-    "ue_height": ("user equipment height, m", 0.0),
-    "outage_threshold": ("a UE is in outage below this rate, bps/Hz", 0.0),
+#: Description, unit and lower bound (value, exclusive) of each Mission field: the bounds the
+#: Mission checks (relations between fields, such as uav_height > ue_height, it checks itself).
+_MISSION_DOCS: dict[str, tuple[str, str, float | None, bool]] = {
+    "area": ("mission area [x_min, y_min, x_max, y_max], m, map frame (ENU: x east, y north)", "m", None, False),
+    "grid_step": ("spacing of the decision grid, m (> 0)", "m", 0.0, True),
+    "start": ("start L_s [x, y], m, map frame; must be a grid point", "m", None, False),
+    "goal": ("goal L_f [x, y], m, map frame; must be a grid point", "m", None, False),
+    "duration": ("mission duration T (the deadline), s (> 0); a multiple of delta", "s", 0.0, True),
+    "delta": ("decision interval of the dynamic programme, s (> 0)", "s", 0.0, True),
+    "v_max": ("UAV speed limit, m/s (>= 0)", "m/s", 0.0, False),
+    "carrier_mhz": ("carrier frequency f_c, MHz (> 0)", "MHz", 0.0, True),
+    "uav_height": ("UAV flight height H above ground, m (> 0, above ue_height; z of every planned pose)", "m",
+                   0.0, True),
+    "uav_power_dbm": ("UAV transmit power, dBm", "dBm", None, False),
+    "mbs_height": ("macro base station antenna height, m (> 0, above ue_height)", "m", 0.0, True),
+    "mbs_power_dbm": ("macro base station transmit power, dBm", "dBm", None, False),
+    "ue_height": ("user equipment height, m (> 0)", "m", 0.0, True),
+    "outage_threshold": ("a UE is in outage below this rate, bps/Hz (>= 0)", "bps/Hz", 0.0, False),
 }
 if set(_MISSION_DOCS) != set(DEFAULT_MISSION.to_dict()):  # a new Mission field must get a parameter
     raise ImportError(f"parameters.py is out of date with Mission: {sorted(set(_MISSION_DOCS) ^ set(DEFAULT_MISSION.to_dict()))}")
 
 
 def _mission_spec(name: str, default: Any) -> ParamSpec:
-    description, minimum = _MISSION_DOCS[name]
+    description, unit, minimum, exclusive = _MISSION_DOCS[name]
     kind = "double_array" if isinstance(default, list) else "double"
-    # The Mission validates values as a whole, with its own messages; the range is documentation
-    # (and rclpy's first check for doubles).
-    return ParamSpec(name, default, description, kind, minimum=minimum, check_value=False)
+    return ParamSpec(name, default, description, kind, unit=unit, minimum=minimum, exclusive_minimum=exclusive)
 
 
 #: Mission parameters, in Mission field order, defaults from DEFAULT_MISSION.
@@ -167,13 +217,14 @@ NODE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("smoothing", SMOOTHING[0], "flown trajectory: bezier (the paper's Bezier curve over the DP "
               "waypoints) or none (straight DP legs)", "string", choices=tuple(SMOOTHING)),
     ParamSpec("output_period", 1.0, "sampling period of planned_path, s (> 0); the last pose is always at "
-              "mission start + duration", "double", minimum=0.0, exclusive_minimum=True),
+              "mission start + duration", "double", unit="s", minimum=0.0, exclusive_minimum=True),
     ParamSpec("frame_id", "map", "frame of the layouts (required) and of the paths (set on every pose) "
               "(read-only)", "string", read_only=True),
-    ParamSpec("mission_start_time", 0.0, "ROS time of the mission start, s since the clock's epoch; 0 = the time "
-              "of planning", "double", minimum=0.0),
+    ParamSpec("mission_start_time", 0.0, "ROS time of the mission start, s since the clock's epoch (>= 0); "
+              "0 = the time of planning", "double", unit="s", minimum=0.0),
     ParamSpec("coalesce_delay", 0.02, "replanning waits this long after the last change so that a burst of "
-              "changes gives one plan, s (read-only)", "double", minimum=0.0, maximum=1.0, read_only=True),
+              "changes gives one plan, s (0 to 1; read-only)", "double", unit="s", minimum=0.0, maximum=1.0,
+              read_only=True),
 )
 
 PLANNER_PARAMS: tuple[ParamSpec, ...] = NODE_PARAMS + MISSION_PARAMS
@@ -243,8 +294,9 @@ class ParameterSet:
     """Declares ``specs`` on ``node`` and refuses every change that ``build`` cannot turn into settings.
 
     The last valid settings are in :attr:`settings`; ``on_change(settings, changed_names)`` is called
-    after each applied change (from the node's post-set-parameters callback). Parameters that are
-    not in ``specs`` (declared by adapters) are left to their own callbacks.
+    after each applied change of a value (from the post-set-parameters callback). Every parameter keeps
+    its declared type (see the module docstring). Parameters that are not in ``specs`` (declared by
+    adapters) are left to their own callbacks.
 
     :raises ScenarioError: the initial values (defaults + overrides) are invalid.
     """
@@ -256,21 +308,54 @@ class ParameterSet:
         self._build = build
         self._on_change = on_change
         self._ready = False
+        self._refused = threading.local()  # name -> reason of the values the pre-set callback replaced
+        node.add_pre_set_parameters_callback(self._normalize)
         node.add_on_set_parameters_callback(self._validate)
         node.add_post_set_parameters_callback(self._applied)
         for spec in specs:
-            node.declare_parameter(spec.name, spec.default, spec.descriptor())
-        self.settings = build(self.values())
+            node.declare_parameter(spec.name, spec.default, spec.declaration_descriptor())
+        for spec in specs:  # now the declared type (an integer start value becomes its double), ranges, read-only
+            value = spec.coerce(node.get_parameter(spec.name))
+            node.set_descriptor(spec.name, spec.static_descriptor(), spec.parameter(value).get_parameter_value())
+        self._values = self.values()  # as of the last applied change, to tell a real change from a no-op
+        self.settings = build(self._values)
         self._ready = True
 
     def values(self) -> dict[str, Any]:
         """Current coerced values of the parameters of this set."""
         return {name: spec.coerce(self._node.get_parameter(name)) for name, spec in self._specs.items()}
 
+    def _normalize(self, params: list[Parameter]) -> list[Parameter]:
+        """Pre-set callback: an accepted value in its declared type; a refused one replaced by the current value.
+
+        The replaced parameter passes rclpy's own type and range checks unchanged, and
+        :meth:`_validate` refuses the whole request with the remembered reason, so no refused
+        value can ever be stored, and the reason is ours (it names the value).
+        """
+        refused: dict[str, str] = {}
+        self._refused.reasons = refused
+        out = []
+        for param in params:
+            spec = self._specs.get(param.name)
+            if spec is None:
+                out.append(param)
+                continue
+            try:
+                out.append(spec.parameter(spec.coerce(param)))
+            except ScenarioError as err:
+                refused[param.name] = str(err)
+                out.append(self._node.get_parameter(param.name))
+        return out
+
     def _validate(self, params: list[Parameter]) -> SetParametersResult:
         mine = [p for p in params if p.name in self._specs]
         if not mine:
             return SetParametersResult(successful=True)
+        refused: dict[str, str] = getattr(self._refused, "reasons", {})
+        self._refused.reasons = {}
+        for p in mine:
+            if p.name in refused:
+                return SetParametersResult(successful=False, reason=refused[p.name])
         try:
             changed = {p.name: self._specs[p.name].coerce(p) for p in mine}
             if self._ready:  # while declaring, the other parameters do not exist yet
@@ -280,9 +365,18 @@ class ParameterSet:
         return SetParametersResult(successful=True)
 
     def _applied(self, params: list[Parameter]) -> None:
-        changed = [p.name for p in params if p.name in self._specs]
-        if self._ready and changed:
-            self.settings = self._build(self.values())
+        """Post-set callback: new settings and ``on_change`` only if a value really changed.
+
+        Setting a parameter to the value it has (``duration`` 160 -> 160.0, or 160 again) is
+        accepted and changes nothing: no new settings, no ``on_change`` (so the node does not replan).
+        """
+        if not self._ready or not any(p.name in self._specs for p in params):
+            return
+        values = self.values()
+        changed = [name for name, value in values.items() if value != self._values.get(name)]
+        self._values = values
+        if changed:
+            self.settings = self._build(values)
             if self._on_change is not None:
                 self._on_change(self.settings, changed)
 
