@@ -12,7 +12,7 @@ Every key is optional; a command-line argument given explicitly wins over the fi
     methods: [pf, sum_rate, p5, pf_bezier]
     seed_offset: 0            # added to every layout seed
     design: paired            # or independent
-    mission:                  # overrides of the default mission (MODEL.md keys but duration)
+    mission:                  # overrides of the default mission (doc/model.md keys but duration)
       area: [0, 0, 2000, 2000]
       goal: [2000, 2000]
       delta: 1.6
