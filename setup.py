@@ -38,7 +38,7 @@ setup(
     # What the package imports at run time on any machine; ROS (rclpy, messages) is not here: apt and
     # rosdep provide it on a ROS machine, requirements.txt's PyPI wheels elsewhere (see README).
     install_requires=requirements("requirements-runtime.txt"),
-    extras_require={"plot": requirements("requirements-plot.txt")},
+    extras_require={"plot": requirements("requirements-plot.txt"), "study": requirements("requirements-study.txt")},
     zip_safe=True,
     maintainer="uav_cell_planner developers",
     maintainer_email="uav-cell-planner@example.org",

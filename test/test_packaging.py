@@ -3,7 +3,7 @@
 - pip users (``pip install .``) get the package's own run-time imports, never the ``ros-jazzy-*``
   wheels (an apt-installed ROS must not get them) and never a test-only tool;
 - the ROS packages the code imports are ``exec_depend``s of package.xml (rosdep installs them);
-- an extra (``plot``: matplotlib) is imported only inside functions, so the package works without it.
+- the extras (``plot``: matplotlib; ``study``: dask, distributed, tqdm) are imported only inside functions, so the package works without it.
 """
 from __future__ import annotations
 
@@ -91,7 +91,7 @@ def test_install_requires_is_the_runtime_file_and_has_no_ros_wheel_or_test_tool(
     runtime = setup_kwargs["install_requires"]
     assert runtime == _plain_lines(REPO / "requirements-runtime.txt")
     extras = [r for reqs in setup_kwargs.get("extras_require", {}).values() for r in reqs]
-    assert extras == _plain_lines(REPO / "requirements-plot.txt")
+    assert extras == _plain_lines(REPO / "requirements-plot.txt") + _plain_lines(REPO / "requirements-study.txt")
     names = {_name(r) for r in runtime + extras}
     assert not {n for n in names if n.startswith("ros-")}, names
     test_only = {_name(r) for r in _plain_lines(REPO / "requirements-dev.txt")}
