@@ -2,7 +2,7 @@
 
 All lengths are metres in the local ENU ``map`` frame (x east, y north),
 heights are above ground, times are seconds, powers dBm, the carrier MHz.
-Field names are the scenario-file keys of MODEL.md with nested keys joined by
+Field names are the scenario-file keys of doc/model.md with nested keys joined by
 ``_`` (``uav: {height}`` -> ``uav_height``), which are also the ROS parameter
 names of the planner node.
 """
@@ -21,7 +21,7 @@ from .grid import Grid
 
 @dataclass(frozen=True)
 class Mission:
-    """Mission parameters, defaults from the paper's numerical section (MODEL.md).
+    """Mission parameters, defaults from the paper's numerical section (doc/model.md).
 
     :param area: ``(x_min, y_min, x_max, y_max)`` of the square area, m, map frame.
     :param grid_step: spacing of the decision grid, m.
@@ -81,6 +81,25 @@ class Mission:
         """Flat dictionary of the fields (tuples as lists), e.g. for ROS parameters or JSON."""
         return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
 
+    def planner_key(self) -> tuple[tuple[str, Any], ...]:
+        """The fields a :class:`~uav_cell_planner.core.Planner` is built for (all but :data:`PER_PLAN_FIELDS`).
+
+        Two missions with equal keys can share one Planner (radio model, reward tables, outage
+        threshold of its evaluation); hashable, for caches.
+        """
+        return tuple((f.name, getattr(self, f.name)) for f in dataclasses.fields(self)
+                     if f.name not in PER_PLAN_FIELDS)
+
+    def planner_changes(self, other: "Mission") -> list[str]:
+        """Names of the fields outside :data:`PER_PLAN_FIELDS` in which ``other`` differs (they need a new Planner)."""
+        return [name for (name, mine), (_, theirs) in zip(self.planner_key(), other.planner_key()) if mine != theirs]
+
+
+#: Mission fields that :meth:`Planner.plan(mission=...) <uav_cell_planner.core.Planner.plan>` may change on
+#: the same Planner (they only change the dynamic programme); every other field (area, grid, radio,
+#: outage threshold) needs a new Planner. The one definition: the node and ``--check`` use it too.
+PER_PLAN_FIELDS: tuple[str, ...] = ("duration", "delta", "v_max", "start", "goal")
+
 
 _SCALARS = (
     "grid_step", "duration", "delta", "v_max", "carrier_mhz", "uav_height", "uav_power_dbm",
@@ -135,11 +154,18 @@ def check_reachable(m: Mission, start: tuple[int, int], goal: tuple[int, int]) -
     """Raise :class:`InfeasibleMissionError` unless the goal is reachable in exactly N steps."""
     actions = available_actions(m)
     needed = min_steps(actions, start, goal)
-    if needed is None or needed > m.n_steps:
-        minimum = "never (no move is within v_max)" if needed is None else f"{needed * m.delta:g} s ({needed} steps)"
+    if needed is None:
+        step_m = m.v_max * m.delta
+        raise InfeasibleMissionError(
+            f"mission infeasible: goal {list(m.goal)} cannot be reached from start {list(m.start)} in any "
+            f"duration: at v_max {m.v_max:g} m/s the UAV flies {step_m:g} m per decision interval of "
+            f"{m.delta:g} s, less than the grid step {m.grid_step:g} m, so no move is possible"
+        )
+    if needed > m.n_steps:
         raise InfeasibleMissionError(
             f"mission infeasible: duration {m.duration:g} s ({m.n_steps} steps of {m.delta:g} s) is shorter than "
-            f"the minimum {minimum} from start {list(m.start)} to goal {list(m.goal)} at v_max {m.v_max:g} m/s"
+            f"the minimum {needed * m.delta:g} s ({needed} steps) from start {list(m.start)} to goal "
+            f"{list(m.goal)} at v_max {m.v_max:g} m/s"
         )
 
 
@@ -149,5 +175,5 @@ def minimum_steps(m: Mission) -> int | None:
     return min_steps(available_actions(m), grid.cell_of(m.start, "start"), grid.cell_of(m.goal, "goal"))
 
 
-#: The defaults of MODEL.md, the single source for every adapter.
+#: The defaults of doc/model.md, the single source for every adapter.
 DEFAULT_MISSION = Mission()

@@ -30,6 +30,7 @@ from ..core import Plan, Trajectory, sample_times
 from .geodesy import GeoOrigin, degrees_to_e7, e7_to_degrees, geodetic_to_map_xy, map_to_geodetic
 
 MAV_CMD_NAV_WAYPOINT = mavlink.MAV_CMD_NAV_WAYPOINT
+MAV_CMD_NAV_SPLINE_WAYPOINT = mavlink.MAV_CMD_NAV_SPLINE_WAYPOINT
 MAV_CMD_DO_CHANGE_SPEED = mavlink.MAV_CMD_DO_CHANGE_SPEED
 MAV_FRAME_GLOBAL = mavlink.MAV_FRAME_GLOBAL
 MAV_FRAME_GLOBAL_RELATIVE_ALT_INT = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
@@ -182,7 +183,8 @@ def _leg_speeds(leg_len_m: np.ndarray, arrival_s: np.ndarray, hold_s: np.ndarray
 
 
 def build_mission(trajectory: Trajectory, origin: GeoOrigin, height_m: float,
-                  tolerance_m: float = DEFAULT_TOLERANCE_M, home_item: bool = True) -> BuiltMission:
+                  tolerance_m: float = DEFAULT_TOLERANCE_M, home_item: bool = True,
+                  keep_all: bool = False) -> BuiltMission:
     """The mission that flies ``trajectory`` (map frame, times from mission start) at ``height_m``.
 
     :param trajectory: planned positions against time; the UAV is at ``xy_m[0]`` at ``times_s[0]``.
@@ -190,13 +192,14 @@ def build_mission(trajectory: Trajectory, origin: GeoOrigin, height_m: float,
     :param height_m: flight height above home (ground at the start), m; z of every waypoint.
     :param tolerance_m: how far (m) the mission may put the UAV from the plan at any sample time.
     :param home_item: make item 0 a home item at the start position (ArduPilot convention).
+    :param keep_all: keep every sample as a waypoint (the trajectory is simplified already).
     :raises ValueError: bad trajectory, tolerance or height.
     """
     if not (math.isfinite(height_m) and height_m > 0):
         raise ValueError(f"flight height must be > 0 m, got {height_m!r}")
     times = np.asarray(trajectory.times_s, dtype=np.float64)
     xy = np.asarray(trajectory.xy_m, dtype=np.float64)
-    keep = simplify_timed_path(times, xy, tolerance_m)
+    keep = np.arange(times.size) if keep_all else simplify_timed_path(times, xy, tolerance_m)
     k_t, k_xy = times[keep] - times[0], xy[keep]
 
     # Group kept points that do not move (hover) into one waypoint with a hold.
@@ -295,7 +298,7 @@ def fly(items: list[MissionItem] | tuple[MissionItem, ...], origin: GeoOrigin, h
     for item in list(items)[1 if home_item else 0:]:
         if item.command == MAV_CMD_DO_CHANGE_SPEED:
             speed = item.param2
-        elif item.command == MAV_CMD_NAV_WAYPOINT:
+        elif item.command in (MAV_CMD_NAV_WAYPOINT, MAV_CMD_NAV_SPLINE_WAYPOINT):
             if seqs:
                 if not speed > 0:
                     raise ValueError(f"no positive ground speed commanded before waypoint seq {item.seq}")

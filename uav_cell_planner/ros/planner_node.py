@@ -11,9 +11,11 @@ Graph (names in :mod:`uav_cell_planner.ros.interfaces`, parameters in
 - serves ``~/replan`` (std_srvs/Trigger).
 
 It plans when both layouts are known and again after each layout or parameter change; changes
-within ``coalesce_delay`` of each other give one plan. A rejected layout (other frame, NaN/inf,
-outside the area, empty) is dropped with a log line and an ERROR on /diagnostics; the node keeps its
-last good layout and its last plan stays latched. Planning runs on the executor thread (about 2 ms
+within ``coalesce_delay`` of each other give one plan. With ``use_sim_time:=true`` and the mission
+starting at the time of planning, it waits for the first ``/clock`` message (WARN on /diagnostics).
+A rejected layout (other frame, NaN/inf, outside the area, empty) is dropped with a log line and a
+WARN on /diagnostics (ERROR if the node holds no plan yet); the node keeps its last good layout and
+its last plan stays latched. Planning runs on the executor thread (about 2 ms
 for the paper scenario, 0.5 s for 1,000 UEs on a 101 x 101 grid); the core does all the work, and
 the paths are published as CDR bytes written with numpy (:mod:`uav_cell_planner.ros.cdr`), since
 building them as Python message objects would cost more than the planning.
@@ -59,11 +61,12 @@ from .interfaces import (DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, LATCHED_QOS, MBS_LA
 from .parameters import PLANNER_PARAMS, ParameterSet, PlannerSettings, settings_from_values
 from .runner import run_node
 
-#: Mission fields that :meth:`Planner.plan` may change on the same reward tables; every other
-#: field (grid, radio, outage threshold) needs a new Planner.
-PER_PLAN_FIELDS = ("duration", "delta", "v_max", "start", "goal")
 #: Period of the /diagnostics heartbeat, s.
 DIAGNOSTICS_PERIOD_S = 1.0
+#: Topic of the simulation clock (``use_sim_time:=true``); absolute, as rclpy's TimeSource uses it.
+CLOCK_TOPIC = "/clock"
+#: How often a plan waiting for the first ``/clock`` message looks again (steady time), s.
+CLOCK_POLL_PERIOD_S = 0.05
 #: Name of the planner's DiagnosticStatus.
 DIAGNOSTIC_NAME = f"{PLANNER_NODE}: planner"
 
@@ -168,6 +171,8 @@ class PlannerNode(Node):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._replan_timer = self.create_timer(self.settings.coalesce_delay, self._on_replan_timer,
                                                clock=steady, autostart=False)
+        self._clock_timer = self.create_timer(CLOCK_POLL_PERIOD_S, self._on_clock_timer, clock=steady,
+                                              autostart=False)
         self._path_pub = self.create_publisher(Path, PLANNED_PATH_TOPIC, LATCHED_QOS)
         self._waypoint_pub = self.create_publisher(Path, WAYPOINT_PATH_TOPIC, LATCHED_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
@@ -219,6 +224,16 @@ class PlannerNode(Node):
         self._replan_timer.cancel()
         self.replan()
 
+    def _waiting_for_clock(self) -> bool:
+        """True while ``use_sim_time`` is on and no ``/clock`` message has set the ROS time yet (it reads 0)."""
+        clock = self.get_clock()
+        return bool(getattr(clock, "ros_time_is_active", False)) and clock.now().nanoseconds == 0
+
+    def _on_clock_timer(self) -> None:
+        if not self._waiting_for_clock():
+            self._clock_timer.cancel()
+            self.replan()
+
     def _on_replan_service(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         response.success, response.message = self.replan()
         return response
@@ -233,8 +248,17 @@ class PlannerNode(Node):
             missing = " and ".join(t for t, xy in ((UE_LAYOUT_TOPIC, ue), (MBS_LAYOUT_TOPIC, mbs)) if xy is None)
             self._set_state("WARN", "waiting", f"waiting for {missing}")
             return False, f"waiting for {missing}"
-        began = time.perf_counter()
         settings = self.settings
+        if settings.mission_start_ns is None and self._waiting_for_clock():
+            # The mission starts at the time of planning, and simulated time has not started: a plan
+            # now would start at ROS time 0. Plan when the first /clock message arrives.
+            message = f"waiting for {CLOCK_TOPIC} (use_sim_time is true and no clock message has arrived)"
+            self._set_state("WARN", "waiting", message)
+            if self._clock_timer.is_canceled():  # first time: log once, then poll until the clock runs
+                self.get_logger().warning(message)
+                self._clock_timer.reset()
+            return False, message
+        began = time.perf_counter()
         mission = settings.mission
         try:
             planner = self._planner_for(mission, Layout(mbs_xy=mbs, ue_xy=ue))
@@ -280,10 +304,9 @@ class PlannerNode(Node):
         return True, message
 
     def _planner_for(self, mission: Mission, layout: Layout) -> Planner:
-        """The cached Planner when only per-plan fields changed, else a new one (reward tables recomputed)."""
-        fields = tuple((k, v if not isinstance(v, list) else tuple(v))
-                       for k, v in mission.to_dict().items() if k not in PER_PLAN_FIELDS)
-        key = (fields, layout.mbs_xy.tobytes(), layout.ue_xy.tobytes(), layout.mbs_xy.shape, layout.ue_xy.shape)
+        """The cached Planner when only :data:`~uav_cell_planner.core.PER_PLAN_FIELDS` changed, else a new one."""
+        key = (mission.planner_key(), layout.mbs_xy.tobytes(), layout.ue_xy.tobytes(), layout.mbs_xy.shape,
+               layout.ue_xy.shape)
         if self._planner is None or self._planner[0] != key:
             self._planner = None  # release the old tables before building the new ones
             self._planner = (key, Planner(mission, layout))
@@ -292,9 +315,10 @@ class PlannerNode(Node):
     # --- outputs ---------------------------------------------------------------------------------
 
     def _fail(self, message: str) -> None:
+        """A rejected input or failed plan: WARN while a valid plan is still held (it stays latched), else ERROR."""
         self._last_error = message
         self.get_logger().error(message)
-        self._set_state("ERROR", "error", message)
+        self._set_state("WARN" if self.last_plan is not None else "ERROR", "error", message)
 
     def _set_state(self, level: str, status: str, message: str) -> None:
         self._state = (level, status, message)
