@@ -101,7 +101,7 @@ class DaskEngine:
             from distributed import Client, LocalCluster
         except ImportError:
             raise ScenarioError(
-                "the Dask engine needs dask.distributed: pip install -r requirements-dev.txt (or 'distributed')"
+                "the Dask engine needs dask.distributed: pip install 'uav_cell_planner[study]' (requirements-study.txt)"
             ) from None
         self.scheduler = scheduler
         self._cluster = None
