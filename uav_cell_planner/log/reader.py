@@ -463,22 +463,21 @@ class _Scanner:
 
     @staticmethod
     def _decompress(compression: str, data: bytes, size: int) -> bytes:
+        """The records of a chunk (ours are uncompressed; zstd and lz4 as the mcap package reads them)."""
         if compression == "":
             return data
+        if compression not in ("zstd", "lz4"):
+            raise _Bad(f"unknown compression {compression!r}")
+        from mcap.records import Chunk
+        from mcap.stream_reader import get_chunk_data_stream
+
+        chunk = Chunk(compression=compression, data=data, message_start_time=0, message_end_time=0,
+                      uncompressed_crc=0, uncompressed_size=size)
         try:
-            if compression == "zstd":
-                import zstandard
-
-                return bytes(zstandard.decompress(data, size))
-            if compression == "lz4":
-                import lz4.frame
-
-                return bytes(lz4.frame.decompress(data))
-        except ImportError:
-            raise _Bad(f"{compression} compression: its Python package is not installed") from None
-        except Exception as err:
-            raise _Bad(f"{compression} data do not decompress ({err})") from None
-        raise _Bad(f"unknown compression {compression!r}")
+            stream, length = get_chunk_data_stream(chunk)
+            return bytes(stream.read(length)) if length else b""
+        except Exception as err:  # its package not installed, or data that do not decompress
+            raise _Bad(f"{compression} chunk not readable: {type(err).__name__}: {err}") from None
 
     def chunk(self, pos: int, end: int) -> int:
         self.chunks_seen += 1
