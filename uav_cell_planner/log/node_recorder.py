@@ -85,7 +85,7 @@ def resolve_path(value: str) -> Path | None:
 class _PlanJob:
     """What the worker needs of one PlanEvent (no Planner: its reward tables may be freed)."""
 
-    sequence: int
+    sequence: int  # the node's plan number (PlanEvent.sequence): the record's plan_index
     plan: Any
     layout: Any
     path_cdr: bytes
@@ -118,7 +118,6 @@ class NodeRecorder:
         self._queue: deque[Callable[[], Any]] = deque()
         self._cond = threading.Condition()
         self._closing = False
-        self._queued_plans = 0  # plans queued so far (the newest plan's number)
         self._visuals: _PlanJob | None = None  # the newest plan's visuals, not yet built (guarded by _cond)
         self._inputs_changed_ns = 0  # time.monotonic_ns() of the last layout received / parameter change
         self._thread: threading.Thread | None = None
@@ -134,8 +133,12 @@ class NodeRecorder:
         if path is None:
             node.get_logger().info("MCAP recording disabled (mcap_path is empty)")
             return
+        topics = T.resolved_topics(node.resolve_topic_name)  # as the node names them: namespace, remaps
+        #: Recorded (resolved) topic name -> its name in :data:`.topics.TOPICS`.
+        self._default_names = {resolved: default for default, resolved in topics.items()}
         try:
-            self.log = PlannerLog.open(path, node_name=node.get_fully_qualified_name(), on_error=self._on_error)
+            self.log = PlannerLog.open(path, node_name=node.get_fully_qualified_name(), on_error=self._on_error,
+                                       topics=topics)
         except RecorderError as err:
             self._on_error(f"{err}; planning goes on without recording")
             return
@@ -188,12 +191,12 @@ class NodeRecorder:
         log = self.log
         if log is None:
             return
-        name = "/" + record.topic.rsplit("/", 1)[-1]
+        name = self._default_names.get(record.topic, "")
         if record.inbound and name in self._layouts:
             self._inputs_changed_ns = time.monotonic_ns()  # a plan may follow: visuals wait for it
             data, time_ns = record.serialized, record.time_ns
             self._enqueue(lambda: self._write_layout(name, data, time_ns))
-        elif not record.inbound and record.topic == T.DIAGNOSTICS:
+        elif not record.inbound and name == T.DIAGNOSTICS:
             msg, time_ns = record.message, record.time_ns  # the published object (no round trip)
             self._enqueue(lambda: log.record_diagnostics(msg, time_ns))
 
@@ -201,12 +204,9 @@ class NodeRecorder:
         """Plan listener: queue the plan (its bytes, core plan and layout); log time = now."""
         if self.log is None:
             return
-        with self._cond:
-            self._queued_plans += 1
-            sequence = self._queued_plans
         job = _PlanJob(
-            sequence=sequence, plan=event.plan, layout=event.planner.radio.layout, path_cdr=event.path_cdr,
-            waypoint_path_cdr=event.waypoint_path_cdr, mission_start_ns=int(event.mission_start_ns),
+            sequence=int(event.sequence), plan=event.plan, layout=event.planner.radio.layout,
+            path_cdr=event.path_cdr, waypoint_path_cdr=event.waypoint_path_cdr, mission_start_ns=int(event.mission_start_ns),
             output_period_s=float(self.node.settings.output_period), frame_id=event.frame_id,
             capacity=float(event.flown.capacity), outage=float(event.flown.outage), log_time_ns=self._now(),
             queued_ns=time.monotonic_ns(),
@@ -274,7 +274,7 @@ class NodeRecorder:
             mission_start_ns=job.mission_start_ns, output_period_s=job.output_period_s, frame_id=job.frame_id,
             ue_layout=self._layout_bytes(T.UE_LAYOUT, job.layout.ue_xy),
             mbs_layout=self._layout_bytes(T.MBS_LAYOUT, job.layout.mbs_xy), log_time_ns=job.log_time_ns,
-            capacity=job.capacity, outage=job.outage, visuals=False,
+            capacity=job.capacity, outage=job.outage, visuals=False, index=job.sequence,
         )
         with self._cond:
             if self._visuals is not None:
