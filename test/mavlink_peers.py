@@ -7,10 +7,13 @@
   reports GLOBAL_RELATIVE_ALT for _INT frames, truncates hold times to whole seconds, drops the
   params it does not store; scripted faults: NACK, duplicate / out-of-order requests, a corrupted
   read-back.
-- :class:`LossyUdpRelay`: forwards UDP both ways and drops a seeded fraction of the datagrams.
+- :class:`LossyUdpRelay`: forwards UDP both ways, dropping, delaying (reordering) and duplicating a
+  seeded fraction of the datagrams.
 """
 from __future__ import annotations
 
+import collections
+import heapq
 import json
 import math
 import os
@@ -111,6 +114,19 @@ class MavsdkAutopilot:
             ok = [e for e in self.events[mark:] if e["event"] == "mission" and e["result"] == "SUCCESS"]
         return [item_from_dict(d) for d in ok[-1]["items"]] if ok else None
 
+    def holds(self) -> list[MissionItem]:
+        """What MAVSDK's server holds now, from its events: MISSION_CLEAR_ALL empties it, and every
+        finished upload sets it to the items received, *whatever its result* (a timed-out upload
+        leaves its prefix: ``_current_mission = items`` in ``mission_raw_server_impl.cpp``)."""
+        with self._cv:
+            state: list[dict] = []
+            for e in self.events:
+                if e["event"] == "clear_all" and e["mission_type"] in (0, 255):
+                    state = []
+                elif e["event"] == "mission":
+                    state = e["items"]
+        return [item_from_dict(d) for d in state]
+
     def stop(self) -> None:
         if self.proc.poll() is None:
             try:
@@ -122,22 +138,40 @@ class MavsdkAutopilot:
 
 
 class LossyUdpRelay:
-    """UDP relay 127.0.0.1:``port`` <-> 127.0.0.1:``target_port`` dropping ``drop`` of the datagrams each way.
+    """UDP relay 127.0.0.1:``port`` <-> 127.0.0.1:``target_port`` that drops, delays and duplicates datagrams.
 
-    :param seed: seed of the drop decisions (one RNG per direction).
+    Each direction has its own seeded RNG; per datagram: dropped with probability ``drop``, else
+    held back ``uniform(0, max_delay_s)`` s with probability ``delay`` (so later ones overtake it:
+    reordering), and sent twice with probability ``duplicate``.
+
+    :param target_port: the vehicle's UDP port on 127.0.0.1.
+    :param drop: fraction of the datagrams dropped, each way, in [0, 1].
+    :param seed: seed of the decisions.
+    :param delay: fraction of the datagrams delayed, in [0, 1].
+    :param max_delay_s: longest delay, s.
+    :param duplicate: fraction of the datagrams sent twice, in [0, 1].
+    :param hook: scripted faults: ``hook(direction, msgid, n)`` for each datagram (``"up"`` = to the
+        vehicle, MAVLink message id, its 1-based number among that id's datagrams that way) returns
+        None (go on with the random faults), ``math.inf`` (drop it) or a delay, s.
     """
 
-    def __init__(self, target_port: int, drop: float = 0.2, seed: int = 0) -> None:
+    def __init__(self, target_port: int, drop: float = 0.2, seed: int = 0, delay: float = 0.0,
+                 max_delay_s: float = 0.3, duplicate: float = 0.0, hook=None) -> None:
         self.front = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.front.bind(("127.0.0.1", 0))
         self.port = self.front.getsockname()[1]
         self.back = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.back.bind(("127.0.0.1", 0))
         self.target = ("127.0.0.1", target_port)
-        self.drop = drop
+        self.drop, self.delay, self.max_delay_s, self.duplicate = drop, delay, max_delay_s, duplicate
         self._rng_up, self._rng_down = random.Random(seed), random.Random(seed + 1_000_003)
         self.client: tuple[str, int] | None = None
-        self.counts = {"up": 0, "up_dropped": 0, "down": 0, "down_dropped": 0}
+        self.counts = {"up": 0, "up_dropped": 0, "down": 0, "down_dropped": 0, "delayed": 0, "duplicated": 0}
+        self._held: list[tuple[float, int, socket.socket, bytes, tuple[str, int]]] = []  # heap by release time
+        self.hook = hook
+        self._seen: collections.Counter[tuple[str, int]] = collections.Counter()
+        self._blackout_until = 0.0
+        self._n = 0
         self._stop = False
         self._thread = threading.Thread(target=self._run, daemon=True)
         self._thread.start()
@@ -146,30 +180,95 @@ class LossyUdpRelay:
     def url(self) -> str:
         return f"udpout:127.0.0.1:{self.port}"
 
+    def blackout(self, seconds: float) -> None:
+        """Drop everything, both ways, for the next ``seconds`` s."""
+        self._blackout_until = time.monotonic() + seconds
+
+    def _forward(self, rng: random.Random, out: socket.socket, data: bytes, dest: tuple[str, int], key: str) -> None:
+        self.counts[key] += 1
+        if time.monotonic() < self._blackout_until:
+            self.counts[key + "_dropped"] += 1
+            return
+        if self.hook is not None:
+            msgid = msg_id(data)
+            self._seen[(key, msgid)] += 1
+            scripted = self.hook(key, msgid, self._seen[(key, msgid)])
+            if scripted is not None:
+                if scripted == math.inf:
+                    self.counts[key + "_dropped"] += 1
+                else:
+                    self._n += 1
+                    heapq.heappush(self._held, (time.monotonic() + scripted, self._n, out, data, dest))
+                return
+        if rng.random() < self.drop:
+            self.counts[key + "_dropped"] += 1
+            return
+        copies = 2 if rng.random() < self.duplicate else 1
+        self.counts["duplicated"] += copies - 1
+        for _ in range(copies):
+            if rng.random() < self.delay:
+                self.counts["delayed"] += 1
+                self._n += 1
+                heapq.heappush(self._held, (time.monotonic() + rng.uniform(0, self.max_delay_s), self._n, out, data,
+                                            dest))
+            else:
+                out.sendto(data, dest)
+
     def _run(self) -> None:
         while not self._stop:
-            ready, _, _ = select.select([self.front, self.back], [], [], 0.05)
+            now = time.monotonic()
+            while self._held and self._held[0][0] <= now:
+                _, _, out, data, dest = heapq.heappop(self._held)
+                out.sendto(data, dest)
+            wait = min(0.05, max(0.0, self._held[0][0] - now)) if self._held else 0.05
+            ready, _, _ = select.select([self.front, self.back], [], [], wait)
             for sock in ready:
-                data, addr = sock.recvfrom(65536)
+                try:
+                    data, addr = sock.recvfrom(65536)
+                except OSError:  # e.g. ICMP port unreachable from the other side
+                    continue
                 if sock is self.front:
                     self.client = addr
-                    self.counts["up"] += 1
-                    if self._rng_up.random() < self.drop:
-                        self.counts["up_dropped"] += 1
-                    else:
-                        self.back.sendto(data, self.target)
+                    self._forward(self._rng_up, self.back, data, self.target, "up")
                 elif self.client is not None:
-                    self.counts["down"] += 1
-                    if self._rng_down.random() < self.drop:
-                        self.counts["down_dropped"] += 1
-                    else:
-                        self.front.sendto(data, self.client)
+                    self._forward(self._rng_down, self.front, data, self.client, "down")
 
     def close(self) -> None:
         self._stop = True
         self._thread.join(2)
         self.front.close()
         self.back.close()
+
+
+def msg_id(datagram: bytes) -> int:
+    """MAVLink message id of the (first) message in a datagram, -1 if it is not MAVLink."""
+    if len(datagram) >= 10 and datagram[0] == 0xFD:
+        return datagram[7] | datagram[8] << 8 | datagram[9] << 16
+    if len(datagram) >= 6 and datagram[0] == 0xFE:
+        return datagram[5]
+    return -1
+
+
+def zigzag_mission(n_items: int = 101):
+    """A mission of exactly ``n_items`` (odd, >= 5) items: home + W waypoints + speed changes, a zig-zag
+    whose every leg but the last changes speed (``BuiltMission``)."""
+    import numpy as np
+
+    from uav_cell_planner.core import Trajectory
+    from uav_cell_planner.mavlink.geodesy import DEFAULT_ORIGIN
+    from uav_cell_planner.mavlink.mission import build_mission
+
+    if n_items < 5 or n_items % 2 == 0:
+        raise ValueError(f"zigzag_mission needs an odd n_items >= 5, got {n_items}")
+    w = (n_items + 1) // 2  # 1 + W + (W - 2) = 2 W - 1
+    k = np.arange(w)
+    xy = np.column_stack([20.0 * k, 15.0 * (k % 2)])
+    dt = np.where(k[1:] % 2, 2.0, 3.0)
+    dt[-1] = dt[-2]  # the last leg keeps the speed of the one before (same length, same time)
+    t = np.concatenate([[0.0], np.cumsum(dt)])
+    built = build_mission(Trajectory(t, xy, np.zeros_like(xy)), DEFAULT_ORIGIN, 60.0, tolerance_m=0.0)
+    assert len(built.items) == n_items, len(built.items)
+    return built
 
 
 class ArduPilotStyleResponder:
@@ -183,25 +282,62 @@ class ArduPilotStyleResponder:
     :param home: (lat_e7, lon_e7, alt_m) the vehicle reports as item 0.
     :param mute: send heartbeats but ignore every mission message.
     :param stall_at_seq: after receiving this item, stop requesting (a vehicle gone quiet mid-transfer).
+    :param stall_uploads: the uploads (1 = the first MISSION_COUNT) that stall; None: all.
+    :param store_in_place: write each item into the stored mission as it arrives, after truncating it
+        to the count (what ArduPilot does), so a failed upload leaves a mix of old and new items.
+    :param initial: the mission the vehicle holds at start (as stored).
+    :param drop_final_acks: how many completed uploads get no MISSION_ACK (a lost final ACK).
+    :param late_clear_ack_at_item: the first MISSION_CLEAR_ALL is acknowledged only once this item of
+        the upload arrived (a delayed ACK; the re-sent clear is acknowledged at once).
+    :param readback: ``int`` (MISSION_ITEM_INT), ``float`` (float MISSION_ITEM to any request) or
+        ``legacy_only`` (MISSION_REQUEST_INT is NACKed MAV_MISSION_UNSUPPORTED, MISSION_REQUEST gets
+        a float MISSION_ITEM).
+    :param nack_phase: error ACK (MAV_MISSION_RESULT) instead of the answer, by phase: ``clear``,
+        ``request_list``, ``readback_item`` (every time) or ``count_once`` (the first MISSION_COUNT only).
+    :param signing_key: sign everything it sends with this 32-byte key and ignore unsigned messages.
+    :param readback_stall_at: the first read-back stops answering at this item until the next
+        MISSION_REQUEST_LIST (a download server that gave up, as MAVSDK's does after 5 sends of one item).
+    :param heartbeat_hz: heartbeat rate (ArduPilot's is 1 Hz; faster makes tests wait less for it).
     """
 
     def __init__(self, nack: int | None = None, nack_at_seq: int | None = None,
                  nack_result: int = mavlink.MAV_MISSION_ERROR, duplicate: bool = False, shuffle: bool = False,
                  corrupt_seq: int | None = None, home: tuple[int, int, float] = (-353630000, 1491650000, 600.0),
-                 request_timeout_s: float = 0.25, mute: bool = False, stall_at_seq: int | None = None) -> None:
+                 request_timeout_s: float = 0.25, mute: bool = False, stall_at_seq: int | None = None,
+                 stall_uploads: set[int] | None = None, store_in_place: bool = False,
+                 initial: list[MissionItem] | None = None, drop_final_acks: int = 0,
+                 late_clear_ack_at_item: int | None = None, readback: str = "int",
+                 nack_phase: dict[str, int] | None = None, signing_key: bytes | None = None,
+                 readback_stall_at: int | None = None, heartbeat_hz: float = 1.0) -> None:
         self.port = free_port()
         self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{self.port}", source_system=1, source_component=1,
                                                dialect="common")
+        if signing_key is not None:
+            self.conn.setup_signing(signing_key, sign_outgoing=True, allow_unsigned_callback=None)
         self.url = f"udpout:127.0.0.1:{self.port}"
         self.nack, self.nack_at_seq, self.nack_result = nack, nack_at_seq, nack_result
         self.duplicate, self.shuffle, self.corrupt_seq, self.home = duplicate, shuffle, corrupt_seq, home
         self.request_timeout_s = request_timeout_s
         self.mute = mute
-        self.stall_at_seq = stall_at_seq
+        self.stall_at_seq, self.stall_uploads = stall_at_seq, stall_uploads
+        self.store_in_place = store_in_place
+        self.drop_final_acks = drop_final_acks
+        self.late_clear_ack_at_item = late_clear_ack_at_item
+        if readback not in ("int", "float", "legacy_only"):
+            raise ValueError(f"readback must be int, float or legacy_only, got {readback!r}")
+        self.readback = readback
+        self.nack_phase = dict(nack_phase or {})
+        self.readback_stall_at = readback_stall_at
+        self.heartbeat_period_s = 1.0 / heartbeat_hz
+        self.request_lists = 0                  # MISSION_REQUEST_LISTs received (read-backs started)
         self.acks_received: list[int] = []       # MISSION_ACK types the GCS sent us
-        self.stored: list[MissionItem] = []     # what it holds, as ArduPilot would store it
+        self.stored: list[MissionItem] = list(initial or [])  # what it holds, as ArduPilot would store it
         self.received: list[MissionItem] = []   # what arrived on the last complete upload, untouched
         self.requests_sent: list[int] = []
+        self.counts_received = 0                # MISSION_COUNTs (uploads started)
+        self.uploads_completed = 0
+        self._clears = 0
+        self._late_clear_ack_pending = False
         self._rng = random.Random(7)
         self._incoming: dict[int, MissionItem] | None = None
         self._order: list[int] = []
@@ -220,6 +356,9 @@ class ArduPilotStyleResponder:
             self.requests_sent.append(seq)
         self._request_deadline = time.monotonic() + self.request_timeout_s
 
+    def _ack(self, result: int) -> None:
+        self.conn.mav.mission_ack_send(255, 190, result, 0, 0)
+
     def _run(self) -> None:
         next_hb = 0.0
         self._request_deadline = math.inf
@@ -228,58 +367,105 @@ class ArduPilotStyleResponder:
             if now >= next_hb:
                 self.conn.mav.heartbeat_send(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 0,
                                              mavlink.MAV_STATE_STANDBY)
-                next_hb = now + 1.0
+                next_hb = now + self.heartbeat_period_s
             if self._incoming is not None and now >= self._request_deadline:
                 self._send_request()
             msg = self.conn.recv_match(blocking=True, timeout=0.02)
-            if msg is None or self.mute:
+            if msg is None or self.mute or msg.get_type() == "BAD_DATA":
                 continue
-            kind = msg.get_type()
-            if kind == "MISSION_ACK":
-                self.acks_received.append(msg.type)
-            elif kind == "MISSION_CLEAR_ALL":
-                self.stored = []
-                self.conn.mav.mission_ack_send(255, 190, mavlink.MAV_MISSION_ACCEPTED, 0, 0)
-            elif kind == "MISSION_COUNT":
-                if self.nack is not None:
-                    self.conn.mav.mission_ack_send(255, 190, self.nack, 0, 0)
-                    continue
-                self._count = msg.count
-                self._incoming = {}
-                self._order = list(range(msg.count))
-                if self.shuffle:
-                    self._rng.shuffle(self._order)
+            self._handle(msg)
+
+    def _handle(self, msg) -> None:  # noqa: C901 - one branch per message kind
+        kind = msg.get_type()
+        if kind == "MISSION_ACK":
+            self.acks_received.append(msg.type)
+        elif kind == "MISSION_CLEAR_ALL":
+            self._clears += 1
+            if "clear" in self.nack_phase:
+                self._ack(self.nack_phase["clear"])
+                return
+            self.stored = []
+            if self._clears == 1 and self.late_clear_ack_at_item is not None:
+                self._late_clear_ack_pending = True
+                return
+            self._ack(mavlink.MAV_MISSION_ACCEPTED)
+        elif kind == "MISSION_COUNT":
+            self.counts_received += 1
+            if self.nack is not None:
+                self._ack(self.nack)
+                return
+            if self.counts_received == 1 and "count_once" in self.nack_phase:
+                self._ack(self.nack_phase["count_once"])
+                return
+            self._count = msg.count
+            self._incoming = {}
+            self._order = list(range(msg.count))
+            if self.store_in_place:
+                self.stored = self.stored[:msg.count]
+            if self.shuffle:
+                self._rng.shuffle(self._order)
+            self._send_request()
+        elif kind == "MISSION_ITEM_INT" and self._incoming is not None:
+            if msg.seq in self._incoming or msg.seq >= self._count:
+                return  # a duplicate answer to a duplicate request
+            if msg.seq == self.nack_at_seq:
+                self._incoming = None
+                self._ack(self.nack_result)
+                return
+            item = MissionItem(seq=msg.seq, frame=msg.frame, command=msg.command, current=msg.current,
+                               autocontinue=msg.autocontinue, param1=msg.param1, param2=msg.param2,
+                               param3=msg.param3, param4=msg.param4, x=msg.x, y=msg.y, z=msg.z)
+            self._incoming[msg.seq] = item
+            if self.store_in_place:
+                stored = self._as_stored(item)
+                if msg.seq < len(self.stored):
+                    self.stored[msg.seq] = stored
+                elif msg.seq == len(self.stored):
+                    self.stored.append(stored)
+            if self._late_clear_ack_pending and msg.seq == self.late_clear_ack_at_item:
+                self._late_clear_ack_pending = False
+                self._ack(mavlink.MAV_MISSION_ACCEPTED)  # the first clear's ACK, late
+            if msg.seq == self.stall_at_seq and (self.stall_uploads is None
+                                                 or self.counts_received in self.stall_uploads):
+                self._request_deadline = math.inf
+                self._order = []
+                return
+            if len(self._incoming) == self._count:
+                self.received = [self._incoming[s] for s in range(self._count)]
+                self.stored = [self._as_stored(it) for it in self.received]
+                self._incoming = None
+                self.uploads_completed += 1
+                if self.uploads_completed <= self.drop_final_acks:
+                    return  # the final ACK is lost
+                self._ack(mavlink.MAV_MISSION_ACCEPTED)
+            else:
                 self._send_request()
-            elif kind == "MISSION_ITEM_INT" and self._incoming is not None:
-                if msg.seq in self._incoming or msg.seq >= self._count:
-                    continue  # a duplicate answer to a duplicate request
-                if msg.seq == self.nack_at_seq:
-                    self._incoming = None
-                    self.conn.mav.mission_ack_send(255, 190, self.nack_result, 0, 0)
-                    continue
-                self._incoming[msg.seq] = MissionItem(
-                    seq=msg.seq, frame=msg.frame, command=msg.command, current=msg.current,
-                    autocontinue=msg.autocontinue, param1=msg.param1, param2=msg.param2, param3=msg.param3,
-                    param4=msg.param4, x=msg.x, y=msg.y, z=msg.z)
-                if msg.seq == self.stall_at_seq:
-                    self._request_deadline = math.inf
-                    self._order = []
-                    continue
-                if len(self._incoming) == self._count:
-                    self.received = [self._incoming[s] for s in range(self._count)]
-                    self.stored = [self._as_stored(it) for it in self.received]
-                    self._incoming = None
-                    self.conn.mav.mission_ack_send(255, 190, mavlink.MAV_MISSION_ACCEPTED, 0, 0)
-                else:
-                    self._send_request()
-            elif kind == "MISSION_REQUEST_LIST":
-                self.conn.mav.mission_count_send(255, 190, len(self.stored), 0, 0)
-            elif kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST") and msg.seq < len(self.stored):
-                it = self.stored[msg.seq]
-                x = it.x + (1 if msg.seq == self.corrupt_seq else 0)
+        elif kind == "MISSION_REQUEST_LIST":
+            if "request_list" in self.nack_phase:
+                self._ack(self.nack_phase["request_list"])
+                return
+            self.request_lists += 1
+            self.conn.mav.mission_count_send(255, 190, len(self.stored), 0, 0)
+        elif kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST") and msg.seq < len(self.stored):
+            if "readback_item" in self.nack_phase:
+                self._ack(self.nack_phase["readback_item"])
+                return
+            if self.request_lists == 1 and self.readback_stall_at is not None and msg.seq >= self.readback_stall_at:
+                return  # this download gave up
+            if self.readback == "legacy_only" and kind == "MISSION_REQUEST_INT":
+                self._ack(mavlink.MAV_MISSION_UNSUPPORTED)
+                return
+            it = self.stored[msg.seq]
+            x = it.x + (1 if msg.seq == self.corrupt_seq else 0)
+            if self.readback == "int":
                 self.conn.mav.mission_item_int_send(255, 190, it.seq, it.frame, it.command, it.current,
                                                     it.autocontinue, it.param1, it.param2, it.param3, it.param4,
                                                     x, it.y, it.z, 0)
+            else:  # float MISSION_ITEM: degrees in float32 for the global frames
+                scale = 1e-7 if it.frame in (0, 3, 5, 6, 10, 11) else 1.0
+                self.conn.mav.mission_item_send(255, 190, it.seq, it.frame, it.command, it.current,
+                                                it.autocontinue, it.param1, it.param2, it.param3, it.param4,
+                                                x * scale, it.y * scale, it.z, 0)
 
     def _as_stored(self, it: MissionItem) -> MissionItem:
         """What ArduPilot reports back for an uploaded item."""

@@ -18,7 +18,7 @@ from ..mavlink.geodesy import DEFAULT_ORIGIN, GeoOrigin
 from ..mavlink.mission import DEFAULT_TOLERANCE_M, mission_from_plan
 from ..mavlink.qgc_plan import write_plan
 from ..mavlink.upload import (DEFAULT_HEARTBEAT_TIMEOUT_S, DEFAULT_ITEM_TIMEOUT_S, DEFAULT_RETRIES, DEFAULT_TIMEOUT_S,
-                              check_url, upload_mission)
+                              check_url, read_signing_key, upload_mission)
 from ..mavlink.flight import FlightError, FlightOptions
 from ..mavlink.flyable import DEFAULT_FLY_TOLERANCE_M, MissionRefused
 from ..mavlink.link import LinkError
@@ -40,7 +40,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     add_scenario_arguments(parser)
     parser.add_argument("--url", required=True,
-                        help="pymavlink connection string, e.g. udpout:127.0.0.1:14550 or tcp:127.0.0.1:5760")
+                        help="connection string: pymavlink's udpout:127.0.0.1:14550, udpin:HOST:PORT, "
+                        "tcp:127.0.0.1:5760, tcpin:HOST:PORT, or MAVSDK's udp://:14540 (listen), udpout://, tcp://")
+    parser.add_argument("--signing-key-file", metavar="FILE",
+                        help="MAVLink 2 signing key: a file holding 64 hex digits, 32 raw bytes or a passphrase "
+                        "(its SHA-256, as MAVProxy's 'signing setup' and QGroundControl use); never printed")
     o = DEFAULT_ORIGIN
     parser.add_argument("--origin-lat", type=float, default=o.lat_deg,
                         help=f"map origin latitude, deg (default {o.lat_deg}, ArduPilot SITL home)")
@@ -85,8 +89,11 @@ def main(argv: list[str] | None = None) -> int:
         try:
             check_url(args.url)
             origin = GeoOrigin(args.origin_lat, args.origin_lon, args.origin_alt)
+            key = read_signing_key(args.signing_key_file) if args.signing_key_file else None
         except ValueError as err:
             fail(str(err))
+        if key is not None and (args.fly or args.vehicle_timing):
+            fail("--signing-key-file works for uploads only, not yet with --fly or --vehicle-timing")
         scenario = scenario_from_args(args)
         plan = Planner(scenario.mission, scenario.layout).plan(args.objective, smoothing=args.smoothing)
         if args.fly or args.vehicle_timing:
@@ -108,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
         try:
             result = upload_mission(args.url, built.items, timeout_s=args.timeout, item_timeout_s=args.item_timeout,
                                     retries=args.retries, heartbeat_timeout_s=args.heartbeat_timeout,
-                                    home_item=not args.no_home_item)
+                                    home_item=not args.no_home_item, signing_key=key)
         except ValueError as err:
             fail(str(err))
         doc = {"objective": plan.objective, "objective_value": plan.objective_value, "smoothing": plan.smoothing,

@@ -15,28 +15,46 @@ download, 5 retries):
 ``COUNT``          MISSION_COUNT until the first request; resent on timeout.
 ``ITEMS``          answer every MISSION_REQUEST_INT *and* legacy MISSION_REQUEST with
                    MISSION_ITEM_INT, duplicates and out-of-order requests included; the
-                   vehicle drives re-requests.
-``ACK``            all items sent, waiting for MISSION_ACK. Only MAV_MISSION_ACCEPTED counts.
-                   Silence for ``timeout_s`` in ITEMS or ACK (the vehicle gave up, or the final
-                   ACK was lost) restarts the upload from COUNT, at most ``retries`` times.
+                   vehicle drives re-requests. Once the link has lost something, each item goes
+                   out twice; when the vehicle's next request is overdue, the next items go out
+                   unasked ("nudges", in sequence; vehicles that serve in sequence ignore the
+                   ones they have; not for PX4, which aborts on an item it did not expect).
+``ACK``            all items sent, waiting for MISSION_ACK. Only MAV_MISSION_ACCEPTED after every
+                   item of this attempt went out counts. Silence for ``timeout_s`` in ITEMS or
+                   ACK (the vehicle gave up, or the final ACK was lost) restarts the upload, at
+                   most ``retries`` times; once every item went out, a restart first reads the
+                   vehicle's mission back and ends verified if it is ours.
 ``READBACK_COUNT`` MISSION_REQUEST_LIST until MISSION_COUNT.
-``READBACK_ITEMS`` MISSION_REQUEST_INT per item (re-requested after ``item_timeout_s``), then
-                   MISSION_ACK(ACCEPTED); the read mission is compared item by item.
+``READBACK_ITEMS`` MISSION_REQUEST_INT per item (re-requested with an adaptive timeout, at most
+                   ``item_timeout_s``), then MISSION_ACK(ACCEPTED); float MISSION_ITEM answers
+                   are accepted (compared to float32 precision); a read-back that stalls is
+                   restarted with MISSION_REQUEST_LIST (a server that rewinds on a late
+                   duplicate request, as MAVSDK's does, is followed back).
+``CLEANUP``        after a failure that may have left part of a mission on the vehicle:
+                   MISSION_CLEAR_ALL, then MISSION_REQUEST_LIST until the vehicle reports no
+                   mission; the result says what the vehicle holds (:class:`VehicleMission`).
 
 Every way out is an :class:`UploadStatus`; ``SUCCESS`` only after an ACCEPTED upload whose
-read-back matches. The design follows MAVSDK's ``mavlink_mission_transfer_client.cpp`` and
-QGroundControl's ``PlanManager`` (see ``doc/mavlink.md`` for where it differs).
+read-back matches (or a read-back that matches after a lost final ACK). The design follows
+MAVSDK's ``mavlink_mission_transfer_client.cpp`` and QGroundControl's ``PlanManager`` (see
+``doc/mavlink.md`` for where it differs).
 """
 from __future__ import annotations
 
+import collections
 import enum
+import hashlib
 import math
 import os
+import re
+import statistics
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import Any, Callable, Sequence
 
+import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from .mission import MAV_FRAME_MISSION, MissionItem
@@ -49,14 +67,22 @@ _FRAME_CLASS = {
 }
 #: Messages of the mission protocol a vehicle sends us (others, e.g. MISSION_CURRENT, are telemetry).
 _PROTOCOL_KINDS = frozenset({"MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK", "MISSION_COUNT",
-                             "MISSION_ITEM_INT"})
+                             "MISSION_ITEM_INT", "MISSION_ITEM"})
 _MISSION_RESULT_NAMES = {v: e.name for v, e in mavlink.enums["MAV_MISSION_RESULT"].items()}
+#: MISSION_ACK results about the mission itself: sending the same mission again gets the same answer.
+_FINAL_RESULTS = frozenset({
+    mavlink.MAV_MISSION_UNSUPPORTED_FRAME, mavlink.MAV_MISSION_UNSUPPORTED, mavlink.MAV_MISSION_NO_SPACE,
+    mavlink.MAV_MISSION_INVALID, mavlink.MAV_MISSION_INVALID_PARAM1, mavlink.MAV_MISSION_INVALID_PARAM2,
+    mavlink.MAV_MISSION_INVALID_PARAM3, mavlink.MAV_MISSION_INVALID_PARAM4, mavlink.MAV_MISSION_INVALID_PARAM5_X,
+    mavlink.MAV_MISSION_INVALID_PARAM6_Y, mavlink.MAV_MISSION_INVALID_PARAM7, mavlink.MAV_MISSION_DENIED})
 
 #: Our MAVLink identity: a ground station (sysid 255, MAV_COMP_ID_MISSIONPLANNER).
 GCS_SYSTEM_ID = 255
 GCS_COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER
 
 URL_PREFIXES = ("udpin:", "udpout:", "udp:", "udpbcast:", "tcp:", "tcpin:")
+#: MAVSDK-style URL schemes and the pymavlink connection they mean (MAVSDK's ``udp://`` listens).
+MAVSDK_SCHEMES = {"udp": "udpin", "udpin": "udpin", "udpout": "udpout", "tcp": "tcp", "tcpin": "tcpin"}
 #: How often an idle :class:`MissionUploader` with a kept link reads it, s.
 IDLE_POLL_S = 0.1
 
@@ -66,6 +92,34 @@ DEFAULT_TIMEOUT_S = 1.5
 DEFAULT_ITEM_TIMEOUT_S = 0.25
 DEFAULT_RETRIES = 5
 DEFAULT_HEARTBEAT_TIMEOUT_S = 3.0
+#: Shortest adaptive re-request / nudge timeout, s (4 x the measured round trip, at most item_timeout_s).
+MIN_RTO_S = 0.03
+#: Round trips kept for the estimate (their median).
+RTT_SAMPLES = 15
+#: Shortest re-send interval of MISSION_CLEAR_ALL / MISSION_COUNT / MISSION_REQUEST_LIST, s.
+OP_RESEND_MIN_S = 0.25
+#: Our heartbeat period while waiting for the autopilot's, s (it may only talk once it heard us).
+HEARTBEAT_WAIT_PERIOD_S = 0.25
+#: Nudges per vehicle request: the k-th sends the last answered item and the k next ones.
+NUDGE_MAX = 3
+#: Autopilots that take an item with the next expected seq whether asked for it or not, and ignore
+#: (or NACK with MAV_MISSION_INVALID_SEQUENCE) the others: nudging is safe with them. PX4 is not
+#: one (an unexpected seq aborts its transfer); 0 is MAV_AUTOPILOT_GENERIC (MAVSDK's server).
+NUDGE_AUTOPILOTS = frozenset({mavlink.MAV_AUTOPILOT_GENERIC, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA})
+#: Rounds of the cleanup after a failed upload (MISSION_CLEAR_ALL, then MISSION_REQUEST_LIST until
+#: the vehicle reports no mission; MAVSDK keeps the prefix of a receive that ends after our clear).
+CLEANUP_ROUNDS = 3
+#: The cleanup takes at most this many timeout_s after the drain (each message re-sent every _op_resend_s()).
+CLEANUP_TIMEOUTS = 4
+#: Before clearing, wait until this long (s; or 2 x timeout_s) passed since our last item, unless the
+#: vehicle ended its receive with an ACK: MAVSDK's receive ends 2.5 s after the last item it got
+#: (5 requests 0.5 s apart) and then installs its items, even after a clear.
+DRAIN_MIN_S = 3.0
+#: After this many timeout_s without an answer to CLEAR / COUNT / REQUEST_LIST, a vehicle that signs
+#: its messages while we do not is named (``SIGNING_REQUIRED``) instead of waiting for every retry.
+SIGNING_HINT_TIMEOUTS = 2
+#: Bytes of a MAVLink 2 signing key.
+SIGNING_KEY_BYTES = 32
 
 #: ``on_message(direction, fields)`` observer of a transfer: ``direction`` is ``"sent"`` or
 #: ``"received"``, ``fields`` the message as ``pymavlink`` ``to_dict()`` (``mavpackettype`` = kind).
@@ -77,13 +131,23 @@ class UploadStatus(str, enum.Enum):
 
     SUCCESS = "SUCCESS"
     NO_HEARTBEAT = "NO_HEARTBEAT"            #: no autopilot heartbeat within heartbeat_timeout_s
-    TIMEOUT = "TIMEOUT"                      #: the vehicle stopped answering (retries exhausted)
+    TIMEOUT = "TIMEOUT"                      #: the vehicle stopped answering (retries or budget exhausted)
     ERROR_ACK = "ERROR_ACK"                  #: the vehicle answered a MISSION_ACK other than ACCEPTED
-    PROTOCOL_ERROR = "PROTOCOL_ERROR"        #: the vehicle broke the protocol (e.g. asked for item >= count)
+    PROTOCOL_ERROR = "PROTOCOL_ERROR"        #: the vehicle broke the protocol (kept asking for item >= count)
     READBACK_MISMATCH = "READBACK_MISMATCH"  #: accepted, but what the vehicle holds differs from ours
     CANCELLED = "CANCELLED"                  #: cancelled by the caller (e.g. a newer plan)
     CONNECTION_ERROR = "CONNECTION_ERROR"    #: the link could not be opened or written
     INVALID_MISSION = "INVALID_MISSION"      #: our items are not a valid mission (seq, count)
+    SIGNING_REQUIRED = "SIGNING_REQUIRED"    #: the vehicle signs (MAVLink 2) and ignores us: no key, or a wrong one
+
+
+class VehicleMission(str, enum.Enum):
+    """What the vehicle holds when a transfer ends, as far as a read-back showed it."""
+
+    OURS = "OURS"          #: read back: exactly our mission
+    EMPTY = "EMPTY"        #: read back: no mission (cleared after a failed upload; home only on ArduPilot)
+    OTHER = "OTHER"        #: read back: a mission that is not ours (``vehicle_items`` items)
+    UNKNOWN = "UNKNOWN"    #: not read back (no answer, cancelled, or nothing was tried)
 
 
 class Phase(str, enum.Enum):
@@ -96,6 +160,7 @@ class Phase(str, enum.Enum):
     ACK = "ACK"
     READBACK_COUNT = "READBACK_COUNT"
     READBACK_ITEMS = "READBACK_ITEMS"
+    CLEANUP = "CLEANUP"
     DONE = "DONE"
 
 
@@ -104,16 +169,18 @@ class UploadResult:
     """Outcome of one upload.
 
     :param status: the named outcome.
-    :param message: one human-readable line saying why.
-    :param phase: the phase the transfer ended in.
+    :param message: one human-readable line saying why (and, after a failure, what the vehicle holds).
+    :param phase: the phase the transfer ended in (for a failure: where it failed, before any cleanup).
     :param mav_result: MAV_MISSION_RESULT name for ``ERROR_ACK`` (e.g. ``MAV_MISSION_NO_SPACE``).
     :param upload_s: wall time from the first MISSION_COUNT to the ACCEPTED ack, s (NaN if never).
-    :param readback_s: wall time of the read-back, s (NaN if never).
-    :param total_s: wall time of the whole transfer including the heartbeat wait, s.
-    :param retries: messages we re-sent after a timeout, all phases.
+    :param readback_s: wall time of the last read-back, s (NaN if never).
+    :param total_s: wall time of the whole transfer including the heartbeat wait and cleanup, s.
+    :param retries: messages we re-sent after a timeout, all phases (restarts included).
     :param item_count: items in the mission.
     :param target: (sysid, compid) of the autopilot, (0, 0) if none was found.
     :param readback: the items read back from the vehicle (empty if not read).
+    :param vehicle_holds: what the vehicle holds now, from a read-back (``UNKNOWN`` if none answered).
+    :param vehicle_items: how many items the vehicle reported on that read-back (-1 if unknown).
     """
 
     status: UploadStatus
@@ -127,6 +194,8 @@ class UploadResult:
     item_count: int = 0
     target: tuple[int, int] = (0, 0)
     readback: tuple[MissionItem, ...] = field(default=(), repr=False)
+    vehicle_holds: VehicleMission = VehicleMission.UNKNOWN
+    vehicle_items: int = -1
 
     @property
     def ok(self) -> bool:
@@ -141,32 +210,130 @@ class UploadResult:
         return {"status": self.status.value, "message": self.message, "phase": self.phase.value,
                 "mav_result": self.mav_result, "upload_s": sec(self.upload_s), "readback_s": sec(self.readback_s),
                 "total_s": sec(self.total_s), "retries": self.retries, "item_count": self.item_count,
-                "target": list(self.target)}
+                "target": list(self.target), "vehicle_holds": self.vehicle_holds.value,
+                "vehicle_items": self.vehicle_items}
 
 
 def check_url(url: str) -> str:
-    """``url`` if it is a pymavlink connection string we support, else ValueError naming it."""
-    if not isinstance(url, str) or not url.startswith(URL_PREFIXES) or url.count(":") != 2:
-        raise ValueError(f"MAVLink URL must look like udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT "
-                         f"or tcpin:HOST:PORT, got {url!r}")
+    """The pymavlink connection string of ``url``, else ValueError naming it.
+
+    Accepted: pymavlink's ``udpout:HOST:PORT``, ``udpin:``, ``udp:``, ``udpbcast:``, ``tcp:``,
+    ``tcpin:``, and MAVSDK's ``udp://HOST:PORT`` (listen: ``udpin``; an empty host is 0.0.0.0),
+    ``udpin://``, ``udpout://``, ``tcp://``, ``tcpin://``.
+    """
+    if not isinstance(url, str):
+        raise ValueError(f"MAVLink URL must be a string, got {url!r}")
+    given = url
+    if "://" in url:
+        scheme, rest = url.split("://", 1)
+        if scheme not in MAVSDK_SCHEMES:
+            raise ValueError(f"MAVLink URL scheme {scheme}:// is not supported (use udp://, udpin://, udpout://, "
+                             f"tcp:// or tcpin://, or pymavlink's udpout:HOST:PORT), got {given!r}")
+        host = rest.rsplit(":", 1)[0] if ":" in rest else rest
+        if not host and MAVSDK_SCHEMES[scheme] == "udpin":
+            rest = "0.0.0.0" + rest
+        url = f"{MAVSDK_SCHEMES[scheme]}:{rest}"
+    if not url.startswith(URL_PREFIXES) or url.count(":") != 2:
+        raise ValueError(f"MAVLink URL must look like udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT, "
+                         f"tcpin:HOST:PORT or MAVSDK's udp://HOST:PORT, got {given!r}")
     host, port = url.split(":")[1:]
-    if not host or not port.isdigit() or not 0 < int(port) < 65536:
-        raise ValueError(f"MAVLink URL needs a host and a port in 1..65535, got {url!r}")
+    if not host or "/" in host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ValueError(f"MAVLink URL needs a host and a port in 1..65535, got {given!r}")
     return url
 
 
-def open_link(url: str, source_system: int = GCS_SYSTEM_ID, source_component: int = GCS_COMPONENT_ID) -> Any:
-    """A pymavlink connection speaking MAVLink 2 (common dialect) on ``url``.
+def signing_key(value: str | bytes) -> bytes:
+    """The 32-byte MAVLink 2 signing key of ``value``.
 
+    ``value``: 32 raw bytes; 64 hex digits; or a passphrase, whose SHA-256 is the key (what
+    MAVProxy's ``signing setup PASSPHRASE`` and QGroundControl use). The key itself never
+    appears in an error message.
+
+    :raises ValueError: an empty value.
+    """
+    if isinstance(value, (bytes, bytearray)):
+        raw = bytes(value)
+        if len(raw) == SIGNING_KEY_BYTES:
+            return raw
+        try:
+            value = raw.decode("utf-8")
+        except UnicodeDecodeError:
+            raise ValueError(f"a binary signing key must be {SIGNING_KEY_BYTES} bytes, got {len(raw)}") from None
+    text = value.strip()
+    if not text:
+        raise ValueError("the signing key is empty")
+    if re.fullmatch(r"[0-9a-fA-F]{64}", text):
+        return bytes.fromhex(text)
+    return hashlib.sha256(text.encode("utf-8")).digest()
+
+
+def read_signing_key(path: str | os.PathLike[str]) -> bytes:
+    """The signing key in the file ``path`` (see :func:`signing_key`: 32 raw bytes, 64 hex digits or
+    a passphrase; surrounding white space ignored).
+
+    :raises ValueError: the file cannot be read or is empty (the message names the file, never the key).
+    """
+    try:
+        data = Path(path).read_bytes()
+    except OSError as err:
+        raise ValueError(f"cannot read the signing key file {os.fspath(path)}: {err.strerror or err}") from None
+    try:
+        return signing_key(data if len(data) == SIGNING_KEY_BYTES else data.strip())
+    except ValueError as err:
+        raise ValueError(f"signing key file {os.fspath(path)}: {err}") from None
+
+
+def _reject_unsigned(_mav: Any, _msg_id: int) -> bool:
+    """pymavlink ``allow_unsigned_callback``: with a key, unsigned or badly signed messages are refused
+    (counted in ``signing.reject_count``)."""
+    return False
+
+
+def open_link(url: str, source_system: int = GCS_SYSTEM_ID, source_component: int = GCS_COMPONENT_ID,
+              signing_key: bytes | None = None) -> Any:
+    """A pymavlink connection speaking MAVLink 2 (common dialect) on ``url`` (see :func:`check_url`).
+
+    :param signing_key: 32-byte MAVLink 2 signing key: sign everything we send and accept only
+        messages signed with it. None: unsigned (messages signed by the vehicle are still read).
     :raises OSError: the link cannot be opened (e.g. TCP connection refused).
+    :raises ValueError: a malformed ``url`` or key.
     """
     from pymavlink import mavutil
 
-    check_url(url)
+    url = check_url(url)
+    if signing_key is not None and (not isinstance(signing_key, bytes) or len(signing_key) != SIGNING_KEY_BYTES):
+        raise ValueError(f"signing_key must be {SIGNING_KEY_BYTES} bytes (see signing_key()), "
+                         f"got {type(signing_key).__name__} of length {len(signing_key)}")
     # pymavlink picks the wire protocol from the environment when the dialect is loaded.
     os.environ.setdefault("MAVLINK20", "1")
-    return mavutil.mavlink_connection(url, source_system=source_system, source_component=source_component,
+    conn = mavutil.mavlink_connection(url, source_system=source_system, source_component=source_component,
                                       dialect="common", autoreconnect=False, retries=0, reconnect_delay=0.1)
+    if signing_key is not None:
+        conn.setup_signing(signing_key, sign_outgoing=True, allow_unsigned_callback=_reject_unsigned)
+    return conn
+
+
+def signing_problem(link: Any) -> str | None:
+    """Why the vehicle on ``link`` may be ignoring us because of MAVLink 2 signing, or None.
+
+    From pymavlink's signing counters: the vehicle signs its messages and we have no key; or we
+    have one and the vehicle's signatures fail against it; or we have one and the vehicle does not sign.
+    """
+    signing = getattr(getattr(link, "mav", None), "signing", None)
+    if signing is None:
+        return None
+    if signing.secret_key is None:
+        if signing.sig_count > 0:
+            return ("the vehicle signs its messages (MAVLink 2 signing) and ignores our unsigned ones: "
+                    "give the vehicle's signing key")
+        return None
+    if signing.badsig_count > 0 and signing.goodsig_count == 0:
+        return (f"{signing.badsig_count} signed messages from the vehicle failed our signature check: "
+                f"the signing key is not the vehicle's")
+    if signing.reject_count > signing.badsig_count and signing.goodsig_count == 0:
+        return ("the vehicle's messages are unsigned and we sign ours and accept only signed ones: "
+                "the vehicle has no signing key (set one with SETUP_SIGNING) or we should not sign")
+    return None
 
 
 def _close(value: float, expected: float, abs_tol: float) -> bool:
@@ -175,7 +342,14 @@ def _close(value: float, expected: float, abs_tol: float) -> bool:
     return math.isclose(value, expected, rel_tol=1e-6, abs_tol=abs_tol)
 
 
-def compare_items(sent: Sequence[MissionItem], read: Sequence[MissionItem], home_item: bool = True) -> str | None:
+def _f32_step_e7(value_e7: int) -> int:
+    """One float32 step, in 1e-7 units, at ``value_e7 / 1e7`` (what a float MISSION_ITEM resolves)."""
+    deg = np.float32(value_e7 / 1e7)
+    return int(math.ceil(abs(float(np.spacing(deg))) * 1e7)) + 1
+
+
+def compare_items(sent: Sequence[MissionItem], read: Sequence[MissionItem], home_item: bool = True,
+                  float_xy: bool = False) -> str | None:
     """None if ``read`` (reported by the vehicle) is the mission ``sent``, else the first difference.
 
     Rules: same count; per item same seq, command and autocontinue; frame equal up to the
@@ -183,6 +357,9 @@ def compare_items(sent: Sequence[MissionItem], read: Sequence[MissionItem], home
     x, y equal; params and z equal to float32 precision (abs 1e-4, z 1e-3 m), a NaN param of ours
     matching anything; ``current`` is the vehicle's own state and not compared. With
     ``home_item`` only the command of item 0 is compared: the autopilot owns home.
+
+    :param float_xy: the vehicle reported positions in float MISSION_ITEMs (degrees as float32):
+        x, y then match within one float32 step of ours (<= 0.42 m at |latitude| 32-64 deg).
     """
     if len(read) != len(sent):
         return f"vehicle holds {len(read)} items, we sent {len(sent)}"
@@ -197,7 +374,11 @@ def compare_items(sent: Sequence[MissionItem], read: Sequence[MissionItem], home
             return f"{where}: frame {theirs.frame} on the vehicle, we sent {ours.frame}"
         if theirs.autocontinue != ours.autocontinue:
             return f"{where}: autocontinue {theirs.autocontinue} on the vehicle, we sent {ours.autocontinue}"
-        if (theirs.x, theirs.y) != (ours.x, ours.y):
+        if float_xy and ours.frame in _FRAME_CLASS:
+            same_xy = all(abs(t - o) <= _f32_step_e7(o) for t, o in ((theirs.x, ours.x), (theirs.y, ours.y)))
+        else:
+            same_xy = (theirs.x, theirs.y) == (ours.x, ours.y)
+        if not same_xy:
             return f"{where}: x, y = {theirs.x}, {theirs.y} on the vehicle, we sent {ours.x}, {ours.y}"
         for name in ("param1", "param2", "param3", "param4"):
             if not _close(getattr(theirs, name), getattr(ours, name), 1e-4):
@@ -208,13 +389,30 @@ def compare_items(sent: Sequence[MissionItem], read: Sequence[MissionItem], home
 
 
 def _item_from_msg(msg: Any) -> MissionItem:
+    """A MissionItem from a MISSION_ITEM_INT, or from a float MISSION_ITEM (degrees -> 1e-7 degrees)."""
+    x, y = msg.x, msg.y
+    if msg.get_type() == "MISSION_ITEM":
+        scale = 1e7 if msg.frame in _FRAME_CLASS else 1.0
+        x, y = int(round(x * scale)), int(round(y * scale))
     return MissionItem(seq=msg.seq, frame=msg.frame, command=msg.command, current=msg.current,
                        autocontinue=msg.autocontinue, param1=msg.param1, param2=msg.param2, param3=msg.param3,
-                       param4=msg.param4, x=msg.x, y=msg.y, z=msg.z,
-                       mission_type=getattr(msg, "mission_type", 0))
+                       param4=msg.param4, x=x, y=y, z=msg.z, mission_type=getattr(msg, "mission_type", 0))
+
+
+class _Readback(str, enum.Enum):
+    VERIFY = "verify"   # after an ACCEPTED upload (or verify_only): a mismatch is READBACK_MISMATCH
+    PROBE = "probe"     # after the vehicle went silent with every item sent: a match is SUCCESS, else restart
 
 
 class _Finished(Exception):
+    def __init__(self, result: UploadResult) -> None:
+        super().__init__(result.message)
+        self.result = result
+
+
+class _Failed(Exception):
+    """A failure: the run loop decides whether a cleanup comes before it is returned."""
+
     def __init__(self, result: UploadResult) -> None:
         super().__init__(result.message)
         self.result = result
@@ -226,8 +424,11 @@ class MissionTransfer:
     :param link: pymavlink connection (``open_link``); not closed here.
     :param items: the mission, seq 0..n-1.
     :param timeout_s: per-operation timeout (CLEAR_ALL, COUNT, REQUEST_LIST, silence between requests), s.
-    :param item_timeout_s: read-back per-item re-request timeout, s.
-    :param retries: re-sends per awaited answer before giving up (reset on progress).
+    :param item_timeout_s: longest read-back per-item re-request timeout, s (the timeout adapts to
+        the measured round trip: 4 x, at least :data:`MIN_RTO_S`, doubling per unanswered try
+        after the second).
+    :param retries: re-sends per awaited answer before giving up (reset on progress); also the
+        most upload restarts and read-back restarts.
     :param heartbeat_timeout_s: how long to wait for an autopilot heartbeat, s.
     :param clear_first: send MISSION_CLEAR_ALL before uploading.
     :param home_item: item 0 is home (read-back compares only its command).
@@ -242,6 +443,12 @@ class MissionTransfer:
         on this link: skip the wait for a heartbeat (:class:`MissionUploader` with ``keep_link``).
     :param verify_only: upload nothing: read the vehicle's mission back and compare it with
         ``items`` (``SUCCESS`` = the vehicle holds exactly them), e.g. before starting a flight.
+    :param budget_s: longest wall time until a verified upload, s (then ``TIMEOUT``, and the
+        cleanup, which has its own bound); None: only the retries bound it.
+    :param nudge: send the next items unasked when the vehicle's request is overdue; None: only
+        to autopilots in :data:`NUDGE_AUTOPILOTS` (known from their heartbeat).
+    :param cleanup: after a failure that may have left part of our mission on the vehicle, clear it
+        and read back that it is empty (``vehicle_holds``); False: leave the vehicle as it is.
     """
 
     def __init__(self, link: Any, items: Sequence[MissionItem], *, timeout_s: float = DEFAULT_TIMEOUT_S,
@@ -250,12 +457,16 @@ class MissionTransfer:
                  clear_first: bool = True, home_item: bool = True,
                  target_system: int = 0, target_component: int = 0, cancel: threading.Event | None = None,
                  clock: Callable[[], float] = time.monotonic, on_message: MessageObserver | None = None,
-                 target_heard: bool = False, verify_only: bool = False) -> None:
+                 target_heard: bool = False, verify_only: bool = False, budget_s: float | None = None,
+                 nudge: bool | None = None, cleanup: bool = True) -> None:
         for name, value in (("timeout_s", timeout_s), ("item_timeout_s", item_timeout_s),
                             ("heartbeat_timeout_s", heartbeat_timeout_s)):
-            if not (value > 0 and math.isfinite(value)):
+            if not (isinstance(value, (int, float)) and value > 0 and math.isfinite(value)):
                 raise ValueError(f"{name} must be a finite time > 0 s, got {value!r}")
-        if not (isinstance(retries, int) and retries >= 0):
+        if budget_s is not None and not (isinstance(budget_s, (int, float)) and budget_s > 0
+                                         and math.isfinite(budget_s)):
+            raise ValueError(f"budget_s must be None or a finite time > 0 s, got {budget_s!r}")
+        if not (isinstance(retries, int) and not isinstance(retries, bool) and retries >= 0):
             raise ValueError(f"retries must be an int >= 0, got {retries!r}")
         if target_heard and not (target_system and target_component):
             raise ValueError("target_heard needs target_system and target_component")
@@ -265,52 +476,113 @@ class MissionTransfer:
         self.items = tuple(items)
         self.timeout_s, self.item_timeout_s, self.retries = timeout_s, item_timeout_s, retries
         self.heartbeat_timeout_s = heartbeat_timeout_s
+        self.budget_s = budget_s
+        self.nudge = nudge
+        self.cleanup = cleanup
         self.clear_first, self.home_item = clear_first, home_item
         self.target = (target_system, target_component)
         self.cancel = cancel or threading.Event()
         self.clock = clock
         self.on_message = on_message
         self.phase = Phase.HEARTBEAT
+        self.log: list[str] = []    # protocol events worth knowing (ignored messages, restarts)
+        self._autopilot = -1        # MAV_AUTOPILOT of the target's heartbeat, -1 until heard
         self._deadline = 0.0
+        self._budget_end = math.inf
         self._attempts = 0          # re-sends of the message awaited now
         self._total_retries = 0
-        self._restarts = 0          # uploads restarted because the vehicle went silent
-        # Items sent at least once, over all restarts: the items are the same in every attempt, so a
-        # vehicle finishing an earlier attempt holds our mission too (the read-back checks it).
+        self._restarts = 0          # uploads restarted (vehicle silent, gave up, or a transient NACK)
+        self._modified = False      # we sent MISSION_CLEAR_ALL or MISSION_COUNT: the vehicle's mission may have changed
+        self._heard = False         # the target answered a mission message
+        # Upload bookkeeping: every item sent at least once over all attempts (a vehicle finishing
+        # an earlier attempt holds our mission too), and in this attempt (an ACCEPTED counts only
+        # once every item of this attempt went out).
         self._sent: set[int] = set()
+        self._attempt_sent: set[int] = set()
+        self._answered: set[int] = set()  # requests answered in this attempt (a repeat = loss)
+        self._copies = 1                  # copies per item sent: 2 once the link lost something
+        self._beyond: int | None = None   # last ignored request for an item >= count
+        self._last_nack: str | None = None
+        self._nudge_at = math.inf
+        self._nudge_base = 0
+        self._nudges = 0
+        # Round trips, s: answers to messages we sent once (Karn). The median of the recent ones, as
+        # some are not round trips (a vehicle's own re-request after a loss comes 0.5 s later).
+        self._rtts: collections.deque[float] = collections.deque(maxlen=RTT_SAMPLES)
+        self._rtt_key: tuple[str, int] | None = None  # what answer would time the last first send
+        self._rtt_t = 0.0
+        # Read-back.
+        self._rb_purpose = _Readback.VERIFY
+        self._rb_restarts = 0
+        self._rb_legacy = False     # request with legacy MISSION_REQUEST (the vehicle NACKed _INT)
+        self._rb_float = False      # the vehicle answered with float MISSION_ITEMs
+        self._rb_any_item = False
+        self._rb_rewind: int | None = None   # a duplicate answer showed the server back at this seq
+        self._rb_cursor: int | None = None   # walking a rewound server forward, next seq to request
+        self._rb_nack: str | None = None     # the last error ACK during this read-back
         self._read: list[MissionItem] = []
         self._read_count = -1
+        # Cleanup.
+        self._op_start = 0.0               # when the current CLEAR / COUNT / READBACK_COUNT began
+        self._last_item_t = -math.inf      # when we last sent an item
+        self._last_ack_t = -math.inf       # when the vehicle last sent a MISSION_ACK while we uploaded
+        self._pending: UploadResult | None = None
+        self._cleanup_step = ""
+        self._cleanup_rounds = 0
+        self._cleanup_budget_s = 0.0
         self._t0 = self._t_upload = self._t_accepted = self._t_readback = math.nan
         self._next_heartbeat = 0.0
-        self.log: list[str] = []    # protocol events worth knowing (ignored messages, restarts)
 
     # ----- driving -------------------------------------------------------------------------
     def run(self) -> UploadResult:
         """Run the transfer to its end (blocking; polls the link every <= 50 ms)."""
         self._t0 = self.clock()
+        if self.budget_s is not None:
+            self._budget_end = self._t0 + self.budget_s
         try:
-            problem = self._check_items()
-            if problem:
-                self._finish(UploadStatus.INVALID_MISSION, problem)
-            self._set_deadline(self.heartbeat_timeout_s)
-            if self.target_heard:
-                self._send_heartbeat(self.clock())
-                self._on_target_found()
+            try:
+                problem = self._check_items()
+                if problem:
+                    self._fail(UploadStatus.INVALID_MISSION, problem)
+                self._set_deadline(self.heartbeat_timeout_s)
+                if self.target_heard:
+                    self._send_heartbeat(self.clock())
+                    self._on_target_found()
+            except _Failed as failed:
+                self._after_failure(failed.result)
             while True:
-                if self.cancel.is_set():
-                    self._cancel()
-                now = self.clock()
-                if now >= self._next_heartbeat:
-                    self._send_heartbeat(now)
-                wait = max(0.0, min(self._deadline, self._next_heartbeat, now + 0.05) - now)
-                msg = self._recv(wait)
-                if msg is not None:
-                    self._on_message(msg)
-                if self.clock() >= self._deadline:
-                    self._on_timeout()
+                try:
+                    self._step()
+                except _Failed as failed:
+                    self._after_failure(failed.result)
         except _Finished as done:
             self.phase = Phase.DONE
             return done.result
+
+    def _step(self) -> None:
+        if self.cancel.is_set() and self.phase is not Phase.CLEANUP:
+            self._cancel()
+        now = self.clock()
+        if now >= self._next_heartbeat:
+            self._send_heartbeat(now)
+        if now >= self._budget_end:
+            self._budget_end = math.inf
+            if self.phase is Phase.CLEANUP:
+                what = "MISSION_ACK to MISSION_CLEAR_ALL" if self._cleanup_step == "clear" else \
+                    "MISSION_COUNT to MISSION_REQUEST_LIST"
+                self._finish_cleanup(VehicleMission.UNKNOWN, -1, f"what the vehicle holds is unknown: no {what} "
+                                     f"in the cleanup within {self._cleanup_budget_s:.1f} s")
+            self._fail(UploadStatus.TIMEOUT, f"no verified upload within the {self.budget_s:g} s budget "
+                       f"(phase {self.phase.value}, {len(self._sent)} of {len(self.items)} items sent)")
+        until = min(self._deadline, self._next_heartbeat, self._nudge_at, self._budget_end, now + 0.05)
+        msg = self._recv(max(0.0, until - now))
+        if msg is not None:
+            self._on_message(msg)
+        now = self.clock()
+        if now >= self._nudge_at:
+            self._on_nudge()
+        if now >= self._deadline:
+            self._on_timeout()
 
     def _check_items(self) -> str | None:
         if len(self.items) > 65535:
@@ -327,10 +599,15 @@ class MissionTransfer:
             if self.phase is Phase.HEARTBEAT:  # e.g. ICMP port unreachable before anyone listens
                 time.sleep(timeout)
                 return None
-            self._finish(UploadStatus.CONNECTION_ERROR, f"link read failed: {err}")
+            self._link_failed(f"link read failed: {err}")
         if msg is None or msg.get_type() == "BAD_DATA":
             return None
         return msg
+
+    def _link_failed(self, why: str) -> None:
+        if self.phase is Phase.CLEANUP and self._pending is not None:
+            self._finish_cleanup(VehicleMission.UNKNOWN, -1, f"the cleanup failed: {why}")
+        self._fail(UploadStatus.CONNECTION_ERROR, why)
 
     def _send(self, name: str, *args: Any) -> None:
         try:
@@ -338,7 +615,7 @@ class MissionTransfer:
             self.link.mav.send(msg)
         except OSError as err:
             if self.phase is not Phase.HEARTBEAT:
-                self._finish(UploadStatus.CONNECTION_ERROR, f"link write failed ({name}): {err}")
+                self._link_failed(f"link write failed ({name}): {err}")
             return
         if name != "heartbeat":
             self._observe("sent", msg)
@@ -353,18 +630,74 @@ class MissionTransfer:
 
     def _send_heartbeat(self, now: float) -> None:
         self._send("heartbeat", mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE)
-        self._next_heartbeat = now + 1.0
+        self._next_heartbeat = now + (HEARTBEAT_WAIT_PERIOD_S if self.phase is Phase.HEARTBEAT else 1.0)
 
     def _set_deadline(self, seconds: float) -> None:
         self._deadline = self.clock() + seconds
 
-    def _finish(self, status: UploadStatus, message: str, mav_result: str | None = None) -> None:
+    def _result(self, status: UploadStatus, message: str, mav_result: str | None = None,
+                holds: VehicleMission = VehicleMission.UNKNOWN, vehicle_items: int = -1) -> UploadResult:
         now = self.clock()
-        raise _Finished(UploadResult(
+        return UploadResult(
             status=status, message=message, phase=self.phase, mav_result=mav_result,
             upload_s=self._t_accepted - self._t_upload, readback_s=now - self._t_readback, total_s=now - self._t0,
             retries=self._total_retries, item_count=len(self.items), target=self.target,
-            readback=tuple(self._read)))
+            readback=tuple(self._read), vehicle_holds=holds, vehicle_items=vehicle_items)
+
+    def _fail(self, status: UploadStatus, message: str, mav_result: str | None = None,
+              holds: VehicleMission = VehicleMission.UNKNOWN, vehicle_items: int = -1) -> None:
+        if status in (UploadStatus.TIMEOUT, UploadStatus.NO_HEARTBEAT):
+            problem = signing_problem(self.link)
+            if problem:
+                status, message = UploadStatus.SIGNING_REQUIRED, f"{message}: {problem}"
+        raise _Failed(self._result(status, message, mav_result, holds, vehicle_items))
+
+    def _after_failure(self, result: UploadResult) -> None:
+        """Return ``result`` (raise _Finished), or first clean the vehicle's mission up."""
+        # Only items we sent can be left on the vehicle; a vehicle that never answered gets no cleanup.
+        if (self.cleanup and self._modified and (self._sent or self._heard) and not self.verify_only
+                and self._pending is None
+                and result.status not in (UploadStatus.CONNECTION_ERROR, UploadStatus.SIGNING_REQUIRED,
+                                          UploadStatus.CANCELLED, UploadStatus.SUCCESS)):
+            self._start_cleanup(result)
+            return
+        raise _Finished(result)
+
+    def _succeed(self, note: str = "") -> None:
+        done = "on the vehicle, verified" if self.verify_only else "uploaded and verified"
+        raise _Finished(self._result(UploadStatus.SUCCESS, f"{len(self.items)} items {done}{note}",
+                                     holds=VehicleMission.OURS, vehicle_items=len(self.items)))
+
+    # ----- timing --------------------------------------------------------------------------
+    def _rtt_start(self, answer_kind: str, key: int) -> None:
+        self._rtt_key, self._rtt_t = (answer_kind, key), self.clock()
+
+    def _rtt_answer(self, answer_kind: str, key: int) -> None:
+        if self._rtt_key != (answer_kind, key):
+            return
+        self._rtts.append(self.clock() - self._rtt_t)
+        self._rtt_key = None
+
+    @property
+    def rtt_s(self) -> float:
+        """The round trip to the vehicle as measured in this transfer (median of the recent ones), s; NaN if none."""
+        return statistics.median(self._rtts) if self._rtts else math.nan
+
+    def _rto(self, tries: int = 0) -> float:
+        """Re-request / nudge timeout, s: 4 round trips, in [MIN_RTO_S, item_timeout_s] (item_timeout_s
+        until measured), doubled per try after the second unanswered one (a slower vehicle is found out)."""
+        base = self.item_timeout_s if not self._rtts else max(MIN_RTO_S, 4 * self.rtt_s)
+        return min(self.item_timeout_s, base * 2 ** min(max(0, tries - 2), 8))
+
+    def _op_resend_s(self) -> float:
+        """Re-send interval of MISSION_CLEAR_ALL / MISSION_COUNT / MISSION_REQUEST_LIST, s: 2 re-request
+        timeouts, at least OP_RESEND_MIN_S, at most timeout_s (the give-up time stays (retries + 1) timeout_s)."""
+        return min(self.timeout_s, max(OP_RESEND_MIN_S, 2 * self._rto()))
+
+    def _nudging(self) -> bool:
+        if self.nudge is not None:
+            return self.nudge
+        return self._autopilot in NUDGE_AUTOPILOTS
 
     # ----- phases --------------------------------------------------------------------------
     def _enter(self, phase: Phase, timeout: float) -> None:
@@ -373,71 +706,250 @@ class MissionTransfer:
         self._attempts = 0
         self._set_deadline(timeout)
 
+    def _enter_op(self, phase: Phase) -> None:
+        """CLEAR, COUNT or READBACK_COUNT: re-sent every :meth:`_op_resend_s`, given up after
+        ``(retries + 1) * timeout_s``."""
+        self._enter(phase, self._op_resend_s())
+        self._op_start = self.clock()
+
+    def _start_clear(self) -> None:
+        self._modified = True
+        self._enter_op(Phase.CLEAR)
+        self._rtt_start("MISSION_ACK", -1)
+        self._send("mission_clear_all", *self.target, mavlink.MAV_MISSION_TYPE_MISSION)
+
     def _start_upload(self) -> None:
         if math.isnan(self._t_upload):
             self._t_upload = self.clock()
         if not self.items:  # an empty mission is the clear already done (COUNT 0 deadlocks MAVSDK)
             self._t_accepted = self.clock()
-            self._start_readback()
+            self._start_readback(_Readback.VERIFY)
             return
-        self._enter(Phase.COUNT, self.timeout_s)
+        self._start_count()
+
+    def _start_count(self) -> None:
+        self._modified = True
+        self._attempt_sent.clear()
+        self._answered.clear()
+        self._nudge_at = math.inf
+        self._enter_op(Phase.COUNT)
+        self._rtt_start("MISSION_REQUEST", 0)
         self._send_count()
 
     def _send_count(self) -> None:
         self._send("mission_count", *self.target, len(self.items), mavlink.MAV_MISSION_TYPE_MISSION)
 
-    def _start_readback(self) -> None:
+    def _start_readback(self, purpose: _Readback) -> None:
+        self._rb_purpose = purpose
+        self._rb_restarts = 0
+        self._nudge_at = math.inf
         self._t_readback = self.clock()
+        self._begin_readback()
+
+    def _begin_readback(self) -> None:
         self._read.clear()
         self._read_count = -1
-        self._enter(Phase.READBACK_COUNT, self.timeout_s)
+        self._rb_rewind = self._rb_cursor = None
+        self._rb_nack = None
+        self._enter_op(Phase.READBACK_COUNT)
+        self._rtt_start("MISSION_COUNT", -1)
         self._send("mission_request_list", *self.target, mavlink.MAV_MISSION_TYPE_MISSION)
 
-    def _request_read_item(self) -> None:
-        self._send("mission_request_int", *self.target, len(self._read), mavlink.MAV_MISSION_TYPE_MISSION)
+    def _restart_readback(self, why: str) -> None:
+        """Read the mission again from MISSION_REQUEST_LIST (a stalled or confused download)."""
+        if self._rb_restarts >= self.retries:
+            self._readback_failed(why)
+            return
+        self._rb_restarts += 1
+        self._total_retries += 1
+        self.log.append(f"read-back restarted ({why})")
+        # End the vehicle's download first: MAVSDK queues one download per REQUEST_LIST.
+        self._send("mission_ack", *self.target, mavlink.MAV_MISSION_OPERATION_CANCELLED,
+                   mavlink.MAV_MISSION_TYPE_MISSION)
+        self._begin_readback()
+
+    def _readback_failed(self, why: str) -> None:
+        if self._rb_purpose is _Readback.PROBE:
+            self.log.append(f"probe read-back failed ({why}): uploading again")
+            self._start_count()
+            return
+        if self._rb_nack is not None:
+            self._fail(UploadStatus.ERROR_ACK, f"vehicle refused the read-back: {self._rb_nack} ({why})",
+                       self._rb_nack)
+        self._fail(UploadStatus.TIMEOUT, why)
+
+    def _request_read_item(self, first_try: bool = True) -> None:
+        seq = self._rb_cursor if self._rb_cursor is not None else len(self._read)
+        if first_try and self._rb_cursor is None:
+            self._rtt_start("MISSION_ITEM", seq)
+        else:
+            self._rtt_key = None
+        name = "mission_request" if self._rb_legacy else "mission_request_int"
+        self._send(name, *self.target, seq, mavlink.MAV_MISSION_TYPE_MISSION)
 
     def _cancel(self) -> None:
-        if self.phase in (Phase.COUNT, Phase.ITEMS, Phase.ACK, Phase.READBACK_ITEMS):
+        note = ""
+        probing = self.phase in (Phase.READBACK_COUNT, Phase.READBACK_ITEMS) and self._rb_purpose is _Readback.PROBE
+        if self.phase in (Phase.COUNT, Phase.ITEMS, Phase.ACK, Phase.READBACK_COUNT, Phase.READBACK_ITEMS):
             self._send("mission_ack", *self.target, mavlink.MAV_MISSION_OPERATION_CANCELLED,
                        mavlink.MAV_MISSION_TYPE_MISSION)
-        self._finish(UploadStatus.CANCELLED, f"cancelled by the caller in phase {self.phase.value}")
+        if self.cleanup and not self.verify_only and (self.phase in (Phase.COUNT, Phase.ITEMS, Phase.ACK) or probing):
+            self._send("mission_clear_all", *self.target, mavlink.MAV_MISSION_TYPE_MISSION)
+            note = "; MISSION_CLEAR_ALL sent, what the vehicle holds is not confirmed"
+        raise _Finished(self._result(UploadStatus.CANCELLED,
+                                     f"cancelled by the caller in phase {self.phase.value}{note}"))
+
+    # ----- cleanup after a failure ----------------------------------------------------------
+    def _start_cleanup(self, result: UploadResult) -> None:
+        self._pending = result
+        self.log.append(f"{self.clock() - self._t0:.3f} s: CLEANUP after {result.status.value}")
+        self.phase = Phase.CLEANUP
+        self._nudge_at = math.inf
+        self._cleanup_rounds = 0
+        draining = self._last_ack_t < self._last_item_t and self.clock() - self._last_item_t < self._drain_s()
+        self._cleanup_budget_s = (self._drain_s() if draining else 0.0) + CLEANUP_TIMEOUTS * self.timeout_s
+        self._budget_end = self.clock() + self._cleanup_budget_s
+        if draining:
+            self._cleanup_drain()
+        else:
+            self._cleanup_send("clear")
+
+    def _drain_s(self) -> float:
+        """How long after our last item a vehicle may still be receiving, s (:data:`DRAIN_MIN_S`, or
+        2 x timeout_s if longer)."""
+        return max(DRAIN_MIN_S, 2 * self.timeout_s)
+
+    def _cleanup_drain(self) -> None:
+        """The vehicle may still be receiving (no ACK since our last item, sent less than
+        :meth:`_drain_s` ago): a clear now would not stick (MAVSDK installs what its receive got
+        when the receive ends, 2.5 s after the last item it got, even after a clear). Answer its
+        requests until it ends the receive (a MISSION_ACK) or that long passed since our last item, then clear."""
+        if self._cleanup_step != "drain":
+            self.log.append("cleanup: the vehicle may still be receiving; letting it end before clearing")
+        self._cleanup_step = "drain"
+        self._deadline = self._last_item_t + self._drain_s()
+
+    def _cleanup_send(self, step: str) -> None:
+        self._cleanup_step = step
+        self._set_deadline(self._op_resend_s())
+        if step == "clear":
+            self._send("mission_clear_all", *self.target, mavlink.MAV_MISSION_TYPE_MISSION)
+        else:
+            self._send("mission_request_list", *self.target, mavlink.MAV_MISSION_TYPE_MISSION)
+
+    def _cleanup_count(self, count: int) -> None:
+        # End the download the REQUEST_LIST started (MAVSDK would otherwise hold its queue for seconds).
+        self._send("mission_ack", *self.target, mavlink.MAV_MISSION_ACCEPTED, mavlink.MAV_MISSION_TYPE_MISSION)
+        if count <= (1 if self.home_item else 0):
+            self._finish_cleanup(VehicleMission.EMPTY, count, "the vehicle's mission was cleared "
+                                 f"(read back: {'home only' if count else 'no items'})")
+        if self._cleanup_rounds + 1 < CLEANUP_ROUNDS:  # e.g. MAVSDK ending a late receive keeps its prefix
+            self._cleanup_rounds += 1
+            self.log.append(f"cleanup: the vehicle still holds {count} items; clearing again")
+            self._cleanup_send("clear")
+            return
+        self._finish_cleanup(VehicleMission.OTHER, count,
+                             f"the cleanup failed: the vehicle still holds {count} items that are not this mission")
+
+    def _finish_cleanup(self, holds: VehicleMission, count: int, note: str) -> None:
+        pending = self._pending
+        assert pending is not None
+        now = self.clock()
+        raise _Finished(replace(pending, message=f"{pending.message}; {note}", total_s=now - self._t0,
+                                retries=self._total_retries, vehicle_holds=holds, vehicle_items=count))
 
     # ----- events --------------------------------------------------------------------------
     def _on_timeout(self) -> None:
         phase = self.phase
         if phase is Phase.HEARTBEAT:
-            self._finish(UploadStatus.NO_HEARTBEAT,
-                         f"no autopilot heartbeat within {self.heartbeat_timeout_s:g} s")
-        if self._attempts >= self.retries and phase not in (Phase.ITEMS, Phase.ACK):
-            what = {Phase.CLEAR: "MISSION_ACK to MISSION_CLEAR_ALL", Phase.COUNT: "a request after MISSION_COUNT",
-                    Phase.READBACK_COUNT: "MISSION_COUNT to MISSION_REQUEST_LIST",
-                    Phase.READBACK_ITEMS: f"MISSION_ITEM_INT {len(self._read)} on read-back"}[phase]
-            self._finish(UploadStatus.TIMEOUT, f"no {what} after {self.retries + 1} tries")
+            problem = signing_problem(self.link)
+            self._fail(UploadStatus.SIGNING_REQUIRED if problem else UploadStatus.NO_HEARTBEAT,
+                       f"no autopilot heartbeat within {self.heartbeat_timeout_s:g} s"
+                       + (f": {problem}" if problem else ""))
+        if phase is Phase.CLEANUP:  # bounded by the cleanup's budget (_step)
+            if self._cleanup_step == "drain":
+                self._cleanup_send("clear")  # the vehicle is quiet: its receive has ended
+                return
+            self._total_retries += 1
+            self._cleanup_send(self._cleanup_step)
+            return
+        if phase in (Phase.ITEMS, Phase.ACK):
+            # The vehicle drives the item transfer and re-requests on its own timeout; silence for
+            # timeout_s means it gave up (MAVSDK does after 5 tries on one item) or the final ACK was lost.
+            if phase is Phase.ACK:
+                self._restart(f"no MISSION_ACK after the last of the {len(self.items)} items")
+            else:
+                self._restart(f"the vehicle stopped requesting items ({len(self._attempt_sent)} of "
+                              f"{len(self.items)} sent in this attempt)")
+            return
+        if phase is Phase.READBACK_ITEMS:
+            self._on_readback_timeout()
+            return
+        waited = self.clock() - self._op_start
+        what = {Phase.CLEAR: "MISSION_ACK to MISSION_CLEAR_ALL", Phase.COUNT: "request after MISSION_COUNT",
+                Phase.READBACK_COUNT: "MISSION_COUNT to MISSION_REQUEST_LIST"}[phase]
+        if waited >= SIGNING_HINT_TIMEOUTS * self.timeout_s and signing_problem(self.link):
+            self._fail(UploadStatus.TIMEOUT, f"no {what} within {waited:.1f} s")
+        if waited >= (self.retries + 1) * self.timeout_s - 1e-9:
+            why = f"no {what} after {self._attempts + 1} tries in {waited:.1f} s"
+            if phase is Phase.READBACK_COUNT:
+                self._readback_failed(why)
+                return
+            self._fail(UploadStatus.TIMEOUT, why)
         self._attempts += 1
         self._total_retries += 1
+        self._copies = 2  # the link lost something
+        self._set_deadline(self._op_resend_s())
+        self._rtt_key = None
         if phase is Phase.CLEAR:
-            self._set_deadline(self.timeout_s)
             self._send("mission_clear_all", *self.target, mavlink.MAV_MISSION_TYPE_MISSION)
         elif phase is Phase.COUNT:
-            self._set_deadline(self.timeout_s)
-            self._send_count()
-        elif phase in (Phase.ITEMS, Phase.ACK):
-            # The vehicle drives the item transfer and re-requests on its own timeout; silence for
-            # timeout_s means it gave up (MAVSDK does after 5 tries on one item) or the final ACK was
-            # lost. Restart the upload: a new MISSION_COUNT is always safe (a busy vehicle ignores it).
-            if self._restarts >= self.retries:
-                what = "the final MISSION_ACK" if phase is Phase.ACK else "the next MISSION_REQUEST"
-                self._finish(UploadStatus.TIMEOUT, f"no {what} after {self._restarts + 1} uploads")
-            self._restarts += 1
-            self.log.append(f"vehicle silent in phase {phase.value}: restarting the upload from MISSION_COUNT")
-            self._enter(Phase.COUNT, self.timeout_s)
             self._send_count()
         elif phase is Phase.READBACK_COUNT:
-            self._set_deadline(self.timeout_s)
             self._send("mission_request_list", *self.target, mavlink.MAV_MISSION_TYPE_MISSION)
-        elif phase is Phase.READBACK_ITEMS:
-            self._set_deadline(self.item_timeout_s)
-            self._request_read_item()
+
+    def _on_readback_timeout(self) -> None:
+        want = len(self._read)
+        if self._rb_cursor is None and self._rb_rewind is not None and self._rb_rewind < want:
+            # A duplicate answer showed the server back at an earlier item, and it serves only in
+            # sequence (MAVSDK ignores a request past its cursor): walk it forward.
+            self._rb_cursor, self._rb_rewind = self._rb_rewind, None
+            self.log.append(f"read-back: the vehicle rewound to item {self._rb_cursor}; following it to {want}")
+        if self._attempts >= self.retries:
+            seq = self._rb_cursor if self._rb_cursor is not None else want
+            self._restart_readback(f"no MISSION_ITEM_INT {seq} on read-back after {self.retries + 1} tries")
+            return
+        self._attempts += 1
+        self._total_retries += 1
+        if not self._rb_any_item and self._attempts % 2 == 0:
+            self._rb_legacy = not self._rb_legacy  # no answer at all yet: try the other request
+            self.log.append(f"read-back: no item yet; requesting with "
+                            f"{'MISSION_REQUEST' if self._rb_legacy else 'MISSION_REQUEST_INT'}")
+        self._set_deadline(self._rto(self._attempts))
+        self._request_read_item(first_try=False)
+
+    def _restart(self, why: str, nack: str | None = None) -> None:
+        """The upload attempt failed (silence or a transient NACK): read back if every item of this
+        attempt went out (the vehicle may hold our mission already), else send MISSION_COUNT again."""
+        if nack is not None:
+            self._last_nack = nack
+        if self._restarts >= self.retries:
+            tries = f"{self._restarts + 1} upload attempts"
+            if self._beyond is not None:
+                self._fail(UploadStatus.PROTOCOL_ERROR, f"vehicle kept requesting item {self._beyond} of a "
+                           f"{len(self.items)}-item mission ({tries})")
+            if self._last_nack is not None and nack is not None:
+                self._fail(UploadStatus.ERROR_ACK, f"vehicle rejected the mission: {nack} ({tries})", nack)
+            self._fail(UploadStatus.TIMEOUT, f"no verified upload after {tries}: {why}")
+        self._restarts += 1
+        self._total_retries += 1
+        self._copies = 2  # the link loses messages: send each item twice from now on
+        if len(self._attempt_sent) == len(self.items):
+            self.log.append(f"{why}: reading the vehicle's mission back before uploading again")
+            self._start_readback(_Readback.PROBE)
+        else:
+            self.log.append(f"{why}: uploading again from MISSION_COUNT")
+            self._start_count()
 
     def _from_target(self, msg: Any) -> bool:
         if msg.get_srcSystem() != self.target[0] or msg.get_srcComponent() != self.target[1]:
@@ -449,18 +961,23 @@ class MissionTransfer:
 
     def _on_message(self, msg: Any) -> None:
         kind = msg.get_type()
-        if self.phase is Phase.HEARTBEAT:
-            is_autopilot = kind == "HEARTBEAT" and msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID \
-                and msg.type != mavlink.MAV_TYPE_GCS
-            if is_autopilot:
-                sysid, compid = msg.get_srcSystem(), msg.get_srcComponent()
+        if kind == "HEARTBEAT":
+            is_autopilot = msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID and msg.type != mavlink.MAV_TYPE_GCS
+            if not is_autopilot:
+                return
+            sysid, compid = msg.get_srcSystem(), msg.get_srcComponent()
+            if self.phase is Phase.HEARTBEAT:
                 if self.target[0] in (0, sysid) and self.target[1] in (0, compid):
                     self.target = (sysid, compid)
+                    self._autopilot = msg.autopilot
                     self._on_target_found()
+            elif (sysid, compid) == self.target:
+                self._autopilot = msg.autopilot
             return
-        if not self._from_target(msg):
+        if self.phase is Phase.HEARTBEAT or not self._from_target(msg):
             return
         if kind in _PROTOCOL_KINDS:
+            self._heard = True
             self._observe("received", msg)
         if kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
             self._on_request(msg)
@@ -468,91 +985,195 @@ class MissionTransfer:
             self._on_ack(msg)
         elif kind == "MISSION_COUNT":
             self._on_count(msg)
-        elif kind == "MISSION_ITEM_INT":
+        elif kind in ("MISSION_ITEM_INT", "MISSION_ITEM"):
             self._on_item(msg)
 
     def _on_target_found(self) -> None:
         if self.verify_only:
             self._t_upload = self._t_accepted = self.clock()
-            self._start_readback()
+            self._start_readback(_Readback.VERIFY)
         elif self.clear_first or not self.items:
-            self._enter(Phase.CLEAR, self.timeout_s)
-            self._send("mission_clear_all", *self.target, mavlink.MAV_MISSION_TYPE_MISSION)
+            self._start_clear()
         else:
             self._start_upload()
 
     def _on_request(self, msg: Any) -> None:
-        if self.phase not in (Phase.COUNT, Phase.ITEMS, Phase.ACK):
-            self.log.append(f"ignored {msg.get_type()} {msg.seq} in phase {self.phase.value}")
-            return
         seq = msg.seq
+        if self.phase is Phase.CLEANUP:
+            if seq < len(self.items):
+                for _ in range(self._copies):
+                    self._send_item(seq)
+            self._cleanup_drain()
+            return
+        if self.phase in (Phase.READBACK_COUNT, Phase.READBACK_ITEMS) and self._rb_purpose is _Readback.PROBE \
+                and seq < len(self.items):
+            self.log.append(f"the vehicle is still receiving (requested item {seq}): probe read-back abandoned")
+            self._send("mission_ack", *self.target, mavlink.MAV_MISSION_OPERATION_CANCELLED,
+                       mavlink.MAV_MISSION_TYPE_MISSION)
+            self.phase = Phase.ITEMS
+        elif self.phase not in (Phase.COUNT, Phase.ITEMS, Phase.ACK):
+            self.log.append(f"ignored {msg.get_type()} {seq} in phase {self.phase.value}")
+            return
         if seq >= len(self.items):
-            self._finish(UploadStatus.PROTOCOL_ERROR,
-                         f"vehicle requested item {seq} of a {len(self.items)}-item mission")
+            self._beyond = seq  # e.g. a late request of an earlier, longer upload; the silence timeout acts
+            self.log.append(f"ignored a request for item {seq} of our {len(self.items)}-item mission")
+            return
+        self._beyond = None
         if self.phase is Phase.COUNT:
             self._enter(Phase.ITEMS, self.timeout_s)
-        self.phase = Phase.ITEMS
+        self._rtt_answer("MISSION_REQUEST", seq)
+        if seq in self._answered:
+            self._copies = 2  # the vehicle asked again: something was lost
+        self._answered.add(seq)
+        first_time = seq not in self._attempt_sent
         self._attempts = 0  # the vehicle is alive and asking
         self._set_deadline(self.timeout_s)
+        for _ in range(self._copies):
+            self._send_item(seq)
+        if first_time and seq + 1 < len(self.items):
+            self._rtt_start("MISSION_REQUEST", seq + 1)
+        self._nudge_base, self._nudges = seq, 0
+        self._nudge_at = self.clock() + self._rto() if self._nudging() else math.inf
+        self.phase = Phase.ACK if len(self._attempt_sent) == len(self.items) else Phase.ITEMS
+
+    def _send_item(self, seq: int) -> None:
         it = self.items[seq]
         self._send("mission_item_int", *self.target, seq, it.frame, it.command, it.current, it.autocontinue,
                    it.param1, it.param2, it.param3, it.param4, it.x, it.y, it.z, mavlink.MAV_MISSION_TYPE_MISSION)
         self._sent.add(seq)
-        if len(self._sent) == len(self.items):
+        self._attempt_sent.add(seq)
+        self._last_item_t = self.clock()
+
+    def _on_nudge(self) -> None:
+        """The vehicle's next request is overdue (lost, most likely): send the last answered item and
+        the next ones unasked, in sequence; a vehicle takes the one it expects and ignores the others."""
+        if self.phase not in (Phase.ITEMS, Phase.ACK) or self._nudges >= NUDGE_MAX:
+            self._nudge_at = math.inf
+            return
+        self._nudges += 1
+        last = min(self._nudge_base + self._nudges, len(self.items) - 1)
+        for seq in range(self._nudge_base, last + 1):
+            self._send_item(seq)
+        self._rtt_key = None
+        self._nudge_at = self.clock() + self._rto(self._nudges) if self._nudges < NUDGE_MAX else math.inf
+        if len(self._attempt_sent) == len(self.items):
             self.phase = Phase.ACK
 
     def _on_ack(self, msg: Any) -> None:
         result = msg.type
+        if self.phase in (Phase.COUNT, Phase.ITEMS, Phase.ACK, Phase.CLEANUP):
+            self._last_ack_t = self.clock()  # the vehicle's receive, if any, has ended (or never began)
         name = _MISSION_RESULT_NAMES.get(result, f"MAV_MISSION_RESULT {result}")
         if self.phase is Phase.CLEAR:
-            if result != mavlink.MAV_MISSION_ACCEPTED:
-                self._finish(UploadStatus.ERROR_ACK, f"vehicle refused MISSION_CLEAR_ALL: {name}", name)
-            self._start_upload()
+            self._rtt_answer("MISSION_ACK", -1)
+            if result == mavlink.MAV_MISSION_ACCEPTED:
+                self._start_upload()
+            elif result in _FINAL_RESULTS:
+                self._fail(UploadStatus.ERROR_ACK, f"vehicle refused MISSION_CLEAR_ALL: {name}", name)
+            else:  # e.g. ArduPilot's MAV_MISSION_ERROR to a late item of an earlier upload
+                self.log.append(f"ignored MISSION_ACK {name} while clearing")
         elif self.phase in (Phase.COUNT, Phase.ITEMS, Phase.ACK):
             if result == mavlink.MAV_MISSION_ACCEPTED:
-                if self.phase is Phase.COUNT and not self._sent:  # nothing sent yet: cannot be ours
-                    self.log.append("ignored a stale MISSION_ACK(ACCEPTED) before any request")
+                if self.phase is not Phase.ACK:
+                    # Not every item of this attempt went out: a late ACK (of the clear, or of an
+                    # earlier attempt). If the vehicle is really done it goes silent, and the probe
+                    # read-back then finds our mission.
+                    self.log.append(f"ignored a MISSION_ACK(ACCEPTED) with {len(self._attempt_sent)} of "
+                                    f"{len(self.items)} items sent in this attempt")
                     return
-                if len(self._sent) < len(self.items):
-                    missing = sorted(set(range(len(self.items))) - self._sent)
-                    self._finish(UploadStatus.PROTOCOL_ERROR, f"vehicle accepted the mission without requesting "
-                                 f"{len(missing)} item(s), first {missing[0]}")
                 self._t_accepted = self.clock()
-                self._start_readback()
-            elif result == mavlink.MAV_MISSION_INVALID_SEQUENCE and self.phase is not Phase.COUNT:
-                # Out-of-sequence is recoverable (mission protocol); ArduPilot sends these on noisy links.
-                self.log.append("ignored MAV_MISSION_INVALID_SEQUENCE during item transfer")
-            else:
-                self._finish(UploadStatus.ERROR_ACK, f"vehicle rejected the mission: {name}", name)
+                self._start_readback(_Readback.VERIFY)
+            elif result == mavlink.MAV_MISSION_INVALID_SEQUENCE:
+                # Out-of-sequence is recoverable (mission protocol); ArduPilot answers a duplicate or
+                # nudged item with it.
+                self.log.append("ignored MAV_MISSION_INVALID_SEQUENCE during the upload")
+            elif result in _FINAL_RESULTS:
+                self._fail(UploadStatus.ERROR_ACK, f"vehicle rejected the mission: {name}", name)
+            else:  # MAV_MISSION_ERROR, OPERATION_CANCELLED (the vehicle gave up), ...: try again
+                self._restart(f"vehicle answered {name}", nack=name)
         elif self.phase in (Phase.READBACK_COUNT, Phase.READBACK_ITEMS):
-            if result != mavlink.MAV_MISSION_ACCEPTED:
-                self._finish(UploadStatus.ERROR_ACK, f"vehicle refused the read-back: {name}", name)
+            if result == mavlink.MAV_MISSION_ACCEPTED:
+                return
+            if result == mavlink.MAV_MISSION_UNSUPPORTED and not self._rb_legacy:
+                self.log.append("read-back: MISSION_REQUEST_INT unsupported; requesting with MISSION_REQUEST")
+                self._rb_legacy = True
+                if self.phase is Phase.READBACK_ITEMS:
+                    self._request_read_item(first_try=False)
+                return
+            # Maybe a late answer to the upload (ArduPilot NACKs an item that arrives after it
+            # finished); it ends the read-back only if the read-back then fails.
+            self._rb_nack = name
+            self.log.append(f"read-back: vehicle answered {name}")
+        elif self.phase is Phase.CLEANUP and self._cleanup_step in ("drain", "clear"):
+            # drain: the vehicle ended its receive (ACCEPTED or not); clear: the clear's answer
+            self._cleanup_send("clear" if self._cleanup_step == "drain" else "count")
 
     def _on_count(self, msg: Any) -> None:
+        count = msg.count
+        if self.phase is Phase.CLEANUP:
+            if self._cleanup_step == "count":
+                self._cleanup_count(count)
+            return
         if self.phase is Phase.READBACK_COUNT:
-            self._read_count = msg.count
-            if msg.count == 0:
+            self._rtt_answer("MISSION_COUNT", -1)
+            self._read_count = count
+            expected = {0, 1} if not self.items and self.home_item else {len(self.items)}
+            if count not in expected:
+                # Not our mission: say so without reading it (and end the vehicle's download).
+                self._send("mission_ack", *self.target, mavlink.MAV_MISSION_ACCEPTED, mavlink.MAV_MISSION_TYPE_MISSION)
+                if self._rb_purpose is _Readback.PROBE:
+                    self.log.append(f"probe read-back: the vehicle holds {count} items, not ours: uploading again")
+                    self._start_count()
+                    return
+                self._fail(UploadStatus.READBACK_MISMATCH, f"read-back differs: vehicle holds {count} items, "
+                           f"we sent {len(self.items)}", holds=VehicleMission.OTHER, vehicle_items=count)
+            if count == 0 or not self.items:
+                self._send("mission_ack", *self.target, mavlink.MAV_MISSION_ACCEPTED, mavlink.MAV_MISSION_TYPE_MISSION)
                 self._complete_readback()
-            self._enter(Phase.READBACK_ITEMS, self.item_timeout_s)
+                return
+            self._enter(Phase.READBACK_ITEMS, self._rto())
             self._request_read_item()
-        elif self.phase is Phase.READBACK_ITEMS and msg.count != self._read_count:
-            self._finish(UploadStatus.READBACK_MISMATCH,
-                         f"vehicle reported {msg.count} items, then {self._read_count}")
+        elif self.phase is Phase.READBACK_ITEMS and count != self._read_count:
+            self._restart_readback(f"the vehicle reported {count} items after {self._read_count}")
 
     def _on_item(self, msg: Any) -> None:
-        if self.phase is not Phase.READBACK_ITEMS or msg.seq != len(self._read):
+        if self.phase is not Phase.READBACK_ITEMS:
+            return
+        seq, want = msg.seq, len(self._read)
+        if self._rb_cursor is not None and seq == self._rb_cursor:
+            self._rb_cursor = seq + 1 if seq + 1 < want else None
+            self._attempts = 0
+            self._set_deadline(self._rto())
+            self._request_read_item(first_try=False)
+            return
+        if seq != want:
+            if seq < want - 1:
+                self._rb_rewind = seq + 1  # a server that rewinds to a late duplicate request is now here
             return  # a late duplicate; the timeout re-requests what we still need
+        self._rtt_answer("MISSION_ITEM", seq)
+        self._rb_any_item = True
+        self._rb_rewind = self._rb_cursor = None
+        if msg.get_type() == "MISSION_ITEM":
+            self._rb_float = True
         self._read.append(_item_from_msg(msg))
         if len(self._read) == self._read_count:
             self._send("mission_ack", *self.target, mavlink.MAV_MISSION_ACCEPTED, mavlink.MAV_MISSION_TYPE_MISSION)
             self._complete_readback()
+            return
         self._attempts = 0
-        self._set_deadline(self.item_timeout_s)
+        self._set_deadline(self._rto())
         self._request_read_item()
 
     def _complete_readback(self) -> None:
-        problem = compare_items(self.items, self._read, self.home_item)
+        problem = compare_items(self.items, self._read, self.home_item, float_xy=self._rb_float) \
+            if self.items else None
+        if self._rb_purpose is _Readback.PROBE:
+            if problem:
+                self.log.append(f"probe read-back: {problem}: uploading again")
+                self._start_count()
+                return
+            self._succeed(" (read back after the vehicle went silent)")
         if problem:
-            self._finish(UploadStatus.READBACK_MISMATCH, f"read-back differs: {problem}")
-        done = "on the vehicle, verified" if self.verify_only else "uploaded and verified"
-        self._finish(UploadStatus.SUCCESS, f"{len(self.items)} items {done}")
+            self._fail(UploadStatus.READBACK_MISMATCH, f"read-back differs: {problem}",
+                       holds=VehicleMission.OTHER, vehicle_items=len(self._read))
+        self._succeed()

@@ -12,27 +12,33 @@ from pymavlink.dialects.v20 import common as mavlink
 from .mission import MissionItem
 from .transfer import (DEFAULT_HEARTBEAT_TIMEOUT_S, DEFAULT_ITEM_TIMEOUT_S, DEFAULT_RETRIES, DEFAULT_TIMEOUT_S,
                        GCS_COMPONENT_ID, GCS_SYSTEM_ID, IDLE_POLL_S, URL_PREFIXES, MessageObserver, MissionTransfer,
-                       Phase, UploadResult, UploadStatus, check_url, compare_items, open_link)
+                       Phase, UploadResult, UploadStatus, VehicleMission, check_url, compare_items, open_link,
+                       read_signing_key, signing_key)
 
 __all__ = ["DEFAULT_HEARTBEAT_TIMEOUT_S", "DEFAULT_ITEM_TIMEOUT_S", "DEFAULT_RETRIES", "DEFAULT_TIMEOUT_S",
            "GCS_COMPONENT_ID", "GCS_SYSTEM_ID", "IDLE_POLL_S", "URL_PREFIXES", "MessageObserver", "MissionTransfer",
-           "MissionUploader", "Phase", "UploadResult", "UploadStatus", "check_url", "compare_items", "open_link",
-           "upload_mission"]
+           "MissionUploader", "Phase", "UploadResult", "UploadStatus", "VehicleMission", "check_url", "compare_items",
+           "open_link", "read_signing_key", "signing_key", "upload_mission"]
 
 
-def upload_mission(url: str, items: Sequence[MissionItem], **options: Any) -> UploadResult:
+def upload_mission(url: str, items: Sequence[MissionItem], *, signing_key: bytes | None = None,
+                   **options: Any) -> UploadResult:
     """Upload ``items`` to the autopilot at ``url`` and verify them by reading them back (blocking).
 
-    :param url: pymavlink connection string, e.g. ``udpout:127.0.0.1:14550``, ``tcp:127.0.0.1:5760``.
+    :param url: connection string, e.g. ``udpout:127.0.0.1:14550``, ``tcp:127.0.0.1:5760``,
+        MAVSDK's ``udp://:14540`` (see :func:`check_url`).
     :param items: the mission, seq 0..n-1.
+    :param signing_key: 32-byte MAVLink 2 signing key (:func:`signing_key`, :func:`read_signing_key`),
+        or None for an unsigned link.
     :param options: keyword arguments of :class:`MissionTransfer` (timeouts, retries, cancel, ...).
     :returns: the result; never raises for link or vehicle problems.
-    :raises ValueError: a malformed ``url`` or option.
+    :raises ValueError: a malformed ``url``, key or option.
     """
     check_url(url)
+    MissionTransfer(None, (), **options)  # a bad option is a ValueError before any link is opened
     began = time.monotonic()
     try:
-        link = open_link(url)
+        link = open_link(url, signing_key=signing_key)
     except OSError as err:
         return UploadResult(UploadStatus.CONNECTION_ERROR, f"cannot open {url}: {err}", Phase.HEARTBEAT,
                             total_s=time.monotonic() - began, item_count=len(items))
@@ -59,13 +65,17 @@ class MissionUploader:
     :param url: pymavlink connection string (see :func:`upload_mission`).
     :param callback: called with ``(job_id, UploadResult)`` once per submitted job.
     :param keep_link: keep the link open between jobs (see above); default: one link per job.
+    :param signing_key: 32-byte MAVLink 2 signing key, or None (see :func:`upload_mission`).
     :param options: keyword arguments of :class:`MissionTransfer` (not ``cancel``, ``target_heard``).
-    :raises ValueError: a malformed ``url`` or option.
+    :raises ValueError: a malformed ``url``, key or option.
     """
 
     def __init__(self, url: str, callback: Callable[[int, UploadResult], None], keep_link: bool = False,
-                 **options: Any) -> None:
+                 signing_key: bytes | None = None, **options: Any) -> None:
         check_url(url)
+        if signing_key is not None and (not isinstance(signing_key, bytes) or len(signing_key) != 32):
+            raise ValueError("signing_key must be 32 bytes (see signing_key())")
+        self._signing_key = signing_key
         for name in ("cancel", "target_heard"):
             if name in options:
                 raise ValueError(f"MissionUploader manages {name} itself; do not pass {name}=")
@@ -167,11 +177,11 @@ class MissionUploader:
 
     def _upload(self, items: Sequence[MissionItem], cancel: threading.Event) -> UploadResult:
         if not self.keep_link:
-            return upload_mission(self.url, items, cancel=cancel, **self.options)
+            return upload_mission(self.url, items, cancel=cancel, signing_key=self._signing_key, **self.options)
         began = time.monotonic()
         if self._link is None:
             try:
-                self._link = open_link(self.url)
+                self._link = open_link(self.url, signing_key=self._signing_key)
             except OSError as err:
                 return UploadResult(UploadStatus.CONNECTION_ERROR, f"cannot open {self.url}: {err}", Phase.HEARTBEAT,
                                     total_s=time.monotonic() - began, item_count=len(items))
@@ -186,7 +196,8 @@ class MissionUploader:
             ids = max(heard)[1]
             options.update(target_system=ids[0], target_component=ids[1], target_heard=True)
         result = MissionTransfer(self._link, items, cancel=cancel, **options).run()
-        if result.status in (UploadStatus.NO_HEARTBEAT, UploadStatus.CONNECTION_ERROR, UploadStatus.TIMEOUT):
+        if result.status in (UploadStatus.NO_HEARTBEAT, UploadStatus.CONNECTION_ERROR, UploadStatus.TIMEOUT,
+                             UploadStatus.SIGNING_REQUIRED):
             self._close_link()  # a fresh link (and heartbeat) next time: e.g. a TCP peer that went away
         elif result.status in (UploadStatus.SUCCESS, UploadStatus.ERROR_ACK, UploadStatus.READBACK_MISMATCH,
                                UploadStatus.PROTOCOL_ERROR):  # the vehicle answered just now

@@ -1,0 +1,167 @@
+"""Issue 10 item 15: MAVLink 2 signing. The key comes from a file or a parameter and is never shown;
+a vehicle that wants a signature we lack (or the wrong one) is named ``SIGNING_REQUIRED``.
+
+Against the ArduPilot-style responder signing with pymavlink, and the shared ArduCopter SITL with
+signing enabled the way a ground station enables it: SETUP_SIGNING sent on SERIAL0 (ArduPilot
+accepts unsigned messages on channel 0, its "secure" USB port, and stores the key), then uploads
+on SERIAL1, where it refuses unsigned ones (``accept_unsigned_callback`` in GCS_Signing.cpp).
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import subprocess
+import sys
+import time
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Iterator
+
+import pytest
+
+from mavlink_peers import ArduPilotStyleResponder, same_items, zigzag_mission
+from sitl_support import free_base_port, sitl_or_skip
+from uav_cell_planner.core import DEFAULT_MISSION, Scenario, random_layout
+from uav_cell_planner.mavlink.upload import (MissionUploader, UploadStatus, open_link, read_signing_key, signing_key,
+                                             upload_mission)
+from uav_cell_planner.scenario_file import save_scenario
+
+pytestmark = pytest.mark.timeout(60)
+
+PASSPHRASE = "correct horse battery staple"
+KEY = hashlib.sha256(PASSPHRASE.encode()).digest()
+FAST = dict(timeout_s=0.5, heartbeat_timeout_s=1.0)
+
+
+@pytest.fixture(scope="module")
+def items():
+    return zigzag_mission(19).items
+
+
+def _no_key_in(*texts: str) -> None:
+    for text in texts:
+        assert KEY.hex() not in text and PASSPHRASE not in text and repr(KEY) not in text
+
+
+def test_key_forms(tmp_path):
+    assert signing_key(PASSPHRASE) == KEY == signing_key(f"  {PASSPHRASE}\n")  # MAVProxy: sha256(passphrase)
+    assert signing_key(KEY.hex()) == KEY == signing_key(KEY.hex().upper()) == signing_key(KEY)
+    (tmp_path / "hex").write_text(KEY.hex() + "\n")
+    (tmp_path / "raw").write_bytes(KEY)
+    (tmp_path / "pass").write_text(PASSPHRASE + "\n")
+    assert {read_signing_key(tmp_path / n) for n in ("hex", "raw", "pass")} == {KEY}
+    (tmp_path / "empty").write_text("\n")
+    for bad, word in ((tmp_path / "empty", "empty"), (tmp_path / "missing", "cannot read")):
+        with pytest.raises(ValueError, match=word) as err:
+            read_signing_key(bad)
+        assert str(bad) in str(err.value)
+    with pytest.raises(ValueError, match="32 bytes") as err:
+        open_link("udpout:127.0.0.1:9", signing_key=KEY[:16])
+    _no_key_in(str(err.value))
+
+
+def test_signed_vehicle_and_our_key(items):
+    vehicle = ArduPilotStyleResponder(signing_key=KEY, heartbeat_hz=10.0)
+    try:
+        result = upload_mission(vehicle.url, items, signing_key=KEY, **FAST)
+        assert result.status is UploadStatus.SUCCESS, result
+        assert same_items(vehicle.received, items)
+        _no_key_in(repr(result), str(result.to_dict()))
+    finally:
+        vehicle.close()
+
+
+@pytest.mark.parametrize("key, words", [
+    (None, "signs its messages"),                                 # we have no key: it ignores us
+    (hashlib.sha256(b"another key").digest(), "not the vehicle's"),  # its signatures fail ours
+], ids=["no key", "wrong key"])
+def test_vehicle_that_wants_another_signature_is_named(items, key, words):
+    """Before: TIMEOUT after 9 s (or NO_HEARTBEAT) with no hint."""
+    vehicle = ArduPilotStyleResponder(signing_key=KEY, heartbeat_hz=10.0)
+    try:
+        began = time.monotonic()
+        result = upload_mission(vehicle.url, items, signing_key=key, **FAST)
+        assert result.status is UploadStatus.SIGNING_REQUIRED and words in result.message, result
+        assert time.monotonic() - began < 3.0
+        assert vehicle.counts_received == 0 and vehicle.stored == []
+        _no_key_in(result.message)
+    finally:
+        vehicle.close()
+
+
+def test_unsigned_vehicle_while_we_sign_is_named(items):
+    vehicle = ArduPilotStyleResponder(heartbeat_hz=10.0)
+    try:
+        result = upload_mission(vehicle.url, items, signing_key=KEY, **FAST)
+        assert result.status is UploadStatus.SIGNING_REQUIRED and "unsigned" in result.message, result
+    finally:
+        vehicle.close()
+
+
+def test_uploader_and_cli_take_the_key(items, tmp_path):
+    vehicle = ArduPilotStyleResponder(signing_key=KEY, heartbeat_hz=10.0)
+    try:
+        got: list = []
+        uploader = MissionUploader(vehicle.url, lambda job, result: got.append(result), keep_link=True,
+                                   signing_key=KEY, **FAST)
+        try:
+            uploader.submit(items)
+            end = time.monotonic() + 10
+            while not got and time.monotonic() < end:
+                time.sleep(0.05)
+        finally:
+            uploader.close()
+        assert got and got[0].ok, got
+        scenario = tmp_path / "s.yaml"
+        save_scenario(Scenario(DEFAULT_MISSION, random_layout(1, 4, 100, DEFAULT_MISSION.area), {"seed": 1}), scenario)
+        (tmp_path / "key").write_text(PASSPHRASE + "\n")
+        cli = [sys.executable, "-m", "uav_cell_planner.cli.mission", str(scenario), "--url", vehicle.url,
+               "--smoothing", "none", "--timeout", "0.5", "--heartbeat-timeout", "1"]
+        ok = subprocess.run([*cli, "--signing-key-file", str(tmp_path / "key")], capture_output=True, text=True,
+                            timeout=30)
+        assert ok.returncode == 0, ok.stderr
+        refused = subprocess.run(cli, capture_output=True, text=True, timeout=30)
+        assert refused.returncode == 1 and "SIGNING_REQUIRED" in refused.stderr
+        assert len(refused.stderr.strip().splitlines()) == 1
+        _no_key_in(ok.stdout + ok.stderr, refused.stdout + refused.stderr)
+    finally:
+        vehicle.close()
+
+
+@contextmanager
+def _sitl(tmp_path: Path) -> Iterator[dict[str, str]]:
+    """The shared SITL at speed-up 1 (its signing timestamps follow its GPS clock, so a faster
+    simulation would run ahead of ours): yields start.sh's fields (serial0, serial1, pid)."""
+    start = str(sitl_or_skip())
+    out = subprocess.run([start, "start", "--base-port", str(free_base_port()), "--dir", str(tmp_path / "sitl")],
+                         capture_output=True, text=True, timeout=60)
+    if out.returncode != 0:
+        raise RuntimeError(f"SITL did not start: {out.stderr.strip()}")
+    fields = dict(kv.split("=", 1) for kv in out.stdout.split())
+    try:
+        yield fields
+    finally:
+        subprocess.run([start, "stop", fields["pid"]], capture_output=True, timeout=30)
+
+
+@pytest.mark.sitl
+def test_arducopter_sitl_with_signing(items, tmp_path):
+    os.environ.setdefault("MAVLINK20", "1")
+    with _sitl(tmp_path) as sitl:
+        setup = open_link(sitl["serial0"])
+        try:
+            hb = setup.wait_heartbeat(timeout=30)
+            assert hb is not None, "no heartbeat from the SITL"
+            stamp = int((time.time() - 1420070400) * 1e5)  # 10 us since 2015, as pymavlink signs
+            setup.mav.setup_signing_send(hb.get_srcSystem(), hb.get_srcComponent(), list(KEY), stamp)
+            end = time.monotonic() + 10  # ArduPilot signs from now on, on every channel
+            while setup.mav.signing.sig_count == 0 and time.monotonic() < end:
+                setup.recv_match(blocking=True, timeout=0.2)
+            assert setup.mav.signing.sig_count > 0, "the SITL does not sign after SETUP_SIGNING"
+        finally:
+            setup.close()
+        refused = upload_mission(sitl["serial1"], items)
+        assert refused.status is UploadStatus.SIGNING_REQUIRED and "signs its messages" in refused.message, refused
+        result = upload_mission(sitl["serial1"], items, signing_key=KEY)
+        assert result.status is UploadStatus.SUCCESS, result
+        assert len(result.readback) == len(items)
