@@ -61,15 +61,20 @@ def same_items(a, b) -> bool:
 
 
 class MavsdkAutopilot:
-    """MAVSDK autopilot subprocess listening on ``proto`` (``udp`` or ``tcp``) at 127.0.0.1:port.
+    """MAVSDK autopilot subprocess listening on ``proto`` (``udp`` or ``tcp``) at 127.0.0.1:port, or
+    with ``proto="udpout"`` sending to 127.0.0.1:port (where we listen).
 
-    :attr url: what our uploader connects to (``udpout:...`` / ``tcp:...``).
+    :attr url: what our uploader connects to (``udpout:...`` / ``tcp:...``; for ``udpout`` the
+        MAVSDK-style ``udp://127.0.0.1:port``, which listens).
     """
 
     def __init__(self, proto: str = "udp", port: int | None = None) -> None:
-        self.port = port or free_port(socket.SOCK_DGRAM if proto == "udp" else socket.SOCK_STREAM)
-        listen = f"{'udpin' if proto == 'udp' else 'tcpin'}://127.0.0.1:{self.port}"
-        self.url = f"{'udpout' if proto == 'udp' else 'tcp'}:127.0.0.1:{self.port}"
+        self.port = port or free_port(socket.SOCK_STREAM if proto == "tcp" else socket.SOCK_DGRAM)
+        if proto == "udpout":
+            listen, self.url = f"udpout://127.0.0.1:{self.port}", f"udp://127.0.0.1:{self.port}"
+        else:
+            listen = f"{'udpin' if proto == 'udp' else 'tcpin'}://127.0.0.1:{self.port}"
+            self.url = f"{'udpout' if proto == 'udp' else 'tcp'}:127.0.0.1:{self.port}"
         self.events: list[dict] = []
         self._cv = threading.Condition()
         self.proc = subprocess.Popen([sys.executable, str(HERE / "mavsdk_autopilot.py"), "--url", listen],

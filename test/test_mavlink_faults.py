@@ -204,6 +204,31 @@ def test_bad_mavsdk_style_urls_are_named(url):
     assert url in str(err.value)
 
 
+def test_cli_takes_a_mavsdk_udp_url_and_refuses_a_bad_one(tmp_path):
+    """``--url udp://127.0.0.1:P`` failed with a name lookup of ``//127.0.0.1``; now it listens on P
+    (MAVSDK's meaning) and the MAVSDK autopilot sending there gets the mission."""
+    import json
+    import subprocess
+    import sys
+
+    from uav_cell_planner.core import DEFAULT_MISSION, Scenario, random_layout
+    from uav_cell_planner.scenario_file import save_scenario
+
+    scenario = tmp_path / "s.yaml"
+    save_scenario(Scenario(DEFAULT_MISSION, random_layout(1, 4, 100, DEFAULT_MISSION.area), {"seed": 1}), scenario)
+    cli = [sys.executable, "-m", "uav_cell_planner.cli.mission", str(scenario), "--smoothing", "none", "--json"]
+    peer = MavsdkAutopilot("udpout")
+    try:
+        mark = peer.mark()
+        ok = subprocess.run([*cli, "--url", peer.url], capture_output=True, text=True, timeout=30)
+        assert ok.returncode == 0, ok.stderr
+        assert json.loads(ok.stdout)["upload"]["status"] == "SUCCESS" and peer.received_after(mark)
+    finally:
+        peer.stop()
+    bad = subprocess.run([*cli, "--url", "udp://127.0.0.1"], capture_output=True, text=True, timeout=30)
+    assert bad.returncode == 2 and "udp://127.0.0.1" in bad.stderr and "Traceback" not in bad.stderr
+
+
 def test_silence_message_reads_right(m19):
     vehicle = Vehicle(stall_at_seq=5)
     try:

@@ -510,6 +510,10 @@ class MissionTransfer:
         # some are not round trips (a vehicle's own re-request after a loss comes 0.5 s later).
         self._rtts: collections.deque[float] = collections.deque(maxlen=RTT_SAMPLES)
         self._rtt_key: tuple[str, int] | None = None  # what answer would time the last first send
+        # The latest a duplicate read-back answer came after its first request, s: a link that
+        # delays (reorders) messages this much gets no re-request sooner (each would rewind MAVSDK).
+        self._late_s = 0.0
+        self._rb_asked: dict[int, float] = {}  # read-back seq -> when first requested
         self._rtt_t = 0.0
         # Read-back.
         self._rb_purpose = _Readback.VERIFY
@@ -684,9 +688,11 @@ class MissionTransfer:
         return statistics.median(self._rtts) if self._rtts else math.nan
 
     def _rto(self, tries: int = 0) -> float:
-        """Re-request / nudge timeout, s: 4 round trips, in [MIN_RTO_S, item_timeout_s] (item_timeout_s
-        until measured), doubled per try after the second unanswered one (a slower vehicle is found out)."""
-        base = self.item_timeout_s if not self._rtts else max(MIN_RTO_S, 4 * self.rtt_s)
+        """Re-request / nudge timeout, s: 4 round trips, at least MIN_RTO_S and the lateness of late
+        answers seen (a link that reorders gets no re-request that would only come back as a late
+        duplicate, and rewind MAVSDK's download server), at most item_timeout_s (which it is until
+        measured); doubled per try after the second unanswered one (a slower vehicle is found out)."""
+        base = self.item_timeout_s if not self._rtts else max(MIN_RTO_S, 4 * self.rtt_s, self._late_s)
         return min(self.item_timeout_s, base * 2 ** min(max(0, tries - 2), 8))
 
     def _op_resend_s(self) -> float:
@@ -748,6 +754,7 @@ class MissionTransfer:
 
     def _begin_readback(self) -> None:
         self._read.clear()
+        self._rb_asked.clear()
         self._read_count = -1
         self._rb_rewind = self._rb_cursor = None
         self._rb_nack = None
@@ -779,13 +786,18 @@ class MissionTransfer:
         self._fail(UploadStatus.TIMEOUT, why)
 
     def _request_read_item(self, first_try: bool = True) -> None:
-        seq = self._rb_cursor if self._rb_cursor is not None else len(self._read)
+        """Request the next item; while following a rewound server, its cursor too (the item we
+        want first: a server that did not rewind answers it, which ends the walk)."""
+        want = len(self._read)
+        self._rb_asked.setdefault(want, self.clock())
         if first_try and self._rb_cursor is None:
-            self._rtt_start("MISSION_ITEM", seq)
+            self._rtt_start("MISSION_ITEM", want)
         else:
             self._rtt_key = None
         name = "mission_request" if self._rb_legacy else "mission_request_int"
-        self._send(name, *self.target, seq, mavlink.MAV_MISSION_TYPE_MISSION)
+        self._send(name, *self.target, want, mavlink.MAV_MISSION_TYPE_MISSION)
+        if self._rb_cursor is not None:
+            self._send(name, *self.target, self._rb_cursor, mavlink.MAV_MISSION_TYPE_MISSION)
 
     def _cancel(self) -> None:
         note = ""
@@ -910,10 +922,13 @@ class MissionTransfer:
 
     def _on_readback_timeout(self) -> None:
         want = len(self._read)
-        if self._rb_cursor is None and self._rb_rewind is not None and self._rb_rewind < want:
-            # A duplicate answer showed the server back at an earlier item, and it serves only in
-            # sequence (MAVSDK ignores a request past its cursor): walk it forward.
+        at = self._rb_cursor if self._rb_cursor is not None else want
+        if self._rb_rewind is not None and self._rb_rewind < at:
+            # A duplicate answer showed the server back at an earlier item (or was a late answer),
+            # and a server that serves only in sequence (MAVSDK) ignores requests past its
+            # cursor: walk it forward, asking for the item we want as well.
             self._rb_cursor, self._rb_rewind = self._rb_rewind, None
+            self._attempts = 0
             self.log.append(f"read-back: the vehicle rewound to item {self._rb_cursor}; following it to {want}")
         if self._attempts >= self.retries:
             seq = self._rb_cursor if self._rb_cursor is not None else want
@@ -1147,7 +1162,10 @@ class MissionTransfer:
             self._request_read_item(first_try=False)
             return
         if seq != want:
-            if seq < want - 1:
+            if seq < want and seq in self._rb_asked:
+                self._late_s = max(self._late_s, self.clock() - self._rb_asked[seq])
+            at = self._rb_cursor if self._rb_cursor is not None else want
+            if seq < at - 1:
                 self._rb_rewind = seq + 1  # a server that rewinds to a late duplicate request is now here
             return  # a late duplicate; the timeout re-requests what we still need
         self._rtt_answer("MISSION_ITEM", seq)
