@@ -13,7 +13,8 @@ code has it, then its cleanup; else cancelled at the cap). After ``--settle`` s
 (MAVSDK ends a failed receive about 2.5 s after its last request, and then keeps its prefix) the
 mission MAVSDK holds is compared with ours. Prints one line per run and a summary: verified
 uploads, median and max wall time (heartbeat wait included), false successes (verified but MAVSDK
-holds something else), failures by status, and failed runs that left MAVSDK holding part of a mission.
+holds something else), failures by status, failed runs that left MAVSDK holding part of a mission,
+and failed runs although MAVSDK holds our mission.
 """
 from __future__ import annotations
 
@@ -50,7 +51,7 @@ def main() -> int:
     times: list[float] = []
     ok_times: list[float] = []
     statuses: collections.Counter[str] = collections.Counter()
-    false_ok = partial = 0
+    false_ok = partial = false_failure = 0
     print(f"{args.runs} uploads of {len(items)} items, {args.drop:.0%} dropped each way, {args.delay:.0%} delayed "
           f"<= {args.max_delay:g} s, cap {args.cap:g} s ({'budget_s' if has_budget else 'cancel'})")
     try:
@@ -73,6 +74,8 @@ def main() -> int:
             if result.ok:
                 ok_times.append(result.total_s)
                 false_ok += not exact
+            elif exact:
+                false_failure += 1
             elif held:
                 partial += 1
             vehicle = getattr(result, "vehicle_holds", None)
@@ -86,7 +89,8 @@ def main() -> int:
     med = statistics.median(times)
     print(f"verified {statuses[UploadStatus.SUCCESS.value]} of {args.runs}; median {med:.1f} s (all runs), "
           f"{statistics.median(ok_times) if ok_times else float('nan'):.1f} s (verified ones), max {max(times):.1f} s; "
-          f"false successes {false_ok}; failed runs leaving part of a mission on MAVSDK {partial}; "
+          f"false successes {false_ok}; failed runs leaving part of a mission (or another) on MAVSDK {partial}; "
+          f"failed runs although MAVSDK holds ours {false_failure}; "
           f"outcomes {dict(statuses)}")
     return 0
 
