@@ -43,7 +43,7 @@
     ue_height: 2.0
     # a UE is in outage below this rate, bps/Hz (>= 0)
     outage_threshold: 0.05
-    # --- MAVLink upload (uav_cell_planner.mavlink.node_uploader) ---
+    # --- MAVLink link: upload and flight (uav_cell_planner.mavlink.node_vehicle) ---
     # pymavlink connection string of the autopilot (udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT); empty disables uploading
     mavlink_url: ""
     # when to upload: on_plan (every new plan) or on_service (only when ~/upload_mission is called)
@@ -64,8 +64,18 @@
     mavlink_retries: 5
     # how long to wait for the autopilot's heartbeat before NO_HEARTBEAT, s
     mavlink_heartbeat_timeout: 3.0
+    # the mission uploaded: point_mass (timed for instant speed changes) or vehicle (built for the vehicle's waypoint limits, read over the link; what ~/start_mission flies)
+    mavlink_mission: "point_mass"
+    # space-time simplification tolerance of a vehicle-timed mission, m
+    mavlink_fly_tolerance: 5.0
+    # legs of a vehicle-timed mission: spline or waypoint (straight)
+    mavlink_legs: "spline"
     # item 0 is home (ArduPilot's convention); false for PX4
     mavlink_home_item: true
+    # correct the speed in flight from the schedule error (~/start_mission)
+    mavlink_closed_loop: true
+    # start flying each verified vehicle-timed mission by itself, AUTO at the mission start time minus the run-up
+    mavlink_autostart: false
     # --- MCAP flight log (uav_cell_planner.log.node_recorder) ---
     # file to write, or a directory (existing, or ending in /) that gets a timestamped file; "" disables.
     # Not set: a timestamped file in $ROS_LOG_DIR (or ~/.ros/log)/uav_cell_planner/.

@@ -25,8 +25,8 @@ from uav_cell_planner.core import DEFAULT_MISSION, Layout, Planner, random_layou
 from uav_cell_planner.log import topics as T
 from uav_cell_planner.mavlink.geodesy import DEFAULT_ORIGIN
 from uav_cell_planner.mavlink.mission import mission_from_plan
-from uav_cell_planner.mavlink.node_uploader import (DIAGNOSTIC_NAME, MAVLINK_PARAMS, WPL_SUFFIX, config_from_values,
-                                                    params_yaml_block, wpl_path_for)
+from uav_cell_planner.mavlink.node_vehicle import (DIAGNOSTIC_NAME, MAVLINK_PARAMS, WPL_SUFFIX, config_from_values,
+                                                    params_yaml_block)
 from uav_cell_planner.mavlink.upload import DEFAULT_HEARTBEAT_TIMEOUT_S, DEFAULT_RETRIES, DEFAULT_TIMEOUT_S
 from uav_cell_planner.mavlink.wpl import read_wpl
 from uav_cell_planner.ros import conversions as conv
@@ -58,7 +58,7 @@ def test_defaults_come_from_the_library_and_config_holds_them():
     assert config.origin == DEFAULT_ORIGIN  # the CLI's default origin
     assert (config.timeout_s, config.retries, config.heartbeat_timeout_s) == (
         DEFAULT_TIMEOUT_S, DEFAULT_RETRIES, DEFAULT_HEARTBEAT_TIMEOUT_S)
-    assert params_yaml_block() in CONFIG.read_text(), "append: python -m uav_cell_planner.mavlink.node_uploader"
+    assert params_yaml_block() in CONFIG.read_text(), "append: python -m uav_cell_planner.mavlink.node_vehicle"
     assert all(spec.description for spec in MAVLINK_PARAMS)
 
 
@@ -81,8 +81,11 @@ def test_bad_mavlink_parameters_at_start_exit_2_with_one_line(tmp_path):
 
 
 def test_wpl_path_follows_the_log():
-    assert wpl_path_for(Path("/logs/run.mcap"), Path("/d/x.mcap")) == Path("/logs/run_mission.waypoints")
-    assert wpl_path_for(None, Path("/d/x.mcap")) == Path("/d/x_mission.waypoints")
+    from uav_cell_planner.paths import log_file_for
+
+    base = log_file_for("/logs/run.mcap", Path("/d/x.mcap"))
+    assert base.with_name(base.stem + WPL_SUFFIX) == Path("/logs/run_mission.waypoints")
+    assert log_file_for("", Path("/d/x.mcap")) is None
 
 
 class Graph:

@@ -28,7 +28,7 @@ from uav_cell_planner.ros.planner_node import PlannerNode
 
 pytestmark = pytest.mark.timeout(120)
 
-RECORDER = "uav_cell_planner.log.node_recorder:attach"
+from uav_cell_planner.log.node_recorder import NodeRecorder as RECORDER
 TIMEOUT = 20.0
 GATE_S = 15.0  # the longest a held-up visual waits (a regression shows as a replan this slow)
 
@@ -82,7 +82,8 @@ def test_recorder_only_queues_on_the_executor_and_the_worker_writes_everything(r
 
     out = tmp_path / "threads.mcap"
     probe = Probe(ros_context, "threads_probe")
-    node = PlannerNode(extensions=[RECORDER], context=ros_context,
+    recorders: list = []
+    node = PlannerNode(adapters=[lambda n: recorders.append(RECORDER(n)) or recorders[-1]], context=ros_context,
                        parameter_overrides=[Parameter("mcap_path", value=str(out)),
                                             Parameter("mission_start_time", value=1000.5)])
     events = []
@@ -132,7 +133,7 @@ def test_recorder_only_queues_on_the_executor_and_the_worker_writes_everything(r
     # plan 2 was superseded by plan 3 before the worker reached it: only its visuals are skipped
     assert len(contents.on(T.LAYOUT_MARKERS)) == len(contents.on(T.SIR_MAP)) == 2
     assert [m.log_time_ns for m in contents.on(T.SIR_MAP)] == [plan_times[0], plan_times[2]]
-    assert node.mcap_log.sir_maps.computed == 1  # one planner: one heat-map computation
+    assert recorders[0].log.sir_maps.computed == 1  # one planner: one heat-map computation
 
 
 def test_visuals_wait_while_a_plan_is_pending_and_the_next_plan_replaces_them(ros_context, tmp_path, monkeypatch):
@@ -155,7 +156,7 @@ def test_visuals_wait_while_a_plan_is_pending_and_the_next_plan_replaces_them(ro
     monkeypatch.setattr(PlannerLog, "record_plan", record_plan)
     out = tmp_path / "hold.mcap"
     probe = Probe(ros_context, "hold_probe")
-    node = PlannerNode(extensions=[RECORDER], context=ros_context,
+    node = PlannerNode(adapters=[RECORDER], context=ros_context,
                        parameter_overrides=[Parameter("mcap_path", value=str(out))])
     events = []
     try:

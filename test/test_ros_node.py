@@ -247,16 +247,19 @@ EXTENSION_SOURCE = '''
 attached = []
 closed = []
 
-class Handle:
+class Probe:
     def __init__(self, node):
         self.node = node
+        attached.append(node)
+        node.declare_parameter("probe_extension_flag", True)
+    def on_plan(self, event):
+        pass
+    def on_message(self, record):
+        pass
+    def diagnostics(self):
+        return []
     def close(self):
         closed.append(self.node.get_name())
-
-def attach(node):
-    attached.append(node)
-    node.declare_parameter("probe_extension_flag", True)
-    return Handle(node)
 '''
 
 
@@ -266,7 +269,7 @@ def test_adapter_seams_see_every_plan_and_every_message(probe, ros_context, tmp_
     monkeypatch.syspath_prepend(str(tmp_path))
     import probe_extension
 
-    node = PlannerNode(extensions=["probe_extension:attach"], context=ros_context,
+    node = PlannerNode(adapters=[probe_extension.Probe], context=ros_context,
                        parameter_overrides=[Parameter("mission_start_time", value=START_S)])
     try:
         assert probe_extension.attached == [node] and node.get_parameter("probe_extension_flag").value is True
@@ -311,7 +314,7 @@ def test_adapter_seams_see_every_plan_and_every_message(probe, ros_context, tmp_
 
 
 def test_reward_tables_are_reused_when_only_the_deadline_or_objective_changes(probe, ros_context):
-    node = PlannerNode(extensions=(), context=ros_context)  # mission start = time of planning
+    node = PlannerNode(adapters=(), context=ros_context)  # mission start = time of planning
     try:
         probe.executor.add_node(node)
         events = []
@@ -340,7 +343,7 @@ def test_reward_tables_are_reused_when_only_the_deadline_or_objective_changes(pr
 
 
 def test_waiting_and_failed_plans_report_and_keep_the_latched_plan(probe, ros_context):
-    node = PlannerNode(extensions=(), context=ros_context)
+    node = PlannerNode(adapters=(), context=ros_context)
     try:
         ok, message = node.replan()
         assert not ok and message == "waiting for ue_layout and mbs_layout"
@@ -368,7 +371,7 @@ def test_waiting_and_failed_plans_report_and_keep_the_latched_plan(probe, ros_co
 
 def test_setting_an_unchanged_value_does_not_replan(probe, ros_context):
     """Issue 10 item 5: `ros2 param set ... duration 240.0` on 240 replanned with a new mission start."""
-    node = PlannerNode(extensions=(), context=ros_context)  # mission start = time of planning
+    node = PlannerNode(adapters=(), context=ros_context)  # mission start = time of planning
     try:
         probe.executor.add_node(node)
         events = []
@@ -391,7 +394,7 @@ def test_setting_an_unchanged_value_does_not_replan(probe, ros_context):
 
 def test_a_rejected_input_is_an_error_only_while_no_plan_is_held(probe, ros_context):
     """Issue 10 item 8 / issue 11 item 6: ERROR while a valid plan was still held; WARN is the convention."""
-    node = PlannerNode(extensions=(), context=ros_context)
+    node = PlannerNode(adapters=(), context=ros_context)
     try:
         probe.executor.add_node(node)
         graph = Graph(probe)
@@ -417,7 +420,7 @@ def test_use_sim_time_without_a_clock_waits_for_it_and_says_so(probe, ros_contex
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
 
-    node = PlannerNode(extensions=(), context=ros_context, parameter_overrides=[Parameter("use_sim_time", value=True)])
+    node = PlannerNode(adapters=(), context=ros_context, parameter_overrides=[Parameter("use_sim_time", value=True)])
     clock_pub = probe.node.create_publisher(Clock, "/clock",
                                             QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
     try:
@@ -538,6 +541,7 @@ def test_under_a_namespace_the_params_file_applies_and_the_log_records_the_resol
     recorded = set(contents.topics())
     assert {"/uav1/ue_layout", "/uav1/mbs_layout", "/uav1/planned_path", "/uav1/waypoint_path",
             "/uav1/uav_cell_planner/parameters", "/uav1/uav_cell_planner/plan_inputs", "/diagnostics",
-            "/uav1/layout_markers", "/uav1/sir_map", "/uav1/mavlink/mission"} == recorded
+            "/uav1/layout_markers", "/uav1/sir_map", "/uav1/mavlink/mission", "/uav1/vehicle_pose",
+            "/uav1/planned_pose", "/uav1/flight_progress"} == recorded
     assert contents.topic(T.PLANNED_PATH) == "/uav1/planned_path" and len(contents.on(T.PLANNED_PATH)) == 1
     assert replay([str(log), "--check"]) == 0

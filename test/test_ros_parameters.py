@@ -47,7 +47,7 @@ def test_settings_refuse_an_infeasible_mission_with_the_core_message():
 
 @pytest.fixture
 def node(ros_context):
-    n = PlannerNode(extensions=(), context=ros_context)
+    n = PlannerNode(adapters=(), context=ros_context)
     yield n
     n.destroy_node()
 
@@ -102,7 +102,7 @@ def test_parameters_of_adapters_are_left_to_their_own_callbacks(node):
 
 def test_invalid_overrides_fail_the_start(ros_context):
     with pytest.raises(ScenarioError, match="infeasible"):
-        PlannerNode(extensions=(), context=ros_context, parameter_overrides=[Parameter("duration", value=72.0)])
+        PlannerNode(adapters=(), context=ros_context, parameter_overrides=[Parameter("duration", value=72.0)])
 
 
 def test_every_parameter_is_documented_with_its_default():
@@ -117,7 +117,7 @@ def test_every_parameter_keeps_its_declared_type(ros_context):
     """Issue 10 item 2: with dynamic typing an integer set made `duration` an integer, a refused string a string."""
     overrides = [Parameter("duration", value=160), Parameter("coalesce_delay", value=0),
                  Parameter("area", value=[0, 0, 1000, 1000])]
-    node = PlannerNode(extensions=(), context=ros_context, parameter_overrides=overrides)
+    node = PlannerNode(adapters=(), context=ros_context, parameter_overrides=overrides)
     try:
         for spec in PLANNER_PARAMS:  # static types, integer start values stored as their doubles
             descriptor = node.describe_parameter(spec.name)
@@ -155,7 +155,7 @@ def test_every_parameter_keeps_its_declared_type(ros_context):
 
 def test_a_string_start_value_is_refused_by_name(ros_context):
     with pytest.raises(Exception, match="parameter duration must be a number, got 'abc'"):
-        PlannerNode(extensions=(), context=ros_context, parameter_overrides=[Parameter("duration", value="abc")])
+        PlannerNode(adapters=(), context=ros_context, parameter_overrides=[Parameter("duration", value="abc")])
 
 
 NUMBER_KINDS = ("double", "double_array", "integer")

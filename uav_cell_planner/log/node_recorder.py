@@ -1,22 +1,21 @@
-"""Planner-node extension that writes the MCAP flight log: ``uav_cell_planner.log.node_recorder:attach``.
+"""Planner-node adapter that writes the MCAP flight log (:class:`NodeRecorder`, a
+:class:`~uav_cell_planner.ros.adapter.PlannerAdapter`; ``planner`` attaches it first).
 
-Enable it by adding ``"uav_cell_planner.log.node_recorder:attach"`` to
-:data:`uav_cell_planner.ros.extensions.EXTENSIONS`. It follows the contract of
-:mod:`.planner_log` through the node's seams:
+It follows the contract of :mod:`.planner_log` through the adapter interface:
 
 - parameter ``mcap_path`` (read at start): the file to write; a directory (existing, or ending in
   ``/``) gets a timestamped ``uav_cell_planner_YYYYmmdd_HHMMSS.mcap`` inside; ``""`` disables.
   Default: ``$ROS_LOG_DIR`` or ``~/.ros/log``, then ``uav_cell_planner/<timestamped name>``.
   An unwritable path is logged as an error, shown on ``/diagnostics`` (``uav_cell_planner: mcap``
   WARN) and planning goes on without a log; so does a later write error (disk full).
-- ``message_hooks``: layouts as the exact bytes received, ``/diagnostics`` as published;
-- ``plan_listeners``: per plan the plan inputs, both paths (the CDR bytes the node published,
+- ``on_message``: layouts as the exact bytes received; ``/diagnostics``, ``/mavlink/mission``,
+  ``vehicle_pose``, ``planned_pose`` and ``flight_progress`` as published (by the node or any
+  adapter: :data:`.topics.RECORDED_AS_PUBLISHED`);
+- ``on_plan``: per plan the plan inputs, both paths (the CDR bytes the node published,
   ``event.path_cdr`` / ``event.waypoint_path_cdr``: exactly what subscribers receive, recorded
   without deserializing), the layout markers and the SIR heat map;
 - post-set parameter callback: a snapshot of all parameters at start and after each change;
-- ``node.mcap_log`` is the :class:`~.planner_log.PlannerLog` (or None), for the MAVLink adapter
-  to call ``record_mavlink`` from its own thread (the log is thread safe);
-- the returned handle's ``close()`` (node destruction: SIGINT, SIGTERM) writes what is queued
+- ``close()`` (node destruction: SIGINT, SIGTERM) writes what is queued
   and closes the file.
 
 Threading (the node's rule: never block planning or the executor): the hooks and the plan
@@ -57,9 +56,10 @@ import numpy as np
 
 from . import topics as T
 from .planner_log import PlannerLog
-from .recorder import RecorderError, default_log_path
+from ..paths import MCAP_PATH_PARAMETER, log_file_for
+from .recorder import RecorderError
 
-PARAMETER = "mcap_path"
+PARAMETER = MCAP_PATH_PARAMETER
 DIAGNOSTIC_NAME = "uav_cell_planner: mcap"
 #: Received layout messages remembered per topic, to find the bytes a plan was made from.
 LAYOUT_HISTORY = 8
@@ -68,17 +68,6 @@ CLOSE_TIMEOUT_S = 30.0
 #: Longest time a plan's visuals wait for the plan that a newer layout or parameter change should
 #: bring (none comes if the layout is rejected), s.
 VISUALS_HOLD_S = 2.0
-
-
-def resolve_path(value: str) -> Path | None:
-    """The file ``mcap_path`` names (None if empty); a directory gets a timestamped file name."""
-    value = value.strip()
-    if not value:
-        return None
-    path = Path(os.path.expanduser(value))
-    if value.endswith(("/", os.sep)) or path.is_dir():
-        return path / default_log_path().name
-    return path
 
 
 @dataclass(frozen=True)
@@ -121,15 +110,13 @@ class NodeRecorder:
         self._visuals: _PlanJob | None = None  # the newest plan's visuals, not yet built (guarded by _cond)
         self._inputs_changed_ns = 0  # time.monotonic_ns() of the last layout received / parameter change
         self._thread: threading.Thread | None = None
-        default = str(default_log_path())
+        default = str(node.default_log_path)
         value = node.declare_parameter(
             PARAMETER, default,
             ParameterDescriptor(description="MCAP flight log file (a directory gets a timestamped file; "
                                             "empty disables); read at start", read_only=True),
         ).value
-        path = resolve_path(str(value))
-        node.mcap_log = None
-        node.diagnostic_providers.append(self.diagnostic_status)
+        path = log_file_for(str(value), node.default_log_path)
         if path is None:
             node.get_logger().info("MCAP recording disabled (mcap_path is empty)")
             return
@@ -145,10 +132,7 @@ class NodeRecorder:
         self._thread = threading.Thread(target=self._run, name="mcap-recorder", daemon=True)
         self._thread.start()
         atexit.register(self.close)  # runs before the recorder's own atexit close (LIFO)
-        node.mcap_log = self.log
         node.get_logger().info(f"recording the flight log to {path}")
-        node.message_hooks.append(self.on_message)
-        node.plan_listeners.append(self.on_plan)
         node.add_post_set_parameters_callback(self._on_parameters_set)
         self.record_parameters()
 
@@ -196,9 +180,9 @@ class NodeRecorder:
             self._inputs_changed_ns = time.monotonic_ns()  # a plan may follow: visuals wait for it
             data, time_ns = record.serialized, record.time_ns
             self._enqueue(lambda: self._write_layout(name, data, time_ns))
-        elif not record.inbound and name == T.DIAGNOSTICS:
+        elif not record.inbound and name in T.RECORDED_AS_PUBLISHED:
             msg, time_ns = record.message, record.time_ns  # the published object (no round trip)
-            self._enqueue(lambda: log.record_diagnostics(msg, time_ns))
+            self._enqueue(lambda: log.record_published(name, msg, time_ns))
 
     def on_plan(self, event: Any) -> None:
         """Plan listener: queue the plan (its bytes, core plan and layout); log time = now."""
@@ -287,6 +271,10 @@ class NodeRecorder:
 
     # --- status and shutdown -------------------------------------------------------------------------
 
+    def diagnostics(self) -> list[Any]:
+        """This adapter's entry on /diagnostics."""
+        return [self.diagnostic_status()]
+
     def diagnostic_status(self) -> Any:
         from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 
@@ -319,7 +307,3 @@ class NodeRecorder:
         if self.log is not None:
             self.log.close()
 
-
-def attach(node: Any) -> NodeRecorder:
-    """Extension entry point: record ``node``'s flight log (see the module docstring)."""
-    return NodeRecorder(node)

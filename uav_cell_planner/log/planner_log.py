@@ -18,10 +18,10 @@ Times are the node clock in ns (``node.get_clock().now().nanoseconds``). The nod
    (``visuals=False`` leaves the last two out; :meth:`PlannerLog.record_visuals` writes them alone).
    The heat map is computed once per radio set-up and re-stamped per plan (:class:`~.visuals.SirMapCache`).
 4. ``record_diagnostics(msg, t)`` for every published ``DiagnosticArray``.
-5. ``record_mavlink(direction, kind, fields, t)`` for every MAVLink mission item sent
-   (``direction='sent'``, ``kind='MISSION_ITEM_INT'``, fields of the message) and every ACK /
-   request received (``'received'``, ``'MISSION_ACK'``...): one ``DiagnosticStatus`` per
-   message on ``/mavlink/mission`` (name ``mavlink/<direction>/<kind>``, values = fields).
+5. ``record_published(topic, msg, t)`` for what the node or an adapter publishes on the other
+   recorded topics (:data:`.topics.RECORDED_AS_PUBLISHED`): ``/mavlink/mission`` (one
+   ``DiagnosticStatus`` per MAVLink message, name ``mavlink/<direction>/<kind>``, values = fields),
+   ``vehicle_pose``, ``planned_pose``, ``flight_progress``.
 6. ``close()`` on shutdown (SIGINT, SIGTERM); a SIGKILL loses at most the last 0.5 s.
 
 The stamps of a recorded path must follow :func:`uav_cell_planner.core.mission_stamps_ns` (mission start + round(t * 1e9)
@@ -171,22 +171,15 @@ class PlannerLog:
         """Snapshot of every node parameter (at start and after each change)."""
         return self._write(T.PARAMETERS, T.snapshot_event(params, self.node_name, log_time_ns), log_time_ns)
 
+    def record_published(self, topic: str, msg: Any, log_time_ns: int) -> bool:
+        """A message published on ``topic`` (one of :data:`.topics.RECORDED_AS_PUBLISHED`), as is."""
+        if topic not in T.RECORDED_AS_PUBLISHED:
+            raise ValueError(f"{topic!r} is not recorded as published")
+        return self._write(topic, msg, log_time_ns)
+
     def record_diagnostics(self, msg: Any, log_time_ns: int) -> bool:
         """A published ``diagnostic_msgs/DiagnosticArray``."""
         return self._write(T.DIAGNOSTICS, msg, log_time_ns)
-
-    def record_mavlink(self, direction: str, kind: str, fields: Mapping[str, Any], log_time_ns: int) -> bool:
-        """A MAVLink mission message sent or received, as one DiagnosticStatus (values = fields)."""
-        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-
-        if direction not in ("sent", "received"):
-            raise ValueError(f"direction must be 'sent' or 'received', got {direction!r}")
-        status = DiagnosticStatus(level=DiagnosticStatus.OK, name=f"mavlink/{direction}/{kind}",
-                                  message=kind, hardware_id="mavlink")
-        status.values = [KeyValue(key=str(k), value=str(v)) for k, v in fields.items()]
-        msg = DiagnosticArray(status=[status])
-        msg.header.stamp = T.to_time(log_time_ns)
-        return self._write(T.MAVLINK_MISSION, msg, log_time_ns)
 
     def _write_path(self, topic: str, path: Any, log_time_ns: int) -> bool:
         if isinstance(path, (bytes, bytearray, memoryview)):

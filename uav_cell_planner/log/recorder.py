@@ -23,7 +23,6 @@ later ``write`` is a no-op returning False: recording never raises into the plan
 from __future__ import annotations
 
 import atexit
-import datetime as _dt
 import logging
 import os
 import tempfile
@@ -32,6 +31,8 @@ from pathlib import Path
 from typing import Any, Callable
 
 from mcap.writer import CompressionType, Writer
+
+from ..paths import default_log_path  # noqa: F401  (re-exported: the rule lives in uav_cell_planner.paths)
 
 from .msgdefs import DefinitionNotFoundError, full_definition, type_hash
 from .reader import LogContents, read_log
@@ -51,13 +52,6 @@ _LOG = logging.getLogger("uav_cell_planner.log")
 
 class RecorderError(RuntimeError):
     """The log file cannot be created or written (raised by :meth:`McapRecorder.open`)."""
-
-
-def default_log_path(now: _dt.datetime | None = None, directory: str | os.PathLike | None = None) -> Path:
-    """``<ROS_LOG_DIR or ~/.ros/log>/uav_cell_planner/uav_cell_planner_YYYYmmdd_HHMMSS.mcap`` (UTC)."""
-    now = now or _dt.datetime.now(_dt.timezone.utc)
-    base = Path(directory) if directory else Path(os.environ.get("ROS_LOG_DIR") or Path.home() / ".ros" / "log")
-    return base / "uav_cell_planner" / f"uav_cell_planner_{now.strftime('%Y%m%d_%H%M%S')}.mcap"
 
 
 def normalize_topic(topic: str) -> str:

@@ -15,7 +15,13 @@ topic                           type                                  QoS (offer
 ``/mavlink/mission``            ``diagnostic_msgs/msg/DiagnosticArray`` reliable, volatile, 100
 ``/layout_markers``             ``visualization_msgs/msg/MarkerArray`` reliable, transient local, 1
 ``/sir_map``                    ``nav_msgs/msg/OccupancyGrid``        reliable, transient local, 1
+``/vehicle_pose``               ``geometry_msgs/msg/PoseStamped``     reliable, volatile, 10
+``/planned_pose``               ``geometry_msgs/msg/PoseStamped``     reliable, volatile, 10
+``/flight_progress``            ``std_msgs/msg/Float64MultiArray``    reliable, volatile, 10
 =============================== ===================================== ==========================
+
+``/mavlink/mission`` and the last three are what the vehicle adapter publishes; the recorder
+writes every message published there (it does not know the vehicle adapter).
 
 The names above are those of a node ``/uav_cell_planner`` in the root namespace: a log records
 every topic as the node resolves it (namespace and remaps applied: under ``-r __ns:=/uav1`` the
@@ -44,6 +50,9 @@ PLAN_INPUTS = "/uav_cell_planner/plan_inputs"
 MAVLINK_MISSION = "/mavlink/mission"
 LAYOUT_MARKERS = "/layout_markers"
 SIR_MAP = "/sir_map"
+VEHICLE_POSE = "/vehicle_pose"
+PLANNED_POSE = "/planned_pose"
+FLIGHT_PROGRESS = "/flight_progress"
 
 #: Each topic as the node names it (resolved against the node's namespace and name, and its remaps).
 RELATIVE: dict[str, str] = {
@@ -57,6 +66,9 @@ RELATIVE: dict[str, str] = {
     MAVLINK_MISSION: "mavlink/mission",
     LAYOUT_MARKERS: "layout_markers",
     SIR_MAP: "sir_map",
+    VEHICLE_POSE: "vehicle_pose",
+    PLANNED_POSE: "planned_pose",
+    FLIGHT_PROGRESS: "flight_progress",
 }
 #: Name of the log's metadata record that maps each topic above to its recorded (resolved) name.
 METADATA_NAME = "uav_cell_planner"
@@ -75,7 +87,12 @@ TOPICS: dict[str, tuple[str, Qos]] = {
     MAVLINK_MISSION: ("diagnostic_msgs/msg/DiagnosticArray", Qos(depth=100)),
     LAYOUT_MARKERS: ("visualization_msgs/msg/MarkerArray", LATCHED),
     SIR_MAP: ("nav_msgs/msg/OccupancyGrid", LATCHED),
+    VEHICLE_POSE: ("geometry_msgs/msg/PoseStamped", Qos(depth=10)),
+    PLANNED_POSE: ("geometry_msgs/msg/PoseStamped", Qos(depth=10)),
+    FLIGHT_PROGRESS: ("std_msgs/msg/Float64MultiArray", Qos(depth=10)),
 }
+#: Topics recorded as published (by the node or an adapter), message by message.
+RECORDED_AS_PUBLISHED = frozenset({DIAGNOSTICS, MAVLINK_MISSION, VEHICLE_POSE, PLANNED_POSE, FLIGHT_PROGRESS})
 
 
 def resolved_topics(resolve: Callable[[str], str]) -> dict[str, str]:

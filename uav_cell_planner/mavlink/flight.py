@@ -32,6 +32,8 @@ from .link import COPTER_MODES, LinkError, Telemetry, VehicleLink, command_name,
 from .schedule import Progress, ScheduleTracker
 from .transfer import MissionTransfer, UploadStatus
 
+#: MAV_CMD_DO_PAUSE_CONTINUE: param1 0 = pause (hold on the track), 1 = continue.
+MAV_CMD_DO_PAUSE_CONTINUE = mavlink.MAV_CMD_DO_PAUSE_CONTINUE
 #: SET_POSITION_TARGET type mask: position only.
 _POSITION_ONLY = 0b110111111000
 
@@ -56,6 +58,10 @@ class FlightOptions:
     :param start_tolerance_m: how far from the run-up point the vehicle may be when AUTO starts, m.
     :param catch_up_s: the tracker's catch-up time (see :mod:`.schedule`), s.
     :param arrival_tolerance: fraction of T after which a predicted arrival is reported at risk.
+    :param pause_below_mps: the closed loop pauses the mission (MAV_CMD_DO_PAUSE_CONTINUE) when the
+        speed it would command is below this and the plan does not move off within half the
+        S-curve time of its coming speed (so that the vehicle is at speed when the plan is).
+    :param resume_above_mps: and continues it when that speed is above this (hysteresis), m/s.
     """
 
     closed_loop: bool = True
@@ -66,6 +72,8 @@ class FlightOptions:
     start_tolerance_m: float = 5.0
     catch_up_s: float = 6.0
     arrival_tolerance: float = 0.02
+    pause_below_mps: float = 0.15
+    resume_above_mps: float = 0.3
 
 
 @dataclass
@@ -89,6 +97,7 @@ class FlightReport:
     runup_s: float = math.nan
     goal_miss_m: float = math.nan
     commands: list[tuple[float, float]] = field(default_factory=list)
+    pauses: list[tuple[float, bool]] = field(default_factory=list)
     at_risk: list[tuple[float, float]] = field(default_factory=list)
 
     def summary(self) -> dict:
@@ -105,7 +114,8 @@ class FlightReport:
             "error_median_m": float(np.median(err)), "error_p95_m": float(np.percentile(err, 95)),
             "error_max_m": float(np.max(err)),
             "speed_max_mps": float(np.max(np.asarray(self.speed_mps)[inside])) if inside.any() else math.nan,
-            "speed_commands": len(self.commands), "deadline_at_risk": bool(self.at_risk),
+            "speed_commands": len(self.commands), "pauses": sum(1 for _, p in self.pauses if p),
+            "deadline_at_risk": bool(self.at_risk),
         }
 
 
@@ -288,6 +298,7 @@ def fly_on_schedule(link: VehicleLink, mission: FlyableMission, origin: GeoOrigi
         last_vt, last_cmd_t, last_cmd, last_seq = t_auto, -math.inf, math.nan, -1
         prev: tuple[float, np.ndarray] | None = None
         passed = False
+        paused = report_paused = False
         best = (math.inf, math.nan)
         while True:
             t = link.wait_for(lambda s: s.vehicle_time_s > last_vt, options.telemetry_timeout_s)
@@ -322,6 +333,20 @@ def fly_on_schedule(link: VehicleLink, mission: FlyableMission, origin: GeoOrigi
                 if on_progress is not None:
                     on_progress(progress, t, xy)
                 if options.closed_loop:
+                    soon = ts + 0.5 * mission.limits.accel_time(tracker.planned_speed_max(ts, ts + 15.0))
+                    moving_soon = tracker.planned_speed_max(ts, soon) > options.pause_below_mps
+                    if paused and (progress.speed_raw_mps > options.resume_above_mps or moving_soon):
+                        paused = False
+                    elif not paused and progress.speed_raw_mps < options.pause_below_mps and not moving_soon \
+                            and ts < mission.duration_s:  # past T the vehicle only has to get there
+                        paused = True
+                    if paused != report_paused:
+                        link.send_command(MAV_CMD_DO_PAUSE_CONTINUE, (0.0 if paused else 1.0,))
+                        report.pauses.append((ts, paused))
+                        log(f"t = {ts:.1f} s: {'pause' if paused else 'continue'} the mission "
+                            f"(behind {progress.behind_m:+.1f} m, planned {tracker.planned_speed(ts):.2f} m/s)")
+                        report_paused = paused
+                        last_cmd = math.nan  # a resumed mission gets its speed at once
                     cmd = round(progress.speed_cmd_mps, 2)
                     # A new leg: the mission's own DO_CHANGE_SPEED just reset the speed, so answer at once.
                     due = t.mission_seq != last_seq or ts - last_cmd_t >= options.speed_period_s and (

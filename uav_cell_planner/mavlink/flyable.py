@@ -53,6 +53,8 @@ DEFAULT_MAX_TOLERANCE_M = 15.0
 RUN_MARGIN_S = 1.0
 #: Slack on the speed check, m/s (float32 rounding of the plan's speeds).
 SPEED_SLACK_MPS = 1e-3
+#: Legs slower than this, m/s, become a hold and a leg at this speed (missions with holds).
+DEFAULT_CREEP_SPEED_MPS = 0.5
 #: Below this speed, m/s, a leg is a hover.
 HOVER_SPEED_MPS = 1e-3
 
@@ -172,10 +174,29 @@ def merge_short_legs(times: np.ndarray, xy: np.ndarray, keep: np.ndarray, limits
         del kept[choice]
 
 
+def creep_as_hold(times: np.ndarray, xy: np.ndarray, creep_speed_mps: float) -> tuple[np.ndarray, np.ndarray]:
+    """Kept points with every leg slower than ``creep_speed_mps`` (but moving) split into a hold of
+    whole seconds at its start and the rest of the leg at >= that speed (an extra point at the start
+    position); the arrival at every original point is unchanged."""
+    out_t, out_xy = [times[0]], [xy[0]]
+    for n in range(times.size - 1):
+        dt = times[n + 1] - times[n]
+        length = float(np.hypot(*(xy[n + 1] - xy[n])))
+        if length / dt >= HOVER_SPEED_MPS and length / dt < creep_speed_mps:
+            hold = math.floor(dt - length / creep_speed_mps)
+            if hold >= 1:
+                out_t.append(times[n] + hold)
+                out_xy.append(xy[n])
+        out_t.append(times[n + 1])
+        out_xy.append(xy[n + 1])
+    return np.asarray(out_t), np.asarray(out_xy)
+
+
 def build_flyable_mission(trajectory: Trajectory, origin: GeoOrigin, height_m: float, limits: VehicleLimits, *,
                           smooth: bool, tolerance_m: float = DEFAULT_FLY_TOLERANCE_M,
                           max_tolerance_m: float = DEFAULT_MAX_TOLERANCE_M, home_item: bool = True,
-                          legs: str = "spline") -> FlyableMission:
+                          legs: str = "spline", holds: bool = True,
+                          creep_speed_mps: float = DEFAULT_CREEP_SPEED_MPS) -> FlyableMission:
     """The mission that flies ``trajectory`` (mission clock 0..T) on schedule on a vehicle with ``limits``.
 
     :param trajectory: the timed plan, densely sampled (e.g. every 0.5 s), map frame.
@@ -198,6 +219,8 @@ def build_flyable_mission(trajectory: Trajectory, origin: GeoOrigin, height_m: f
     xy = np.asarray(trajectory.xy_m, dtype=np.float64)
     keep = merge_short_legs(times, xy, simplify_timed_path(times, xy, tolerance_m), limits, max_tolerance_m)
     k_t, k_xy = times[keep], xy[keep]
+    if holds:
+        k_t, k_xy = creep_as_hold(k_t, k_xy, creep_speed_mps)
     step = np.diff(k_xy, axis=0)
     length = np.hypot(*step.T)
     moving = np.flatnonzero(length / np.diff(k_t) >= HOVER_SPEED_MPS)
@@ -222,7 +245,12 @@ def build_flyable_mission(trajectory: Trajectory, origin: GeoOrigin, height_m: f
         for seq in built.nav_seq[1:-1]:
             items[seq] = replace(items[seq], command=MAV_CMD_NAV_SPLINE_WAYPOINT, param4=0.0)
         built = replace(built, items=tuple(items))
-    built = replace(built, meta={**built.meta, "legs": legs})
+    if not holds:
+        items = list(built.items)
+        for seq in built.nav_seq:
+            items[seq] = replace(items[seq], param1=0.0)
+        built = replace(built, items=tuple(items))
+    built = replace(built, meta={**built.meta, "legs": legs, "holds": holds})
     start_seq = int(built.nav_seq[1])
     goal_w = int(np.argmin(np.abs(built.arrival_s - k_t[-1])))
     runup_s = 1.5 * limits.accel_time(v0) + RUN_MARGIN_S

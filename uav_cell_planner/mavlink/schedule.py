@@ -44,6 +44,7 @@ class Progress:
     :param error_m: distance to the planned position at ``t``, m.
     :param cross_m: distance from the planned path, m.
     :param speed_cmd_mps: the ground speed to command, m/s.
+    :param speed_raw_mps: the same before clamping, m/s (<= 0: the vehicle should wait).
     :param predicted_arrival_s: predicted time at L_f, s (mission clock).
     :param deadline_at_risk: even at ``max_speed`` the vehicle arrives after T (+ the tolerance).
     """
@@ -55,6 +56,7 @@ class Progress:
     error_m: float
     cross_m: float
     speed_cmd_mps: float
+    speed_raw_mps: float
     predicted_arrival_s: float
     deadline_at_risk: bool
 
@@ -100,6 +102,12 @@ class ScheduleTracker:
         """Mean planned speed over ``[t_s, t_s + span_s]``, m/s."""
         return (self.planned_s(t_s + span_s) - self.planned_s(t_s)) / span_s
 
+    def planned_speed_max(self, t0_s: float, t1_s: float) -> float:
+        """Highest mean planned speed over 0.5 s windows in ``[t0_s, t1_s]``, m/s."""
+        ts = np.arange(t0_s, max(t0_s, t1_s) + 0.25, 0.5)
+        s = np.interp(np.append(ts, ts[-1] + 0.5), self.t, self.s)
+        return float(np.max(np.diff(s)) / 0.5)
+
     def project(self, xy_m: np.ndarray, t_s: float) -> tuple[float, float, float]:
         """(s_v, tau, cross distance) of the vehicle at ``xy_m``: the nearest point of the planned
         polyline within the search window around the last progress (monotone: never backwards)."""
@@ -131,7 +139,8 @@ class ScheduleTracker:
             self._tau = max(self._tau, tau)
         behind = self.planned_s(t_s) - s_v
         v_plan = self.planned_speed(min(t_s, self.duration_s) + self.lead_s)
-        cmd = min(self.max_speed, max(self.min_speed, v_plan + behind / self.catch_up_s))
+        raw = v_plan + behind / self.catch_up_s
+        cmd = min(self.max_speed, max(self.min_speed, raw))
         remaining = self.total_m - s_v
         t_left = self.duration_s - t_s
         # On time if the rest fits at max_speed; else the earliest arrival flying it at max_speed.
@@ -139,4 +148,4 @@ class ScheduleTracker:
         at_risk = arrival > self.duration_s + self.arrival_tolerance_s + 1e-9 and remaining > 1.0
         error = float(np.hypot(*(self.planned_xy(t_s) - xy_m)))
         return Progress(t_s=t_s, tau_s=tau, late_s=t_s - tau, behind_m=behind, error_m=error, cross_m=cross,
-                        speed_cmd_mps=cmd, predicted_arrival_s=arrival, deadline_at_risk=at_risk)
+                        speed_cmd_mps=cmd, speed_raw_mps=raw, predicted_arrival_s=arrival, deadline_at_risk=at_risk)

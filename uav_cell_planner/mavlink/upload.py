@@ -59,18 +59,21 @@ class MissionUploader:
     :param url: pymavlink connection string (see :func:`upload_mission`).
     :param callback: called with ``(job_id, UploadResult)`` once per submitted job.
     :param keep_link: keep the link open between jobs (see above); default: one link per job.
+    :param link: run every job on this :class:`~.link.VehicleLink` instead (its own reader thread
+        hears the heartbeats and sends ours; it is not closed here; ``url`` only names it).
     :param options: keyword arguments of :class:`MissionTransfer` (not ``cancel``, ``target_heard``).
     :raises ValueError: a malformed ``url`` or option.
     """
 
     def __init__(self, url: str, callback: Callable[[int, UploadResult], None], keep_link: bool = False,
-                 **options: Any) -> None:
+                 link: Any = None, **options: Any) -> None:
         check_url(url)
         for name in ("cancel", "target_heard"):
             if name in options:
                 raise ValueError(f"MissionUploader manages {name} itself; do not pass {name}=")
         MissionTransfer(None, (), **options)  # validates the options now, not in the worker
         self.keep_link = keep_link
+        self._shared = link
         self._link: Any = None
         self._heard: dict[tuple[int, int], float] = {}  # autopilot (sysid, compid) -> monotonic time heard
         self._next_heartbeat = 0.0
@@ -166,6 +169,8 @@ class MissionUploader:
             self._report(job_id, result)
 
     def _upload(self, items: Sequence[MissionItem], cancel: threading.Event) -> UploadResult:
+        if self._shared is not None:
+            return self._upload_on_shared(items, cancel)
         if not self.keep_link:
             return upload_mission(self.url, items, cancel=cancel, **self.options)
         began = time.monotonic()
@@ -193,8 +198,24 @@ class MissionUploader:
             self._heard[result.target] = time.monotonic()
         return result
 
+    def _upload_on_shared(self, items: Sequence[MissionItem], cancel: threading.Event) -> UploadResult:
+        link, options = self._shared, dict(self.options)
+        if link.closed:
+            return UploadResult(UploadStatus.CONNECTION_ERROR, link.lost or f"link to {self.url} closed",
+                                Phase.HEARTBEAT, total_s=0.0, item_count=len(items))
+        t = link.telemetry()
+        window = options.get("heartbeat_timeout_s", DEFAULT_HEARTBEAT_TIMEOUT_S)
+        want = (options.get("target_system", 0), options.get("target_component", 0))
+        if t.target != (0, 0) and time.monotonic() - t.heartbeat_wall_s <= window \
+                and want[0] in (0, t.target[0]) and want[1] in (0, t.target[1]):
+            options.update(target_system=t.target[0], target_component=t.target[1], target_heard=True)
+        with link.channel() as channel:
+            return MissionTransfer(channel, items, cancel=cancel, **options).run()
+
     def _idle(self) -> None:
         """Kept link: read what arrived (noting autopilot heartbeats) and send our 1 Hz heartbeat."""
+        if self._shared is not None:
+            return
         link = self._link
         if link is None:
             return

@@ -33,11 +33,15 @@ def reference_of(plan: Plan):
 
 
 def flyable_for(plan: Plan, origin: GeoOrigin, limits: VehicleLimits, tolerance_m: float = DEFAULT_FLY_TOLERANCE_M,
-                home_item: bool = True, legs: str = "spline") -> FlyableMission:
-    """The :class:`FlyableMission` of ``plan`` for a vehicle with ``limits`` (raises MissionRefused)."""
+                home_item: bool = True, legs: str = "spline", holds: bool = True) -> FlyableMission:
+    """The :class:`FlyableMission` of ``plan`` for a vehicle with ``limits`` (raises MissionRefused).
+
+    :param holds: hovers as holds (a mission that flies without the closed loop); the closed loop
+        flies it without holds and pauses the mission on the clock instead.
+    """
     return build_flyable_mission(reference_of(plan), origin, plan.mission.uav_height, limits,
                                  smooth=plan.smoothing != "none", tolerance_m=tolerance_m, home_item=home_item,
-                                 legs=legs)
+                                 legs=legs, holds=holds)
 
 
 @dataclass
@@ -67,7 +71,8 @@ def run_on_vehicle(url: str, plan: Plan, origin: GeoOrigin, *, fly: bool, tolera
         run.limits = read_limits(link, telemetry.autopilot)
         log(f"vehicle limits ({run.limits.source}): speed {run.limits.speed_mps:g} m/s, accel "
             f"{run.limits.accel_mps2:g} m/s^2, jerk {run.limits.jerk_mps3:g} m/s^3")
-        run.mission = flyable_for(plan, origin, run.limits, tolerance_m, home_item, legs)
+        run.mission = flyable_for(plan, origin, run.limits, tolerance_m, home_item, legs,
+                                  holds=not (fly and options.closed_loop))
         on_built(run.mission)
         with link.channel() as channel:
             run.upload = MissionTransfer(channel, run.mission.items, home_item=home_item,

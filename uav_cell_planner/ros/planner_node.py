@@ -22,17 +22,9 @@ building them as Python message objects would cost more than the planning.
 The Planner (radio model and reward tables) is kept while the layout and the grid/radio parameters
 stay the same, so a change of duration, delta, v_max, start, goal or objective only reruns the DP.
 
-Seams for adapters (attach them through :mod:`uav_cell_planner.ros.extensions`):
-
-- ``node.plan_listeners: list[Callable[[PlanEvent], None]]`` - called on the executor thread after
-  each new plan is published; hand anything slow (a MAVLink upload) to a thread of your own.
-- ``node.message_hooks: list[Callable[[MessageRecord], None]]`` - called for every message received
-  on the layout topics (with the exact serialized bytes received, before validation) and every
-  message the node publishes (paths, diagnostics; serialized only when a hook is attached).
-- ``node.diagnostic_providers: list[Callable[[], DiagnosticStatus]]`` - extra statuses appended to
-  each DiagnosticArray; call ``node.publish_diagnostics()`` to publish a change at once.
-- Parameters: declare your own on the node; ``node.add_post_set_parameters_callback`` sees every
-  applied change (for a recorder); ``node.settings`` is the current validated PlannerSettings.
+Adapters (the MCAP recorder, the vehicle link) are given to the node as factories and called
+through one interface, :class:`~.adapter.PlannerAdapter` (see :mod:`.adapter`): each new plan,
+each message received or published (:meth:`PlannerNode.publish`), their diagnostics, close.
 """
 from __future__ import annotations
 
@@ -40,6 +32,7 @@ import sys
 import time
 from dataclasses import dataclass
 from functools import cached_property
+from pathlib import Path
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -55,7 +48,8 @@ from std_srvs.srv import Trigger
 from ..core import Evaluation, Layout, Mission, Plan, Planner, ScenarioError, Trajectory, sample_times
 from ..core.layout import check_positions_inside
 from . import conversions as conv
-from .extensions import EXTENSIONS, close_extensions, load_extensions
+from ..paths import MCAP_PATH_PARAMETER, default_log_path, log_file_for
+from .adapter import AdapterFactory, PlannerAdapter, default_adapters
 from .interfaces import (DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, LATCHED_QOS, MBS_LAYOUT_TOPIC, PLANNED_PATH_TOPIC,
                          PLANNER_NODE, REPLAN_SERVICE, UE_LAYOUT_TOPIC, WAYPOINT_PATH_TOPIC)
 from .parameters import PLANNER_PARAMS, ParameterSet, PlannerSettings, settings_from_values
@@ -150,22 +144,25 @@ def type_name(msg_type: type) -> str:
 class PlannerNode(Node):
     """Plans the UAV's mission for the latest layouts and parameters and publishes it.
 
-    :param extensions: ``module:function`` adapters to attach (default: :data:`EXTENSIONS`).
+    :param adapters: factories of the adapters to attach, in order (``planner`` passes
+        :func:`~.adapter.default_adapters`); none by default.
     :param node_kwargs: passed to :class:`rclpy.node.Node` (e.g. ``context``, ``parameter_overrides``).
     :raises ScenarioError: the initial parameters make no valid mission.
     """
 
-    def __init__(self, extensions: Sequence[str] | None = None, **node_kwargs: Any) -> None:
+    def __init__(self, adapters: Sequence[AdapterFactory] = (), **node_kwargs: Any) -> None:
         super().__init__(PLANNER_NODE, **node_kwargs)
         self.plan_listeners: list[Callable[[PlanEvent], None]] = []
         self.message_hooks: list[Callable[[MessageRecord], None]] = []
-        self.diagnostic_providers: list[Callable[[], DiagnosticStatus]] = []
+        self.diagnostic_providers: list[Callable[[], DiagnosticStatus | list[DiagnosticStatus]]] = []
         self.last_plan: PlanEvent | None = None
         self._layouts: dict[str, np.ndarray | None] = {UE_LAYOUT_TOPIC: None, MBS_LAYOUT_TOPIC: None}
         self._planner: tuple[tuple, Planner] | None = None
         self._state = ("WARN", "waiting", f"waiting for {UE_LAYOUT_TOPIC} and {MBS_LAYOUT_TOPIC}")
         self._last_error = ""
-        self._extensions: list[Any] = []
+        self._adapters: list[PlannerAdapter] = []
+        #: The default base of this run's files (flight log, mission files), fixed at start.
+        self.default_log_path = default_log_path()
 
         self.params = ParameterSet(self, PLANNER_PARAMS, settings_from_values, self._on_parameters)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -182,10 +179,27 @@ class PlannerNode(Node):
         }
         self.create_service(Trigger, REPLAN_SERVICE, self._on_replan_service)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=steady)
-        self._extensions = load_extensions(self, EXTENSIONS if extensions is None else extensions)
+        for factory in adapters:
+            self.attach(factory(self))
         self.publish_diagnostics()
         self.get_logger().info(f"ready: waiting for {UE_LAYOUT_TOPIC} and {MBS_LAYOUT_TOPIC} in frame "
                                f"{self.settings.frame_id!r}")
+
+    def attach(self, adapter: PlannerAdapter) -> None:
+        """Call ``adapter`` from now on (plans, messages, diagnostics; closed with the node)."""
+        if not isinstance(adapter, PlannerAdapter):
+            raise TypeError(f"{adapter!r} is not a PlannerAdapter (on_plan, on_message, diagnostics, close)")
+        self._adapters.append(adapter)
+        self.plan_listeners.append(adapter.on_plan)
+        self.message_hooks.append(adapter.on_message)
+        self.diagnostic_providers.append(adapter.diagnostics)
+
+    def run_file(self, suffix: str) -> Path:
+        """``<log base name><suffix>`` next to this run's flight log (parameter ``mcap_path`` when
+        an adapter declared it, else the default log path fixed at start), e.g. the mission file."""
+        value = self.get_parameter(MCAP_PATH_PARAMETER).value if self.has_parameter(MCAP_PATH_PARAMETER) else ""
+        base = log_file_for(str(value), self.default_log_path) or self.default_log_path
+        return base.with_name(base.stem + suffix)
 
     @property
     def settings(self) -> PlannerSettings:
@@ -280,8 +294,8 @@ class PlannerNode(Node):
         path = conv.trajectory_to_path_cdr(flown, mission.uav_height, settings.frame_id, start_ns)
         waypoint_path = conv.trajectory_to_path_cdr(plan.waypoint_trajectory(), mission.uav_height,
                                                     settings.frame_id, start_ns)
-        self._publish(self._path_pub, path, LATCHED_QOS)
-        self._publish(self._waypoint_pub, waypoint_path, LATCHED_QOS)
+        self.publish(self._path_pub, path, LATCHED_QOS)
+        self.publish(self._waypoint_pub, waypoint_path, LATCHED_QOS)
         node_seconds = time.perf_counter() - began
         waypoints_eval = planner.evaluate(plan.waypoint_trajectory())
         flown_eval = planner.evaluate(plan.trajectory())
@@ -352,13 +366,16 @@ class PlannerNode(Node):
         msg.status = [self.diagnostic_status()]
         for provider in list(self.diagnostic_providers):
             try:
-                msg.status.append(provider())
+                status = provider()
+                msg.status.extend(status if isinstance(status, list) else [status])
             except Exception as err:
                 self.get_logger().error(f"diagnostic provider {provider!r} failed: {err!r}")
-        self._publish(self._diag_pub, msg, DIAGNOSTICS_QOS)
+        self.publish(self._diag_pub, msg, DIAGNOSTICS_QOS)
 
-    def _publish(self, publisher: Any, msg: Any, qos: QoSProfile) -> None:
-        """Publish a message object or its serialized bytes, and show it to the message hooks."""
+    def publish(self, publisher: Any, msg: Any, qos: QoSProfile) -> None:
+        """Publish a message object or its serialized bytes on ``publisher`` (created with ``qos``)
+        and show it to every adapter's ``on_message``. Adapters publish through this, from any
+        thread (rclpy's publish is thread-safe; ``on_message`` runs on the caller's thread)."""
         publisher.publish(msg)
         if self.message_hooks:
             data = msg if isinstance(msg, bytes) else serialize_message(msg)
@@ -380,17 +397,21 @@ class PlannerNode(Node):
                 self.get_logger().error(f"message hook {hook!r} failed: {err!r}")
 
     def destroy_node(self) -> None:
-        """Close the attached adapters, then destroy the node."""
+        """Close the attached adapters (last attached first), then destroy the node."""
         try:
-            close_extensions(self._extensions)
+            for adapter in reversed(self._adapters):
+                try:
+                    adapter.close()
+                except Exception as err:  # one adapter's bug must not keep the others open
+                    self.get_logger().error(f"closing adapter {adapter!r} failed: {err!r}")
         finally:
-            self._extensions = []
+            self._adapters = []
             super().destroy_node()
 
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``planner``: spin until SIGINT/SIGTERM (exit 0); bad parameters exit 2 with one line."""
-    return run_node(PlannerNode, "planner", args)
+    return run_node(lambda: PlannerNode(adapters=default_adapters()), "planner", args)
 
 
 if __name__ == "__main__":

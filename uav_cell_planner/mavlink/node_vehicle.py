@@ -1,32 +1,30 @@
-"""Planner-node extension that uploads each plan to an autopilot: ``uav_cell_planner.mavlink.node_uploader:attach``.
+"""The planner node's vehicle adapter (:class:`NodeVehicle`, a
+:class:`~uav_cell_planner.ros.adapter.PlannerAdapter`): uploads each plan to the autopilot over
+one kept :class:`~.link.VehicleLink`, and flies it on schedule (:mod:`.node_flight`).
 
-Attach it after the MCAP recorder (it uses ``node.mcap_log``). Through the node's seams
-(:mod:`uav_cell_planner.ros.extensions`):
-
-- **Parameters** (:data:`MAVLINK_PARAMS`, validated as a whole on every change, refused with the
-  reason): ``mavlink_url`` (pymavlink connection string, empty disables uploading),
-  ``mavlink_upload`` (``on_plan``: every new plan; ``on_service``: only on ``~/upload_mission``),
-  ``origin_lat``/``origin_lon``/``origin_alt`` (geodetic anchor of the ``map`` frame),
-  ``mavlink_home_item``, ``mavlink_tolerance`` and the protocol's timeouts and retries. A change
-  applies to the next upload; a change of the link (URL, timeouts, retries) cancels the one in flight.
-- **Plan listener** (executor thread): only stores the plan and wakes this extension's worker
-  thread, which builds the mission (7 ms for the paper plan, more than the 2 ms of planning, so
-  not on the executor), writes the ``.waypoints`` file and hands the items to a
-  :class:`~.upload.MissionUploader` (its own thread). A newer plan cancels the upload in flight.
-- **Service** ``~/upload_mission`` (std_srvs/Trigger): uploads the last plan, whatever the mode,
-  and answers when the upload has ended (success = verified, message = the result). It is an
-  ``async`` callback in its own reentrant callback group awaiting an rclpy Future, so the
-  executor goes on planning and publishing while the upload runs.
-- **/diagnostics**: ``uav_cell_planner: mavlink`` (:meth:`NodeUploader.diagnostic_status`).
-  Results arrive on the uploader's thread; they are stored under a lock and a guard condition
-  (``trigger()`` is thread-safe) wakes the executor, which publishes /diagnostics and answers the
-  service there: no ROS entity is used from a foreign thread.
-- **MCAP log** (``node.mcap_log``, thread-safe): every mission item, count, clear and ACK sent,
-  every ACK received, and the result of each upload (kind ``UPLOAD_RESULT``) on ``/mavlink/mission``.
-- **WPL file**: the mission of the latest plan (each plan, uploaded or not) as QGC WPL 110 in
-  ``<log base name>_mission.waypoints`` next to the MCAP file (or next to where the default log
-  would go when recording is off), replaced atomically: one file per run, always the mission the
-  vehicle should hold; the MCAP log keeps every one that was sent.
+- **Parameters** (:data:`MAVLINK_PARAMS` and the booleans of :data:`BOOL_PARAMS`, validated as a
+  whole on every change, refused with the reason): ``mavlink_url`` (pymavlink connection string,
+  empty disables the link), ``mavlink_upload`` (``on_plan``: every new plan; ``on_service``: only
+  on ``~/upload_mission``), ``mavlink_mission`` (``point_mass``: the mission timed for a point
+  mass, :func:`~.mission.mission_from_plan`; ``vehicle``: built for the vehicle's limits read over
+  the link, :mod:`.flyable`, the one ``~/start_mission`` flies), ``origin_lat``/``origin_lon``/
+  ``origin_alt`` (geodetic anchor of the ``map`` frame), ``mavlink_home_item``,
+  ``mavlink_tolerance``, ``mavlink_fly_tolerance``, ``mavlink_legs``, ``mavlink_closed_loop``,
+  ``mavlink_autostart`` and the protocol's timeouts and retries. A change applies to the next
+  upload; a change of the link (URL, timeouts, retries) cancels the one in flight.
+- **Plans** (``on_plan``, executor thread): only stored; this adapter's worker thread builds the
+  mission, writes the ``.waypoints`` and ``.plan`` files (:meth:`PlannerNode.run_file`) and hands
+  the items to a :class:`~.upload.MissionUploader` on the link. A newer plan cancels the upload in
+  flight. While a flight is running, new plans are built and written but not uploaded.
+- **Services** ``~/upload_mission`` (std_srvs/Trigger): uploads the last plan, whatever the mode,
+  and answers when the upload has ended; ``~/start_mission`` (:mod:`.node_flight`).
+- **Topics**, published through ``node.publish`` (the MCAP recorder writes what it sees there):
+  ``mavlink/mission`` (diagnostic_msgs/DiagnosticArray: every mission item, count, clear and ACK
+  sent, every ACK received, and each upload's result, one DiagnosticStatus per message, name
+  ``mavlink/<direction>/<kind>``), ``vehicle_pose``, ``planned_pose``, ``flight_progress``.
+- **/diagnostics**: ``uav_cell_planner: mavlink`` and ``uav_cell_planner: flight``. Results arrive
+  on other threads; they are stored under a lock and a guard condition wakes the executor, which
+  publishes /diagnostics and answers the services.
 """
 from __future__ import annotations
 
@@ -41,25 +39,43 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from ..core import ScenarioError
-from ..ros.parameters import ParamSpec
+from ..ros.adapter import ParamSpec, diagnostic_status
+from .flight import FlightError, FlightOptions
+from .flyable import DEFAULT_FLY_TOLERANCE_M, LEG_KINDS, FlyableMission, MissionRefused
 from .geodesy import DEFAULT_ORIGIN, GeoOrigin
+from .limits import VehicleLimits, read_limits
+from .link import LinkError, VehicleLink
 from .mission import DEFAULT_TOLERANCE_M, BuiltMission, mission_from_plan
+from .node_flight import POSE_PERIOD_S, NodeFlight
+from .qgc_plan import write_plan
 from .upload import (DEFAULT_HEARTBEAT_TIMEOUT_S, DEFAULT_ITEM_TIMEOUT_S, DEFAULT_RETRIES, DEFAULT_TIMEOUT_S,
                      MissionTransfer, MissionUploader, Phase, UploadResult, UploadStatus, check_url)
+from .vehicle_mission import flyable_for
 from .wpl import write_wpl
 
 DIAGNOSTIC_NAME = "uav_cell_planner: mavlink"
 UPLOAD_SERVICE = "~/upload_mission"
 MODES = ("on_plan", "on_service")
-#: Suffix of the WPL file after the log's base name.
+MISSION_KINDS = ("point_mass", "vehicle")
+#: Suffixes of the mission files after the log's base name.
 WPL_SUFFIX = "_mission.waypoints"
+PLAN_SUFFIX = "_mission.plan"
+#: The topic of the MAVLink records (relative: it follows the node's namespace, one vehicle each).
+MAVLINK_TOPIC = "mavlink/mission"
 #: Messages recorded in the MCAP log, by direction (the read-back's requests and items are not).
 RECORDED = {"sent": frozenset({"MISSION_CLEAR_ALL", "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ACK"}),
             "received": frozenset({"MISSION_ACK"})}
 
 _HOME_ITEM = "mavlink_home_item"
+#: Boolean parameters (declared apart: ParamSpec has no bool): name -> (default, description).
+BOOL_PARAMS: dict[str, tuple[bool, str]] = {
+    _HOME_ITEM: (True, "item 0 is home (ArduPilot's convention); false for PX4"),
+    "mavlink_closed_loop": (True, "correct the speed in flight from the schedule error (~/start_mission)"),
+    "mavlink_autostart": (False, "start flying each verified vehicle-timed mission by itself, AUTO at the "
+                                 "mission start time minus the run-up"),
+}
 
-#: The extension's parameters (``mavlink_home_item``, a bool, is declared apart: ParamSpec has no bool).
+#: The adapter's parameters.
 MAVLINK_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("mavlink_url", "", "pymavlink connection string of the autopilot (udpout:HOST:PORT, udpin:HOST:PORT, "
               "tcp:HOST:PORT, tcpin:HOST:PORT); empty disables uploading", "string"),
@@ -82,10 +98,20 @@ MAVLINK_PARAMS: tuple[ParamSpec, ...] = (
               minimum=0, maximum=100),
     ParamSpec("mavlink_heartbeat_timeout", DEFAULT_HEARTBEAT_TIMEOUT_S, "how long to wait for the autopilot's "
               "heartbeat before NO_HEARTBEAT, s", "double", minimum=0.0, maximum=60.0, exclusive_minimum=True),
+    ParamSpec("mavlink_mission", MISSION_KINDS[0], "the mission uploaded: point_mass (timed for instant speed "
+              "changes) or vehicle (built for the vehicle's waypoint limits, read over the link; what "
+              "~/start_mission flies)", "string", choices=MISSION_KINDS),
+    ParamSpec("mavlink_fly_tolerance", DEFAULT_FLY_TOLERANCE_M, "space-time simplification tolerance of a "
+              "vehicle-timed mission, m", "double", minimum=0.0, maximum=100.0),
+    ParamSpec("mavlink_legs", LEG_KINDS[0], "legs of a vehicle-timed mission: spline or waypoint (straight)",
+              "string", choices=LEG_KINDS),
 )
-_HOME_ITEM_DESCRIPTION = "item 0 is home (ArduPilot's convention); false for PX4"
 _SPECS = {s.name: s for s in MAVLINK_PARAMS}
 _LINK_FIELDS = ("url", "timeout_s", "item_timeout_s", "retries", "heartbeat_timeout_s", "home_item")
+
+
+def _mine(name: str) -> bool:
+    return name in _SPECS or name in BOOL_PARAMS
 
 
 @dataclass(frozen=True)
@@ -101,6 +127,11 @@ class MavlinkConfig:
     item_timeout_s: float
     retries: int
     heartbeat_timeout_s: float
+    mission: str = "point_mass"
+    fly_tolerance_m: float = DEFAULT_FLY_TOLERANCE_M
+    legs: str = "spline"
+    closed_loop: bool = True
+    autostart: bool = False
 
     @property
     def enabled(self) -> bool:
@@ -121,7 +152,7 @@ def config_from_values(values: Mapping[str, Any]) -> MavlinkConfig:
 
     :raises ValueError: a malformed URL or an invalid option, naming the value.
     """
-    v = {s.name: s.default for s in MAVLINK_PARAMS} | {_HOME_ITEM: True} | dict(values)
+    v = {s.name: s.default for s in MAVLINK_PARAMS} | {k: d for k, (d, _) in BOOL_PARAMS.items()} | dict(values)
     url = str(v["mavlink_url"]).strip()
     if url:
         check_url(url)
@@ -130,25 +161,23 @@ def config_from_values(values: Mapping[str, Any]) -> MavlinkConfig:
         origin=GeoOrigin(float(v["origin_lat"]), float(v["origin_lon"]), float(v["origin_alt"])),
         home_item=bool(v[_HOME_ITEM]), tolerance_m=float(v["mavlink_tolerance"]),
         timeout_s=float(v["mavlink_timeout"]), item_timeout_s=float(v["mavlink_item_timeout"]),
-        retries=int(v["mavlink_retries"]), heartbeat_timeout_s=float(v["mavlink_heartbeat_timeout"]))
+        retries=int(v["mavlink_retries"]), heartbeat_timeout_s=float(v["mavlink_heartbeat_timeout"]),
+        mission=str(v["mavlink_mission"]), fly_tolerance_m=float(v["mavlink_fly_tolerance"]),
+        legs=str(v["mavlink_legs"]), closed_loop=bool(v["mavlink_closed_loop"]),
+        autostart=bool(v["mavlink_autostart"]))
     MissionTransfer(None, (), **config.uploader_options())  # raises ValueError for a bad option
     return config
 
 
 def params_yaml_block() -> str:
     """This extension's lines of ``config/planner.yaml`` (under ``ros__parameters``), with the defaults."""
-    lines = ["    # --- MAVLink upload (uav_cell_planner.mavlink.node_uploader) ---"]
+    lines = ["    # --- MAVLink link: upload and flight (uav_cell_planner.mavlink.node_vehicle) ---"]
     for spec in MAVLINK_PARAMS:
         value = json.dumps(spec.default) if isinstance(spec.default, str) else repr(spec.default)
         lines += [f"    # {spec.description}", f"    {spec.name}: {value}"]
-    lines += [f"    # {_HOME_ITEM_DESCRIPTION}", f"    {_HOME_ITEM}: true"]
+    for name, (default, description) in BOOL_PARAMS.items():
+        lines += [f"    # {description}", f"    {name}: {str(default).lower()}"]
     return "\n".join(lines) + "\n"
-
-
-def wpl_path_for(log_path: Path | None, default_log: Path) -> Path:
-    """``<base>_mission.waypoints`` next to ``log_path`` (the MCAP file), else next to ``default_log``."""
-    base = Path(log_path) if log_path is not None else Path(default_log)
-    return base.with_name(base.stem + WPL_SUFFIX)
 
 
 def _json_safe(value: Any) -> Any:
@@ -162,6 +191,14 @@ def reason_of(result: UploadResult) -> str:
     return result.status.value
 
 
+class _NotBuilt(Exception):
+    """A mission that could not be built, with the status to report."""
+
+    def __init__(self, message: str, status: UploadStatus = UploadStatus.INVALID_MISSION) -> None:
+        super().__init__(message)
+        self.status = status
+
+
 @dataclass
 class _Job:
     """One request to build (and maybe upload) the mission of a plan."""
@@ -173,23 +210,24 @@ class _Job:
     built_at: float = 0.0       # perf_counter when the plan reached the extension, s
 
 
-class NodeUploader:
-    """The attached adapter; see the module docstring."""
+class NodeVehicle:
+    """The vehicle adapter; see the module docstring."""
 
     def __init__(self, node: Any) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
         from rcl_interfaces.msg import ParameterDescriptor, ParameterType
         from rclpy.callback_groups import ReentrantCallbackGroup
+        from rclpy.qos import QoSProfile
         from std_srvs.srv import Trigger
-
-        from ..log.recorder import default_log_path
 
         self.node = node
         self._lock = threading.Lock()
         self._cv = threading.Condition(self._lock)
         for spec in MAVLINK_PARAMS:
             node.declare_parameter(spec.name, spec.default, spec.descriptor())
-        node.declare_parameter(_HOME_ITEM, True, ParameterDescriptor(
-            description=_HOME_ITEM_DESCRIPTION, type=ParameterType.PARAMETER_BOOL))
+        for name, (default, description) in BOOL_PARAMS.items():
+            node.declare_parameter(name, default, ParameterDescriptor(
+                description=description, type=ParameterType.PARAMETER_BOOL))
         try:
             self.config = config_from_values(self._values())
         except ValueError as err:  # the planner's main() reports a ScenarioError in one line, exit 2
@@ -197,12 +235,16 @@ class NodeUploader:
         node.add_on_set_parameters_callback(self._validate)
         node.add_post_set_parameters_callback(self._applied)
 
-        if not hasattr(node, "mcap_log"):
-            node.get_logger().warning("MAVLink adapter attached without the MCAP recorder before it: "
-                                      "MAVLink messages are not logged")
-        log = getattr(node, "mcap_log", None)
-        log_path = getattr(getattr(log, "recorder", None), "path", None) if log is not None else None
-        self.wpl_path = wpl_path_for(log_path, default_log_path())
+        self.wpl_path = node.run_file(WPL_SUFFIX)
+        self.plan_path = node.run_file(PLAN_SUFFIX)
+        self._record_qos = QoSProfile(depth=100)
+        self._record_pub = node.create_publisher(DiagnosticArray, MAVLINK_TOPIC, self._record_qos)
+        self._vlink: VehicleLink | None = None       # the kept link (worker thread opens and closes it)
+        self._vlink_url = ""
+        self._link_error = ""
+        self._limits: VehicleLimits | None = None    # read once per link
+        self._built: dict[int, tuple[Any, BuiltMission | FlyableMission]] = {}  # uploader job id -> (job, mission)
+        self._verified: tuple[FlyableMission, int, GeoOrigin, float] | None = None  # flyable mission on the vehicle
         # State shown on /diagnostics (guarded by _lock).
         self._state = "idle"
         self._message = "no plan yet"
@@ -227,8 +269,8 @@ class NodeUploader:
         self._wake = node.create_guard_condition(self._on_results)
         group = ReentrantCallbackGroup()
         self._service = node.create_service(Trigger, UPLOAD_SERVICE, self._on_service, callback_group=group)
-        node.plan_listeners.append(self.on_plan)
-        node.diagnostic_providers.append(self.diagnostic_status)
+        self.flight = NodeFlight(node, self._flight_request, FlightOptions())
+        node.create_timer(POSE_PERIOD_S, lambda: self.flight.publish_pose(self._vlink, self.config.origin))
         self._thread = threading.Thread(target=self._work, name="mavlink-mission", daemon=True)
         self._thread.start()
         if self.config.enabled:
@@ -241,22 +283,23 @@ class NodeUploader:
 
     def _values(self, changed: Mapping[str, Any] | None = None) -> dict[str, Any]:
         values = {name: spec.coerce(self.node.get_parameter(name)) for name, spec in _SPECS.items()}
-        values[_HOME_ITEM] = self.node.get_parameter(_HOME_ITEM).value
+        for name in BOOL_PARAMS:
+            values[name] = self.node.get_parameter(name).value
         return values | dict(changed or {})
 
     def _validate(self, params: list) -> Any:
         from rcl_interfaces.msg import SetParametersResult
         from rclpy.parameter import Parameter
 
-        mine = [p for p in params if p.name in _SPECS or p.name == _HOME_ITEM]
+        mine = [p for p in params if _mine(p.name)]
         if not mine:
             return SetParametersResult(successful=True)
         try:
             changed = {}
             for p in mine:
-                if p.name == _HOME_ITEM:
+                if p.name in BOOL_PARAMS:
                     if p.type_ != Parameter.Type.BOOL:
-                        raise ScenarioError(f"parameter {_HOME_ITEM} must be true or false, got {p.value!r}")
+                        raise ScenarioError(f"parameter {p.name} must be true or false, got {p.value!r}")
                     changed[p.name] = p.value
                 else:
                     changed[p.name] = _SPECS[p.name].coerce(p)
@@ -266,7 +309,7 @@ class NodeUploader:
         return SetParametersResult(successful=True)
 
     def _applied(self, params: list) -> None:
-        if not any(p.name in _SPECS or p.name == _HOME_ITEM for p in params):
+        if not any(_mine(p.name) for p in params):
             return
         config = config_from_values(self._values())
         with self._lock:
@@ -285,10 +328,20 @@ class NodeUploader:
     # --- inputs (executor thread) ----------------------------------------------------------------
 
     def on_plan(self, event: Any) -> None:
-        """Plan listener: hand the plan to the worker (build, WPL file, upload in on_plan mode)."""
+        """A new plan: hand it to the worker (build, mission files, upload in on_plan mode; not
+        while a flight is running: in-flight replanning is not built yet)."""
         config = self.config
-        self._enqueue(_Job(event, config, upload=config.enabled and config.mode == "on_plan",
-                           built_at=time.perf_counter()))
+        upload = config.enabled and config.mode == "on_plan" and not self.flight.flying
+        if self.flight.flying and config.enabled and config.mode == "on_plan":
+            self.node.get_logger().warning(f"MAVLink: plan {event.sequence} not uploaded: a flight is running")
+        self._enqueue(_Job(event, config, upload=upload, built_at=time.perf_counter()))
+
+    def on_message(self, record: Any) -> None:
+        """Adapter interface: this adapter needs none of the node's messages."""
+
+    def diagnostics(self) -> list[Any]:
+        """``uav_cell_planner: mavlink`` and ``uav_cell_planner: flight``."""
+        return [self.diagnostic_status(), self.flight.diagnostic_status(diagnostic_status)]
 
     async def _on_service(self, request: Any, response: Any) -> Any:
         """``~/upload_mission``: upload the last plan now; answers when the upload has ended."""
@@ -357,55 +410,121 @@ class NodeUploader:
     def _run(self, job: _Job) -> None:
         config, event = job.config, job.event
         began = time.perf_counter()
+        link: VehicleLink | None = None
+        if config.enabled and (job.upload or config.mission == "vehicle"):
+            link = self._link_for(config)
+            if link is None:
+                self._not_uploaded(job, f"cannot open {config.url}: {self._link_error}", UploadStatus.CONNECTION_ERROR)
+                return
         try:
-            built = mission_from_plan(event.plan, config.origin, tolerance_m=config.tolerance_m,
-                                      home_item=config.home_item)
+            if config.mission == "vehicle":
+                mission: BuiltMission | FlyableMission = self._flyable(job, link)
+                built = mission.built
+            else:
+                mission = built = mission_from_plan(event.plan, config.origin, tolerance_m=config.tolerance_m,
+                                                    home_item=config.home_item)
+        except _NotBuilt as err:
+            self._not_uploaded(job, str(err), err.status)
+            return
         except ValueError as err:
             self._not_uploaded(job, f"mission not built: {err}")
             return
         build_ms = (time.perf_counter() - began) * 1e3
-        self._write_wpl(built)
+        self._write_files(built)
         with self._lock:
             self._build_ms, self._items = build_ms, len(built.items)
         if not job.upload:
             return
-        uploader = self._uploader_for(config)
+        uploader = self._uploader_for(config, link)
         with self._lock:
             job_id = uploader.submit(built.items)
             self._jobs[job_id] = job
+            self._built[job_id] = (job, mission)
             self._current_upload = job_id
             self._last_plan = event.sequence
 
-    def _not_uploaded(self, job: _Job, why: str) -> None:
-        """``job``'s mission could not be built: INVALID_MISSION (shown if nothing newer waits)."""
-        result = UploadResult(UploadStatus.INVALID_MISSION, why, Phase.HEARTBEAT, total_s=0.0)
+    def _flyable(self, job: _Job, link: VehicleLink | None) -> FlyableMission:
+        """The vehicle-timed mission of ``job``'s plan (limits read once per link)."""
+        config = job.config
+        if link is None:
+            raise _NotBuilt("a vehicle-timed mission needs the vehicle's limits: mavlink_url is empty")
+        if self._limits is None:
+            try:
+                telemetry = link.wait_heartbeat(config.heartbeat_timeout_s)
+                self._limits = read_limits(link, telemetry.autopilot)
+            except LinkError as err:
+                raise _NotBuilt(f"cannot read the vehicle's limits: {err}", UploadStatus.NO_HEARTBEAT) from None
+            except ValueError as err:
+                raise _NotBuilt(f"cannot read the vehicle's limits: {err}") from None
+        try:
+            return flyable_for(job.event.plan, config.origin, self._limits, config.fly_tolerance_m, config.home_item,
+                               config.legs, holds=not config.closed_loop)
+        except MissionRefused as err:
+            raise _NotBuilt(f"refused: {err}") from None
+
+    def _link_for(self, config: MavlinkConfig) -> VehicleLink | None:
+        """The kept link to ``config.url`` (opened, or reopened after it was lost or the URL changed)."""
+        if self._vlink is not None and (self._vlink.closed or self._vlink_url != config.url):
+            if self._uploader is not None:
+                self._uploader.close()
+                self._uploader = None
+            self._vlink.close()
+            self._vlink, self._limits = None, None
+        if self._vlink is None:
+            try:
+                self._vlink = VehicleLink(config.url)
+                self._vlink_url, self._link_error = config.url, ""
+            except LinkError as err:
+                self._link_error = str(err)
+                return None
+        return self._vlink
+
+    def _flight_request(self) -> tuple:
+        """For :class:`~.node_flight.NodeFlight`: the verified vehicle-timed mission to fly."""
+        config = self.config
+        if not config.enabled:
+            raise FlightError("NO_LINK", "mavlink_url is empty")
+        if config.mission != "vehicle":
+            raise FlightError("NOT_VEHICLE_TIMED", "the mission is timed for a point mass: set "
+                              "mavlink_mission:=vehicle to fly on schedule")
+        with self._lock:
+            verified, link = self._verified, self._vlink
+        if verified is None or link is None or link.closed:
+            raise FlightError("NO_MISSION", "no verified vehicle-timed mission on the vehicle yet")
+        mission, sequence, origin, v_max = verified
+        return link, mission, sequence, origin, v_max
+
+    def _not_uploaded(self, job: _Job, why: str, status: UploadStatus = UploadStatus.INVALID_MISSION) -> None:
+        """``job``'s mission could not be built or sent (shown if nothing newer waits)."""
+        result = UploadResult(status, why, Phase.HEARTBEAT, total_s=0.0)
         with self._lock:
             if self._job is None:
                 self._state, self._message, self._last = "failed", f"plan {job.event.sequence}: {why}", result
                 self._counts["failed"] += 1
         self._finish_later(job, result)
 
-    def _uploader_for(self, config: MavlinkConfig) -> MissionUploader:
+    def _uploader_for(self, config: MavlinkConfig, link: VehicleLink | None) -> MissionUploader:
         if self._uploader is not None and self._uploader_key == config.link_key:
             return self._uploader
         if self._uploader is not None:
             self._uploader.close()  # cancels and reports what it had (worker thread: may wait)
-        options = config.uploader_options()
-        if getattr(self.node, "mcap_log", None) is not None:
-            options["on_message"] = self._record_message
-        self._uploader = MissionUploader(config.url, self._on_result, keep_link=True, **options)
+        options = config.uploader_options() | {"on_message": self._record_message}
+        self._uploader = MissionUploader(config.url, self._on_result, link=link, **options)
         self._uploader_key = config.link_key
         return self._uploader
 
-    def _write_wpl(self, built: BuiltMission) -> None:
-        tmp = self.wpl_path.with_name(self.wpl_path.name + ".tmp")
-        try:
-            self.wpl_path.parent.mkdir(parents=True, exist_ok=True)
-            write_wpl(tmp, built.items)
-            os.replace(tmp, self.wpl_path)
-            error = ""
-        except OSError as err:
-            error = f"cannot write {self.wpl_path}: {err.strerror or err}"
+    def _write_files(self, built: BuiltMission) -> None:
+        """The mission as QGC WPL 110 and as a QGC .plan next to the log, each replaced atomically."""
+        error = ""
+        for path, write in ((self.wpl_path, lambda p: write_wpl(p, built.items)),
+                            (self.plan_path, lambda p: write_plan(p, built))):
+            tmp = path.with_name(path.name + ".tmp")
+            try:
+                path.parent.mkdir(parents=True, exist_ok=True)
+                write(tmp)
+                os.replace(tmp, path)
+            except (OSError, ValueError) as err:
+                error = error or f"cannot write {path}: {getattr(err, 'strerror', None) or err}"
         with self._lock:
             if error and error != self._wpl_error:
                 self.node.get_logger().error(error)
@@ -414,13 +533,26 @@ class NodeUploader:
     # --- results (uploader thread -> executor) -------------------------------------------------------
 
     def _record_message(self, direction: str, fields: dict) -> None:
-        """``on_message`` observer of the transfers (uploader thread): into the MCAP log."""
-        log = getattr(self.node, "mcap_log", None)
+        """``on_message`` observer of the transfers (uploader thread): published on /mavlink/mission."""
         kind = str(fields.get("mavpackettype", ""))
-        if log is None or kind not in RECORDED[direction]:
+        if kind not in RECORDED[direction]:
             return
-        values = {k: v for k, v in fields.items() if k != "mavpackettype"}
-        log.record_mavlink(direction, kind, values, self.node.get_clock().now().nanoseconds)
+        self._publish_record(direction, kind, {k: v for k, v in fields.items() if k != "mavpackettype"})
+
+    def _publish_record(self, direction: str, kind: str, values: Mapping[str, Any]) -> None:
+        """One MAVLink message (or upload result) as a DiagnosticArray on /mavlink/mission (values as text)."""
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+        status = DiagnosticStatus(level=DiagnosticStatus.OK, name=f"mavlink/{direction}/{kind}", message=kind,
+                                  hardware_id="mavlink",
+                                  values=[KeyValue(key=str(k), value=str(v)) for k, v in values.items()])
+        msg = DiagnosticArray(status=[status])
+        now = self.node.get_clock().now().nanoseconds
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(now, 1_000_000_000)
+        try:
+            self.node.publish(self._record_pub, msg, self._record_qos)
+        except Exception:  # the node is being destroyed
+            pass
 
     def _on_result(self, job_id: int, result: UploadResult) -> None:
         """MissionUploader callback (its worker thread)."""
@@ -428,10 +560,18 @@ class NodeUploader:
             job = self._jobs.pop(job_id, None)
         if job is None:
             return
-        log = getattr(self.node, "mcap_log", None)
-        if log is not None:
-            values = {k: _json_safe(v) for k, v in result.to_dict().items()} | {"plan": job.event.sequence}
-            log.record_mavlink("received", "UPLOAD_RESULT", values, self.node.get_clock().now().nanoseconds)
+        values = {k: _json_safe(v) for k, v in result.to_dict().items()} | {"plan": job.event.sequence}
+        self._publish_record("received", "UPLOAD_RESULT", values)
+        with self._lock:
+            built = self._built.pop(job_id, None)
+            if result.ok and built is not None and isinstance(built[1], FlyableMission):
+                self._verified = (built[1], job.event.sequence, job.config.origin, job.event.plan.mission.v_max)
+            elif result.ok:
+                self._verified = None  # the vehicle now holds a point-mass mission
+        if result.ok and built is not None and isinstance(built[1], FlyableMission) and job.config.autostart:
+            problem = self.flight.start(start_at_ns=job.event.mission_start_ns)
+            if problem:
+                self.node.get_logger().warning(f"MAVLink: autostart of plan {job.event.sequence}: {problem}")
         with self._lock:
             if job_id == self._current_upload:
                 self._last = result
@@ -485,8 +625,6 @@ class NodeUploader:
 
     def diagnostic_status(self) -> Any:
         """``uav_cell_planner: mavlink``: OK verified / uploading / idle / disabled, ERROR with the reason."""
-        from ..ros import conversions as conv
-
         with self._lock:
             config, state, message, last = self.config, self._state, self._message, self._last
             values: dict[str, object] = {
@@ -506,7 +644,7 @@ class NodeUploader:
                        "retries": last.retries, "target": f"{last.target[0]}/{last.target[1]}"}
         values["wpl_error"] = wpl_error
         level = "ERROR" if state == "failed" else "WARN" if wpl_error or state == "cancelled" else "OK"
-        return conv.diagnostic_status(level, DIAGNOSTIC_NAME, message or state, self.node.get_fully_qualified_name(),
+        return diagnostic_status(level, DIAGNOSTIC_NAME, message or state, self.node.get_fully_qualified_name(),
                                       values)
 
     def close(self) -> None:
@@ -518,11 +656,10 @@ class NodeUploader:
         uploader, self._uploader = self._uploader, None
         if uploader is not None:
             uploader.close()
-
-
-def attach(node: Any) -> NodeUploader:
-    """Extension entry point: upload ``node``'s plans over MAVLink (see the module docstring)."""
-    return NodeUploader(node)
+        self.flight.close()
+        link, self._vlink = self._vlink, None
+        if link is not None:
+            link.close()
 
 
 if __name__ == "__main__":

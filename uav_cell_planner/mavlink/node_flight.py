@@ -1,0 +1,254 @@
+"""The flight part of the planner node's vehicle adapter (:mod:`.node_vehicle`): starting a
+verified vehicle-timed mission, flying it with the closed loop on a thread of its own, and what
+the node shows of it.
+
+- ``~/start_mission`` (std_srvs/Trigger): prepares the flight (ready, mission on the vehicle
+  verified, GUIDED take-off, hover at the run-up point) and starts it; answers once the vehicle is
+  in AUTO (success) or the start failed (the reason). ``mavlink_autostart`` starts it by itself
+  after each verified upload, switching to AUTO at ``mission start - runup_s`` on the ROS clock.
+- Topics (published through ``node.publish``, so the MCAP recorder writes them):
+  ``vehicle_pose`` (geometry_msgs/PoseStamped, map frame, ENU: z = height above home,
+  orientation = heading of travel) from telemetry at :data:`POSE_PERIOD_S`; during a flight
+  ``planned_pose`` (where the plan puts the vehicle now, same conventions) and
+  ``flight_progress`` (std_msgs/Float64MultiArray, the values of :data:`PROGRESS_FIELDS`, labelled
+  in ``layout.dim[0].label``), at most every :data:`PROGRESS_PERIOD_S` of vehicle time.
+- /diagnostics ``uav_cell_planner: flight``: ``idle`` / ``preparing`` / ``flying`` / ``finished``
+  / ``failed``; while flying the schedule error (s, m), the predicted arrival and the current item
+  (WARN with the predicted arrival when the deadline is at risk); when finished the flight's
+  figures (:meth:`~.flight.FlightReport.summary`), which ``uav-cell-replay --summary`` reports.
+"""
+from __future__ import annotations
+
+import math
+import threading
+import time
+from typing import Any, Callable
+
+import numpy as np
+
+from .flight import FlightError, FlightOptions, fly_on_schedule, hold_position, prepare_flight, vehicle_xy
+from .flyable import FlyableMission
+from .geodesy import GeoOrigin
+from .link import LinkError, Telemetry, VehicleLink
+from .schedule import Progress
+
+DIAGNOSTIC_NAME = "uav_cell_planner: flight"
+START_SERVICE = "~/start_mission"
+VEHICLE_POSE_TOPIC = "vehicle_pose"
+PLANNED_POSE_TOPIC = "planned_pose"
+FLIGHT_PROGRESS_TOPIC = "flight_progress"
+#: vehicle_pose period, s (wall).
+POSE_PERIOD_S = 0.2
+#: Shortest vehicle time between two progress messages, s.
+PROGRESS_PERIOD_S = 0.2
+#: The values of ``flight_progress``, in order.
+PROGRESS_FIELDS = ("t_s", "late_s", "behind_m", "error_m", "cross_m", "speed_cmd_mps", "predicted_arrival_s",
+                   "mission_seq", "ground_speed_mps")
+
+
+def _pose(stamp_ns: int, frame_id: str, xy: np.ndarray, z: float, heading_rad: float) -> Any:
+    from geometry_msgs.msg import PoseStamped
+
+    msg = PoseStamped()
+    msg.header.frame_id = frame_id
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = float(xy[0]), float(xy[1]), float(z)
+    msg.pose.orientation.z, msg.pose.orientation.w = math.sin(heading_rad / 2), math.cos(heading_rad / 2)
+    return msg
+
+
+class NodeFlight:
+    """Flights of the node (see the module docstring); owned by :class:`~.node_vehicle.NodeVehicle`.
+
+    :param node: the planner node.
+    :param link_for_flight: returns ``(VehicleLink, FlyableMission, plan sequence, origin, v_max)``
+        of the verified vehicle-timed mission to fly, or raises FlightError saying why there is none.
+    :param options: flight options.
+    """
+
+    def __init__(self, node: Any, link_for_flight: Callable[[], tuple], options: FlightOptions = FlightOptions()) -> None:
+        from diagnostic_msgs.msg import DiagnosticStatus  # noqa: F401  (fail early without ROS)
+        from geometry_msgs.msg import PoseStamped
+        from rclpy.callback_groups import ReentrantCallbackGroup
+        from rclpy.qos import QoSProfile
+        from std_msgs.msg import Float64MultiArray
+        from std_srvs.srv import Trigger
+
+        self.node = node
+        self.options = options
+        self._link_for_flight = link_for_flight
+        self._lock = threading.Lock()
+        self._state, self._message = "idle", "no flight yet"
+        self._values: dict[str, object] = {}
+        self._summary: dict[str, object] = {}
+        self._thread: threading.Thread | None = None
+        self._replies: list[tuple[Any, bool, str]] = []
+        self._pending_reply: Any = None
+        self._last_progress_vt = -math.inf
+        self._qos = QoSProfile(depth=10)
+        self.pose_pub = node.create_publisher(PoseStamped, VEHICLE_POSE_TOPIC, self._qos)
+        self.planned_pub = node.create_publisher(PoseStamped, PLANNED_POSE_TOPIC, self._qos)
+        self.progress_pub = node.create_publisher(Float64MultiArray, FLIGHT_PROGRESS_TOPIC, self._qos)
+        self._wake = node.create_guard_condition(self._on_wake)
+        node.create_service(Trigger, START_SERVICE, self._on_start, callback_group=ReentrantCallbackGroup())
+        self._link: VehicleLink | None = None
+        self._origin: GeoOrigin | None = None
+
+    # --- telemetry -> vehicle_pose (executor timer of the owner) ---------------------------------------
+
+    def publish_pose(self, link: VehicleLink | None, origin: GeoOrigin) -> None:
+        """Publish ``vehicle_pose`` from the link's latest position (if any)."""
+        if link is None or link.closed:
+            return
+        t = link.telemetry()
+        if not math.isfinite(t.lat_deg):
+            return
+        xy = vehicle_xy(t, origin)
+        heading = math.atan2(t.vel_ned_mps[0], t.vel_ned_mps[1])  # ENU: from east, counter-clockwise
+        self.node.publish(self.pose_pub, _pose(self.node.get_clock().now().nanoseconds, "map", xy, t.relative_alt_m,
+                                               heading), self._qos)
+
+    @property
+    def flying(self) -> bool:
+        with self._lock:
+            return self._state in ("preparing", "flying")
+
+    # --- start ------------------------------------------------------------------------------------
+
+    async def _on_start(self, request: Any, response: Any) -> Any:
+        """``~/start_mission``: answers when the vehicle is in AUTO, or why it is not."""
+        from rclpy.task import Future
+
+        reply = Future()
+        problem = self.start(reply)
+        if problem:
+            response.success, response.message = False, problem
+            return response
+        response.success, response.message = await reply
+        return response
+
+    def start(self, reply: Any = None, start_at_ns: int | None = None) -> str:
+        """Start a flight thread; returns '' or why not. ``reply`` (rclpy Future) gets (ok, message)
+        once AUTO is on or the start failed; ``start_at_ns``: switch to AUTO at this ROS time."""
+        with self._lock:
+            if self._state in ("preparing", "flying"):
+                return f"a flight is already {self._state}"
+            try:
+                link, mission, sequence, origin, v_max = self._link_for_flight()
+            except FlightError as err:
+                return str(err)
+            self._state, self._message = "preparing", f"preparing plan {sequence}"
+            self._values, self._pending_reply = {"plan": sequence}, reply
+            self._last_progress_vt = -math.inf
+            self._thread = threading.Thread(target=self._fly, args=(link, mission, sequence, origin, v_max, start_at_ns),
+                                            name="vehicle-flight", daemon=True)
+            self._thread.start()
+        self._kick()
+        return ""
+
+    def _fly(self, link: VehicleLink, mission: FlyableMission, sequence: int, origin: GeoOrigin, v_max: float,
+             start_at_ns: int | None) -> None:
+        log = self.node.get_logger()
+        try:
+            prepare_flight(link, mission, origin, self.options, log=lambda s: log.info(f"flight: {s}"))
+            if start_at_ns is not None:
+                auto_at = start_at_ns - int(mission.runup_s * 1e9)
+                while self.node.get_clock().now().nanoseconds < auto_at:
+                    time.sleep(0.01)
+            with self._lock:
+                self._state, self._message = "flying", f"flying plan {sequence}"
+            self._answer(True, f"plan {sequence}: flying (AUTO), mission clock starts at L_s")
+            report = fly_on_schedule(link, mission, origin, v_max, self.options,
+                                     on_progress=lambda p, t, xy: self._on_progress(p, t, xy, mission, origin),
+                                     log=lambda s: log.info(f"flight: {s}"))
+            summary = report.summary()
+            with self._lock:
+                self._state = "finished"
+                self._message = (f"plan {sequence}: goal passed at {report.arrival_s:.2f} s (T = {mission.duration_s:g} s, "
+                                 f"{summary['arrival_error_pct']:+.2f} %), median error {summary['error_median_m']:.1f} m")
+                self._summary = summary
+            log.info(f"flight: {self._message}")
+        except (FlightError, LinkError) as err:
+            if link.telemetry().armed:
+                hold_position(link)
+            with self._lock:
+                self._state, self._message = "failed", f"plan {sequence}: {err}"
+            log.error(f"flight failed: {err}")
+            self._answer(False, f"plan {sequence}: {err}")
+        except Exception as err:  # a bug: never leave the vehicle in AUTO unattended
+            hold_position(link)
+            with self._lock:
+                self._state, self._message = "failed", f"plan {sequence}: internal error {err!r}"
+            log.error(f"flight failed: {err!r}")
+            self._answer(False, f"plan {sequence}: internal error {err!r}")
+        self._kick()
+
+    def _answer(self, ok: bool, message: str) -> None:
+        with self._lock:
+            reply, self._pending_reply = self._pending_reply, None
+            if reply is not None:
+                self._replies.append((reply, ok, message))
+        self._kick()
+
+    def _kick(self) -> None:
+        try:
+            self._wake.trigger()
+        except Exception:  # the node is being destroyed
+            pass
+
+    def _on_wake(self) -> None:
+        """Guard condition (executor): answer waiting service calls, publish /diagnostics."""
+        with self._lock:
+            replies, self._replies = self._replies, []
+        for reply, ok, message in replies:
+            if not reply.done():
+                reply.set_result((ok, message))
+        self.node.publish_diagnostics()
+
+    # --- in flight (flight thread) ------------------------------------------------------------------
+
+    def _on_progress(self, p: Progress, t: Telemetry, xy: np.ndarray, mission: FlyableMission,
+                     origin: GeoOrigin) -> None:
+        from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+        values = {"t_s": p.t_s, "late_s": p.late_s, "behind_m": p.behind_m, "error_m": p.error_m,
+                  "cross_m": p.cross_m, "speed_cmd_mps": p.speed_cmd_mps, "predicted_arrival_s": p.predicted_arrival_s,
+                  "mission_seq": float(t.mission_seq), "ground_speed_mps": t.ground_speed_mps}
+        with self._lock:
+            self._values.update(values, deadline_at_risk=p.deadline_at_risk)
+        if t.vehicle_time_s - self._last_progress_vt < PROGRESS_PERIOD_S:
+            return
+        self._last_progress_vt = t.vehicle_time_s
+        now = self.node.get_clock().now().nanoseconds
+        ref = mission.reference
+        k = min(int(np.searchsorted(ref.times_s, p.t_s)), len(ref.times_s) - 1)
+        heading = math.atan2(ref.velocity_mps[k, 1], ref.velocity_mps[k, 0])
+        planned = np.array([np.interp(p.t_s, ref.times_s, ref.xy_m[:, 0]), np.interp(p.t_s, ref.times_s, ref.xy_m[:, 1])])
+        self.node.publish(self.planned_pub, _pose(now, "map", planned, mission.height_m, heading), self._qos)
+        msg = Float64MultiArray()
+        msg.layout.dim = [MultiArrayDimension(label=",".join(PROGRESS_FIELDS), size=len(PROGRESS_FIELDS),
+                                              stride=len(PROGRESS_FIELDS))]
+        msg.data = [float(values[f]) for f in PROGRESS_FIELDS]
+        self.node.publish(self.progress_pub, msg, self._qos)
+        if p.deadline_at_risk:
+            self._kick()  # WARN on /diagnostics at once
+
+    # --- status -----------------------------------------------------------------------------------------
+
+    def diagnostic_status(self, diagnostic_status: Callable[..., Any]) -> Any:
+        """``uav_cell_planner: flight`` (built with the adapter seam's ``diagnostic_status``)."""
+        with self._lock:
+            state, message = self._state, self._message
+            values = {"status": state, **self._values}
+            if state == "finished":
+                values.update(self._summary)
+        level = "ERROR" if state == "failed" else "WARN" if values.get("deadline_at_risk") else "OK"
+        if level == "WARN" and state == "flying":
+            message = f"{message}: deadline at risk, predicted arrival {values.get('predicted_arrival_s', math.nan):.1f} s"
+        return diagnostic_status(level, DIAGNOSTIC_NAME, message, self.node.get_fully_qualified_name(), values)
+
+    def close(self) -> None:
+        """Leave the vehicle safe if a flight is running (LOITER), then stop."""
+        thread = self._thread
+        if thread is not None and thread.is_alive() and self._link is not None:
+            hold_position(self._link)
