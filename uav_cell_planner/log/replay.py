@@ -58,6 +58,30 @@ def _plan_diagnostics(inputs: PlanInputs, candidates: list[RecordedMessage]) -> 
     return {}
 
 
+#: What a finished (or failed) flight reports in ``--summary``, from its /diagnostics status.
+FLIGHT_FIGURES = ("arrival_s", "arrival_error_pct", "error_median_m", "error_p95_m", "error_max_m", "speed_max_mps",
+                  "speed_commands", "pauses", "runup_s")
+
+
+def flight_reports(diagnostics: list[RecordedMessage]) -> list[dict[str, str]]:
+    """The last ``finished`` / ``failed`` status of each flight (by plan) on /diagnostics, in order."""
+    from ..ros.interfaces import FLIGHT_DIAGNOSTIC
+
+    flights: dict[str, dict[str, str]] = {}
+    for record in diagnostics:
+        try:
+            msg = deserialize(record)
+        except Exception:
+            continue
+        for status in msg.status:
+            if status.name != FLIGHT_DIAGNOSTIC:
+                continue
+            values = {kv.key: kv.value for kv in status.values}
+            if values.get("status") in ("finished", "failed"):
+                flights[values.get("plan", "?")] = values | {"message": status.message}
+    return list(flights.values())
+
+
 def summary_lines(contents: LogContents, name: str = "") -> list[str]:
     """The ``--summary`` text: file state (complete, truncated, damaged: each damaged part), time span,
     topics with counts and QoS, the plans."""
@@ -102,6 +126,13 @@ def summary_lines(contents: LogContents, name: str = "") -> list[str]:
             f"flown outage={inputs.outage:.4g}"
             + (f"; diagnostics: " + ", ".join(f"{k}={v}" for k, v in figures.items()) if figures else "")
         )
+    flights = flight_reports(diagnostics)
+    lines.append(f"flights: {len(flights)} (vehicle_pose: {len(contents.on(T.VEHICLE_POSE))} msgs, "
+                 f"flight_progress: {len(contents.on(T.FLIGHT_PROGRESS))} msgs)")
+    for values in flights:
+        figures = ", ".join(f"{k}={values[k]}" for k in FLIGHT_FIGURES if k in values)
+        lines.append(f"  plan {values.get('plan', '?')}: {values['status']}: {values['message']}"
+                     + (f"; {figures}" if figures else ""))
     return lines
 
 

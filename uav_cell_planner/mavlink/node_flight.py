@@ -26,13 +26,13 @@ from typing import Any, Callable
 
 import numpy as np
 
+from ..ros.interfaces import FLIGHT_DIAGNOSTIC as DIAGNOSTIC_NAME
 from .flight import FlightError, FlightOptions, fly_on_schedule, hold_position, prepare_flight, vehicle_xy
 from .flyable import FlyableMission
 from .geodesy import GeoOrigin
 from .link import LinkError, Telemetry, VehicleLink
 from .schedule import Progress
 
-DIAGNOSTIC_NAME = "uav_cell_planner: flight"
 START_SERVICE = "~/start_mission"
 VEHICLE_POSE_TOPIC = "vehicle_pose"
 PLANNED_POSE_TOPIC = "planned_pose"
@@ -127,7 +127,7 @@ class NodeFlight:
         response.success, response.message = await reply
         return response
 
-    def start(self, reply: Any = None, start_at_ns: int | None = None) -> str:
+    def start(self, reply: Any = None, start_at_ns: int | None = None) -> str:  # noqa: C901
         """Start a flight thread; returns '' or why not. ``reply`` (rclpy Future) gets (ok, message)
         once AUTO is on or the start failed; ``start_at_ns``: switch to AUTO at this ROS time."""
         with self._lock:
@@ -137,6 +137,7 @@ class NodeFlight:
                 link, mission, sequence, origin, v_max = self._link_for_flight()
             except FlightError as err:
                 return str(err)
+            self._link = link
             self._state, self._message = "preparing", f"preparing plan {sequence}"
             self._values, self._pending_reply = {"plan": sequence}, reply
             self._last_progress_vt = -math.inf

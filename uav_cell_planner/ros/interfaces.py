@@ -19,6 +19,9 @@ PLANNED_PATH_TOPIC = "planned_path"
 WAYPOINT_PATH_TOPIC = "waypoint_path"
 #: diagnostic_msgs/msg/DiagnosticArray.
 DIAGNOSTICS_TOPIC = "/diagnostics"
+#: Names of the planner's and its adapters' DiagnosticStatus entries on /diagnostics.
+PLANNER_DIAGNOSTIC = "uav_cell_planner"
+FLIGHT_DIAGNOSTIC = "uav_cell_planner: flight"
 #: std_srvs/srv/Trigger, private to the node (``/uav_cell_planner/replan``).
 REPLAN_SERVICE = "~/replan"
 

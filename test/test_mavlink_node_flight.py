@@ -1,0 +1,82 @@
+"""The planner node flies on the shared ArduCopter SITL: ``mavlink_mission:=vehicle``, a verified
+vehicle-timed upload, ``~/start_mission``, ``vehicle_pose`` / ``planned_pose`` / ``flight_progress``
+published, the flight's figures on /diagnostics, all of it in the MCAP log, and
+``uav-cell-replay --summary`` reporting the flight. Skipped where the SITL is absent."""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseArray, PoseStamped
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+from ros_helpers import NodeProcess, Probe, executable, ros_context, ros_domain  # noqa: F401 (fixtures)
+from sitl_support import running_sitl, sitl_or_skip
+from uav_cell_planner.core import DEFAULT_MISSION, random_layout
+from uav_cell_planner.log import topics as T
+from uav_cell_planner.log.reader import read_log
+from uav_cell_planner.cli.replay import main as replay_main
+from uav_cell_planner.mavlink.node_flight import PROGRESS_FIELDS
+from uav_cell_planner.ros import conversions as conv
+from uav_cell_planner.ros.interfaces import (DIAGNOSTICS_QOS, FLIGHT_DIAGNOSTIC, LATCHED_QOS, MBS_LAYOUT_TOPIC,
+                                             PLANNER_NODE, UE_LAYOUT_TOPIC)
+
+pytestmark = [pytest.mark.sitl, pytest.mark.timeout(240)]
+
+DURATION_S = 120.0
+
+
+def test_node_flies_the_plan_on_schedule_and_logs_it(ros_context, tmp_path: Path, capsys) -> None:
+    sitl_or_skip()
+    probe = Probe(ros_context, "flight_probe")
+    node = probe.node
+    flight: list[dict[str, str]] = []
+    node.create_subscription(DiagnosticArray, T.DIAGNOSTICS, lambda m: flight.extend(
+        conv.diagnostic_values(s) | {"message": s.message} for s in m.status if s.name == FLIGHT_DIAGNOSTIC),
+        DIAGNOSTICS_QOS)
+    poses = probe.collect(PoseStamped, "vehicle_pose", 10)
+    planned = probe.collect(PoseStamped, "planned_pose", 10)
+    progress = probe.collect(Float64MultiArray, "flight_progress", 10)
+    pubs = {t: node.create_publisher(PoseArray, t, LATCHED_QOS) for t in (UE_LAYOUT_TOPIC, MBS_LAYOUT_TOPIC)}
+    lay = random_layout(1, 4, 100, DEFAULT_MISSION.area)
+    pubs[MBS_LAYOUT_TOPIC].publish(conv.xy_to_pose_array(lay.mbs_xy, 30.0, "map", 0))
+    pubs[UE_LAYOUT_TOPIC].publish(conv.xy_to_pose_array(lay.ue_xy, 2.0, "map", 0))
+    start = node.create_client(Trigger, f"/{PLANNER_NODE}/start_mission")
+    mcap = tmp_path / "flight.mcap"
+    try:
+        with running_sitl(tmp_path) as url, NodeProcess(
+                [executable("planner"), "--ros-args", "-p", f"mavlink_url:={url}", "-p", "mavlink_mission:=vehicle",
+                 "-p", f"duration:={DURATION_S}", "-p", f"mcap_path:={mcap}"], tmp_path) as planner:
+            assert start.wait_for_service(20.0), planner.output()
+            # Before the upload is verified the start is refused by name.
+            began = time.monotonic()
+            while True:
+                response = probe.result(start.call_async(Trigger.Request()), 20.0)
+                if response.success or "NO_MISSION" not in response.message or time.monotonic() - began > 30:
+                    break
+                time.sleep(0.5)
+            assert response.success, (response.message, planner.output())
+            assert probe.spin_until(lambda: any(f["status"] in ("finished", "failed") for f in flight), 150.0), \
+                (flight[-1:], planner.output())
+            assert planner.stop() == 0
+    finally:
+        probe.close()
+    final = [f for f in flight if f["status"] in ("finished", "failed")][-1]
+    assert final["status"] == "finished", final
+    assert abs(float(final["arrival_error_pct"])) <= 2.0 and float(final["error_median_m"]) <= 10.0, final
+    assert any(f["status"] == "flying" and "late_s" in f for f in flight)
+    assert len(poses) > 20 and all(p.header.frame_id == "map" for p in poses)
+    assert abs(poses[-1].pose.position.z - DEFAULT_MISSION.uav_height) < 5.0
+    assert planned and progress and len(progress[0].data) == len(PROGRESS_FIELDS)
+    assert progress[0].layout.dim[0].label == ",".join(PROGRESS_FIELDS)
+
+    contents = read_log(mcap)
+    for topic in (T.VEHICLE_POSE, T.PLANNED_POSE, T.FLIGHT_PROGRESS, T.MAVLINK_MISSION):
+        assert contents.on(topic), f"nothing recorded on {topic}"
+    capsys.readouterr()
+    assert replay_main([str(mcap), "--summary"]) == 0
+    out = capsys.readouterr().out
+    assert "flights: 1" in out and "plan 1: finished" in out and "arrival_error_pct=" in out, out
