@@ -9,21 +9,21 @@ Typical use::
     print(planner.evaluate(flown))       # capacity and outage
 """
 from .actions import ALL_ACTIONS, available_actions
-from .errors import InfeasibleMissionError, ScenarioError
-from .evaluation import Evaluation, evaluate
+from .errors import InfeasibleMissionError, InfeasibleRemainderError, ScenarioError
+from .evaluation import Evaluation, evaluate, evaluate_moving
 from .grid import Grid
-from .layout import Layout, random_layout
+from .layout import Layout, random_layout, random_ue_velocities
 from .mission import DEFAULT_MISSION, PER_PLAN_FIELDS, Mission, minimum_steps
 from .objectives import OBJECTIVES, check_objective
-from .planner import SMOOTHING, Plan, Planner, plan
+from .planner import SMOOTHING, Plan, Planner, RemainderPlan, joined_trajectory, plan
 from .radio import RadioModel, hata_suburban_db
 from .scenario import Scenario, scenario_from_dict, scenario_to_dict
 from .trajectory import Trajectory, bezier_trajectory, mission_stamps_ns, sample_times, waypoint_trajectory
 
 __all__ = [
-    "ALL_ACTIONS", "available_actions", "InfeasibleMissionError", "ScenarioError", "Evaluation", "evaluate",
-    "Grid", "Layout", "random_layout", "DEFAULT_MISSION", "PER_PLAN_FIELDS", "Mission", "minimum_steps", "OBJECTIVES",
-    "check_objective", "SMOOTHING", "Plan", "Planner", "plan", "RadioModel", "hata_suburban_db", "Scenario",
+    "ALL_ACTIONS", "available_actions", "InfeasibleMissionError", "InfeasibleRemainderError", "ScenarioError",
+    "Evaluation", "evaluate", "evaluate_moving", "Grid", "Layout", "random_layout", "random_ue_velocities", "DEFAULT_MISSION", "PER_PLAN_FIELDS", "Mission", "minimum_steps", "OBJECTIVES",
+    "check_objective", "SMOOTHING", "Plan", "Planner", "RemainderPlan", "joined_trajectory", "plan", "RadioModel", "hata_suburban_db", "Scenario",
     "scenario_from_dict", "scenario_to_dict", "Trajectory", "bezier_trajectory", "mission_stamps_ns", "sample_times",
     "waypoint_trajectory",
 ]

@@ -94,3 +94,85 @@ def solve(
     np.cumsum(moves[chosen], axis=0, out=cells[1:])
     cells[1:] += cells[0]
     return DPSolution(cells=cells, optimal_value=optimal_value)
+
+
+def solve_schedule(
+    rewards: np.ndarray,
+    start: tuple[int, int],
+    goal: tuple[int, int],
+    actions: tuple[tuple[int, int], ...],
+    allowed: dict[int, np.ndarray] | None = None,
+) -> DPSolution:
+    """:func:`solve` with a reward per step: maximise ``sum_{j=0}^{n} C_j(s_j)`` over paths of n moves.
+
+    The same recursion, tie rule and padded layout as :func:`solve`, with ``C_j`` in place of ``C``:
+    ``V_n = C_n(goal)`` (``-inf`` elsewhere), ``V_j(s) = C_j(s) + max_a V_{j+1}(s + a)``. On
+    ``rewards = np.broadcast_to(C, (n + 1,) + C.shape)`` it performs the very operations of
+    ``solve(C, n, ...)`` and returns the same path and value, bit for bit.
+
+    :param rewards: (n+1, ny, nx) reward ``C_j`` of each grid cell at relative step ``j``, indexed
+        ``[j, iy, ix]``; ``-inf`` marks a cell that may not be visited at that step (no NaN, no ``+inf``).
+    :param start: ``(ix, iy)`` of s_0.
+    :param goal: ``(ix, iy)`` of s_n.
+    :param actions: ``(dx, dy)`` moves in cells, hover included.
+    :param allowed: optional ``{j: (ny, nx) bool}``: at relative step ``j`` only the True cells may be
+        visited (a constraint of the smoothing, doc/model.md "Replanning the remainder").
+    :raises InfeasibleMissionError: no path of n moves from ``start`` to ``goal`` through allowed cells.
+    """
+    n_steps = rewards.shape[0] - 1
+    ny, nx = rewards.shape[1:]
+    width = nx + 2
+    size = (ny + 2) * width
+    allowed = allowed or {}
+    padded = np.full((ny + 2, width), -np.inf)
+    inner = padded[1:-1, 1:-1]
+    flat_reward = padded.ravel()
+
+    def load(j: int) -> None:
+        """Write C_j (masked by ``allowed[j]``) into the interior of the padded row buffer."""
+        inner[...] = rewards[j]
+        mask = allowed.get(j)
+        if mask is not None:
+            inner[~mask] = -np.inf
+
+    lo, hi = width + 1, size - width - 1
+    values = np.full((n_steps + 1, size), -np.inf)
+    load(n_steps)
+    goal_flat = (goal[1] + 1) * width + goal[0] + 1
+    values[n_steps, goal_flat] = flat_reward[goal_flat]
+    offsets = [dy * width + dx for dx, dy in actions]
+    separable = frozenset(actions) == _SQUARE
+    rows = np.empty(size - 2)
+    best = np.empty(hi - lo)
+    for i in range(n_steps - 1, -1, -1):
+        nxt = values[i + 1]
+        if separable:
+            np.maximum(nxt[:-2], nxt[1:-1], out=rows)
+            np.maximum(rows, nxt[2:], out=rows)
+            np.maximum(rows[:hi - lo], rows[width:width + hi - lo], out=best)
+            np.maximum(best, rows[2 * width:2 * width + hi - lo], out=best)
+        else:
+            best[...] = nxt[lo + offsets[0]:hi + offsets[0]]
+            for off in offsets[1:]:
+                np.maximum(best, nxt[lo + off:hi + off], out=best)
+        load(i)
+        np.add(flat_reward[lo:hi], best, out=values[i, lo:hi])
+    here = (start[1] + 1) * width + start[0] + 1
+    optimal_value = float(values[0, here])
+    if not np.isfinite(optimal_value):
+        raise InfeasibleMissionError(
+            f"goal {list(goal)} is not reachable from start {list(start)} in exactly {n_steps} steps"
+            + (" through the allowed cells" if allowed else "")
+        )
+    moves = np.asarray(actions, dtype=np.int64)
+    step_offsets = np.asarray(offsets, dtype=np.int64)
+    chosen = np.empty(n_steps, dtype=np.int64)
+    for i in range(n_steps):
+        a = int(values[i + 1].take(here + step_offsets).argmax())
+        chosen[i] = a
+        here += offsets[a]
+    cells = np.empty((n_steps + 1, 2), dtype=np.int64)
+    cells[0] = start
+    np.cumsum(moves[chosen], axis=0, out=cells[1:])
+    cells[1:] += cells[0]
+    return DPSolution(cells=cells, optimal_value=optimal_value)

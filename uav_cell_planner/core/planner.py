@@ -1,20 +1,28 @@
-"""The planner: reward table, DP and smoothing for one mission and layout."""
+"""The planner: reward table, DP and smoothing for one mission and layout; and the remainder of a mission.
+
+All positions are map-frame metres (x east, y north), velocities m/s in the same frame, times seconds
+of mission time (0 at the start, T at the goal): a remainder plan's times are mission times too.
+"""
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
-from typing import Iterable
+from typing import Iterable, Sequence
 
 import numpy as np
 
 from . import dp
-from .actions import available_actions
-from .errors import ScenarioError
-from .evaluation import Evaluation, evaluate
+from .actions import available_actions, min_steps
+from .bezier import bezier_position, bezier_velocity
+from .constants import TOLERANCE
+from .errors import InfeasibleMissionError, InfeasibleRemainderError, ScenarioError
+from .evaluation import Evaluation, evaluate, evaluate_moving
 from .layout import Layout
 from .mission import PER_PLAN_FIELDS, Mission
 from .objectives import check_objective, reward_table
 from .radio import RadioModel
+from .schedule import RewardSchedule, check_period, reachable
 from .trajectory import Trajectory, bezier_trajectory, waypoint_trajectory
 
 #: Smoothing choices: the paper's global Bezier curve, or the raw DP legs.
@@ -55,6 +63,33 @@ class Plan:
             return self.flown_at_steps
         return flown_trajectory(self.waypoints_xy, self.mission, self.smoothing, times_s)
 
+    @property
+    def first_step(self) -> int:
+        """Index i of the first waypoint (0 for a whole mission; the switch step of a remainder)."""
+        return 0
+
+    @property
+    def start_time_s(self) -> float:
+        """Mission time of the first waypoint, s: ``first_step * delta``."""
+        return self.first_step * self.mission.delta
+
+    @property
+    def step_times_s(self) -> np.ndarray:
+        """(n+1,) mission times of the waypoints, s: ``(first_step + k) * delta``."""
+        return (self.first_step + np.arange(self.cells.shape[0])) * self.mission.delta
+
+    def cell_at(self, step: int) -> tuple[int, int]:
+        """``(ix, iy)`` of the waypoint of (absolute) step ``step``; :class:`ScenarioError` outside the plan."""
+        k = int(step) - self.first_step
+        if not 0 <= k < self.cells.shape[0]:
+            raise ScenarioError(f"step {step} is outside this plan's steps {self.first_step}..{self.mission.n_steps}")
+        return int(self.cells[k, 0]), int(self.cells[k, 1])
+
+    def state_at(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """``(position (2,) m, velocity (2,) m/s)`` of the flown trajectory at mission time ``t_s``."""
+        flown = self.trajectory(np.array([float(t_s)]))
+        return flown.xy_m[0].copy(), flown.velocity_mps[0].copy()
+
 
 def flown_trajectory(waypoints_xy: np.ndarray, mission: Mission, smoothing: str, times_s: np.ndarray) -> Trajectory:
     """The trajectory flown through ``waypoints_xy``: the Bezier curve, or the straight legs for ``none``."""
@@ -71,11 +106,119 @@ def interpolate_waypoints(path: Trajectory, times_s: np.ndarray) -> Trajectory:
     return Trajectory(times_s=times_s, xy_m=xy, velocity_mps=path.velocity_mps[leg])
 
 
+@dataclass(frozen=True, eq=False)
+class RemainderPlan(Plan):
+    """The rest of a mission, from the committed step ``from_step`` = i to the goal at T.
+
+    Every time is mission time. ``cells``/``waypoints_xy`` are s_i..s_N (s_i the committed cell, s_N
+    = L_f), waypoint k reached at ``(i + k) * delta``; ``objective_value`` is ``sum_{j=i}^{N} C_j(s_j)``.
+    The flown trajectory starts from the vehicle's state at ``t_i = i * delta`` (doc/model.md,
+    "Replanning the remainder"): for ``bezier`` the curve of the control points ``control_xy``, for
+    ``none`` the straight legs through the waypoints.
+
+    :param from_step: i, the switch step; the plan covers ``[t_i, T]``.
+    :param start_xy: (2,) vehicle position at ``t_i``, m.
+    :param start_velocity_mps: (2,) vehicle velocity at ``t_i``, m/s (used by ``bezier`` only).
+    :param control_xy: (n+1, 2) control points Q_0..Q_n of the remainder's Bezier curve, m; None for ``none``.
+    """
+
+    from_step: int
+    start_xy: np.ndarray
+    start_velocity_mps: np.ndarray
+    control_xy: np.ndarray | None
+
+    @property
+    def first_step(self) -> int:
+        return self.from_step
+
+    def waypoint_trajectory(self) -> Trajectory:
+        """The raw DP path of the remainder: waypoint k at ``(i + k) * delta``."""
+        path = waypoint_trajectory(self.waypoints_xy, self.mission.delta)
+        return Trajectory(times_s=self.step_times_s, xy_m=path.xy_m, velocity_mps=path.velocity_mps)
+
+    def trajectory(self, times_s: np.ndarray | None = None) -> Trajectory:
+        """The flown remainder at mission times ``times_s`` in ``[t_i, T]`` (default: its step times).
+
+        :raises ScenarioError: a time outside ``[t_i, T]`` (earlier times belong to the previous plan:
+            :func:`joined_trajectory`).
+        """
+        if times_s is None:
+            return self.flown_at_steps
+        return remainder_trajectory(self, np.asarray(times_s, dtype=np.float64))
+
+    def max_speed_bound_mps(self) -> float:
+        """Upper bound of the flown speed, m/s: the longest control-polygon leg over its time share.
+
+        For ``bezier``, ``|db/dt| <= (n / (T - t_i)) max_k |Q_{k+1} - Q_k|`` (the derivative is a convex
+        combination of the legs); for ``none`` the fastest leg. :meth:`Planner.plan_remainder` refuses a
+        remainder whose bound exceeds ``v_max``.
+        """
+        points = self.control_xy if self.control_xy is not None else self.waypoints_xy
+        if points.shape[0] < 2:
+            return 0.0
+        legs = np.hypot(*np.diff(points, axis=0).T)
+        span = self.mission.duration - self.start_time_s if self.control_xy is not None else \
+            self.mission.delta * (points.shape[0] - 1)
+        return float(legs.max() * (points.shape[0] - 1) / span)
+
+
+def remainder_trajectory(plan: RemainderPlan, times_s: np.ndarray) -> Trajectory:
+    """The flown trajectory of a remainder plan at mission times ``times_s`` (s) in ``[t_i, T]``.
+
+    ``bezier``: ``b(u) = sum_k Q_k B_{k,n}(u)``, ``u = (t - t_i) / (T - t_i)``, velocity
+    ``db/dt = (n / (T - t_i)) sum_k (Q_{k+1} - Q_k) B_{k,n-1}(u)``; ``none``: straight legs, waypoint
+    k at ``(i + k) delta``.
+    """
+    t_i, t_end = plan.start_time_s, plan.mission.duration
+    slack = TOLERANCE * max(1.0, t_end)
+    if times_s.size and (times_s.min() < t_i - slack or times_s.max() > t_end + slack):
+        raise ScenarioError(
+            f"a remainder from step {plan.from_step} covers mission times [{t_i:g}, {t_end:g}] s, "
+            f"got times in [{times_s.min():g}, {times_s.max():g}] s (earlier ones are the previous plan's)"
+        )
+    if plan.control_xy is None:
+        return interpolate_waypoints(plan.waypoint_trajectory(), times_s)
+    span = t_end - t_i
+    u = (times_s - t_i) / span
+    return Trajectory(
+        times_s=times_s,
+        xy_m=bezier_position(plan.control_xy, u),
+        velocity_mps=bezier_velocity(plan.control_xy, u, span),
+    )
+
+
+def joined_trajectory(plans: Sequence[Plan], times_s: np.ndarray) -> Trajectory:
+    """The trajectory flown when each plan of ``plans`` takes over at its start time (mission times, s).
+
+    ``plans[0]`` is the first plan (usually from step 0); every later one is a remainder with a later
+    ``start_time_s``; a time ``t`` is flown by the last plan with ``start_time_s <= t``. The past is
+    never re-smoothed: before its switch time a plan's curve is not used.
+    """
+    times_s = np.asarray(times_s, dtype=np.float64)
+    starts = np.array([p.start_time_s for p in plans])
+    if plans and (np.diff(starts) <= 0).any():
+        raise ScenarioError(f"plans must take over at increasing times, got start times {starts.tolist()} s")
+    owner = np.searchsorted(starts, times_s + TOLERANCE * max(1.0, float(starts[-1])), side="right") - 1
+    if (owner < 0).any():
+        raise ScenarioError(f"time {times_s[owner < 0][0]:g} s is before the first plan's start {starts[0]:g} s")
+    xy = np.empty((times_s.size, 2))
+    velocity = np.empty((times_s.size, 2))
+    for k in np.unique(owner):
+        sel = owner == k
+        part = plans[k].trajectory(np.maximum(times_s[sel], starts[k]))
+        xy[sel], velocity[sel] = part.xy_m, part.velocity_mps
+    return Trajectory(times_s=times_s, xy_m=xy, velocity_mps=velocity)
+
+
 class Planner:
     """Plans for one mission and layout; the radio model and reward tables are computed once and reused.
 
+    For a moving layout (:attr:`Layout.is_moving`) the rewards depend on time, ``C_j(s)``: plans use
+    the reward schedule of the predicted motion (:meth:`reward_schedule`), built lazily where a DP
+    can go and kept for later plans and remainders. A static layout takes today's code path exactly.
+
     :param mission: validated mission (feasible by construction).
-    :param layout: MBS and UE positions; must lie inside the mission area.
+    :param layout: MBS and UE positions (UE positions at ``layout.time_s``); must lie inside the mission area.
     """
 
     def __init__(self, mission: Mission, layout: Layout) -> None:
@@ -85,9 +228,13 @@ class Planner:
         self.grid = mission.grid
         self.radio = RadioModel(mission, layout)
         self._tables: dict[str, np.ndarray] = {}
+        self._schedules: dict[tuple, RewardSchedule] = {}
 
     def reward_grid(self, objective: str) -> np.ndarray:
-        """(ny, nx) reward C of every grid cell for ``objective``, cached."""
+        """(ny, nx) reward C of every grid cell for ``objective``, cached.
+
+        For a moving layout: the rewards with the UEs frozen where ``layout.ue_xy`` puts them.
+        """
         self.precompute([objective])
         return self._tables[objective]
 
@@ -111,6 +258,8 @@ class Planner:
             raise ScenarioError(f"smoothing must be one of {', '.join(SMOOTHING)}, got {smoothing!r}")
         mission = mission or self.mission
         self._check_same_rewards(mission)
+        if self.layout.is_moving:
+            return self._plan_moving(objective, smoothing, mission, began)
         reward = self.reward_grid(objective)
         grid = self.grid
         solution = dp.solve(
@@ -137,8 +286,287 @@ class Planner:
         )
 
     def evaluate(self, trajectory: Trajectory) -> Evaluation:
-        """Capacity and outage along ``trajectory`` (sampled where it is)."""
+        """Capacity and outage along ``trajectory`` (sampled where it is).
+
+        For a moving layout each sample is evaluated with the UEs where the motion model puts them at
+        the sample's time (:func:`~.evaluation.evaluate_moving`).
+        """
+        if self.layout.is_moving:
+            return evaluate_moving(self.mission, self.layout, trajectory.times_s, trajectory.xy_m)
         return evaluate(self.radio, trajectory.xy_m)
+
+    # --- moving UEs -------------------------------------------------------------------------------
+
+    def schedule(self, mission: Mission | None = None, period_steps: int = 1) -> RewardSchedule:
+        """The (cached) reward schedule of this layout's predicted motion for ``mission``'s step timing.
+
+        :param period_steps: r, steps per snapshot of the UE positions (1: every step, exact).
+        """
+        mission = mission or self.mission
+        self._check_same_rewards(mission)
+        key = (mission.delta, mission.n_steps, check_period(period_steps))
+        found = self._schedules.get(key)
+        if found is None:
+            found = self._schedules[key] = RewardSchedule(mission, self.layout, period_steps)
+        return found
+
+    def reward_schedule(
+        self, objective: str, mission: Mission | None = None, first_step: int = 0, period_steps: int = 1
+    ) -> np.ndarray:
+        """(N+1-first_step, ny, nx) time-varying reward ``C_j`` of every cell for steps first_step..N.
+
+        A static layout gives its one table at every step (``np.broadcast_to``, read-only, no copy).
+        """
+        check_objective(objective)
+        mission = mission or self.mission
+        n1 = mission.n_steps + 1 - int(first_step)
+        if not 1 <= n1 <= mission.n_steps + 1:
+            raise ScenarioError(f"first_step must be in 0..{mission.n_steps}, got {first_step!r}")
+        if not self.layout.is_moving:
+            self._check_same_rewards(mission)
+            table = self.reward_grid(objective)
+            return np.broadcast_to(table, (n1,) + table.shape)
+        return self.schedule(mission, period_steps).full(objective, int(first_step))
+
+    def precompute_schedule(
+        self, objectives: Iterable[str], mission: Mission | None = None, period_steps: int = 1
+    ) -> None:
+        """Fill the schedule rows a whole mission from L_s can visit, for all ``objectives`` at once."""
+        mission = mission or self.mission
+        if not self.layout.is_moving:
+            self.precompute(objectives)
+            return
+        grid = self.grid
+        start, goal = grid.cell_of(mission.start, "start"), grid.cell_of(mission.goal, "goal")
+        alive = reachable(available_actions(mission), grid, start, goal, mission.n_steps)
+        self.schedule(mission, period_steps).fill(list(objectives), alive, 0)
+
+    def _schedule_rewards(
+        self, objective: str, mission: Mission, first_step: int, start: tuple[int, int], period_steps: int
+    ) -> np.ndarray:
+        """(n+1, ny, nx) ``C_j`` of steps first_step..N, filled where a path from ``start`` can go, else -inf."""
+        grid = self.grid
+        goal = grid.cell_of(mission.goal, "goal")
+        alive = reachable(available_actions(mission), grid, start, goal, mission.n_steps - first_step)
+        sched = self.schedule(mission, period_steps)
+        sched.fill([objective], alive, first_step)
+        return sched.steps(objective, first_step, alive)
+
+    def _plan_moving(self, objective: str, smoothing: str, mission: Mission, began: float) -> Plan:
+        """:meth:`plan` on the time-varying rewards of the predicted motion (whole mission from L_s)."""
+        grid = self.grid
+        start, goal = grid.cell_of(mission.start, "start"), grid.cell_of(mission.goal, "goal")
+        rewards = self._schedule_rewards(objective, mission, 0, start, 1)
+        solution = dp.solve_schedule(rewards, start, goal, available_actions(mission))
+        steps = np.arange(mission.n_steps + 1)
+        value = float(rewards[steps, solution.cells[:, 1], solution.cells[:, 0]].sum())
+        waypoints_xy = grid.xy(solution.cells)
+        flown = flown_trajectory(waypoints_xy, mission, smoothing, steps * mission.delta)
+        return Plan(
+            mission=mission, objective=objective, cells=solution.cells, waypoints_xy=waypoints_xy,
+            objective_value=value, optimal_value=solution.optimal_value, smoothing=smoothing,
+            plan_seconds=time.perf_counter() - began, flown_at_steps=flown,
+        )
+
+    # --- the remainder of a mission ---------------------------------------------------------------
+
+    def plan_remainder(
+        self,
+        objective: str = "pf",
+        *,
+        from_step: int,
+        from_cell: tuple[int, int],
+        start_velocity: Sequence[float] | np.ndarray | None = None,
+        start_xy: Sequence[float] | np.ndarray | None = None,
+        smoothing: str = "bezier",
+        mission: Mission | None = None,
+        rewards: np.ndarray | None = None,
+        period_steps: int = 1,
+    ) -> RemainderPlan:
+        """Plan the rest of the mission from the committed state (doc/model.md, "Replanning the remainder").
+
+        The DP of :meth:`plan` over steps i..N: ``s_i = from_cell``, ``s_N = L_f`` at T, the same
+        actions and speed limit, maximising ``sum_{j=i}^{N} C_j(s_j)``. For ``bezier`` the flown curve
+        starts at ``start_xy`` with velocity ``start_velocity`` (control points ``Q_0 = p0``,
+        ``Q_1 = p0 + v0 (T - t_i) / n``, ``Q_k = s_{i+k}`` for k >= 2), and the DP only admits an
+        ``s_{i+2}`` within ``v_max (T - t_i) / n`` of ``Q_1``, so that the curve never exceeds v_max.
+
+        :param from_step: i, the committed step (the vehicle is in the state given at ``t_i = i delta``).
+        :param from_cell: ``(ix, iy)`` grid cell of s_i, the waypoint of the step-i boundary.
+        :param start_velocity: (2,) vehicle velocity at ``t_i``, m/s, map frame; required for ``bezier``,
+            at most ``v_max``; ignored by ``none``.
+        :param start_xy: (2,) vehicle position at ``t_i``, m (default: the point of ``from_cell``); ``none``
+            flies through its waypoints and accepts only the cell's own point.
+        :param smoothing: ``bezier`` or ``none``.
+        :param mission: per-plan changes as for :meth:`plan` (``delta`` fixes the step times).
+        :param rewards: None (this planner's rewards: its table, or its layout's predicted schedule), a
+            (ny, nx) table, or a (N+1, ny, nx) or (N-i+1, ny, nx) schedule ``C_j``; reward units of the objective.
+        :param period_steps: steps per UE-position snapshot of a moving layout's schedule (1: exact).
+        :raises InfeasibleRemainderError: too few steps left, or no path from the vehicle's state (the
+            caller keeps its previous plan).
+        :raises ScenarioError: a bad argument, named.
+        """
+        began = time.perf_counter()
+        check_objective(objective)
+        if smoothing not in SMOOTHING:
+            raise ScenarioError(f"smoothing must be one of {', '.join(SMOOTHING)}, got {smoothing!r}")
+        mission = mission or self.mission
+        self._check_same_rewards(mission)
+        grid = self.grid
+        n_total, delta = mission.n_steps, mission.delta
+        if isinstance(from_step, bool) or not isinstance(from_step, (int, np.integer)) or not 0 <= from_step <= n_total:
+            raise ScenarioError(f"from_step must be an integer step in 0..{n_total}, got {from_step!r}")
+        i = int(from_step)
+        cell = _check_cell(grid, from_cell)
+        goal = grid.cell_of(mission.goal, "goal")
+        actions = available_actions(mission)
+        left = n_total - i
+        t_i = i * delta
+        needed = min_steps(actions, cell, goal)
+        fewest = 2 if smoothing == "bezier" else 1
+        where = (f"from step {i} (t = {t_i:g} s) at cell {list(cell)} ({grid.xy(np.array([cell]))[0].tolist()} m)")
+        if needed is None or needed > left or left < fewest:
+            need_txt = "never (no move is within v_max)" if needed is None else f"{needed} steps ({needed * delta:g} s)"
+            extra = (f"; {smoothing} smoothing needs at least {fewest} steps left" if left < fewest else "")
+            raise InfeasibleRemainderError(
+                f"remainder infeasible {where}: the goal {list(mission.goal)} needs {need_txt} at v_max "
+                f"{mission.v_max:g} m/s, {left} steps ({left * delta:g} s) are left before T = {mission.duration:g} s"
+                f"{extra}; keep the previous plan"
+            )
+        p0 = grid.xy(np.array([cell]))[0]
+        if start_xy is not None:
+            given = _finite_pair("start_xy", start_xy)
+            if smoothing == "none" and np.hypot(*(given - p0)) > TOLERANCE * grid.step:
+                raise ScenarioError(
+                    f"smoothing none flies through the waypoints: start_xy {given.tolist()} m must be the point "
+                    f"{p0.tolist()} of from_cell {list(cell)}"
+                )
+            p0 = given
+        allowed = None
+        v0 = np.zeros(2)
+        lead = (mission.duration - t_i) / left  # time share of one control-polygon leg, s (= delta)
+        if smoothing == "bezier":
+            if start_velocity is None:
+                raise ScenarioError("start_velocity (the vehicle's velocity at the switch, m/s) is required for "
+                                    "bezier smoothing")
+            v0 = _finite_pair("start_velocity", start_velocity)
+            speed = float(np.hypot(*v0))
+            if speed > mission.v_max + TOLERANCE:
+                raise InfeasibleRemainderError(
+                    f"remainder infeasible {where}: start_velocity {v0.tolist()} m/s ({speed:g} m/s) exceeds "
+                    f"v_max {mission.v_max:g} m/s; keep the previous plan"
+                )
+            q1 = p0 + lead * v0
+            points = grid.points()
+            reach = (mission.v_max + TOLERANCE) * lead
+            allowed = {2: (np.hypot(points[:, 0] - q1[0], points[:, 1] - q1[1]) <= reach).reshape(grid.ny, grid.nx)}
+        table = self._remainder_rewards(objective, mission, i, cell, rewards, period_steps)
+        try:
+            solution = dp.solve_schedule(table, cell, goal, actions, allowed)
+        except InfeasibleMissionError:
+            raise InfeasibleRemainderError(
+                f"remainder infeasible {where}: from the vehicle's state (position {p0.tolist()} m, velocity "
+                f"{v0.tolist()} m/s) no path reaches the goal {list(mission.goal)} at T = {mission.duration:g} s "
+                f"within v_max {mission.v_max:g} m/s (the curve's second control point {(p0 + lead * v0).tolist()} m "
+                f"must be within {mission.v_max * lead:g} m of s_(i+2)); keep the previous plan"
+            ) from None
+        rel = np.arange(left + 1)
+        value = float(table[rel, solution.cells[:, 1], solution.cells[:, 0]].sum())
+        waypoints_xy = grid.xy(solution.cells)
+        control = None
+        if smoothing == "bezier":
+            control = waypoints_xy.copy()
+            control[0] = p0
+            control[1] = p0 + lead * v0
+        plan = RemainderPlan(
+            mission=mission, objective=objective, cells=solution.cells, waypoints_xy=waypoints_xy,
+            objective_value=value, optimal_value=solution.optimal_value, smoothing=smoothing, plan_seconds=0.0,
+            flown_at_steps=None, from_step=i, start_xy=p0, start_velocity_mps=v0, control_xy=control,
+        )
+        bound = plan.max_speed_bound_mps()
+        if bound > mission.v_max + 1e-6:  # the construction guarantees it; a failure is refused, never flown
+            raise InfeasibleRemainderError(
+                f"remainder refused {where}: its curve's speed bound {bound:g} m/s exceeds v_max {mission.v_max:g} m/s"
+            )
+        object.__setattr__(plan, "flown_at_steps", remainder_trajectory(plan, plan.step_times_s))
+        object.__setattr__(plan, "plan_seconds", time.perf_counter() - began)
+        return plan
+
+    def replan(
+        self,
+        previous: Plan,
+        now_s: float,
+        margin_s: float = 0.0,
+        objective: str | None = None,
+        *,
+        mission: Mission | None = None,
+        rewards: np.ndarray | None = None,
+        period_steps: int = 1,
+    ) -> RemainderPlan:
+        """Replan in flight: commit to the first step boundary ``t_i = i delta >= now_s + margin_s``.
+
+        The committed state is ``previous``'s: its cell at step i and its flown position and velocity
+        at ``t_i``; the remainder is :meth:`plan_remainder` with ``previous``'s smoothing (and objective
+        unless given). This planner may hold a new layout; the grid and radio must be those of
+        ``previous.mission`` (and ``delta`` the same).
+
+        :param now_s: mission time now, s.
+        :param margin_s: time the switch needs (upload, ...), s, >= 0.
+        :raises InfeasibleRemainderError: as :meth:`plan_remainder`; ``previous`` stays valid and unchanged.
+        """
+        mission = mission or previous.mission
+        for name, value in (("now_s", now_s), ("margin_s", margin_s)):
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) \
+                    or not math.isfinite(value):
+                raise ScenarioError(f"{name} must be a finite number of seconds, got {value!r}")
+        if margin_s < 0:
+            raise ScenarioError(f"margin_s must be >= 0 s, got {margin_s!r}")
+        if mission.delta != previous.mission.delta:
+            raise ScenarioError(f"delta {mission.delta:g} s differs from the flying plan's {previous.mission.delta:g} s: "
+                                f"the step times cannot change in flight")
+        delta = mission.delta
+        i = max(0, math.ceil((now_s + margin_s) / delta - TOLERANCE))
+        if i < previous.first_step:
+            raise ScenarioError(f"switch step {i} (t = {i * delta:g} s) is before the flying plan's first step "
+                                f"{previous.first_step}")
+        if i > min(mission.n_steps, previous.mission.n_steps):
+            raise InfeasibleRemainderError(
+                f"remainder infeasible: the switch at t = {i * delta:g} s (step {i}, now {now_s:g} s + margin "
+                f"{margin_s:g} s) is past the deadline T = {mission.duration:g} s; keep the previous plan"
+            )
+        cell = previous.cell_at(i)
+        position, velocity = previous.state_at(i * delta)
+        return self.plan_remainder(
+            objective or previous.objective, from_step=i, from_cell=cell, start_velocity=velocity,
+            start_xy=position if previous.smoothing == "bezier" else None, smoothing=previous.smoothing,
+            mission=mission, rewards=rewards, period_steps=period_steps,
+        )
+
+    def _remainder_rewards(
+        self, objective: str, mission: Mission, i: int, cell: tuple[int, int], rewards: np.ndarray | None,
+        period_steps: int,
+    ) -> np.ndarray:
+        """(n+1, ny, nx) rewards of steps i..N for the remainder DP (a view where possible)."""
+        grid = self.grid
+        n1 = mission.n_steps - i + 1
+        shape = (grid.ny, grid.nx)
+        if rewards is None:
+            if self.layout.is_moving:
+                return self._schedule_rewards(objective, mission, i, cell, period_steps)
+            return np.broadcast_to(self.reward_grid(objective), (n1,) + shape)
+        table = np.asarray(rewards, dtype=np.float64)
+        if table.shape == shape:
+            table = np.broadcast_to(table, (n1,) + shape)
+        elif table.ndim == 3 and table.shape[1:] == shape and table.shape[0] == mission.n_steps + 1:
+            table = table[i:]
+        elif not (table.ndim == 3 and table.shape == (n1,) + shape):
+            raise ScenarioError(
+                f"rewards must have shape {shape} (one table), ({mission.n_steps + 1}, {grid.ny}, {grid.nx}) "
+                f"(steps 0..N) or ({n1}, {grid.ny}, {grid.nx}) (steps {i}..N), got {table.shape}"
+            )
+        if np.isnan(table).any() or np.isposinf(table).any():
+            raise ScenarioError("rewards must not hold NaN or +inf (-inf marks a cell that may not be visited)")
+        return table
 
     def _check_same_rewards(self, mission: Mission) -> None:
         """Refuse a mission that differs from the Planner's outside :data:`~.mission.PER_PLAN_FIELDS`."""
@@ -146,6 +574,30 @@ class Planner:
         if changed:
             raise ScenarioError(f"mission changes {', '.join(changed)}: make a new Planner for it "
                                 f"(only {', '.join(PER_PLAN_FIELDS)} may change per plan)")
+
+def _check_cell(grid, cell: object) -> tuple[int, int]:
+    """``(ix, iy)`` as ints inside the grid, or :class:`ScenarioError` naming the cell."""
+    try:
+        ix, iy = cell  # type: ignore[misc]
+        ok = all(not isinstance(v, bool) and float(v) == int(v) for v in (ix, iy))
+    except (TypeError, ValueError):
+        ok = False
+    if not ok or not (0 <= int(ix) < grid.nx and 0 <= int(iy) < grid.ny):
+        raise ScenarioError(f"from_cell must be a grid cell (ix, iy) in 0..{grid.nx - 1} x 0..{grid.ny - 1}, "
+                            f"got {cell!r}")
+    return int(ix), int(iy)
+
+
+def _finite_pair(name: str, value: object) -> np.ndarray:
+    """(2,) float array, or :class:`ScenarioError` naming ``name`` and the value."""
+    try:
+        pair = np.array(value, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise ScenarioError(f"{name} must be a pair [x, y] of numbers, got {value!r}") from None
+    if pair.shape != (2,) or not np.isfinite(pair).all():
+        raise ScenarioError(f"{name} must be a finite pair [x, y], got {value!r}")
+    return pair
+
 
 def plan(mission: Mission, layout: Layout, objective: str = "pf", smoothing: str = "bezier") -> Plan:
     """One-shot: the optimal plan of ``objective`` for ``mission`` and ``layout``."""

@@ -15,7 +15,7 @@ from .mission import DEFAULT_MISSION, Mission
 FREE_TEXT_KEYS = ("name", "description", "seed", "comment")
 _TOP_KEYS = {"area", "grid_step", "start", "goal", "duration", "delta", "v_max", "carrier_mhz",
              "uav", "mbs", "ues", "outage_threshold", *FREE_TEXT_KEYS}
-_SUB_KEYS = {"uav": {"height", "power_dbm"}, "mbs": {"height", "power_dbm", "positions"}, "ues": {"height", "positions"}}
+_SUB_KEYS = {"uav": {"height", "power_dbm"}, "mbs": {"height", "power_dbm", "positions"}, "ues": {"height", "positions", "velocities"}}
 
 
 @dataclass(frozen=True, eq=False)
@@ -61,7 +61,9 @@ def scenario_from_dict(doc: Any) -> Scenario:
             if sub in doc.get(prefix, {}):
                 fields[f"{name}_{sub}"] = doc[prefix][sub]
     mission = Mission(**fields)
-    layout = Layout(mbs_xy=doc["mbs"]["positions"], ue_xy=doc["ues"]["positions"])
+    # ues.velocities: one [vx, vy] per UE, m/s, map frame, at mission time 0 (absent: static UEs).
+    layout = Layout(mbs_xy=doc["mbs"]["positions"], ue_xy=doc["ues"]["positions"],
+                    ue_velocity=doc["ues"].get("velocities"))
     layout.check_inside(mission)
     meta = {k: doc[k] for k in FREE_TEXT_KEYS if k in doc}
     return Scenario(mission=mission, layout=layout, meta=meta)
@@ -70,6 +72,9 @@ def scenario_from_dict(doc: Any) -> Scenario:
 def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
     """The document of ``scenario`` with every key explicit (plain lists and floats)."""
     m = scenario.mission
+    layout = scenario.layout
+    if layout.is_moving and layout.time_s != 0.0:
+        layout = layout.at(0.0, m.area)  # a file's positions and velocities hold at mission time 0
     x_min, y_min, x_max, y_max = m.area
     doc: dict[str, Any] = dict(scenario.meta)
     doc.update({
@@ -82,10 +87,12 @@ def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
         "v_max": m.v_max,
         "carrier_mhz": m.carrier_mhz,
         "uav": {"height": m.uav_height, "power_dbm": m.uav_power_dbm},
-        "mbs": {"height": m.mbs_height, "power_dbm": m.mbs_power_dbm, "positions": scenario.layout.mbs_xy.tolist()},
-        "ues": {"height": m.ue_height, "positions": scenario.layout.ue_xy.tolist()},
+        "mbs": {"height": m.mbs_height, "power_dbm": m.mbs_power_dbm, "positions": layout.mbs_xy.tolist()},
+        "ues": {"height": m.ue_height, "positions": layout.ue_xy.tolist()},
         "outage_threshold": m.outage_threshold,
     })
+    if layout.ue_velocity is not None:  # a static layout's document is exactly as before
+        doc["ues"]["velocities"] = layout.ue_velocity.tolist()
     return doc
 
 
