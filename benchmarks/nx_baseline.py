@@ -82,3 +82,45 @@ def build_graph(
 def longest_path_cells(teg: TimeExpandedGraph) -> np.ndarray:
     """(N+1, 2) cells of networkx's ``dag_longest_path`` of the graph."""
     return teg.cells(nx.dag_longest_path(teg.graph, weight="weight"))
+
+
+def build_graph_schedule(
+    rewards: np.ndarray, start: tuple[int, int], goal: tuple[int, int], actions: tuple[tuple[int, int], ...],
+    allowed: dict[int, np.ndarray] | None = None,
+) -> TimeExpandedGraph:
+    """The pruned time-expanded graph of a time-varying reward schedule ``C_j`` (n+1, ny, nx).
+
+    As :func:`build_graph`, but the edge into ``(j, s)`` carries ``C_j(s) + shift``; a cell whose reward
+    is ``-inf`` at step j, or that ``allowed[j]`` excludes, is no node. The remainder of a mission is
+    this graph from the committed cell (``J = C_0(start) + length - n * shift``).
+    """
+    rewards = np.asarray(rewards, dtype=np.float64)
+    n_steps = rewards.shape[0] - 1
+    ny, nx_ = rewards.shape[1:]
+    size = nx_ * ny
+    usable = np.isfinite(rewards)
+    for j, mask in (allowed or {}).items():
+        usable[j] &= mask
+    forward = np.zeros((n_steps + 1, ny, nx_), dtype=bool)
+    backward = np.zeros_like(forward)
+    forward[0, start[1], start[0]] = usable[0, start[1], start[0]]
+    backward[n_steps, goal[1], goal[0]] = usable[n_steps, goal[1], goal[0]]
+    for i in range(1, n_steps + 1):
+        forward[i] = _dilate(forward[i - 1], actions, 1) & usable[i]
+        backward[n_steps - i] = _dilate(backward[n_steps - i + 1], actions, -1) & usable[n_steps - i]
+    alive = forward & backward
+    finite = rewards[alive]
+    shift = 1.0 - min(0.0, float(finite.min()) if finite.size else 0.0)
+    graph = nx.DiGraph()
+    steps, iys, ixs = np.nonzero(alive[:-1])
+    for dx, dy in actions:
+        tx, ty = ixs + dx, iys + dy
+        inside = (tx >= 0) & (tx < nx_) & (ty >= 0) & (ty < ny)
+        i, sx, sy, tx, ty = steps[inside], ixs[inside], iys[inside], tx[inside], ty[inside]
+        keep = alive[i + 1, ty, tx]
+        i, sx, sy, tx, ty = i[keep], sx[keep], sy[keep], tx[keep], ty[keep]
+        u = i * size + sy * nx_ + sx
+        v = (i + 1) * size + ty * nx_ + tx
+        w = rewards[i + 1, ty, tx] + shift
+        graph.add_weighted_edges_from(zip(u.tolist(), v.tolist(), w.tolist()))
+    return TimeExpandedGraph(graph=graph, shift=shift, shape=(ny, nx_))
