@@ -15,6 +15,8 @@
     mission_start_time: 0.0
     # replanning waits this long after the last change so that a burst of changes gives one plan, s (0 to 1; read-only)
     coalesce_delay: 0.02
+    # in flight, a replan takes over at the first step boundary at least this long after the mission time of the change (time to build and upload the rest), s (0 to 60)
+    replan_margin: 4.0
     # mission area [x_min, y_min, x_max, y_max], m, map frame (ENU: x east, y north)
     area: [0.0, 0.0, 1000.0, 1000.0]
     # spacing of the decision grid, m (> 0)

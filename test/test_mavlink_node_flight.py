@@ -29,8 +29,9 @@ pytestmark = [pytest.mark.sitl, pytest.mark.timeout(240)]
 DURATION_S = 120.0
 
 
-def test_node_flies_the_plan_on_schedule_and_logs_it(ros_context, tmp_path: Path, capsys) -> None:
-    sitl_or_skip()
+def _fly_through_the_node(ros_context, tmp_path: Path, replace_at_s: float | None = None) -> dict:
+    """Start a planner on a fresh SITL, publish the paper layout, ~/start_mission, wait for the end;
+    with ``replace_at_s``, publish another UE layout when the mission clock passes it."""
     probe = Probe(ros_context, "flight_probe")
     node = probe.node
     flight: list[dict[str, str]] = []
@@ -46,6 +47,7 @@ def test_node_flies_the_plan_on_schedule_and_logs_it(ros_context, tmp_path: Path
     pubs[UE_LAYOUT_TOPIC].publish(conv.xy_to_pose_array(lay.ue_xy, 2.0, "map", 0))
     start = node.create_client(Trigger, f"/{PLANNER_NODE}/start_mission")
     mcap = tmp_path / "flight.mcap"
+    replaced: list[float] = []
     try:
         with running_sitl(tmp_path) as url, NodeProcess(
                 [executable("planner"), "--ros-args", "-p", f"mavlink_url:={url}", "-p", "mavlink_mission:=vehicle",
@@ -59,11 +61,27 @@ def test_node_flies_the_plan_on_schedule_and_logs_it(ros_context, tmp_path: Path
                     break
                 time.sleep(0.5)
             assert response.success, (response.message, planner.output())
-            assert probe.spin_until(lambda: any(f["status"] in ("finished", "failed") for f in flight), 150.0), \
-                (flight[-1:], planner.output())
+
+            def done() -> bool:
+                if replace_at_s is not None and not replaced and progress and progress[-1].data[0] >= replace_at_s:
+                    other = random_layout(9, 4, 100, DEFAULT_MISSION.area)
+                    pubs[UE_LAYOUT_TOPIC].publish(conv.xy_to_pose_array(other.ue_xy, 2.0, "map", 0))
+                    replaced.append(progress[-1].data[0])
+                return any(f["status"] in ("finished", "failed") for f in flight)
+
+            assert probe.spin_until(done, 150.0), (flight[-1:], planner.output())
             assert planner.stop() == 0
+            output = planner.output()
     finally:
         probe.close()
+    return {"flight": flight, "poses": poses, "planned": planned, "progress": progress, "mcap": mcap,
+            "replaced": replaced, "output": output}
+
+
+def test_node_flies_the_plan_on_schedule_and_logs_it(ros_context, tmp_path: Path, capsys) -> None:
+    sitl_or_skip()
+    run = _fly_through_the_node(ros_context, tmp_path)
+    flight, poses, planned, progress, mcap = (run[k] for k in ("flight", "poses", "planned", "progress", "mcap"))
     final = [f for f in flight if f["status"] in ("finished", "failed")][-1]
     assert final["status"] == "finished", final
     assert abs(float(final["arrival_error_pct"])) <= 2.0 and float(final["error_median_m"]) <= 10.0, final
@@ -80,3 +98,23 @@ def test_node_flies_the_plan_on_schedule_and_logs_it(ros_context, tmp_path: Path
     assert replay_main([str(mcap), "--summary"]) == 0
     out = capsys.readouterr().out
     assert "flights: 1" in out and "plan 1: finished" in out and "arrival_error_pct=" in out, out
+
+
+def test_node_replans_in_flight_without_stopping(ros_context, tmp_path: Path) -> None:
+    """The UE layout is replaced at t = 30 s: the node plans the rest from the flown state, the
+    vehicle gets it without a stop (the items it flies stay), follows it and still meets T."""
+    sitl_or_skip()
+    run = _fly_through_the_node(ros_context, tmp_path, replace_at_s=30.0)
+    assert run["replaced"], run["output"]
+    final = [f for f in run["flight"] if f["status"] in ("finished", "failed")][-1]
+    assert final["status"] == "finished", (final, run["output"])
+    assert final["switches"] == "1" and "in flight: the rest from step" in run["output"], run["output"]
+    assert abs(float(final["arrival_error_pct"])) <= 2.0, final
+    assert float(final["error_median_after_switch_m"]) <= 10.0, final
+    # Never stops at the switch (the plan flies >= 9 m/s there). ArduCopter restarts the leg it flies
+    # when the mission changes ("Auto mission changed, restarted command"), which costs speed for a
+    # few seconds: the stated floor is 2 m/s (doc/mavlink.md, "Replanning in flight").
+    assert float(final["planned_speed_min_after_switch_mps"]) > 5.0, final
+    assert float(final["speed_min_after_switch_mps"]) >= 2.0, final
+    contents = read_log(run["mcap"])
+    assert len(contents.on(T.PLAN_INPUTS)) >= 2  # both plans recorded

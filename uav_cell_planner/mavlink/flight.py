@@ -29,7 +29,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from .flyable import FlyableMission
 from .geodesy import GeoOrigin, degrees_to_e7, geodetic_to_map_xy, map_to_geodetic
 from .link import COPTER_MODES, LinkError, Telemetry, VehicleLink, command_name, result_name
-from .schedule import Progress, ScheduleTracker
+from .schedule import Progress, ScheduleTracker, splice
 from .transfer import MissionTransfer, UploadStatus
 
 #: MAV_CMD_DO_PAUSE_CONTINUE: param1 0 = pause (hold on the track), 1 = continue.
@@ -98,11 +98,26 @@ class FlightReport:
     goal_miss_m: float = math.nan
     commands: list[tuple[float, float]] = field(default_factory=list)
     pauses: list[tuple[float, bool]] = field(default_factory=list)
+    switches: list[tuple[float, float]] = field(default_factory=list)
     at_risk: list[tuple[float, float]] = field(default_factory=list)
 
     def summary(self) -> dict:
-        """Figures: arrival vs T, position error at equal times (0 <= t <= T), max speed."""
+        """Figures: arrival vs T, position error at equal times (0 <= t <= T), max speed; with a
+        switch to a replanned rest: the error after it and the lowest speed in the 20 s after it."""
         t = np.asarray(self.times_s)
+        switch: dict = {}
+        if self.switches and t.size:
+            t_sw = self.switches[-1][0]
+            after = (t >= t_sw) & (t <= self.duration_s)
+            if after.any():
+                e = np.hypot(*(np.asarray(self.xy_m) - np.asarray(self.planned_xy_m))[after].T)
+                near = np.flatnonzero((t >= t_sw) & (t <= t_sw + 20.0))
+                planned = np.asarray(self.planned_xy_m)
+                p_speed = np.hypot(*np.diff(planned[near], axis=0).T) / np.maximum(np.diff(t[near]), 1e-6)
+                switch = {"switch_s": t_sw, "error_median_after_switch_m": float(np.median(e)),
+                          "error_max_after_switch_m": float(np.max(e)),
+                          "speed_min_after_switch_mps": float(np.min(np.asarray(self.speed_mps)[near])),
+                          "planned_speed_min_after_switch_mps": float(np.min(p_speed)) if p_speed.size else math.nan}
         inside = (t >= 0) & (t <= self.duration_s)
         err = np.hypot(*(np.asarray(self.xy_m) - np.asarray(self.planned_xy_m))[inside].T) if inside.any() \
             else np.array([math.nan])
@@ -114,7 +129,8 @@ class FlightReport:
             "error_median_m": float(np.median(err)), "error_p95_m": float(np.percentile(err, 95)),
             "error_max_m": float(np.max(err)),
             "speed_max_mps": float(np.max(np.asarray(self.speed_mps)[inside])) if inside.any() else math.nan,
-            "speed_commands": len(self.commands), "pauses": sum(1 for _, p in self.pauses if p),
+            **switch, "speed_commands": len(self.commands), "pauses": sum(1 for _, p in self.pauses if p),
+            "switches": len(self.switches),
             "deadline_at_risk": bool(self.at_risk),
         }
 
@@ -275,14 +291,22 @@ def _wait_for_start_line(link: VehicleLink, mission: FlyableMission, origin: Geo
 def fly_on_schedule(link: VehicleLink, mission: FlyableMission, origin: GeoOrigin, v_max_mps: float,
                     options: FlightOptions = FlightOptions(),
                     on_progress: Callable[[Progress, Telemetry, np.ndarray], None] | None = None,
-                    log: Callable[[str], None] = lambda s: None) -> FlightReport:
+                    log: Callable[[str], None] = lambda s: None,
+                    swaps: Callable[[], FlyableMission | None] | None = None) -> FlightReport:
     """Start AUTO and fly ``mission`` to its end; the vehicle hovers at the run-up point (see
-    :func:`prepare_flight`). Ends in LOITER (also on any error or Ctrl-C). Returns the report."""
+    :func:`prepare_flight`). Ends in LOITER (also on any error or Ctrl-C). Returns the report.
+
+    :param swaps: polled on every position: a mission that is now on the vehicle, verified,
+        continuing this one with a replanned rest (:func:`~.flyable.continue_mission`: the items the
+        vehicle flies and the next ones unchanged, so it goes on without a stop). The loop then
+        tracks its reference (the old plan until the switch, the new one after).
+    """
     check_at_start(link, mission, origin, options.start_tolerance_m)
     cap = min(v_max_mps, mission.limits.speed_mps)
     tracker = ScheduleTracker(mission.reference, max_speed_mps=cap, catch_up_s=options.catch_up_s,
                               arrival_tolerance_s=options.arrival_tolerance * mission.duration_s)
     report = FlightReport(duration_s=mission.duration_s, closed_loop=options.closed_loop)
+    tracker_reference = mission.reference
     goal = mission.reference.xy_m[-1]
     link.clear_reached()
     try:
@@ -299,12 +323,18 @@ def fly_on_schedule(link: VehicleLink, mission: FlyableMission, origin: GeoOrigi
         prev: tuple[float, np.ndarray] | None = None
         passed = False
         paused = report_paused = False
+        heard = link.telemetry().status_count
         best = (math.inf, math.nan)
         while True:
             t = link.wait_for(lambda s: s.vehicle_time_s > last_vt, options.telemetry_timeout_s)
             if t is None:
                 raise FlightError("LINK_LOST", f"no position from the vehicle for {options.telemetry_timeout_s:g} s")
             last_vt = t.vehicle_time_s
+            if t.status_count > heard:  # what the vehicle says in flight goes to the log
+                for text in t.status_texts[-min(t.status_count - heard, len(t.status_texts)):]:
+                    if not text.startswith(("Mission: ", "Reached command")):
+                        log(f"vehicle: {text}")
+                heard = t.status_count
             if t.custom_mode != COPTER_MODES["AUTO"] or not t.armed:
                 raise FlightError("MODE_DENIED", f"the vehicle left AUTO ({t.mode_name}, armed={t.armed}) during the mission")
             ts = t.vehicle_time_s - t0
@@ -326,6 +356,18 @@ def fly_on_schedule(link: VehicleLink, mission: FlyableMission, origin: GeoOrigi
                     report.arrival_s, report.goal_miss_m = best[1], best[0]
                     log(f"passed the goal at t = {best[1]:.2f} s (T = {mission.duration_s:g} s), {best[0]:.2f} m off")
             prev = (ts, xy)
+            new = swaps() if swaps is not None and not passed else None
+            if new is not None:
+                reference = splice(tracker_reference, new.reference)
+                tracker = ScheduleTracker(reference, max_speed_mps=cap, catch_up_s=options.catch_up_s,
+                                          arrival_tolerance_s=options.arrival_tolerance * mission.duration_s,
+                                          start_tau_s=tracker._tau)
+                tracker_reference, mission = reference, new
+                link.clear_reached()
+                report.switches.append((ts, float(new.built.meta.get("continues_at_s", math.nan))))
+                last_seq, last_cmd = -1, math.nan
+                log(f"t = {ts:.1f} s: the replanned rest is on the vehicle: it continues from item "
+                    f"{new.built.meta.get('continues_at_seq')} (t = {new.built.meta.get('continues_at_s', math.nan):.1f} s)")
             if ts >= 0 and not passed:
                 progress = tracker.update(ts, xy)
                 if progress.deadline_at_risk:

@@ -39,7 +39,8 @@ import numpy as np
 from ..core import Trajectory
 from .geodesy import GeoOrigin
 from .limits import VehicleLimits
-from .mission import MAV_CMD_NAV_SPLINE_WAYPOINT, BuiltMission, build_mission, simplify_timed_path
+from .mission import (MAV_CMD_NAV_SPLINE_WAYPOINT, MAV_CMD_NAV_WAYPOINT, BuiltMission, build_mission,
+                      simplify_timed_path)
 
 #: Leg kinds: ``spline`` (default, measured best in SITL: doc/mavlink.md) or straight ``waypoint`` legs.
 LEG_KINDS = ("spline", "waypoint")
@@ -196,7 +197,7 @@ def build_flyable_mission(trajectory: Trajectory, origin: GeoOrigin, height_m: f
                           smooth: bool, tolerance_m: float = DEFAULT_FLY_TOLERANCE_M,
                           max_tolerance_m: float = DEFAULT_MAX_TOLERANCE_M, home_item: bool = True,
                           legs: str = "spline", holds: bool = True,
-                          creep_speed_mps: float = DEFAULT_CREEP_SPEED_MPS) -> FlyableMission:
+                          creep_speed_mps: float = DEFAULT_CREEP_SPEED_MPS, run_up: bool = True) -> FlyableMission:
     """The mission that flies ``trajectory`` (mission clock 0..T) on schedule on a vehicle with ``limits``.
 
     :param trajectory: the timed plan, densely sampled (e.g. every 0.5 s), map frame.
@@ -231,18 +232,19 @@ def build_flyable_mission(trajectory: Trajectory, origin: GeoOrigin, height_m: f
     u0, uf = step[first] / length[first], step[last] / length[last]
     run_in = v0 * (limits.accel_time(v0) + RUN_MARGIN_S)
     run_out = vf * (limits.accel_time(vf) + RUN_MARGIN_S)
-    runup_xy = k_xy[0] - u0 * run_in
+    runup_xy = k_xy[0] - u0 * run_in if run_up else k_xy[0]
     runout_xy = k_xy[-1] + uf * run_out
-    ext_t = np.concatenate([[k_t[0] - run_in / v0], k_t, [k_t[-1] + run_out / vf]])
-    ext_xy = np.vstack([runup_xy, k_xy, runout_xy])
+    lead = [k_t[0] - run_in / v0] if run_up else []
+    ext_t = np.concatenate([lead, k_t, [k_t[-1] + run_out / vf]])
+    ext_xy = np.vstack([runup_xy[None, :]] * len(lead) + [k_xy, runout_xy[None, :]])
     path = Trajectory(times_s=ext_t, xy_m=ext_xy, velocity_mps=np.zeros_like(ext_xy))
     built = build_mission(path, origin, height_m, tolerance_m=0.0, home_item=home_item, keep_all=True)
     # On the mission clock: 0 at L_s.
     built = replace(built, arrival_s=built.arrival_s + ext_t[0], tolerance_m=float(tolerance_m),
-                    meta={**built.meta, "runup_m": run_in, "runout_m": run_out})
+                    meta={**built.meta, "runup_m": run_in if run_up else 0.0, "runout_m": run_out})
     if legs == "spline":
         items = list(built.items)
-        for seq in built.nav_seq[1:-1]:
+        for seq in built.nav_seq[1 if run_up else 0:-1]:
             items[seq] = replace(items[seq], command=MAV_CMD_NAV_SPLINE_WAYPOINT, param4=0.0)
         built = replace(built, items=tuple(items))
     if not holds:
@@ -251,10 +253,84 @@ def build_flyable_mission(trajectory: Trajectory, origin: GeoOrigin, height_m: f
             items[seq] = replace(items[seq], param1=0.0)
         built = replace(built, items=tuple(items))
     built = replace(built, meta={**built.meta, "legs": legs, "holds": holds})
-    start_seq = int(built.nav_seq[1])
+    start_seq = int(built.nav_seq[1 if run_up else 0])
     goal_w = int(np.argmin(np.abs(built.arrival_s - k_t[-1])))
-    runup_s = 1.5 * limits.accel_time(v0) + RUN_MARGIN_S
+    runup_s = 1.5 * limits.accel_time(v0) + RUN_MARGIN_S if run_up else 0.0
     return FlyableMission(built=built, reference=trajectory, limits=limits, runup_xy_m=runup_xy, runup_s=runup_s,
                           start_seq=start_seq, goal_seq=int(built.nav_seq[goal_w]), end_seq=int(built.nav_seq[-1]),
                           duration_s=float(times[-1]), height_m=float(height_m), plan_speed_max_mps=speed_max,
                           plan_accel_max_mps2=accel_max)
+
+
+def _padded(items: list, count: int) -> list:
+    """``items`` followed by copies of its last NAV item (zero-length legs, flown at once) up to ``count``."""
+    last = next(it for it in reversed(items) if it.command in (MAV_CMD_NAV_WAYPOINT, MAV_CMD_NAV_SPLINE_WAYPOINT))
+    out = list(items)
+    while len(out) < count:
+        out.append(replace(last, seq=len(out), current=0, command=MAV_CMD_NAV_WAYPOINT, param1=0.0, param4=math.nan))
+    return out
+
+
+def pad_mission(mission: FlyableMission, count: int) -> FlyableMission:
+    """``mission`` with spare items up to ``count`` (copies of its last waypoint, flown at once), so
+    that a replanned rest can later be written over its tail in flight (MISSION_WRITE_PARTIAL_LIST
+    keeps the mission's length)."""
+    items = _padded(list(mission.built.items), count)
+    return replace(mission, built=replace(mission.built, items=tuple(items)))
+
+
+def continue_mission(flying: FlyableMission, rest: Trajectory, origin: GeoOrigin, *, keep_until_s: float,
+                     smooth: bool, tolerance_m: float = DEFAULT_FLY_TOLERANCE_M,
+                     max_tolerance_m: float = DEFAULT_MAX_TOLERANCE_M, legs: str = "spline",
+                     holds: bool = False) -> FlyableMission:
+    """The mission that replaces ``flying`` on the vehicle in flight with the replanned ``rest``.
+
+    Its items up to the last NAV item of ``flying`` planned at or before ``keep_until_s`` are
+    ``flying``'s own, unchanged: ArduCopter then neither restarts the leg it flies nor the one it
+    has already prepared to blend into (it does restart a changed current item, from rest). After
+    them come the items of the spliced reference (``flying``'s plan until ``rest`` begins, then
+    ``rest``) from that item's time on, built as :func:`build_flyable_mission` builds (no run-up).
+
+    :param flying: the mission on the vehicle.
+    :param rest: the replanned rest, mission clock from its switch time to T, map frame.
+    :param keep_until_s: mission time up to which the vehicle keeps the items it has, s (at
+        least two NAV items beyond the one it flies to, and no later than ``rest`` begins).
+    :raises MissionRefused: the rest is too fast for the vehicle (names the limit).
+    :raises ValueError: no item of ``flying`` to continue from before ``keep_until_s``, or nothing left.
+    """
+    from .schedule import splice
+
+    built = flying.built
+    kept = np.flatnonzero(built.arrival_s <= keep_until_s + 1e-9)
+    if kept.size == 0 or kept[-1] >= built.nav_seq.size - 2:
+        raise ValueError(f"no waypoint of the flying mission to continue from before t = {keep_until_s:g} s")
+    w = int(kept[-1])
+    reference = splice(flying.reference, rest)
+    t_from = float(built.arrival_s[w])
+    after = np.asarray(reference.times_s) >= t_from - 1e-9
+    tail_ref = Trajectory(times_s=reference.times_s[after], xy_m=reference.xy_m[after],
+                          velocity_mps=reference.velocity_mps[after])
+    # The tail starts exactly at the kept waypoint (its planned position), so no leg is lost.
+    tail_ref.xy_m[0] = built.nav_xy_m[w]
+    tail = build_flyable_mission(tail_ref, origin, flying.height_m, flying.limits, smooth=smooth,
+                                 tolerance_m=tolerance_m, max_tolerance_m=max_tolerance_m,
+                                 home_item=built.home_item, legs=legs, holds=holds, run_up=False)
+    prefix = list(built.items[:int(built.nav_seq[w]) + 1])
+    tb = tail.built
+    rest_items = tb.items[int(tb.nav_seq[0]) + 1:]  # after the tail's first waypoint (the kept one)
+    shift = len(prefix) - (int(tb.nav_seq[0]) + 1)
+    items = prefix + [replace(it, seq=it.seq + shift, current=0) for it in rest_items]
+    if len(items) > len(built.items):
+        raise ValueError(f"the replanned rest needs {len(items)} items; the mission on the vehicle has room for "
+                         f"{len(built.items)} (built with spare items: pad_mission)")
+    items = tuple(_padded(items, len(built.items)))
+    nav_seq = np.concatenate([built.nav_seq[:w + 1], tb.nav_seq[1:] + shift])
+    combined = replace(
+        tb, items=items, nav_seq=nav_seq,
+        nav_xy_m=np.vstack([built.nav_xy_m[:w + 1], tb.nav_xy_m[1:]]),
+        arrival_s=np.concatenate([built.arrival_s[:w + 1], tb.arrival_s[1:]]),
+        hold_s=np.concatenate([built.hold_s[:w + 1], tb.hold_s[1:]]),
+        leg_speed_mps=np.concatenate([built.leg_speed_mps[:w], tb.leg_speed_mps]),
+        meta={**tb.meta, "continues_at_seq": int(built.nav_seq[w]), "continues_at_s": t_from})
+    return replace(tail, built=combined, reference=reference, runup_xy_m=flying.runup_xy_m, runup_s=flying.runup_s,
+                   start_seq=flying.start_seq, goal_seq=int(tail.goal_seq + shift), end_seq=int(tail.end_seq + shift))

@@ -57,7 +57,7 @@ class Telemetry:
         of the latest position message).
     :param prearm_ok: SYS_STATUS says the pre-arm checks pass (ArduPilot's PREARM_CHECK bit).
     :param gps_fix: GPS_RAW_INT.fix_type (3 = 3D fix).
-    :param status_texts: the last STATUSTEXTs (at most 20).
+    :param status_texts: the last STATUSTEXTs (at most 20); ``status_count`` how many were heard.
     """
 
     heartbeat_wall_s: float = math.nan
@@ -76,6 +76,7 @@ class Telemetry:
     prearm_ok: bool = False
     gps_fix: int = 0
     status_texts: tuple[str, ...] = ()
+    status_count: int = 0
 
     @property
     def mode_name(self) -> str:
@@ -383,7 +384,7 @@ class VehicleLink:
         if kind == "GPS_RAW_INT":
             return t if msg.fix_type == t.gps_fix else replace(t, gps_fix=msg.fix_type)
         if kind == "STATUSTEXT":
-            return replace(t, status_texts=(t.status_texts + (msg.text,))[-20:])
+            return replace(t, status_texts=(t.status_texts + (msg.text,))[-20:], status_count=t.status_count + 1)
         return t
 
     def clear_reached(self) -> None:

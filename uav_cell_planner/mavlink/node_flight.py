@@ -93,6 +93,10 @@ class NodeFlight:
         node.create_service(Trigger, START_SERVICE, self._on_start, callback_group=ReentrantCallbackGroup())
         self._link: VehicleLink | None = None
         self._origin: GeoOrigin | None = None
+        self._sequence = 0                 # plan flown now
+        self._clock: tuple[float, float] | None = None   # (vehicle time of the last position, mission time then)
+        self._swap: tuple[FlyableMission, int] | None = None  # a verified remainder waiting for the loop
+        self._mission: FlyableMission | None = None
 
     # --- telemetry -> vehicle_pose (executor timer of the owner) ---------------------------------------
 
@@ -112,6 +116,46 @@ class NodeFlight:
     def flying(self) -> bool:
         with self._lock:
             return self._state in ("preparing", "flying")
+
+    def flight_clock(self) -> tuple[float, int, float] | None:
+        """(mission time now s, plan flown, earliest switch s) once the mission clock runs, else None.
+
+        The mission time is that of the last position plus the vehicle time since (the link's
+        clock), so it stays right between positions. The earliest switch is the planned arrival at
+        the second waypoint after the one the vehicle flies to (it keeps those items and the ones
+        before; ArduCopter compares the current and next two waypoints on a mission change), plus 1 s."""
+        with self._lock:
+            if self._state != "flying" or self._clock is None or self._link is None or self._mission is None:
+                return None
+            (vt, t), sequence, link, mission = self._clock, self._sequence, self._link, self._mission
+        telemetry = link.telemetry()
+        built = mission.built
+        w = int(np.searchsorted(built.nav_seq, telemetry.mission_seq))  # the waypoint flown to
+        earliest = float(built.arrival_s[min(w + 2, built.arrival_s.size - 1)]) + 1.0
+        return t + max(0.0, telemetry.vehicle_time_s - vt), sequence, earliest
+
+    def current_mission(self) -> FlyableMission | None:
+        """The mission the flight flies now (the last swapped in), if one flies."""
+        with self._lock:
+            return self._mission if self._state == "flying" else None
+
+    def swap(self, mission: FlyableMission, sequence: int) -> bool:
+        """Hand a verified remainder ``mission`` (plan ``sequence``) to the flight; False if none flies."""
+        with self._lock:
+            if self._state != "flying":
+                return False
+            self._swap = (mission, sequence)
+        return True
+
+    def _take_swap(self) -> FlyableMission | None:
+        with self._lock:
+            pending, self._swap = self._swap, None
+            if pending is None:
+                return None
+            self._sequence, self._mission = pending[1], pending[0]
+            self._values["plan"] = pending[1]
+            self._message = f"flying plan {pending[1]} (replanned in flight)"
+        return pending[0]
 
     # --- start ------------------------------------------------------------------------------------
 
@@ -137,7 +181,8 @@ class NodeFlight:
                 link, mission, sequence, origin, v_max = self._link_for_flight()
             except FlightError as err:
                 return str(err)
-            self._link = link
+            self._link, self._sequence, self._clock, self._swap = link, sequence, None, None
+            self._mission = mission
             self._state, self._message = "preparing", f"preparing plan {sequence}"
             self._values, self._pending_reply = {"plan": sequence}, reply
             self._last_progress_vt = -math.inf
@@ -161,10 +206,11 @@ class NodeFlight:
             self._answer(True, f"plan {sequence}: flying (AUTO), mission clock starts at L_s")
             report = fly_on_schedule(link, mission, origin, v_max, self.options,
                                      on_progress=lambda p, t, xy: self._on_progress(p, t, xy, mission, origin),
-                                     log=lambda s: log.info(f"flight: {s}"))
+                                     log=lambda s: log.info(f"flight: {s}"), swaps=self._take_swap)
             summary = report.summary()
             with self._lock:
-                self._state = "finished"
+                self._state, self._clock = "finished", None
+                sequence = self._sequence
                 self._message = (f"plan {sequence}: goal passed at {report.arrival_s:.2f} s (T = {mission.duration_s:g} s, "
                                  f"{summary['arrival_error_pct']:+.2f} %), median error {summary['error_median_m']:.1f} m")
                 self._summary = summary
@@ -217,15 +263,13 @@ class NodeFlight:
                   "mission_seq": float(t.mission_seq), "ground_speed_mps": t.ground_speed_mps}
         with self._lock:
             self._values.update(values, deadline_at_risk=p.deadline_at_risk)
+            self._clock = (t.vehicle_time_s, p.t_s)
         if t.vehicle_time_s - self._last_progress_vt < PROGRESS_PERIOD_S:
             return
         self._last_progress_vt = t.vehicle_time_s
         now = self.node.get_clock().now().nanoseconds
-        ref = mission.reference
-        k = min(int(np.searchsorted(ref.times_s, p.t_s)), len(ref.times_s) - 1)
-        heading = math.atan2(ref.velocity_mps[k, 1], ref.velocity_mps[k, 0])
-        planned = np.array([np.interp(p.t_s, ref.times_s, ref.xy_m[:, 0]), np.interp(p.t_s, ref.times_s, ref.xy_m[:, 1])])
-        self.node.publish(self.planned_pub, _pose(now, "map", planned, mission.height_m, heading), self._qos)
+        self.node.publish(self.planned_pub, _pose(now, "map", np.asarray(p.planned_xy_m), mission.height_m,
+                                                  p.planned_heading_rad), self._qos)
         msg = Float64MultiArray()
         msg.layout.dim = [MultiArrayDimension(label=",".join(PROGRESS_FIELDS), size=len(PROGRESS_FIELDS),
                                               stride=len(PROGRESS_FIELDS))]

@@ -41,7 +41,8 @@ from typing import Any, Mapping
 from ..core import ScenarioError
 from ..ros.adapter import ParamSpec, diagnostic_status
 from .flight import FlightError, FlightOptions
-from .flyable import DEFAULT_FLY_TOLERANCE_M, LEG_KINDS, FlyableMission, MissionRefused
+from .flyable import (DEFAULT_FLY_TOLERANCE_M, LEG_KINDS, FlyableMission, MissionRefused, continue_mission,
+                      pad_mission)
 from .geodesy import DEFAULT_ORIGIN, GeoOrigin
 from .limits import VehicleLimits, read_limits
 from .link import LinkError, VehicleLink
@@ -50,7 +51,7 @@ from .node_flight import POSE_PERIOD_S, NodeFlight
 from .qgc_plan import write_plan
 from .upload import (DEFAULT_HEARTBEAT_TIMEOUT_S, DEFAULT_ITEM_TIMEOUT_S, DEFAULT_RETRIES, DEFAULT_TIMEOUT_S,
                      MissionTransfer, MissionUploader, Phase, UploadResult, UploadStatus, check_url)
-from .vehicle_mission import flyable_for
+from .vehicle_mission import flyable_for, reference_of
 from .wpl import write_wpl
 
 DIAGNOSTIC_NAME = "uav_cell_planner: mavlink"
@@ -60,6 +61,9 @@ MISSION_KINDS = ("point_mass", "vehicle")
 #: Suffixes of the mission files after the log's base name.
 WPL_SUFFIX = "_mission.waypoints"
 PLAN_SUFFIX = "_mission.plan"
+#: A vehicle-timed mission is uploaded with this many times its items (spare copies of its last
+#: waypoint), so that the rest replanned in flight fits over its tail.
+SPARE_ITEMS_FACTOR = 2
 #: The topic of the MAVLink records (relative: it follows the node's namespace, one vehicle each).
 MAVLINK_TOPIC = "mavlink/mission"
 #: Messages recorded in the MCAP log, by direction (the read-back's requests and items are not).
@@ -331,10 +335,18 @@ class NodeVehicle:
         """A new plan: hand it to the worker (build, mission files, upload in on_plan mode; not
         while a flight is running: in-flight replanning is not built yet)."""
         config = self.config
-        upload = config.enabled and config.mode == "on_plan" and not self.flight.flying
-        if self.flight.flying and config.enabled and config.mode == "on_plan":
-            self.node.get_logger().warning(f"MAVLink: plan {event.sequence} not uploaded: a flight is running")
+        in_flight = event.plan.first_step > 0  # the node replanned the rest of the flying mission
+        if in_flight:
+            upload = config.enabled and self.flight.flying
+        else:
+            upload = config.enabled and config.mode == "on_plan" and not self.flight.flying
+            if self.flight.flying and config.enabled and config.mode == "on_plan":
+                self.node.get_logger().warning(f"MAVLink: plan {event.sequence} not uploaded: a flight is running")
         self._enqueue(_Job(event, config, upload=upload, built_at=time.perf_counter()))
+
+    def flight_clock(self) -> tuple[float, int] | None:
+        """:class:`~uav_cell_planner.ros.adapter.FlightClock`: the mission clock of the flight, if one flies."""
+        return self.flight.flight_clock()
 
     def on_message(self, record: Any) -> None:
         """Adapter interface: this adapter needs none of the node's messages."""
@@ -437,7 +449,9 @@ class NodeVehicle:
             return
         uploader = self._uploader_for(config, link)
         with self._lock:
-            job_id = uploader.submit(built.items)
+            partial = int(mission.built.meta["continues_at_seq"]) + 1 if isinstance(mission, FlyableMission) \
+                and event.plan.first_step > 0 else None
+            job_id = uploader.submit(built.items, clear_first=event.plan.first_step == 0, partial_from=partial)
             self._jobs[job_id] = job
             self._built[job_id] = (job, mission)
             self._current_upload = job_id
@@ -456,9 +470,19 @@ class NodeVehicle:
                 raise _NotBuilt(f"cannot read the vehicle's limits: {err}", UploadStatus.NO_HEARTBEAT) from None
             except ValueError as err:
                 raise _NotBuilt(f"cannot read the vehicle's limits: {err}") from None
+        plan = job.event.plan
         try:
-            return flyable_for(job.event.plan, config.origin, self._limits, config.fly_tolerance_m, config.home_item,
-                               config.legs, holds=not config.closed_loop)
+            if plan.first_step > 0:
+                flying = self.flight.current_mission()
+                if flying is None:
+                    raise _NotBuilt("the rest of a mission, but no flight is running")
+                return continue_mission(flying, reference_of(plan), config.origin, keep_until_s=plan.start_time_s,
+                                        smooth=plan.smoothing != "none", tolerance_m=config.fly_tolerance_m,
+                                        legs=config.legs, holds=not config.closed_loop)
+            mission = flyable_for(plan, config.origin, self._limits, config.fly_tolerance_m, config.home_item,
+                                  config.legs, holds=not config.closed_loop)
+            # Room to write a replanned rest over the tail in flight (the vehicle keeps the items it flies).
+            return pad_mission(mission, SPARE_ITEMS_FACTOR * len(mission.items))
         except MissionRefused as err:
             raise _NotBuilt(f"refused: {err}") from None
 
@@ -568,7 +592,11 @@ class NodeVehicle:
                 self._verified = (built[1], job.event.sequence, job.config.origin, job.event.plan.mission.v_max)
             elif result.ok:
                 self._verified = None  # the vehicle now holds a point-mass mission
-        if result.ok and built is not None and isinstance(built[1], FlyableMission) and job.config.autostart:
+        if result.ok and built is not None and isinstance(built[1], FlyableMission) and job.event.plan.first_step > 0:
+            if self.flight.swap(built[1], job.event.sequence):
+                self.node.get_logger().info(f"MAVLink: plan {job.event.sequence} (the rest of the mission) is on "
+                                            f"the vehicle: swapping it in")
+        elif result.ok and built is not None and isinstance(built[1], FlyableMission) and job.config.autostart:
             problem = self.flight.start(start_at_ns=job.event.mission_start_ns)
             if problem:
                 self.node.get_logger().warning(f"MAVLink: autostart of plan {job.event.sequence}: {problem}")

@@ -47,6 +47,8 @@ class Progress:
     :param speed_raw_mps: the same before clamping, m/s (<= 0: the vehicle should wait).
     :param predicted_arrival_s: predicted time at L_f, s (mission clock).
     :param deadline_at_risk: even at ``max_speed`` the vehicle arrives after T (+ the tolerance).
+    :param planned_xy_m: where the plan puts the vehicle at ``t_s``, m, map frame.
+    :param planned_heading_rad: the plan's direction of travel there, rad, ENU (0 = east).
     """
 
     t_s: float
@@ -59,6 +61,17 @@ class Progress:
     speed_raw_mps: float
     predicted_arrival_s: float
     deadline_at_risk: bool
+    planned_xy_m: tuple[float, float] = (math.nan, math.nan)
+    planned_heading_rad: float = 0.0
+
+
+def splice(earlier: Trajectory, later: Trajectory) -> Trajectory:
+    """``earlier`` before ``later`` starts, then ``later``: the reference of a flight whose rest was
+    replanned (mission clock, map frame)."""
+    keep = np.asarray(earlier.times_s) < later.times_s[0]
+    return Trajectory(times_s=np.concatenate([earlier.times_s[keep], later.times_s]),
+                      xy_m=np.vstack([earlier.xy_m[keep], later.xy_m]),
+                      velocity_mps=np.vstack([earlier.velocity_mps[keep], later.velocity_mps]))
 
 
 class ScheduleTracker:
@@ -70,11 +83,13 @@ class ScheduleTracker:
     :param lead_s: look-ahead of the planned speed, s.
     :param catch_up_s: an along-track error of d metres adds d / catch_up_s m/s.
     :param arrival_tolerance_s: lateness at T that still counts as on time, s.
+    :param start_tau_s: plan time of the vehicle's progress so far (a tracker taking over in flight).
     """
 
     def __init__(self, reference: Trajectory, max_speed_mps: float, min_speed_mps: float = DEFAULT_MIN_SPEED_MPS,
                  lead_s: float = DEFAULT_LEAD_S, catch_up_s: float = DEFAULT_CATCH_UP_S,
-                 window_s: float = DEFAULT_WINDOW_S, arrival_tolerance_s: float = 0.0) -> None:
+                 window_s: float = DEFAULT_WINDOW_S, arrival_tolerance_s: float = 0.0,
+                 start_tau_s: float | None = None) -> None:
         if not (max_speed_mps > min_speed_mps > 0):
             raise ValueError(f"need max_speed > min_speed > 0 m/s, got {max_speed_mps!r}, {min_speed_mps!r}")
         if not (catch_up_s > 0 and lead_s >= 0 and window_s > 0):
@@ -88,7 +103,7 @@ class ScheduleTracker:
         self.max_speed, self.min_speed = float(max_speed_mps), float(min_speed_mps)
         self.lead_s, self.catch_up_s, self.window_s = float(lead_s), float(catch_up_s), float(window_s)
         self.arrival_tolerance_s = float(arrival_tolerance_s)
-        self._tau = float(self.t[0])
+        self._tau = float(self.t[0]) if start_tau_s is None else float(start_tau_s)
 
     def planned_xy(self, t_s: float) -> np.ndarray:
         """(2,) planned position at mission time ``t_s``, m (held at the ends)."""
@@ -146,6 +161,10 @@ class ScheduleTracker:
         # On time if the rest fits at max_speed; else the earliest arrival flying it at max_speed.
         arrival = self.duration_s if remaining <= self.max_speed * max(t_left, 0.0) else t_s + remaining / self.max_speed
         at_risk = arrival > self.duration_s + self.arrival_tolerance_s + 1e-9 and remaining > 1.0
-        error = float(np.hypot(*(self.planned_xy(t_s) - xy_m)))
+        here = self.planned_xy(t_s)
+        ahead = self.planned_xy(t_s + 1.0) - here
+        heading = float(math.atan2(ahead[1], ahead[0])) if np.hypot(*ahead) > 1e-6 else 0.0
+        error = float(np.hypot(*(here - xy_m)))
         return Progress(t_s=t_s, tau_s=tau, late_s=t_s - tau, behind_m=behind, error_m=error, cross_m=cross,
-                        speed_cmd_mps=cmd, speed_raw_mps=raw, predicted_arrival_s=arrival, deadline_at_risk=at_risk)
+                        speed_cmd_mps=cmd, speed_raw_mps=raw, predicted_arrival_s=arrival, deadline_at_risk=at_risk,
+                        planned_xy_m=(float(here[0]), float(here[1])), planned_heading_rad=heading)

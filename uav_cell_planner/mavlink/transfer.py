@@ -240,6 +240,9 @@ class MissionTransfer:
         logged in :attr:`log` and never end the transfer.
     :param target_heard: the caller heard the target (both ids given) within ``heartbeat_timeout_s``
         on this link: skip the wait for a heartbeat (:class:`MissionUploader` with ``keep_link``).
+    :param partial_from: send only the items from this seq on (MISSION_WRITE_PARTIAL_LIST, no
+        clear): the vehicle keeps the ones before, e.g. the ones it is flying; it must already hold a
+        mission of ``len(items)`` items. The read-back still compares every item.
     :param verify_only: upload nothing: read the vehicle's mission back and compare it with
         ``items`` (``SUCCESS`` = the vehicle holds exactly them), e.g. before starting a flight.
     """
@@ -250,7 +253,7 @@ class MissionTransfer:
                  clear_first: bool = True, home_item: bool = True,
                  target_system: int = 0, target_component: int = 0, cancel: threading.Event | None = None,
                  clock: Callable[[], float] = time.monotonic, on_message: MessageObserver | None = None,
-                 target_heard: bool = False, verify_only: bool = False) -> None:
+                 target_heard: bool = False, verify_only: bool = False, partial_from: int | None = None) -> None:
         for name, value in (("timeout_s", timeout_s), ("item_timeout_s", item_timeout_s),
                             ("heartbeat_timeout_s", heartbeat_timeout_s)):
             if not (value > 0 and math.isfinite(value)):
@@ -261,6 +264,11 @@ class MissionTransfer:
             raise ValueError("target_heard needs target_system and target_component")
         self.target_heard = target_heard
         self.verify_only = verify_only
+        if partial_from is not None and not (0 < partial_from < len(items)):
+            raise ValueError(f"partial_from must be a seq in 1..{len(items) - 1}, got {partial_from!r}")
+        self.partial_from = partial_from
+        #: The items the vehicle must ask for.
+        self._needed = set(range(partial_from or 0, len(items)))
         self.link = link
         self.items = tuple(items)
         self.timeout_s, self.item_timeout_s, self.retries = timeout_s, item_timeout_s, retries
@@ -384,7 +392,11 @@ class MissionTransfer:
         self._send_count()
 
     def _send_count(self) -> None:
-        self._send("mission_count", *self.target, len(self.items), mavlink.MAV_MISSION_TYPE_MISSION)
+        if self.partial_from is not None:
+            self._send("mission_write_partial_list", *self.target, self.partial_from, len(self.items) - 1,
+                       mavlink.MAV_MISSION_TYPE_MISSION)
+        else:
+            self._send("mission_count", *self.target, len(self.items), mavlink.MAV_MISSION_TYPE_MISSION)
 
     def _start_readback(self) -> None:
         self._t_readback = self.clock()
@@ -475,7 +487,7 @@ class MissionTransfer:
         if self.verify_only:
             self._t_upload = self._t_accepted = self.clock()
             self._start_readback()
-        elif self.clear_first or not self.items:
+        elif self.clear_first and self.partial_from is None or not self.items:
             self._enter(Phase.CLEAR, self.timeout_s)
             self._send("mission_clear_all", *self.target, mavlink.MAV_MISSION_TYPE_MISSION)
         else:
@@ -498,7 +510,7 @@ class MissionTransfer:
         self._send("mission_item_int", *self.target, seq, it.frame, it.command, it.current, it.autocontinue,
                    it.param1, it.param2, it.param3, it.param4, it.x, it.y, it.z, mavlink.MAV_MISSION_TYPE_MISSION)
         self._sent.add(seq)
-        if len(self._sent) == len(self.items):
+        if self._needed <= self._sent:
             self.phase = Phase.ACK
 
     def _on_ack(self, msg: Any) -> None:
@@ -513,8 +525,8 @@ class MissionTransfer:
                 if self.phase is Phase.COUNT and not self._sent:  # nothing sent yet: cannot be ours
                     self.log.append("ignored a stale MISSION_ACK(ACCEPTED) before any request")
                     return
-                if len(self._sent) < len(self.items):
-                    missing = sorted(set(range(len(self.items))) - self._sent)
+                if not self._needed <= self._sent:
+                    missing = sorted(self._needed - self._sent)
                     self._finish(UploadStatus.PROTOCOL_ERROR, f"vehicle accepted the mission without requesting "
                                  f"{len(missing)} item(s), first {missing[0]}")
                 self._t_accepted = self.clock()

@@ -82,6 +82,7 @@ class MissionUploader:
         self.options = options
         self._cv = threading.Condition()
         self._pending: tuple[int, tuple[MissionItem, ...]] | None = None
+        self._clear_first: dict[int, tuple[bool, int | None]] = {}
         self._reports: list[tuple[int, UploadResult]] = []
         self._running_cancel: threading.Event | None = None
         self._running_id: int | None = None
@@ -96,8 +97,13 @@ class MissionUploader:
         with self._cv:
             return self._pending is not None or self._running_id is not None
 
-    def submit(self, items: Sequence[MissionItem]) -> int:
-        """Queue ``items`` for upload, cancelling any earlier job; returns the new job id."""
+    def submit(self, items: Sequence[MissionItem], clear_first: bool = True, partial_from: int | None = None) -> int:
+        """Queue ``items`` for upload, cancelling any earlier job; returns the new job id.
+
+        :param clear_first: send MISSION_CLEAR_ALL first; False for a mission replaced in flight
+            (ArduPilot refuses to clear the mission it is flying in AUTO).
+        :param partial_from: send only the items from this seq on (see :class:`~.transfer.MissionTransfer`).
+        """
         with self._cv:
             if self._closed:
                 raise RuntimeError("MissionUploader is closed")
@@ -105,6 +111,7 @@ class MissionUploader:
             self._next_id += 1
             self._drop_pending("superseded by a newer mission before it started")
             self._pending = (job_id, tuple(items))
+            self._clear_first[job_id] = (clear_first, partial_from)
             if self._running_cancel is not None:
                 self._running_cancel.set()
             self._cv.notify_all()
@@ -159,8 +166,10 @@ class MissionUploader:
                 self._idle()
                 continue
             job_id, items = job
+            with self._cv:
+                clear_first, partial_from = self._clear_first.pop(job_id, (True, None))
             try:
-                result = self._upload(items, cancel)
+                result = self._upload(items, cancel, clear_first, partial_from)
             except Exception as err:  # a bug must not kill the worker silently
                 result = UploadResult(UploadStatus.CONNECTION_ERROR, f"uploader failed: {err!r}", Phase.HEARTBEAT,
                                       item_count=len(items))
@@ -168,9 +177,10 @@ class MissionUploader:
                 self._running_cancel, self._running_id = None, None
             self._report(job_id, result)
 
-    def _upload(self, items: Sequence[MissionItem], cancel: threading.Event) -> UploadResult:
+    def _upload(self, items: Sequence[MissionItem], cancel: threading.Event, clear_first: bool = True,
+                partial_from: int | None = None) -> UploadResult:
         if self._shared is not None:
-            return self._upload_on_shared(items, cancel)
+            return self._upload_on_shared(items, cancel, clear_first, partial_from)
         if not self.keep_link:
             return upload_mission(self.url, items, cancel=cancel, **self.options)
         began = time.monotonic()
@@ -198,8 +208,10 @@ class MissionUploader:
             self._heard[result.target] = time.monotonic()
         return result
 
-    def _upload_on_shared(self, items: Sequence[MissionItem], cancel: threading.Event) -> UploadResult:
-        link, options = self._shared, dict(self.options)
+    def _upload_on_shared(self, items: Sequence[MissionItem], cancel: threading.Event,
+                          clear_first: bool = True, partial_from: int | None = None) -> UploadResult:
+        link = self._shared
+        options = dict(self.options) | {"clear_first": clear_first, "partial_from": partial_from}
         if link.closed:
             return UploadResult(UploadStatus.CONNECTION_ERROR, link.lost or f"link to {self.url} closed",
                                 Phase.HEARTBEAT, total_s=0.0, item_count=len(items))

@@ -26,10 +26,11 @@ REFERENCE_PERIOD_S = 0.5
 
 
 def reference_of(plan: Plan):
-    """The timed trajectory a flight follows: the smoothed plan every 0.5 s, or the raw DP legs."""
-    if plan.smoothing == "none":
-        return plan.trajectory(sample_times(plan.mission.duration, plan.mission.delta))
-    return plan.trajectory(sample_times(plan.mission.duration, REFERENCE_PERIOD_S))
+    """The timed trajectory a flight follows, from the plan's first step (0, or a remainder's switch
+    step) to T: the smoothed plan every 0.5 s, or the raw DP legs."""
+    t0 = plan.start_time_s
+    period = plan.mission.delta if plan.smoothing == "none" else REFERENCE_PERIOD_S
+    return plan.trajectory(t0 + sample_times(plan.mission.duration - t0, period))
 
 
 def flyable_for(plan: Plan, origin: GeoOrigin, limits: VehicleLimits, tolerance_m: float = DEFAULT_FLY_TOLERANCE_M,
@@ -38,10 +39,13 @@ def flyable_for(plan: Plan, origin: GeoOrigin, limits: VehicleLimits, tolerance_
 
     :param holds: hovers as holds (a mission that flies without the closed loop); the closed loop
         flies it without holds and pauses the mission on the clock instead.
+
+    A remainder plan (``first_step`` > 0, uploaded in flight) has no run-up: its first item is
+    where the vehicle will be at the switch step.
     """
     return build_flyable_mission(reference_of(plan), origin, plan.mission.uav_height, limits,
                                  smooth=plan.smoothing != "none", tolerance_m=tolerance_m, home_item=home_item,
-                                 legs=legs, holds=holds)
+                                 legs=legs, holds=holds, run_up=plan.first_step == 0)
 
 
 @dataclass

@@ -13,7 +13,8 @@ explicitly; there is no registry of module names). The node then calls it throug
   MAVLink records on ``/mavlink/mission`` and its pose on ``vehicle_pose``, and the recorder
   writes what it sees there, neither knowing the other;
 - ``diagnostics()`` for its DiagnosticStatus entries on each ``/diagnostics``;
-- ``close()`` when the node is destroyed (reverse order of construction).
+- ``close()`` when the node is destroyed (reverse order of construction);
+- ``flight_clock()`` of an adapter that also implements :class:`FlightClock`.
 
 What an adapter may use of the node: the rclpy ``Node`` API (parameters, services, publishers,
 guard conditions, logger, clock), ``node.settings``, ``node.last_plan``, ``node.publish(...)``,
@@ -47,6 +48,22 @@ class PlannerAdapter(Protocol):
     def close(self) -> None: ...
 
 
+@runtime_checkable
+class FlightClock(Protocol):
+    """An adapter that flies the plans (the vehicle adapter) also tells the node the mission clock.
+
+    ``flight_clock()`` is ``(t_s, plan_sequence, earliest_switch_s)`` while a flight is on its
+    mission clock: the mission time now, s, the node's number of the plan being flown, and the
+    earliest mission time at which the vehicle can take a new rest over (it keeps the items it is
+    flying and the next ones, :func:`~uav_cell_planner.mavlink.flyable.continue_mission`); None
+    otherwise. While it is not None the node plans only the rest of the mission, from the flown
+    plan's state at the first step boundary after both ``t_s + replan_margin`` and
+    ``earliest_switch_s`` (doc/model.md, "Replanning the remainder").
+    """
+
+    def flight_clock(self) -> tuple[float, int, float] | None: ...
+
+
 #: Builds an adapter for a node.
 AdapterFactory = Callable[["PlannerNode"], PlannerAdapter]
 
@@ -60,4 +77,4 @@ def default_adapters() -> tuple[AdapterFactory, ...]:
     return (NodeRecorder, NodeVehicle)
 
 
-__all__ = ["AdapterFactory", "ParamSpec", "PlannerAdapter", "default_adapters", "diagnostic_status"]
+__all__ = ["AdapterFactory", "FlightClock", "ParamSpec", "PlannerAdapter", "default_adapters", "diagnostic_status"]

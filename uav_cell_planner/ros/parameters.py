@@ -225,6 +225,9 @@ NODE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("coalesce_delay", 0.02, "replanning waits this long after the last change so that a burst of "
               "changes gives one plan, s (0 to 1; read-only)", "double", unit="s", minimum=0.0, maximum=1.0,
               read_only=True),
+    ParamSpec("replan_margin", 4.0, "in flight, a replan takes over at the first step boundary at least this "
+              "long after the mission time of the change (time to build and upload the rest), s (0 to 60)",
+              "double", unit="s", minimum=0.0, maximum=60.0),
 )
 
 PLANNER_PARAMS: tuple[ParamSpec, ...] = NODE_PARAMS + MISSION_PARAMS
@@ -239,6 +242,7 @@ class PlannerSettings:
     :param output_period: sampling period of ``planned_path``, s.
     :param mission_start_time: ROS time of the mission start, s; 0 = the time of planning.
     :param coalesce_delay: delay of a replan after the last change, s.
+    :param replan_margin: in flight, the least time between the mission time of a replan and its switch, s.
     """
 
     mission: Mission
@@ -248,6 +252,7 @@ class PlannerSettings:
     frame_id: str
     mission_start_time: float
     coalesce_delay: float
+    replan_margin: float = 4.0
 
     @property
     def mission_start_ns(self) -> int | None:

@@ -28,6 +28,7 @@ each message received or published (:meth:`PlannerNode.publish`), their diagnost
 """
 from __future__ import annotations
 
+import math
 import sys
 import time
 from dataclasses import dataclass
@@ -45,11 +46,12 @@ from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message, serialize_message
 from std_srvs.srv import Trigger
 
-from ..core import Evaluation, Layout, Mission, Plan, Planner, ScenarioError, Trajectory, sample_times
+from ..core import (Evaluation, Layout, Mission, Plan, Planner, ScenarioError, Trajectory, joined_trajectory,
+                    sample_times)
 from ..core.layout import check_positions_inside
 from . import conversions as conv
 from ..paths import MCAP_PATH_PARAMETER, default_log_path, log_file_for
-from .adapter import AdapterFactory, PlannerAdapter, default_adapters
+from .adapter import AdapterFactory, FlightClock, PlannerAdapter, default_adapters
 from .interfaces import (DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, LATCHED_QOS, MBS_LAYOUT_TOPIC, PLANNED_PATH_TOPIC,
                          PLANNER_NODE, REPLAN_SERVICE, UE_LAYOUT_TOPIC, WAYPOINT_PATH_TOPIC)
 from .parameters import PLANNER_PARAMS, ParameterSet, PlannerSettings, settings_from_values
@@ -61,6 +63,8 @@ DIAGNOSTICS_PERIOD_S = 1.0
 CLOCK_TOPIC = "/clock"
 #: How often a plan waiting for the first ``/clock`` message looks again (steady time), s.
 CLOCK_POLL_PERIOD_S = 0.05
+#: Plans kept to continue in flight (the flown one may be a few plans back), count.
+PLAN_HISTORY = 8
 #: Name of the planner's DiagnosticStatus.
 DIAGNOSTIC_NAME = f"{PLANNER_NODE}: planner"
 
@@ -161,6 +165,9 @@ class PlannerNode(Node):
         self._state = ("WARN", "waiting", f"waiting for {UE_LAYOUT_TOPIC} and {MBS_LAYOUT_TOPIC}")
         self._last_error = ""
         self._adapters: list[PlannerAdapter] = []
+        #: The plans flown since step 0 that each plan continues (a first plan: itself), by plan number.
+        self._chains: dict[int, tuple[Plan, ...]] = {}
+        self._start_ns: dict[int, int] = {}  # mission start of each plan, ns
         #: The default base of this run's files (flight log, mission files), fixed at start.
         self.default_log_path = default_log_path()
 
@@ -274,9 +281,14 @@ class PlannerNode(Node):
             return False, message
         began = time.perf_counter()
         mission = settings.mission
+        flight = self._flight_clock()
+        chain: tuple[Plan, ...] = ()
         try:
             planner = self._planner_for(mission, Layout(mbs_xy=mbs, ue_xy=ue))
-            plan = planner.plan(settings.objective, settings.smoothing, mission=mission)
+            if flight is not None:
+                plan, chain = self._plan_remainder(planner, settings, *flight)
+            else:
+                plan = planner.plan(settings.objective, settings.smoothing, mission=mission)
         except ScenarioError as err:
             message = f"cannot plan, keeping the last plan: {err}"
             self._fail(message)
@@ -288,24 +300,36 @@ class PlannerNode(Node):
             self._fail(message)
             return False, message
         start_ns = settings.mission_start_ns
-        if start_ns is None:
+        if chain:  # in flight: the same mission clock as the plan flown
+            start_ns = self._start_ns[flight[1]]  # type: ignore[index]
+        elif start_ns is None:
             start_ns = self.get_clock().now().nanoseconds
-        flown = plan.trajectory(sample_times(mission.duration, settings.output_period))
+        plans = (*chain, plan)
+        flown = joined_trajectory(plans, sample_times(mission.duration, settings.output_period)) if chain \
+            else plan.trajectory(sample_times(mission.duration, settings.output_period))
         path = conv.trajectory_to_path_cdr(flown, mission.uav_height, settings.frame_id, start_ns)
         waypoint_path = conv.trajectory_to_path_cdr(plan.waypoint_trajectory(), mission.uav_height,
                                                     settings.frame_id, start_ns)
         self.publish(self._path_pub, path, LATCHED_QOS)
         self.publish(self._waypoint_pub, waypoint_path, LATCHED_QOS)
         node_seconds = time.perf_counter() - began
-        waypoints_eval = planner.evaluate(plan.waypoint_trajectory())
-        flown_eval = planner.evaluate(plan.trajectory())
+        if chain:  # the whole mission as flown: the earlier plans until each switch, then this one
+            steps = sample_times(mission.duration, mission.delta)
+            waypoints_eval = flown_eval = planner.evaluate(joined_trajectory(plans, steps))
+        else:
+            waypoints_eval = planner.evaluate(plan.waypoint_trajectory())
+            flown_eval = planner.evaluate(plan.trajectory())
         sequence = 1 if self.last_plan is None else self.last_plan.sequence + 1
+        self._chains[sequence], self._start_ns[sequence] = plans, start_ns
+        for old in [k for k in self._chains if k < sequence - PLAN_HISTORY]:
+            del self._chains[old], self._start_ns[old]
         event = PlanEvent(plan=plan, planner=planner, trajectory=flown, mission_start_ns=start_ns,
                           frame_id=settings.frame_id, path_cdr=path, waypoint_path_cdr=waypoint_path,
                           waypoints=waypoints_eval, flown=flown_eval,
                           node_seconds=node_seconds, sequence=sequence)
         self.last_plan = event
-        message = (f"plan {sequence}: {plan.objective} J={plan.objective_value:.6g}, capacity "
+        switch = f" (in flight: the rest from step {plan.first_step}, t = {plan.start_time_s:g} s)" if chain else ""
+        message = (f"plan {sequence}{switch}: {plan.objective} J={plan.objective_value:.6g}, capacity "
                    f"{flown_eval.capacity:.4g} bps/Hz, outage {flown_eval.outage:.3g}, {event.pose_count} poses "
                    f"over {mission.duration:g} s, planned in {plan.plan_seconds * 1e3:.1f} ms")
         self._set_state("OK", "planned", message)
@@ -316,6 +340,34 @@ class PlannerNode(Node):
             except Exception as err:  # an adapter's bug must not stop planning
                 self.get_logger().error(f"plan listener {listener!r} failed: {err!r}")
         return True, message
+
+    def _flight_clock(self) -> tuple[float, int, float] | None:
+        """(mission time s, plan number, earliest switch s) of the flight an adapter is flying, or None."""
+        for adapter in self._adapters:
+            if isinstance(adapter, FlightClock):
+                clock = adapter.flight_clock()
+                if clock is not None and clock[1] in self._chains:
+                    return clock
+        return None
+
+    def _plan_remainder(self, planner: Planner, settings: PlannerSettings, t_s: float, flown_sequence: int,
+                        earliest_s: float) -> tuple[Plan, tuple[Plan, ...]]:
+        """The rest of the mission from the flown plan's state at the first step boundary at least
+        ``replan_margin`` after ``t_s`` and not before ``earliest_s`` (raises InfeasibleRemainderError
+        / ScenarioError: the old plan stays)."""
+        chain = self._chains[flown_sequence]
+        flown = chain[-1]
+        mission = settings.mission
+        if (mission.delta, mission.duration) != (flown.mission.delta, flown.mission.duration):
+            raise ScenarioError(f"delta and duration cannot change in flight (flying delta = {flown.mission.delta:g} s, "
+                                f"T = {flown.mission.duration:g} s)")
+        switch_s = max(t_s + settings.replan_margin, earliest_s)
+        step = max(flown.first_step + 1, math.ceil(switch_s / mission.delta - 1e-9))
+        xy, velocity = flown.state_at(step * mission.delta)
+        plan = planner.plan_remainder(settings.objective, from_step=step, from_cell=flown.cell_at(step),
+                                      start_xy=xy, start_velocity=velocity, smoothing=settings.smoothing,
+                                      mission=mission)
+        return plan, chain
 
     def _planner_for(self, mission: Mission, layout: Layout) -> Planner:
         """The cached Planner when only :data:`~uav_cell_planner.core.PER_PLAN_FIELDS` changed, else a new one."""
