@@ -100,7 +100,7 @@ def test_node_flies_the_plan_on_schedule_and_logs_it(ros_context, tmp_path: Path
     assert "flights: 1" in out and "plan 1: finished" in out and "arrival_error_pct=" in out, out
 
 
-def test_node_replans_in_flight_without_stopping(ros_context, tmp_path: Path) -> None:
+def test_node_replans_in_flight_without_stopping(ros_context, tmp_path: Path, capsys) -> None:
     """The UE layout is replaced at t = 30 s: the node plans the rest from the flown state, the
     vehicle gets it without a stop (the items it flies stay), follows it and still meets T."""
     sitl_or_skip()
@@ -118,3 +118,7 @@ def test_node_replans_in_flight_without_stopping(ros_context, tmp_path: Path) ->
     assert float(final["speed_min_after_switch_mps"]) >= 2.0, final
     contents = read_log(run["mcap"])
     assert len(contents.on(T.PLAN_INPUTS)) >= 2  # both plans recorded
+    capsys.readouterr()
+    assert replay_main([str(run["mcap"]), "--check"]) == 0  # the rest re-planned offline from its record
+    out = capsys.readouterr().out
+    assert "2 of 2 plans reproduced exactly" in out, out

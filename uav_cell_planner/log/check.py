@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from ..core import Layout, Planner, ScenarioError, mission_stamps_ns, sample_times
+from ..core import Layout, Planner, ScenarioError, joined_trajectory, mission_stamps_ns, sample_times
 from . import topics as T
 from .planner_log import PlanInputs, layout_digest
 from .reader import LogContents, RecordedMessage
@@ -161,8 +161,9 @@ def check_log(contents: LogContents) -> CheckReport:
         else:
             problems.append(f"second {msg.topic} after plan {current.index} at {format_time(msg.log_time_ns)}")
     planners: dict[tuple, Planner] = {}
+    chains: dict[int, tuple] = {}  # plan number -> the re-planned plans it flies (a rest: with those before)
     for check, paths in groups:
-        _check_one(check, paths, layouts, planners)
+        _check_one(check, paths, layouts, planners, chains)
     return CheckReport(plans=plans, problems=problems)
 
 
@@ -176,7 +177,7 @@ def _planner(inputs: PlanInputs, ue: np.ndarray, mbs: np.ndarray, cache: dict[tu
 
 
 def _check_one(check: PlanCheck, paths: dict[str, RecordedMessage], layouts: dict[str, np.ndarray],
-               planners: dict[tuple, Planner]) -> None:
+               planners: dict[tuple, Planner], chains: dict[int, tuple]) -> None:
     inputs = check.inputs
     if inputs is None:
         check.differences.append("plan inputs unreadable")
@@ -191,14 +192,28 @@ def _check_one(check: PlanCheck, paths: dict[str, RecordedMessage], layouts: dic
         return
     if check.differences:
         return
+    earlier: tuple = ()
+    if inputs.from_step > 0:  # a rest replanned in flight: the flight it continues must be re-planned first
+        if inputs.continues not in chains:
+            check.differences.append(f"it continues plan {inputs.continues}, which was not reproduced")
+            return
+        earlier = chains[inputs.continues]
     try:
         mission = inputs.mission
-        plan = _planner(inputs, ue, mbs, planners).plan(inputs.objective, smoothing=inputs.smoothing, mission=mission)
+        planner = _planner(inputs, ue, mbs, planners)
+        if earlier:
+            plan = planner.plan_remainder(inputs.objective, from_step=inputs.from_step,
+                                          from_cell=tuple(inputs.from_cell), start_xy=np.array(inputs.start_xy),
+                                          start_velocity=np.array(inputs.start_velocity),
+                                          smoothing=inputs.smoothing, mission=mission)
+        else:
+            plan = planner.plan(inputs.objective, smoothing=inputs.smoothing, mission=mission)
     except (ScenarioError, ValueError) as err:
         check.differences.append(f"re-planning failed: {err}")
         return
+    chains[inputs.index] = (*earlier, plan)
     times = sample_times(mission.duration, inputs.output_period_s)
-    flown = plan.trajectory(times)
+    flown = joined_trajectory(chains[inputs.index], times) if earlier else plan.trajectory(times)
     legs = plan.waypoint_trajectory()
     try:
         recorded = deserialize(paths[T.PLANNED_PATH]), deserialize(paths[T.WAYPOINT_PATH])

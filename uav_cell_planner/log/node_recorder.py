@@ -86,6 +86,7 @@ class _PlanJob:
     outage: float
     log_time_ns: int
     queued_ns: int  # time.monotonic_ns() when queued
+    continues: int = 0  # a rest replanned in flight: the plan whose flight it continues
 
 
 class NodeRecorder:
@@ -193,7 +194,7 @@ class NodeRecorder:
             path_cdr=event.path_cdr, waypoint_path_cdr=event.waypoint_path_cdr, mission_start_ns=int(event.mission_start_ns),
             output_period_s=float(self.node.settings.output_period), frame_id=event.frame_id,
             capacity=float(event.flown.capacity), outage=float(event.flown.outage), log_time_ns=self._now(),
-            queued_ns=time.monotonic_ns(),
+            queued_ns=time.monotonic_ns(), continues=int(getattr(event, "continues", 0)),
         )
         self._enqueue(lambda: self._write_plan(job))
 
@@ -258,7 +259,7 @@ class NodeRecorder:
             mission_start_ns=job.mission_start_ns, output_period_s=job.output_period_s, frame_id=job.frame_id,
             ue_layout=self._layout_bytes(T.UE_LAYOUT, job.layout.ue_xy),
             mbs_layout=self._layout_bytes(T.MBS_LAYOUT, job.layout.mbs_xy), log_time_ns=job.log_time_ns,
-            capacity=job.capacity, outage=job.outage, visuals=False, index=job.sequence,
+            capacity=job.capacity, outage=job.outage, visuals=False, index=job.sequence, continues=job.continues,
         )
         with self._cond:
             if self._visuals is not None:

@@ -53,6 +53,16 @@ def layout_digest(data: bytes) -> str:
     return hashlib.sha256(bytes(data)).hexdigest()
 
 
+def _remainder_fields(plan: Plan, continues: int) -> dict[str, Any]:
+    """The PlanInputs fields of a rest replanned in flight (none for a plan from step 0)."""
+    step = int(getattr(plan, "from_step", 0))
+    if step <= 0:
+        return {}
+    return {"continues": int(continues), "from_step": step, "from_cell": tuple(int(v) for v in plan.cells[0]),
+            "start_xy": tuple(float(v) for v in plan.start_xy),
+            "start_velocity": tuple(float(v) for v in plan.start_velocity_mps)}
+
+
 @dataclass(frozen=True)
 class PlanInputs:
     """Everything ``--check`` needs to re-plan one recorded plan."""
@@ -70,6 +80,13 @@ class PlanInputs:
     capacity: float = float("nan")
     outage: float = float("nan")
     plan_seconds: float = float("nan")
+    #: A rest replanned in flight (``from_step`` > 0): the number of the plan whose flight it
+    #: continues, and the committed state it starts from (cell ``(ix, iy)``, position m, velocity m/s).
+    continues: int = 0
+    from_step: int = 0
+    from_cell: tuple[int, ...] = ()
+    start_xy: tuple[float, ...] = ()
+    start_velocity: tuple[float, ...] = ()
 
     def to_values(self) -> dict[str, Any]:
         """Flat parameter values of the record."""
@@ -87,6 +104,11 @@ class PlanInputs:
             value = float(getattr(self, key))
             if np.isfinite(value):
                 values[f"result.{key}"] = value
+        if self.from_step > 0:  # only for rests replanned in flight: first plans' records are unchanged
+            values.update({"remainder.continues": int(self.continues), "remainder.from_step": int(self.from_step),
+                           "remainder.from_cell": [int(v) for v in self.from_cell],
+                           "remainder.start_xy": [float(v) for v in self.start_xy],
+                           "remainder.start_velocity": [float(v) for v in self.start_velocity]})
         return values
 
     @classmethod
@@ -108,6 +130,10 @@ class PlanInputs:
             mbs_layout_sha256=str(values["mbs_layout_sha256"]),
             **{k: float(values.get(f"result.{k}", float("nan")))
                for k in ("objective_value", "capacity", "outage", "plan_seconds")},
+            continues=int(values.get("remainder.continues", 0)), from_step=int(values.get("remainder.from_step", 0)),
+            from_cell=tuple(int(v) for v in values.get("remainder.from_cell", ())),
+            start_xy=tuple(float(v) for v in values.get("remainder.start_xy", ())),
+            start_velocity=tuple(float(v) for v in values.get("remainder.start_velocity", ())),
         )
 
 
@@ -204,6 +230,7 @@ class PlannerLog:
         outage: float = float("nan"),
         visuals: bool = True,
         index: int | None = None,
+        continues: int = 0,
     ) -> int:
         """Record one published plan with its inputs (and markers and heat map); returns its number.
 
@@ -229,6 +256,7 @@ class PlannerLog:
             ue_layout_sha256=layout_digest(ue_layout), mbs_layout_sha256=layout_digest(mbs_layout),
             objective_value=float(plan.objective_value), capacity=capacity, outage=outage,
             plan_seconds=float(plan.plan_seconds),
+            **_remainder_fields(plan, continues),
         )
         self._write(T.PLAN_INPUTS, T.snapshot_event(inputs.to_values(), self.node_name, log_time_ns), log_time_ns)
         self._write_path(T.PLANNED_PATH, planned_path, log_time_ns)

@@ -95,6 +95,8 @@ class PlanEvent:
     flown: Evaluation
     node_seconds: float
     sequence: int
+    #: A rest replanned in flight: the number of the plan whose flight it continues (0: a first plan).
+    continues: int = 0
 
     @cached_property
     def path(self) -> Path:
@@ -326,7 +328,7 @@ class PlannerNode(Node):
         event = PlanEvent(plan=plan, planner=planner, trajectory=flown, mission_start_ns=start_ns,
                           frame_id=settings.frame_id, path_cdr=path, waypoint_path_cdr=waypoint_path,
                           waypoints=waypoints_eval, flown=flown_eval,
-                          node_seconds=node_seconds, sequence=sequence)
+                          node_seconds=node_seconds, sequence=sequence, continues=flight[1] if chain else 0)
         self.last_plan = event
         switch = f" (in flight: the rest from step {plan.first_step}, t = {plan.start_time_s:g} s)" if chain else ""
         message = (f"plan {sequence}{switch}: {plan.objective} J={plan.objective_value:.6g}, capacity "
