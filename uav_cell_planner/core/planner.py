@@ -5,6 +5,7 @@ of mission time (0 at the start, T at the goal): a remainder plan's times are mi
 """
 from __future__ import annotations
 
+import functools
 import math
 import time
 from dataclasses import dataclass
@@ -14,7 +15,7 @@ import numpy as np
 
 from . import dp
 from .actions import available_actions, min_steps
-from .bezier import bezier_position, bezier_velocity
+from .bezier import bernstein_basis, bezier_position, bezier_velocity
 from .constants import TOLERANCE
 from .errors import InfeasibleMissionError, InfeasibleRemainderError, ScenarioError
 from .evaluation import Evaluation, evaluate, evaluate_moving
@@ -86,7 +87,14 @@ class Plan:
         return int(self.cells[k, 0]), int(self.cells[k, 1])
 
     def state_at(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
-        """``(position (2,) m, velocity (2,) m/s)`` of the flown trajectory at mission time ``t_s``."""
+        """``(position (2,) m, velocity (2,) m/s)`` of the flown trajectory at mission time ``t_s``.
+
+        At a step time the sample computed while planning is returned (the same numbers, no recomputation).
+        """
+        at_steps = self.flown_at_steps
+        k = int(round(float(t_s) / self.mission.delta)) - self.first_step
+        if 0 <= k < at_steps.times_s.shape[0] and at_steps.times_s[k] == t_s:
+            return at_steps.xy_m[k].copy(), at_steps.velocity_mps[k].copy()
         flown = self.trajectory(np.array([float(t_s)]))
         return flown.xy_m[0].copy(), flown.velocity_mps[0].copy()
 
@@ -180,11 +188,31 @@ def remainder_trajectory(plan: RemainderPlan, times_s: np.ndarray) -> Trajectory
         return interpolate_waypoints(plan.waypoint_trajectory(), times_s)
     span = t_end - t_i
     u = (times_s - t_i) / span
+    degree = plan.control_xy.shape[0] - 1
+    if times_s.shape == (degree + 1,) and np.array_equal(times_s, plan.step_times_s):
+        position_basis, velocity_basis = _step_bases(degree, tuple(u.tolist()))
+        return Trajectory(
+            times_s=times_s,
+            xy_m=position_basis @ plan.control_xy,
+            velocity_mps=(degree / span) * (velocity_basis @ np.diff(plan.control_xy, axis=0)),
+        )
     return Trajectory(
         times_s=times_s,
         xy_m=bezier_position(plan.control_xy, u),
         velocity_mps=bezier_velocity(plan.control_xy, u, span),
     )
+
+
+@functools.lru_cache(maxsize=64)
+def _step_bases(degree: int, u: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """Bernstein bases of degree n and n-1 at ``u`` (the step times of a remainder), cached: the same numbers
+    as :func:`bezier_position` / :func:`bezier_velocity` compute, without recomputing them per replan."""
+    t_hat = np.array(u)
+    position = bernstein_basis(degree, t_hat)
+    velocity = bernstein_basis(degree - 1, t_hat) if degree > 0 else np.zeros((t_hat.size, 0))
+    position.setflags(write=False)
+    velocity.setflags(write=False)
+    return position, velocity
 
 
 def joined_trajectory(plans: Sequence[Plan], times_s: np.ndarray) -> Trajectory:
@@ -229,6 +257,7 @@ class Planner:
         self.radio = RadioModel(mission, layout)
         self._tables: dict[str, np.ndarray] = {}
         self._schedules: dict[tuple, RewardSchedule] = {}
+        self._points: np.ndarray | None = None
 
     def reward_grid(self, objective: str) -> np.ndarray:
         """(ny, nx) reward C of every grid cell for ``objective``, cached.
@@ -457,7 +486,9 @@ class Planner:
                     f"v_max {mission.v_max:g} m/s; keep the previous plan"
                 )
             q1 = p0 + lead * v0
-            points = grid.points()
+            if self._points is None:
+                self._points = grid.points()
+            points = self._points
             reach = (mission.v_max + TOLERANCE) * lead
             allowed = {2: (np.hypot(points[:, 0] - q1[0], points[:, 1] - q1[1]) <= reach).reshape(grid.ny, grid.nx)}
         table = self._remainder_rewards(objective, mission, i, cell, rewards, period_steps)
