@@ -79,8 +79,16 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Console entry point; returns the exit code (2 on a user error, with one stderr line)."""
-    return run_cli(lambda: _run(_parser().parse_args(argv)))
+    """Console entry point; returns the exit code (2 on a user error, with one stderr line).
+
+    ``uav-cell-reproduce replan ...`` is the moving-UE replanning study (:mod:`.replan_study`).
+    """
+    args = list(sys.argv[1:] if argv is None else argv)
+    if args[:1] == ["replan"]:
+        from .replan_study import main as replan_main
+
+        return replan_main(args[1:])
+    return run_cli(lambda: _run(_parser().parse_args(args)))
 
 
 def _dimensions(args: argparse.Namespace) -> dict[str, Any]:

@@ -31,21 +31,27 @@ def evaluate(radio: RadioModel, uav_xy: np.ndarray) -> Evaluation:
     )
 
 
+def rates_moving(mission: Mission, layout: Layout, times_s: np.ndarray, uav_xy: np.ndarray) -> np.ndarray:
+    """(S, K) rates ``R_k``, bps/Hz, with the UAV at ``uav_xy[i]`` (m) and the UEs where the motion model puts
+    them at mission time ``times_s[i]`` (s)."""
+    times_s = np.asarray(times_s, dtype=np.float64).reshape(-1)
+    uav_xy = np.asarray(uav_xy, dtype=np.float64).reshape(-1, 2)
+    if times_s.shape[0] != uav_xy.shape[0]:
+        raise ValueError(f"{times_s.shape[0]} times for {uav_xy.shape[0]} UAV positions")
+    return np.vstack([
+        RadioModel(mission, Layout(mbs_xy=layout.mbs_xy, ue_xy=layout.ue_positions_at(float(t), mission.area)))
+        .rates(xy[None, :])
+        for t, xy in zip(times_s, uav_xy)
+    ])
+
+
 def evaluate_moving(mission: Mission, layout: Layout, times_s: np.ndarray, uav_xy: np.ndarray) -> Evaluation:
     """Capacity and outage against moving UEs: sample ``i`` with the UAV at ``uav_xy[i]`` (m) and the UEs
     where the motion model puts them at mission time ``times_s[i]`` (s).
 
     Equal to :func:`evaluate` on a static layout (the same rates at every time).
     """
-    times_s = np.asarray(times_s, dtype=np.float64).reshape(-1)
-    uav_xy = np.asarray(uav_xy, dtype=np.float64).reshape(-1, 2)
-    if times_s.shape[0] != uav_xy.shape[0]:
-        raise ValueError(f"{times_s.shape[0]} times for {uav_xy.shape[0]} UAV positions")
-    rates = np.vstack([
-        RadioModel(mission, Layout(mbs_xy=layout.mbs_xy, ue_xy=layout.ue_positions_at(float(t), mission.area)))
-        .rates(xy[None, :])
-        for t, xy in zip(times_s, uav_xy)
-    ])
+    rates = rates_moving(mission, layout, times_s, uav_xy)
     return Evaluation(
         capacity=float(rates.mean()),
         outage=float(np.mean(rates < mission.outage_threshold)),
