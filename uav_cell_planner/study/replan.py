@@ -297,33 +297,49 @@ _STYLES = {"none": "-", "bezier": "--"}
 
 
 def write_figures(config: ReplanStudyConfig, rows: list[dict[str, Any]], out: Path) -> list[Path]:
-    """Capacity and outage against the UE speed and the replan period (95 % bands), and example paths."""
+    """Capacity and outage against the UE speed and the replan period, and example paths.
+
+    Each of the two sweep figures has the means over layouts on top and, below, the paired differences
+    from ``once`` (capacity gained, outage points saved), every curve with its 95 % CI band: the layouts
+    differ much more from each other than the strategies do, so the paired panels are the readable ones.
+    """
     from matplotlib.figure import Figure
 
     written = []
     for sweep, name, xlabel in (("speed", FIGURE_FILES[0], "UE speed [m/s]"),
                                 ("period", FIGURE_FILES[1], "replan period k [s]")):
-        fig = Figure(figsize=(10.0, 4.2), dpi=100, layout="constrained")
-        axes = fig.subplots(1, 2)
+        fig = Figure(figsize=(10.0, 7.6), dpi=100, layout="constrained")
+        axes = fig.subplots(2, 2)
         for smoothing in SMOOTHINGS:
             data = table(rows, sweep, smoothing)
             keys = sorted(data)
             xs = np.array([k[0] if sweep == "speed" else k[1] for k in keys])
             for strategy in STRATEGIES:
-                for ax, col, scale in ((axes[0], 0, 1.0), (axes[1], 1, 100.0)):
-                    stats = [mean_ci(data[k][strategy][:, col]) for k in keys]
-                    mean = np.array([s[0] for s in stats]) * scale
-                    half = np.array([s[1] for s in stats]) * scale
-                    ax.plot(xs, mean, c=_COLOURS[strategy], ls=_STYLES[smoothing], marker="o", ms=3,
-                            label=f"{strategy} ({smoothing})")
-                    if np.isfinite(half).all():
-                        ax.fill_between(xs, mean - half, mean + half, color=_COLOURS[strategy], alpha=0.10, lw=0)
-        axes[0].set_ylabel("mean per-UE capacity [bps/Hz]")
-        axes[1].set_ylabel("outage [%]")
-        for ax in axes:
+                for col, scale, sign in ((0, 1.0, 1.0), (1, 100.0, -1.0)):
+                    panels = [(axes[0, col], [data[k][strategy][:, col] for k in keys])]
+                    if strategy != "once":
+                        panels.append((axes[1, col], [sign * (data[k][strategy][:, col] - data[k]["once"][:, col])
+                                                      for k in keys]))
+                    for ax, series in panels:
+                        stats = [mean_ci(v) for v in series]
+                        mean = np.array([st[0] for st in stats]) * scale
+                        half = np.array([st[1] for st in stats]) * scale
+                        ax.plot(xs, mean, c=_COLOURS[strategy], ls=_STYLES[smoothing], marker="o", ms=3,
+                                label=f"{strategy} ({smoothing})")
+                        if np.isfinite(half).all():
+                            ax.fill_between(xs, mean - half, mean + half, color=_COLOURS[strategy],
+                                            alpha=0.06 if ax in axes[0] else 0.12, lw=0)
+        axes[0, 0].set_ylabel("mean per-UE capacity [bps/Hz]")
+        axes[0, 1].set_ylabel("outage [%]")
+        axes[1, 0].set_ylabel("capacity gain over 'once' [bps/Hz], paired")
+        axes[1, 1].set_ylabel("outage saved over 'once' [points], paired")
+        for ax in axes.ravel():
             ax.set_xlabel(xlabel)
             ax.grid(alpha=0.3)
-        axes[0].legend(fontsize=7)
+        for ax in axes[1]:
+            ax.axhline(0.0, c="black", lw=0.8)
+        axes[0, 0].legend(fontsize=7)
+        axes[1, 0].legend(fontsize=7)
         what = (f"replanning every {config.replan_every_s:g} s" if sweep == "speed"
                 else f"UEs at {config.period_speed_mps:g} m/s")
         fig.suptitle(f"{config.networks} layouts, {config.n_mbs} MBSs, {config.n_ues} UEs, T = "
