@@ -265,3 +265,14 @@ def test_evaluate_moving_uses_the_ues_at_each_sample_time():
     frozen_eval = Planner(mission, static).evaluate(flown)
     assert frozen_eval != got
     assert math.isfinite(got.capacity)
+
+
+def test_plan_on_coarser_snapshots_uses_the_snapshot_rewards():
+    mission = Mission(duration=160)
+    planner = Planner(mission, _moving(n_ues=20))
+    coarse = planner.plan("pf", smoothing="none", period_steps=5)
+    table = planner.reward_schedule("pf", period_steps=5)
+    steps = np.arange(mission.n_steps + 1)
+    assert coarse.objective_value == pytest.approx(table[steps, coarse.cells[:, 1], coarse.cells[:, 0]].sum(), rel=1e-12)
+    best, _ = _brute_force_schedule(table[:6], (0, 0), tuple(coarse.cells[5]), available_actions(mission))
+    assert table[steps[:6], coarse.cells[:6, 1], coarse.cells[:6, 0]].sum() == pytest.approx(best, rel=1e-12)

@@ -19,6 +19,7 @@ from .bezier import bernstein_basis, bezier_position, bezier_velocity
 from .constants import TOLERANCE
 from .errors import InfeasibleMissionError, InfeasibleRemainderError, ScenarioError
 from .evaluation import Evaluation, evaluate, evaluate_moving
+from .grid import Grid
 from .layout import Layout
 from .mission import PER_PLAN_FIELDS, Mission
 from .objectives import check_objective, reward_table
@@ -275,9 +276,14 @@ class Planner:
             for name, values in tables.items():
                 self._tables[name] = values.reshape(self.grid.ny, self.grid.nx)
 
-    def plan(self, objective: str = "pf", smoothing: str = "bezier", mission: Mission | None = None) -> Plan:
+    def plan(
+        self, objective: str = "pf", smoothing: str = "bezier", mission: Mission | None = None, *,
+        period_steps: int = 1,
+    ) -> Plan:
         """Optimal path for ``objective``; ``mission`` may differ from the Planner's in ``PER_PLAN_FIELDS``.
 
+        :param period_steps: for a moving layout, steps per UE-position snapshot of the reward schedule
+            (1: every step, exact; doc/model.md "Moving UEs"); a static layout ignores it.
         :raises ScenarioError: unknown objective or smoothing, or a mission that differs in any other
             field (grid, radio, outage threshold): it needs a new Planner.
         """
@@ -288,7 +294,7 @@ class Planner:
         mission = mission or self.mission
         self._check_same_rewards(mission)
         if self.layout.is_moving:
-            return self._plan_moving(objective, smoothing, mission, began)
+            return self._plan_moving(objective, smoothing, mission, began, period_steps)
         reward = self.reward_grid(objective)
         grid = self.grid
         solution = dp.solve(
@@ -381,11 +387,11 @@ class Planner:
         sched.fill([objective], alive, first_step)
         return sched.steps(objective, first_step, alive)
 
-    def _plan_moving(self, objective: str, smoothing: str, mission: Mission, began: float) -> Plan:
+    def _plan_moving(self, objective: str, smoothing: str, mission: Mission, began: float, period_steps: int) -> Plan:
         """:meth:`plan` on the time-varying rewards of the predicted motion (whole mission from L_s)."""
         grid = self.grid
         start, goal = grid.cell_of(mission.start, "start"), grid.cell_of(mission.goal, "goal")
-        rewards = self._schedule_rewards(objective, mission, 0, start, 1)
+        rewards = self._schedule_rewards(objective, mission, 0, start, period_steps)
         solution = dp.solve_schedule(rewards, start, goal, available_actions(mission))
         steps = np.arange(mission.n_steps + 1)
         value = float(rewards[steps, solution.cells[:, 1], solution.cells[:, 0]].sum())
@@ -606,7 +612,7 @@ class Planner:
             raise ScenarioError(f"mission changes {', '.join(changed)}: make a new Planner for it "
                                 f"(only {', '.join(PER_PLAN_FIELDS)} may change per plan)")
 
-def _check_cell(grid, cell: object) -> tuple[int, int]:
+def _check_cell(grid: Grid, cell: object) -> tuple[int, int]:
     """``(ix, iy)`` as ints inside the grid, or :class:`ScenarioError` naming the cell."""
     try:
         ix, iy = cell  # type: ignore[misc]
