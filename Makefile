@@ -30,6 +30,8 @@ bench: $(STAMP)
 	$(PY) benchmarks/bench_mavlink_upload.py
 	$(PY) benchmarks/bench_mavlink_node.py
 	$(PY) benchmarks/bench_mcap.py
+	$(PY) benchmarks/bench_replan.py
+	$(PY) benchmarks/bench_sitl_flight.py
 
 ## reproduce: the paper's study into out/study
 reproduce: $(STAMP)
