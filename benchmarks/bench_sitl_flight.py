@@ -39,6 +39,7 @@ def run(case: str, closed: bool, speedup: int) -> dict:
         out = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
     doc = json.loads(out.stdout) if out.stdout.strip() else {}
     return {"case": case, "closed": closed, "rc": out.returncode, "flight": doc.get("flight"),
+            "predicted": doc.get("predicted_arrival_s"),
             "items": doc.get("items"), "error": out.stderr.strip().splitlines()[-1:] if out.returncode else None}
 
 
@@ -51,8 +52,9 @@ def main() -> None:
     jobs = [(c, closed) for c in (args.only or CASES) for closed in (True, False)]
     with ThreadPoolExecutor(args.parallel) as pool:
         results = list(pool.map(lambda job: run(*job, args.speedup), jobs))
-    print("| case | loop | items | arrival (T) | arrival error | error median / p95 / max, m | max speed, m/s |")
-    print("|---|---|---|---|---|---|---|")
+    print("| case | loop | items | arrival (T) | arrival error | error median / p95 / max, m | max speed, m/s "
+          "| predicted arrival (closed loop) |")
+    print("|---|---|---|---|---|---|---|---|")
     for r in results:
         f = r["flight"]
         loop = "closed" if r["closed"] else "open"
@@ -61,7 +63,9 @@ def main() -> None:
             continue
         print(f"| {r['case']} | {loop} | {r['items']} | {f['arrival_s']:.1f} s ({f['duration_s']:g} s) | "
               f"{f['arrival_error_pct']:+.2f} % | {f['error_median_m']:.1f} / {f['error_p95_m']:.1f} / "
-              f"{f['error_max_m']:.1f} | {f['speed_max_mps']:.1f} |")
+              f"{f['error_max_m']:.1f} | {f['speed_max_mps']:.1f} | "
+              + (f"{r['predicted']:.1f} s ({100 * (r['predicted'] - f['duration_s']) / f['duration_s']:+.2f} %) |"
+                 if r["closed"] and r["predicted"] is not None else "|"))
 
 
 if __name__ == "__main__":

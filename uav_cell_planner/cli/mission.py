@@ -22,6 +22,7 @@ from ..mavlink.upload import (DEFAULT_HEARTBEAT_TIMEOUT_S, DEFAULT_ITEM_TIMEOUT_
 from ..mavlink.flight import FlightError, FlightOptions
 from ..mavlink.flyable import DEFAULT_FLY_TOLERANCE_M, MissionRefused
 from ..mavlink.link import LinkError
+from ..mavlink.predict import predict_flight
 from ..mavlink.vehicle_mission import VehicleRun, run_on_vehicle
 from ..mavlink.wpl import write_wpl
 from .common import add_scenario_arguments, fail, run_cli, scenario_from_args
@@ -168,6 +169,7 @@ def _on_vehicle(args: argparse.Namespace, plan, origin: GeoOrigin) -> int:
            "limits": run.limits.to_dict() if run.limits else None,
            "items": len(run.mission.items) if run.mission else None,
            "legs": args.legs, "runup_s": run.mission.runup_s if run.mission else None,
+           "predicted_arrival_s": _predicted_arrival(run, plan),
            "upload": run.upload.to_dict() if run.upload else None,
            "flight": run.report.summary() if run.report else None}
     if args.json:
@@ -181,6 +183,14 @@ def _on_vehicle(args: argparse.Namespace, plan, origin: GeoOrigin) -> int:
         fail(f"upload failed: {run.upload.status.value}: {run.upload.message}" if run.upload else "upload failed",
              EXIT_UPLOAD_FAILED)
     return 0
+
+
+def _predicted_arrival(run: VehicleRun, plan) -> float | None:
+    """The closed-loop arrival :mod:`~uav_cell_planner.mavlink.predict` predicts for the mission built, s."""
+    if run.mission is None or run.limits is None:
+        return None
+    cap = min(plan.mission.v_max, run.limits.speed_mps)
+    return predict_flight(run.mission.reference, cap, run.limits.accel_mps2, run.limits.jerk_mps3).arrival_s
 
 
 def _s(seconds: float | None) -> str:
