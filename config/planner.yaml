@@ -78,6 +78,9 @@
     mavlink_closed_loop: true
     # start flying each verified vehicle-timed mission by itself, AUTO at the mission start time minus the run-up
     mavlink_autostart: false
+    # --- lifecycle (uav_cell_planner.ros.planner_node) ---
+    # configure and activate the lifecycle node at start (as nav2_lifecycle_manager's autostart); false: it waits unconfigured for ~/change_state (read-only)
+    autostart: true
     # --- MCAP flight log (uav_cell_planner.log.node_recorder) ---
     # file to write, or a directory (existing, or ending in /) that gets a timestamped file; "" disables.
     # Not set: a timestamped file in $ROS_LOG_DIR (or ~/.ros/log)/uav_cell_planner/.

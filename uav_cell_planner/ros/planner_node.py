@@ -25,6 +25,23 @@ stay the same, so a change of duration, delta, v_max, start, goal or objective o
 Adapters (the MCAP recorder, the vehicle link) are given to the node as factories and called
 through one interface, :class:`~.adapter.PlannerAdapter` (see :mod:`.adapter`): each new plan,
 each message received or published (:meth:`PlannerNode.publish`), their diagnostics, close.
+
+Lifecycle: the node is a managed node (:class:`rclpy.lifecycle.LifecycleNode`, the standard
+``lifecycle_msgs`` services ``~/change_state``, ``~/get_state``, ``~/get_available_states``,
+``~/get_available_transitions``, ``~/get_transition_graph`` and the topic ``~/transition_event``).
+Constructed (unconfigured), it has its parameters, the ``~/replan`` service, the /diagnostics
+heartbeat and its adapters (constructed with the node, closed when it is destroyed, in every
+state). *configure* creates the layout subscriptions and the ``planned_path``/``waypoint_path``
+publishers (lifecycle publishers) with an empty planner state; *activate* enables the publishers
+and plans (at once if both layouts are known, then on every change); *deactivate* stops planning
+and publishing and keeps the layouts, the Planner and the last plan (layouts received meanwhile
+are kept and planned on at the next activate); *cleanup* and *shutdown* drop the layouts, plans
+and subscriptions and destroy the path publishers (so their latched plan goes too). Plan numbers
+keep counting across cleanups. Outside *active* the node does not plan (``~/replan`` answers
+``success=False``), so adapters get no plans; /diagnostics keeps publishing in every state, with
+the key ``lifecycle_state``. Parameter ``autostart`` (read-only, default true, as
+nav2_lifecycle_manager's) configures and activates the node at construction, which is how it ran
+before it was a lifecycle node.
 """
 from __future__ import annotations
 
@@ -40,8 +57,9 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Path
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, LifecyclePublisher, LifecycleState, TransitionCallbackReturn
 from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message, serialize_message
 from std_srvs.srv import Trigger
@@ -67,6 +85,10 @@ CLOCK_POLL_PERIOD_S = 0.05
 PLAN_HISTORY = 8
 #: Name of the planner's DiagnosticStatus.
 DIAGNOSTIC_NAME = f"{PLANNER_NODE}: planner"
+#: Parameter: configure and activate at construction (bool, read-only).
+AUTOSTART_PARAMETER = "autostart"
+AUTOSTART_DESCRIPTION = ("configure and activate the lifecycle node at start (as nav2_lifecycle_manager's autostart); "
+                         "false: it waits unconfigured for ~/change_state (read-only)")
 
 
 @dataclass(frozen=True, eq=False)
@@ -81,7 +103,7 @@ class PlanEvent:
     :param waypoint_path_cdr: ``waypoint_path`` as published; ``waypoint_path`` is the message.
     :param waypoints: capacity/outage of the DP waypoints; ``flown``: of the smoothed trajectory.
     :param node_seconds: wall time in the node from the start of planning until both paths were published, s.
-    :param sequence: 1 for the node's first plan, then counting up.
+    :param sequence: 1 for the node's first plan, then counting up (also across lifecycle cleanups).
     """
 
     plan: Plan
@@ -147,8 +169,8 @@ def type_name(msg_type: type) -> str:
     return f"{msg_type.__module__.split('.')[0]}/msg/{msg_type.__name__}"
 
 
-class PlannerNode(Node):
-    """Plans the UAV's mission for the latest layouts and parameters and publishes it.
+class PlannerNode(LifecycleNode):
+    """Plans the UAV's mission for the latest layouts and parameters and publishes it (a lifecycle node).
 
     :param adapters: factories of the adapters to attach, in order (``planner`` passes
         :func:`~.adapter.default_adapters`); none by default.
@@ -158,6 +180,8 @@ class PlannerNode(Node):
 
     def __init__(self, adapters: Sequence[AdapterFactory] = (), **node_kwargs: Any) -> None:
         super().__init__(PLANNER_NODE, **node_kwargs)
+        self._active = False  # planning and publishing (lifecycle state active)
+        self._plan_count = 0  # plans made since construction (plan numbers go on across cleanups)
         self.plan_listeners: list[Callable[[PlanEvent], None]] = []
         self.message_hooks: list[Callable[[MessageRecord], None]] = []
         self.diagnostic_providers: list[Callable[[], DiagnosticStatus | list[DiagnosticStatus]]] = []
@@ -174,25 +198,34 @@ class PlannerNode(Node):
         self.default_log_path = default_log_path()
 
         self.params = ParameterSet(self, PLANNER_PARAMS, settings_from_values, self._on_parameters)
+        autostart = bool(self.declare_parameter(
+            AUTOSTART_PARAMETER, True, ParameterDescriptor(description=AUTOSTART_DESCRIPTION, read_only=True)).value)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._replan_timer = self.create_timer(self.settings.coalesce_delay, self._on_replan_timer,
                                                clock=steady, autostart=False)
         self._clock_timer = self.create_timer(CLOCK_POLL_PERIOD_S, self._on_clock_timer, clock=steady,
                                               autostart=False)
-        self._path_pub = self.create_publisher(Path, PLANNED_PATH_TOPIC, LATCHED_QOS)
-        self._waypoint_pub = self.create_publisher(Path, WAYPOINT_PATH_TOPIC, LATCHED_QOS)
+        # Created by configure, destroyed by cleanup/shutdown:
+        self._path_pub: LifecyclePublisher | None = None
+        self._waypoint_pub: LifecyclePublisher | None = None
+        self._layout_subs: dict[str, Any] = {}
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
-        self._layout_subs = {
-            topic: self.create_subscription(PoseArray, topic, self._layout_callback(topic), LATCHED_QOS, raw=True)
-            for topic in (UE_LAYOUT_TOPIC, MBS_LAYOUT_TOPIC)
-        }
         self.create_service(Trigger, REPLAN_SERVICE, self._on_replan_service)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=steady)
         for factory in adapters:
             self.attach(factory(self))
+        if autostart:
+            for transition in (self.trigger_configure, self.trigger_activate):
+                if transition() != TransitionCallbackReturn.SUCCESS:
+                    self.get_logger().error(f"autostart: {transition.__name__} failed; the node is "
+                                            f"{self.lifecycle_state()}")
+                    break
+        else:
+            self.get_logger().info("unconfigured (autostart is false): waiting for ~/change_state configure")
         self.publish_diagnostics()
-        self.get_logger().info(f"ready: waiting for {UE_LAYOUT_TOPIC} and {MBS_LAYOUT_TOPIC} in frame "
-                               f"{self.settings.frame_id!r}")
+        if self._active:
+            self.get_logger().info(f"ready: waiting for {UE_LAYOUT_TOPIC} and {MBS_LAYOUT_TOPIC} in frame "
+                                   f"{self.settings.frame_id!r}")
 
     def attach(self, adapter: PlannerAdapter) -> None:
         """Call ``adapter`` from now on (plans, messages, diagnostics; closed with the node)."""
@@ -215,6 +248,104 @@ class PlannerNode(Node):
         """The current validated settings (mission, objective, smoothing, output period, frame)."""
         return self.params.settings
 
+    # --- lifecycle ---------------------------------------------------------------------------
+
+    def lifecycle_state(self) -> str:
+        """Label of the current lifecycle state (``unconfigured``, ``inactive``, ``active``, ``finalized``,
+        or a transition state such as ``configuring``)."""
+        return str(self._state_machine.current_state[1])
+
+    def _transition(self, name: str, state: LifecycleState, work: Callable[[], None],
+                    base: Callable[[LifecycleState], TransitionCallbackReturn]) -> TransitionCallbackReturn:
+        """Run ``work`` then rclpy's default callback (the managed entities: the lifecycle publishers);
+        an exception is logged (rclpy would turn it into ERROR without a word) and gives FAILURE."""
+        try:
+            work()
+            result = base(state)
+        except Exception as err:
+            self.get_logger().error(f"{name} failed: {err!r}")
+            return TransitionCallbackReturn.FAILURE
+        if result == TransitionCallbackReturn.SUCCESS:
+            self.get_logger().info(f"{name}: from {state.label}")
+        return result
+
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Create the path publishers and the layout subscriptions; an empty planner state."""
+        def work() -> None:
+            try:
+                self._drop()
+                self._path_pub = self.create_lifecycle_publisher(Path, PLANNED_PATH_TOPIC, LATCHED_QOS)
+                self._waypoint_pub = self.create_lifecycle_publisher(Path, WAYPOINT_PATH_TOPIC, LATCHED_QOS)
+                self._layout_subs = {
+                    topic: self.create_subscription(PoseArray, topic, self._layout_callback(topic), LATCHED_QOS,
+                                                    raw=True)
+                    for topic in (UE_LAYOUT_TOPIC, MBS_LAYOUT_TOPIC)
+                }
+            except Exception:
+                self._drop()
+                raise
+            self._set_state("WARN", "waiting", f"waiting for {UE_LAYOUT_TOPIC} and {MBS_LAYOUT_TOPIC}")
+        return self._transition("configure", state, work, super().on_configure)
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Enable the publishers; plan at once if both layouts are known (and on every change from now on)."""
+        def work() -> None:
+            self._active = True
+        result = self._transition("activate", state, work, super().on_activate)
+        if result == TransitionCallbackReturn.SUCCESS:
+            self._schedule_replan()  # waiting for layouts: replan() says so on /diagnostics
+        else:
+            self._active = False
+        return result
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Stop planning and publishing; keep the layouts, the Planner and the last plan."""
+        return self._transition("deactivate", state, self._stop_planning, super().on_deactivate)
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Drop the layouts, the plans, the subscriptions and the path publishers (back to unconfigured)."""
+        return self._transition("cleanup", state, self._drop, super().on_cleanup)
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """As cleanup, from any state (finalized: the adapters stay until the node is destroyed)."""
+        def work() -> None:
+            self._stop_planning()
+            self._drop()
+        return self._transition("shutdown", state, work, super().on_shutdown)
+
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """A transition raised: drop everything and go back to unconfigured."""
+        self.get_logger().error(f"lifecycle error in {state.label}: dropping the planner state")
+        try:
+            self._stop_planning()
+            self._drop()
+        except Exception as err:
+            self.get_logger().error(f"error processing failed: {err!r}")
+            return TransitionCallbackReturn.FAILURE
+        return TransitionCallbackReturn.SUCCESS
+
+    def _stop_planning(self) -> None:
+        self._active = False
+        self._replan_timer.cancel()
+        self._clock_timer.cancel()
+
+    def _drop(self) -> None:
+        """Destroy the layout subscriptions and the path publishers; forget layouts and plans."""
+        for sub in self._layout_subs.values():
+            self.destroy_subscription(sub)
+        self._layout_subs = {}
+        for pub in (self._path_pub, self._waypoint_pub):
+            if pub is not None:
+                self.destroy_lifecycle_publisher(pub)
+        self._path_pub = self._waypoint_pub = None
+        self._layouts = {UE_LAYOUT_TOPIC: None, MBS_LAYOUT_TOPIC: None}
+        self._planner = None
+        self.last_plan = None
+        self._chains.clear()
+        self._start_ns.clear()
+        self._last_error = ""
+        self._state = ("WARN", "waiting", f"waiting for {UE_LAYOUT_TOPIC} and {MBS_LAYOUT_TOPIC}")
+
     # --- inputs ------------------------------------------------------------------------------
 
     def _layout_callback(self, topic: str) -> Callable[[bytes], None]:
@@ -223,7 +354,10 @@ class PlannerNode(Node):
         return callback
 
     def _on_layout(self, topic: str, data: bytes) -> None:
-        self._emit(self._layout_subs[topic].topic_name, PoseArray, data, inbound=True, qos=LATCHED_QOS)
+        sub = self._layout_subs.get(topic)
+        if sub is None:  # taken just before cleanup destroyed the subscription
+            return
+        self._emit(sub.topic_name, PoseArray, data, inbound=True, qos=LATCHED_QOS)
         settings = self.settings
         try:
             xy = conv.layout_xy_from_cdr(data, settings.frame_id, topic)
@@ -240,8 +374,9 @@ class PlannerNode(Node):
         self._schedule_replan()
 
     def _schedule_replan(self) -> None:
-        """(Re)start the coalescing timer: one plan after the last change of a burst."""
-        self._replan_timer.reset()
+        """(Re)start the coalescing timer: one plan after the last change of a burst (only while active)."""
+        if self._active:
+            self._replan_timer.reset()
 
     def _on_replan_timer(self) -> None:
         self._replan_timer.cancel()
@@ -264,8 +399,12 @@ class PlannerNode(Node):
     # --- planning ------------------------------------------------------------------------------
 
     def replan(self) -> tuple[bool, str]:
-        """Plan for the current layouts and settings now and publish; returns (success, message)."""
+        """Plan for the current layouts and settings now and publish; returns (success, message).
+
+        Only in the lifecycle state active; otherwise ``(False, "not active ...")`` and nothing happens."""
         self._replan_timer.cancel()
+        if not self._active or self._path_pub is None or self._waypoint_pub is None:
+            return False, f"not active (lifecycle state {self.lifecycle_state()}): not planning"
         ue, mbs = self._layouts[UE_LAYOUT_TOPIC], self._layouts[MBS_LAYOUT_TOPIC]
         if ue is None or mbs is None:
             missing = " and ".join(t for t, xy in ((UE_LAYOUT_TOPIC, ue), (MBS_LAYOUT_TOPIC, mbs)) if xy is None)
@@ -321,7 +460,8 @@ class PlannerNode(Node):
         else:
             waypoints_eval = planner.evaluate(plan.waypoint_trajectory())
             flown_eval = planner.evaluate(plan.trajectory())
-        sequence = 1 if self.last_plan is None else self.last_plan.sequence + 1
+        self._plan_count += 1
+        sequence = self._plan_count
         self._chains[sequence], self._start_ns[sequence] = plans, start_ns
         for old in [k for k in self._chains if k < sequence - PLAN_HISTORY]:
             del self._chains[old], self._start_ns[old]
@@ -395,7 +535,13 @@ class PlannerNode(Node):
     def diagnostic_status(self) -> DiagnosticStatus:
         """The planner's status: state, the latched plan's figures, and the last error."""
         level, status, message = self._state
-        values: dict[str, object] = {"status": status}
+        lifecycle = self.lifecycle_state()
+        if not self._active:  # not planning on purpose: OK, unless the last input was refused
+            held = f" (plan {self.last_plan.sequence} stays latched)" if self.last_plan is not None else ""
+            level = "WARN" if status == "error" else "OK"
+            message = f"{lifecycle}: not planning{held}" + (f"; {message}" if status == "error" else "")
+            status = lifecycle
+        values: dict[str, object] = {"status": status, "lifecycle_state": lifecycle}
         last = self.last_plan
         if last is not None:
             values |= conv.plan_values(last.plan, last.waypoints, last.flown)
@@ -429,7 +575,10 @@ class PlannerNode(Node):
     def publish(self, publisher: Any, msg: Any, qos: QoSProfile) -> None:
         """Publish a message object or its serialized bytes on ``publisher`` (created with ``qos``)
         and show it to every adapter's ``on_message``. Adapters publish through this, from any
-        thread (rclpy's publish is thread-safe; ``on_message`` runs on the caller's thread)."""
+        thread (rclpy's publish is thread-safe; ``on_message`` runs on the caller's thread).
+        A lifecycle publisher that is not activated publishes nothing (and adapters see nothing)."""
+        if isinstance(publisher, LifecyclePublisher) and not publisher.is_activated:
+            return
         publisher.publish(msg)
         if self.message_hooks:
             data = msg if isinstance(msg, bytes) else serialize_message(msg)
