@@ -16,6 +16,10 @@ explicitly; there is no registry of module names). The node then calls it throug
 - ``close()`` when the node is destroyed (reverse order of construction);
 - ``flight_clock()`` of an adapter that also implements :class:`FlightClock`.
 
+The node is a lifecycle node; adapters do not take part in its transitions: they are constructed
+with it and closed when it is destroyed, in whatever state it is. Outside the state *active* the
+node does not plan, so ``on_plan`` is not called, and no layout is received while it is unconfigured.
+
 What an adapter may use of the node: the rclpy ``Node`` API (parameters, services, publishers,
 guard conditions, logger, clock), ``node.settings``, ``node.last_plan``, ``node.publish(...)``,
 ``node.publish_diagnostics()`` and ``node.run_file(suffix)`` (a file of this run next to its flight
