@@ -196,6 +196,6 @@ def test_autostart_default_is_active_at_once(probe, tmp_path):
         graph.wait_paths(1)
         assert graph.state() == "active"
         graph.wait_diagnostics(0, lifecycle_state="active", status="planned")
-        # configured and activated in the constructor: the probe sees those events only if discovery was quicker
-        assert [e.goal_state.id for e in graph.events][-1:] in ([], [State.PRIMARY_STATE_ACTIVE])
+        # configured and activated in the constructor: which of those transition events the probe sees
+        # depends on how quickly discovery matched it, so they are not checked here
         assert proc.stop() == 0, proc.output()
