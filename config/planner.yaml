@@ -70,8 +70,8 @@
     mavlink_mission: "point_mass"
     # space-time simplification tolerance of a vehicle-timed mission, m
     mavlink_fly_tolerance: 5.0
-    # legs of a vehicle-timed mission: spline or waypoint (straight)
-    mavlink_legs: "spline"
+    # legs of a vehicle-timed mission: auto (splines for a smoothed plan, straight legs for the raw DP path), spline or waypoint (straight)
+    mavlink_legs: "auto"
     # item 0 is home (ArduPilot's convention); false for PX4
     mavlink_home_item: true
     # correct the speed in flight from the schedule error (~/start_mission)

@@ -20,7 +20,7 @@ from ..mavlink.qgc_plan import write_plan
 from ..mavlink.upload import (DEFAULT_HEARTBEAT_TIMEOUT_S, DEFAULT_ITEM_TIMEOUT_S, DEFAULT_RETRIES, DEFAULT_TIMEOUT_S,
                               check_url, upload_mission)
 from ..mavlink.flight import FlightError, FlightOptions
-from ..mavlink.flyable import DEFAULT_FLY_TOLERANCE_M, MissionRefused
+from ..mavlink.flyable import DEFAULT_FLY_TOLERANCE_M, LEG_KINDS, MissionRefused
 from ..mavlink.link import LinkError
 from ..mavlink.predict import predict_flight
 from ..mavlink.vehicle_mission import VehicleRun, run_on_vehicle
@@ -70,8 +70,9 @@ def build_parser() -> argparse.ArgumentParser:
     fly.add_argument("--vehicle-timing", action="store_true",
                      help="build the mission for the vehicle's limits (as --fly does) but only upload it")
     fly.add_argument("--open-loop", action="store_true", help="with --fly: no speed corrections in flight")
-    fly.add_argument("--legs", choices=("spline", "waypoint"), default="spline",
-                     help="mission legs from L_s to L_f (default spline)")
+    fly.add_argument("--legs", choices=LEG_KINDS, default="auto",
+                     help="mission legs from L_s to L_f: spline, waypoint (straight) or auto (default: splines for "
+                     "a smoothed plan, straight legs for the raw DP path)")
     fly.add_argument("--fly-tolerance", type=float, default=DEFAULT_FLY_TOLERANCE_M,
                      help=f"simplification tolerance of a vehicle-timed mission, m (default {DEFAULT_FLY_TOLERANCE_M:g})")
     fly.add_argument("--ready-timeout", type=float, default=FlightOptions.ready_timeout_s,

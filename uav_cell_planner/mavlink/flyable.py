@@ -42,8 +42,17 @@ from .limits import VehicleLimits
 from .mission import (MAV_CMD_NAV_SPLINE_WAYPOINT, MAV_CMD_NAV_WAYPOINT, BuiltMission, build_mission,
                       simplify_timed_path)
 
-#: Leg kinds: ``spline`` (default, measured best in SITL: doc/mavlink.md) or straight ``waypoint`` legs.
-LEG_KINDS = ("spline", "waypoint")
+#: Leg kinds: ``spline`` (measured best for smoothed plans in SITL: doc/mavlink.md) or straight
+#: ``waypoint`` legs (best for the raw DP path); ``auto`` picks by the plan (:func:`legs_for`).
+LEG_KINDS = ("auto", "spline", "waypoint")
+
+
+def legs_for(legs: str, smooth: bool) -> str:
+    """``legs`` with ``auto`` resolved: splines for a smoothed plan, straight legs for the raw DP path
+    (splines through its grid corners fly it 16 % late on SITL, straight legs 6 %)."""
+    if legs not in LEG_KINDS:
+        raise ValueError(f"legs must be one of {LEG_KINDS}, got {legs!r}")
+    return ("spline" if smooth else "waypoint") if legs == "auto" else legs
 
 #: Default space-time tolerance of the simplification, m.
 DEFAULT_FLY_TOLERANCE_M = 5.0
@@ -196,7 +205,7 @@ def creep_as_hold(times: np.ndarray, xy: np.ndarray, creep_speed_mps: float) -> 
 def build_flyable_mission(trajectory: Trajectory, origin: GeoOrigin, height_m: float, limits: VehicleLimits, *,
                           smooth: bool, tolerance_m: float = DEFAULT_FLY_TOLERANCE_M,
                           max_tolerance_m: float = DEFAULT_MAX_TOLERANCE_M, home_item: bool = True,
-                          legs: str = "spline", holds: bool = True,
+                          legs: str = "auto", holds: bool = True,
                           creep_speed_mps: float = DEFAULT_CREEP_SPEED_MPS, run_up: bool = True) -> FlyableMission:
     """The mission that flies ``trajectory`` (mission clock 0..T) on schedule on a vehicle with ``limits``.
 
@@ -207,12 +216,12 @@ def build_flyable_mission(trajectory: Trajectory, origin: GeoOrigin, height_m: f
     :param tolerance_m: space-time simplification tolerance, m (>= 0).
     :param max_tolerance_m: how far a merge of a too-short leg may put the mission from the plan, m.
     :param legs: ``spline``: the points from L_s to L_f are MAV_CMD_NAV_SPLINE_WAYPOINTs (the
-        run-up and run-out stay straight); ``waypoint``: straight MAV_CMD_NAV_WAYPOINT legs.
+        run-up and run-out stay straight); ``waypoint``: straight MAV_CMD_NAV_WAYPOINT legs;
+        ``auto``: :func:`legs_for`.
     :raises MissionRefused: the vehicle cannot fly the plan on time (names the limit).
     :raises ValueError: bad trajectory, tolerance or height.
     """
-    if legs not in LEG_KINDS:
-        raise ValueError(f"legs must be one of {LEG_KINDS}, got {legs!r}")
+    legs = legs_for(legs, smooth)
     if not (math.isfinite(max_tolerance_m) and max_tolerance_m >= tolerance_m):
         raise ValueError(f"max_tolerance_m must be >= tolerance_m = {tolerance_m!r}, got {max_tolerance_m!r}")
     speed_max, accel_max = check_flyable(trajectory, limits, smooth)
@@ -281,7 +290,7 @@ def pad_mission(mission: FlyableMission, count: int) -> FlyableMission:
 
 def continue_mission(flying: FlyableMission, rest: Trajectory, origin: GeoOrigin, *, keep_until_s: float,
                      smooth: bool, tolerance_m: float = DEFAULT_FLY_TOLERANCE_M,
-                     max_tolerance_m: float = DEFAULT_MAX_TOLERANCE_M, legs: str = "spline",
+                     max_tolerance_m: float = DEFAULT_MAX_TOLERANCE_M, legs: str = "auto",
                      holds: bool = False) -> FlyableMission:
     """The mission that replaces ``flying`` on the vehicle in flight with the replanned ``rest``.
 

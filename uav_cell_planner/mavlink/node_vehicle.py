@@ -107,7 +107,8 @@ MAVLINK_PARAMS: tuple[ParamSpec, ...] = (
               "~/start_mission flies)", "string", choices=MISSION_KINDS),
     ParamSpec("mavlink_fly_tolerance", DEFAULT_FLY_TOLERANCE_M, "space-time simplification tolerance of a "
               "vehicle-timed mission, m", "double", minimum=0.0, maximum=100.0),
-    ParamSpec("mavlink_legs", LEG_KINDS[0], "legs of a vehicle-timed mission: spline or waypoint (straight)",
+    ParamSpec("mavlink_legs", LEG_KINDS[0], "legs of a vehicle-timed mission: auto (splines for a smoothed "
+              "plan, straight legs for the raw DP path), spline or waypoint (straight)",
               "string", choices=LEG_KINDS),
 )
 _SPECS = {s.name: s for s in MAVLINK_PARAMS}
@@ -133,7 +134,7 @@ class MavlinkConfig:
     heartbeat_timeout_s: float
     mission: str = "point_mass"
     fly_tolerance_m: float = DEFAULT_FLY_TOLERANCE_M
-    legs: str = "spline"
+    legs: str = "auto"
     closed_loop: bool = True
     autostart: bool = False
 

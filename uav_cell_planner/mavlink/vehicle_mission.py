@@ -34,7 +34,7 @@ def reference_of(plan: Plan):
 
 
 def flyable_for(plan: Plan, origin: GeoOrigin, limits: VehicleLimits, tolerance_m: float = DEFAULT_FLY_TOLERANCE_M,
-                home_item: bool = True, legs: str = "spline", holds: bool = True) -> FlyableMission:
+                home_item: bool = True, legs: str = "auto", holds: bool = True) -> FlyableMission:
     """The :class:`FlyableMission` of ``plan`` for a vehicle with ``limits`` (raises MissionRefused).
 
     :param holds: hovers as holds (a mission that flies without the closed loop); the closed loop
@@ -59,7 +59,7 @@ class VehicleRun:
 
 
 def run_on_vehicle(url: str, plan: Plan, origin: GeoOrigin, *, fly: bool, tolerance_m: float = DEFAULT_FLY_TOLERANCE_M,
-                   home_item: bool = True, legs: str = "spline", heartbeat_timeout_s: float = 3.0,
+                   home_item: bool = True, legs: str = "auto", heartbeat_timeout_s: float = 3.0,
                    options: FlightOptions = FlightOptions(), upload_options: dict | None = None,
                    on_built: Callable[[FlyableMission], None] = lambda m: None,
                    log: Callable[[str], None] = lambda s: None, run: VehicleRun | None = None) -> VehicleRun:
