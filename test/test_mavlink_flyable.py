@@ -131,3 +131,30 @@ def test_tracker_progress_is_monotone_on_a_path_that_comes_back() -> None:
     for ts in np.arange(0.0, 90.0, 1.0):
         p = tracker.update(ts, tracker.planned_xy(ts))
         assert abs(p.late_s) < 1.0, ts
+
+
+def test_continue_mission_keeps_the_flown_items_and_fits_the_padded_mission(plan) -> None:
+    from uav_cell_planner.mavlink.flyable import continue_mission, pad_mission
+    from uav_cell_planner.mavlink.vehicle_mission import flyable_for, reference_of
+
+    flying = pad_mission(flyable_for(plan, DEFAULT_ORIGIN, LIMITS, holds=False), 2 * 40)
+    other = Planner(plan.mission, random_layout(seed=9, n_mbs=4, n_ues=100))
+    step = 12
+    xy, v = plan.state_at(step * plan.mission.delta)
+    rest = other.plan_remainder("pf", from_step=step, from_cell=plan.cell_at(step), start_xy=xy, start_velocity=v)
+    cm = continue_mission(flying, reference_of(rest), DEFAULT_ORIGIN, keep_until_s=rest.start_time_s, smooth=True)
+    kept = cm.built.meta["continues_at_seq"]
+    assert cm.items[:kept + 1] == flying.items[:kept + 1]          # the vehicle's current items, unchanged
+    assert len(cm.items) == len(flying.items)                       # written over the tail, same length
+    assert [it.seq for it in cm.items] == list(range(len(cm.items)))
+    assert cm.built.meta["continues_at_s"] <= rest.start_time_s
+    # The reference is the flown plan until the switch, then the rest; the mission follows it.
+    ref = cm.reference
+    assert np.allclose(ref.xy_m[ref.times_s < rest.start_time_s], flying.reference.xy_m[
+        flying.reference.times_s < rest.start_time_s])
+    flown = fly(cm.items, DEFAULT_ORIGIN, start_time_s=float(cm.built.arrival_s[0]))
+    err = np.hypot(*(flown.position(ref.times_s) - ref.xy_m).T)
+    assert err.max() <= 15.0 + 0.05
+    with pytest.raises(ValueError, match="room for"):  # an unpadded mission has no room for a longer rest
+        continue_mission(flyable_for(plan, DEFAULT_ORIGIN, LIMITS, holds=False), reference_of(rest), DEFAULT_ORIGIN,
+                         keep_until_s=8.0, smooth=True)
