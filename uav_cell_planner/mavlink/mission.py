@@ -41,7 +41,8 @@ SPEED_TYPE_GROUND = 1.0
 #: Default simplification tolerance, m: how far the mission may put the UAV from the plan.
 DEFAULT_TOLERANCE_M = 0.5
 
-#: A leg shorter than this (m) is a hover: below the 1e-7 degree (~1 cm) resolution of the positions.
+#: A move shorter than this (m) is a hover: below the 1e-7 degree (~1 cm) resolution of the positions
+#: (a move that rounds to the same 1e-7 degree position as the waypoint in force is one too).
 HOVER_EPS_M = 1e-3
 #: Along-track slack, m: a leg keeps the speed in force (no DO_CHANGE_SPEED) while that puts the
 #: UAV at most this far from its planned arrival; otherwise the new speed also absorbs the drift.
@@ -165,18 +166,37 @@ def simplify_timed_path(times_s: np.ndarray, xy_m: np.ndarray, tolerance_m: floa
 
 
 def _leg_speeds(leg_len_m: np.ndarray, arrival_s: np.ndarray, hold_s: np.ndarray) -> np.ndarray:
-    """(W-1,) float32 ground speed, m/s, per leg: the speed in force if it keeps the flown arrival
-    within :data:`SPEED_SLACK_M` of the planned one, else the speed that arrives exactly on time."""
+    """(W-1,) float32 ground speed, m/s, per leg.
+
+    A leg keeps the speed in force while that keeps the flown arrival within
+    :data:`SPEED_SLACK_M` (m, along track) of the planned one *and* leaves the next leg at least
+    half of its planned travel time; otherwise it gets the speed that arrives exactly on time.
+    So the drift never eats a following leg, whatever the tolerance (a plan sampled every 0.5 s
+    at tolerance 0 has legs of 1 cm that a 2 cm slack alone would leave without time).
+
+    :param leg_len_m: (W-1,) length of each leg between the positions as sent, m, > 0.
+    :param arrival_s: (W,) planned arrival at each waypoint, s.
+    :param hold_s: (W,) planned hold at each waypoint, s; arrival + hold < the next arrival.
+    :raises ValueError: a leg left without time (only for times closer than float32 resolution).
+    """
+    travel = arrival_s[1:] - (arrival_s[:-1] + hold_s[:-1])  # planned travel time of each leg, s
     speeds = np.empty(leg_len_m.size)
     current = math.nan
     flown = float(arrival_s[0])  # arrival time as flown at the commanded speeds
     for w, length in enumerate(leg_len_m):
         depart = flown + hold_s[w]
         planned = arrival_s[w + 1]
-        if not (current > 0 and abs(depart + length / current - planned) * current <= SPEED_SLACK_M):
-            if planned - depart <= 0:
-                raise ValueError(f"leg {w} has no time to fly {length:.3f} m")
-            current = f32(length / (planned - depart))
+        keep = False
+        if current > 0:
+            late = depart + length / current - planned  # s; > 0: arrives late
+            room = travel[w + 1] / 2 if w + 1 < travel.size else math.inf
+            keep = abs(late) * current <= SPEED_SLACK_M and late <= room
+        if not keep:
+            left = planned - depart
+            if not (left > 0 and length > 0):
+                raise ValueError(f"leg {w} ({length:.3f} m planned in {travel[w]:.3g} s) has no time left "
+                                 f"({left:.3g} s) after the legs before it")
+            current = f32(length / left)
         speeds[w] = current
         flown = depart + length / current
     return speeds
@@ -202,16 +222,22 @@ def build_mission(trajectory: Trajectory, origin: GeoOrigin, height_m: float,
     keep = np.arange(times.size) if keep_all else simplify_timed_path(times, xy, tolerance_m)
     k_t, k_xy = times[keep] - times[0], xy[keep]
 
-    # Group kept points that do not move (hover) into one waypoint with a hold.
-    starts_new = np.concatenate([[True], np.hypot(*np.diff(k_xy, axis=0).T) > HOVER_EPS_M])
-    first = np.flatnonzero(starts_new)
+    # Group kept points that do not move (hover) into one waypoint with a hold: a point starts a
+    # new waypoint only if it moved more than HOVER_EPS_M since the previous point *and* is sent at
+    # another position (1e-7 degree grid) than the waypoint in force, so no leg is 0 m as sent.
+    k_lat, k_lon, _ = map_to_geodetic(k_xy, origin, up_m=height_m)
+    k_cell = np.column_stack([degrees_to_e7(k_lat), degrees_to_e7(k_lon)])
+    moved = np.concatenate([[True], np.hypot(*np.diff(k_xy, axis=0).T) > HOVER_EPS_M])
+    starts = [0]
+    for k in range(1, keep.size):
+        if moved[k] and not np.array_equal(k_cell[k], k_cell[starts[-1]]):
+            starts.append(k)
+    first = np.asarray(starts)
     last = np.append(first[1:] - 1, keep.size - 1)
     nav_xy = k_xy[first]
     arrival = k_t[first]
     hold = k_t[last] - k_t[first]
-
-    lat, lon, _ = map_to_geodetic(nav_xy, origin, up_m=height_m)
-    lat_e7, lon_e7 = degrees_to_e7(lat), degrees_to_e7(lon)
+    lat_e7, lon_e7 = k_cell[first, 0], k_cell[first, 1]
     # Leg lengths between the positions as sent (1e-7 degree grid), so that leg times stay exact
     # even on slow legs where a centimetre of rounding would be a noticeable time.
     sent_xy = geodetic_to_map_xy(e7_to_degrees(lat_e7), e7_to_degrees(lon_e7), origin, up_m=height_m)
