@@ -15,6 +15,8 @@
     mission_start_time: 0.0
     # replanning waits this long after the last change so that a burst of changes gives one plan, s (0 to 1; read-only)
     coalesce_delay: 0.02
+    # in flight, a replan takes over at the first step boundary at least this long after the mission time of the change (time to build and upload the rest), s (0 to 60)
+    replan_margin: 4.0
     # mission area [x_min, y_min, x_max, y_max], m, map frame (ENU: x east, y north)
     area: [0.0, 0.0, 1000.0, 1000.0]
     # spacing of the decision grid, m (> 0)
@@ -43,7 +45,7 @@
     ue_height: 2.0
     # a UE is in outage below this rate, bps/Hz (>= 0)
     outage_threshold: 0.05
-    # --- MAVLink upload (uav_cell_planner.mavlink.node_uploader) ---
+    # --- MAVLink link: upload and flight (uav_cell_planner.mavlink.node_vehicle) ---
     # pymavlink connection string of the autopilot (udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT); empty disables uploading
     mavlink_url: ""
     # when to upload: on_plan (every new plan) or on_service (only when ~/upload_mission is called)
@@ -64,8 +66,21 @@
     mavlink_retries: 5
     # how long to wait for the autopilot's heartbeat before NO_HEARTBEAT, s
     mavlink_heartbeat_timeout: 3.0
+    # the mission uploaded: point_mass (timed for instant speed changes) or vehicle (built for the vehicle's waypoint limits, read over the link; what ~/start_mission flies)
+    mavlink_mission: "point_mass"
+    # space-time simplification tolerance of a vehicle-timed mission, m
+    mavlink_fly_tolerance: 5.0
+    # legs of a vehicle-timed mission: auto (splines for a smoothed plan, straight legs for the raw DP path), spline or waypoint (straight)
+    mavlink_legs: "auto"
     # item 0 is home (ArduPilot's convention); false for PX4
     mavlink_home_item: true
+    # correct the speed in flight from the schedule error (~/start_mission)
+    mavlink_closed_loop: true
+    # start flying each verified vehicle-timed mission by itself, AUTO at the mission start time minus the run-up
+    mavlink_autostart: false
+    # --- lifecycle (uav_cell_planner.ros.planner_node) ---
+    # configure and activate the lifecycle node at start (as nav2_lifecycle_manager's autostart); false: it waits unconfigured for ~/change_state (read-only)
+    autostart: true
     # --- MCAP flight log (uav_cell_planner.log.node_recorder) ---
     # file to write, or a directory (existing, or ending in /) that gets a timestamped file; "" disables.
     # Not set: a timestamped file in $ROS_LOG_DIR (or ~/.ros/log)/uav_cell_planner/.

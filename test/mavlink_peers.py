@@ -340,6 +340,9 @@ class ArduPilotStyleResponder:
         self.received: list[MissionItem] = []   # what arrived on the last complete upload, untouched
         self.requests_sent: list[int] = []
         self.counts_received = 0                # MISSION_COUNTs (uploads started)
+        self.partial_lists = 0                  # MISSION_WRITE_PARTIAL_LISTs (partial uploads started)
+        self._partial_start = 0
+        self._expect: set[int] = set()
         self.uploads_completed = 0
         self._clears = 0
         self._late_clear_ack_pending = False
@@ -404,11 +407,24 @@ class ArduPilotStyleResponder:
                 return
             self._count = msg.count
             self._incoming = {}
+            self._partial_start = 0
             self._order = list(range(msg.count))
+            self._expect = set(self._order)
             if self.store_in_place:
                 self.stored = self.stored[:msg.count]
             if self.shuffle:
                 self._rng.shuffle(self._order)
+            self._send_request()
+        elif kind == "MISSION_WRITE_PARTIAL_LIST":  # ArduPilot: replace items start..end in place
+            if not 0 <= msg.start_index <= msg.end_index < len(self.stored):
+                self._ack(mavlink.MAV_MISSION_ERROR)
+                return
+            self.partial_lists += 1
+            self._count = msg.end_index + 1
+            self._incoming = {}
+            self._partial_start = msg.start_index
+            self._order = list(range(msg.start_index, msg.end_index + 1))
+            self._expect = set(self._order)
             self._send_request()
         elif kind == "MISSION_ITEM_INT" and self._incoming is not None:
             if msg.seq in self._incoming or msg.seq >= self._count:
@@ -435,9 +451,12 @@ class ArduPilotStyleResponder:
                 self._request_deadline = math.inf
                 self._order = []
                 return
-            if len(self._incoming) == self._count:
-                self.received = [self._incoming[s] for s in range(self._count)]
-                self.stored = [self._as_stored(it) for it in self.received]
+            if self._expect <= self._incoming.keys():
+                start = self._partial_start
+                new = [self._incoming[s] for s in range(start, self._count)]
+                self.received = (self.received[:start] + new + self.received[self._count:]) if start else new
+                self.stored = (self.stored[:start] + [self._as_stored(it) for it in new] + self.stored[self._count:]
+                               ) if start else [self._as_stored(it) for it in new]
                 self._incoming = None
                 self.uploads_completed += 1
                 if self.uploads_completed <= self.drop_final_acks:

@@ -241,6 +241,33 @@ def test_silence_message_reads_right(m19):
         vehicle.close()
 
 
+# ----- a mission replaced in flight (main's partial_from) through this state machine ----------------
+
+def test_partial_write_replaces_the_tail_and_is_not_cleaned_up(m19):
+    """MISSION_WRITE_PARTIAL_LIST from seq 9, no clear; with a lost final ACK it verifies by read-back;
+    a failing one (NACK mid-way) leaves the vehicle's mission alone (it may be flying it)."""
+    tail = [MissionItem(**{**it.to_dict(), "z": 70.0}) if it.seq >= 9 and it.frame == 6 else it for it in m19.items]
+    vehicle = Vehicle(drop_final_acks=2)
+    try:
+        assert upload_mission(vehicle.url, m19.items, timeout_s=0.3).ok
+        result = upload_mission(vehicle.url, tail, timeout_s=0.3, clear_first=False, partial_from=9)
+        assert result.status is UploadStatus.SUCCESS, result
+        assert vehicle.partial_lists == 1 and same_items(vehicle.received, tail)
+        assert vehicle.requests_sent[-1] >= 9 and "read back" in result.message
+    finally:
+        vehicle.close()
+    vehicle = Vehicle(nack_at_seq=12, nack_result=mavlink.MAV_MISSION_INVALID_PARAM1)
+    try:
+        vehicle.nack_at_seq = None
+        assert upload_mission(vehicle.url, m19.items, timeout_s=0.3).ok
+        vehicle.nack_at_seq = 12
+        result = upload_mission(vehicle.url, tail, timeout_s=0.3, clear_first=False, partial_from=9)
+        assert result.status is UploadStatus.ERROR_ACK and result.vehicle_holds is VehicleMission.UNKNOWN
+        assert len(vehicle.stored) == 19  # not cleared
+    finally:
+        vehicle.close()
+
+
 # ----- the bounded fuzz suite: an error ACK in every phase -------------------------------------------
 
 ERR, DENIED, NO_SPACE = mavlink.MAV_MISSION_ERROR, mavlink.MAV_MISSION_DENIED, mavlink.MAV_MISSION_NO_SPACE

@@ -18,10 +18,10 @@ Times are the node clock in ns (``node.get_clock().now().nanoseconds``). The nod
    (``visuals=False`` leaves the last two out; :meth:`PlannerLog.record_visuals` writes them alone).
    The heat map is computed once per radio set-up and re-stamped per plan (:class:`~.visuals.SirMapCache`).
 4. ``record_diagnostics(msg, t)`` for every published ``DiagnosticArray``.
-5. ``record_mavlink(direction, kind, fields, t)`` for every MAVLink mission item sent
-   (``direction='sent'``, ``kind='MISSION_ITEM_INT'``, fields of the message) and every ACK /
-   request received (``'received'``, ``'MISSION_ACK'``...): one ``DiagnosticStatus`` per
-   message on ``/mavlink/mission`` (name ``mavlink/<direction>/<kind>``, values = fields).
+5. ``record_published(topic, msg, t)`` for what the node or an adapter publishes on the other
+   recorded topics (:data:`.topics.RECORDED_AS_PUBLISHED`): ``/mavlink/mission`` (one
+   ``DiagnosticStatus`` per MAVLink message, name ``mavlink/<direction>/<kind>``, values = fields),
+   ``vehicle_pose``, ``planned_pose``, ``flight_progress``.
 6. ``close()`` on shutdown (SIGINT, SIGTERM); a SIGKILL loses at most the last 0.5 s.
 
 The stamps of a recorded path must follow :func:`uav_cell_planner.core.mission_stamps_ns` (mission start + round(t * 1e9)
@@ -53,6 +53,16 @@ def layout_digest(data: bytes) -> str:
     return hashlib.sha256(bytes(data)).hexdigest()
 
 
+def _remainder_fields(plan: Plan, continues: int) -> dict[str, Any]:
+    """The PlanInputs fields of a rest replanned in flight (none for a plan from step 0)."""
+    step = int(getattr(plan, "from_step", 0))
+    if step <= 0:
+        return {}
+    return {"continues": int(continues), "from_step": step, "from_cell": tuple(int(v) for v in plan.cells[0]),
+            "start_xy": tuple(float(v) for v in plan.start_xy),
+            "start_velocity": tuple(float(v) for v in plan.start_velocity_mps)}
+
+
 @dataclass(frozen=True)
 class PlanInputs:
     """Everything ``--check`` needs to re-plan one recorded plan."""
@@ -70,6 +80,13 @@ class PlanInputs:
     capacity: float = float("nan")
     outage: float = float("nan")
     plan_seconds: float = float("nan")
+    #: A rest replanned in flight (``from_step`` > 0): the number of the plan whose flight it
+    #: continues, and the committed state it starts from (cell ``(ix, iy)``, position m, velocity m/s).
+    continues: int = 0
+    from_step: int = 0
+    from_cell: tuple[int, ...] = ()
+    start_xy: tuple[float, ...] = ()
+    start_velocity: tuple[float, ...] = ()
 
     def to_values(self) -> dict[str, Any]:
         """Flat parameter values of the record."""
@@ -87,6 +104,11 @@ class PlanInputs:
             value = float(getattr(self, key))
             if np.isfinite(value):
                 values[f"result.{key}"] = value
+        if self.from_step > 0:  # only for rests replanned in flight: first plans' records are unchanged
+            values.update({"remainder.continues": int(self.continues), "remainder.from_step": int(self.from_step),
+                           "remainder.from_cell": [int(v) for v in self.from_cell],
+                           "remainder.start_xy": [float(v) for v in self.start_xy],
+                           "remainder.start_velocity": [float(v) for v in self.start_velocity]})
         return values
 
     @classmethod
@@ -108,6 +130,10 @@ class PlanInputs:
             mbs_layout_sha256=str(values["mbs_layout_sha256"]),
             **{k: float(values.get(f"result.{k}", float("nan")))
                for k in ("objective_value", "capacity", "outage", "plan_seconds")},
+            continues=int(values.get("remainder.continues", 0)), from_step=int(values.get("remainder.from_step", 0)),
+            from_cell=tuple(int(v) for v in values.get("remainder.from_cell", ())),
+            start_xy=tuple(float(v) for v in values.get("remainder.start_xy", ())),
+            start_velocity=tuple(float(v) for v in values.get("remainder.start_velocity", ())),
         )
 
 
@@ -171,22 +197,15 @@ class PlannerLog:
         """Snapshot of every node parameter (at start and after each change)."""
         return self._write(T.PARAMETERS, T.snapshot_event(params, self.node_name, log_time_ns), log_time_ns)
 
+    def record_published(self, topic: str, msg: Any, log_time_ns: int) -> bool:
+        """A message published on ``topic`` (one of :data:`.topics.RECORDED_AS_PUBLISHED`), as is."""
+        if topic not in T.RECORDED_AS_PUBLISHED:
+            raise ValueError(f"{topic!r} is not recorded as published")
+        return self._write(topic, msg, log_time_ns)
+
     def record_diagnostics(self, msg: Any, log_time_ns: int) -> bool:
         """A published ``diagnostic_msgs/DiagnosticArray``."""
         return self._write(T.DIAGNOSTICS, msg, log_time_ns)
-
-    def record_mavlink(self, direction: str, kind: str, fields: Mapping[str, Any], log_time_ns: int) -> bool:
-        """A MAVLink mission message sent or received, as one DiagnosticStatus (values = fields)."""
-        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-
-        if direction not in ("sent", "received"):
-            raise ValueError(f"direction must be 'sent' or 'received', got {direction!r}")
-        status = DiagnosticStatus(level=DiagnosticStatus.OK, name=f"mavlink/{direction}/{kind}",
-                                  message=kind, hardware_id="mavlink")
-        status.values = [KeyValue(key=str(k), value=str(v)) for k, v in fields.items()]
-        msg = DiagnosticArray(status=[status])
-        msg.header.stamp = T.to_time(log_time_ns)
-        return self._write(T.MAVLINK_MISSION, msg, log_time_ns)
 
     def _write_path(self, topic: str, path: Any, log_time_ns: int) -> bool:
         if isinstance(path, (bytes, bytearray, memoryview)):
@@ -211,6 +230,7 @@ class PlannerLog:
         outage: float = float("nan"),
         visuals: bool = True,
         index: int | None = None,
+        continues: int = 0,
     ) -> int:
         """Record one published plan with its inputs (and markers and heat map); returns its number.
 
@@ -236,6 +256,7 @@ class PlannerLog:
             ue_layout_sha256=layout_digest(ue_layout), mbs_layout_sha256=layout_digest(mbs_layout),
             objective_value=float(plan.objective_value), capacity=capacity, outage=outage,
             plan_seconds=float(plan.plan_seconds),
+            **_remainder_fields(plan, continues),
         )
         self._write(T.PLAN_INPUTS, T.snapshot_event(inputs.to_values(), self.node_name, log_time_ns), log_time_ns)
         self._write_path(T.PLANNED_PATH, planned_path, log_time_ns)

@@ -29,9 +29,11 @@ from pymavlink.dialects.v20 import common as mavlink
 from .flyable import FlyableMission
 from .geodesy import GeoOrigin, degrees_to_e7, geodetic_to_map_xy, map_to_geodetic
 from .link import COPTER_MODES, LinkError, Telemetry, VehicleLink, command_name, result_name
-from .schedule import Progress, ScheduleTracker
+from .schedule import Progress, ScheduleTracker, splice
 from .transfer import MissionTransfer, UploadStatus
 
+#: MAV_CMD_DO_PAUSE_CONTINUE: param1 0 = pause (hold on the track), 1 = continue.
+MAV_CMD_DO_PAUSE_CONTINUE = mavlink.MAV_CMD_DO_PAUSE_CONTINUE
 #: SET_POSITION_TARGET type mask: position only.
 _POSITION_ONLY = 0b110111111000
 
@@ -56,6 +58,10 @@ class FlightOptions:
     :param start_tolerance_m: how far from the run-up point the vehicle may be when AUTO starts, m.
     :param catch_up_s: the tracker's catch-up time (see :mod:`.schedule`), s.
     :param arrival_tolerance: fraction of T after which a predicted arrival is reported at risk.
+    :param pause_below_mps: the closed loop pauses the mission (MAV_CMD_DO_PAUSE_CONTINUE) when the
+        speed it would command is below this and the plan does not move off within half the
+        S-curve time of its coming speed (so that the vehicle is at speed when the plan is).
+    :param resume_above_mps: and continues it when that speed is above this (hysteresis), m/s.
     """
 
     closed_loop: bool = True
@@ -66,6 +72,8 @@ class FlightOptions:
     start_tolerance_m: float = 5.0
     catch_up_s: float = 6.0
     arrival_tolerance: float = 0.02
+    pause_below_mps: float = 0.15
+    resume_above_mps: float = 0.3
 
 
 @dataclass
@@ -89,11 +97,27 @@ class FlightReport:
     runup_s: float = math.nan
     goal_miss_m: float = math.nan
     commands: list[tuple[float, float]] = field(default_factory=list)
+    pauses: list[tuple[float, bool]] = field(default_factory=list)
+    switches: list[tuple[float, float]] = field(default_factory=list)
     at_risk: list[tuple[float, float]] = field(default_factory=list)
 
     def summary(self) -> dict:
-        """Figures: arrival vs T, position error at equal times (0 <= t <= T), max speed."""
+        """Figures: arrival vs T, position error at equal times (0 <= t <= T), max speed; with a
+        switch to a replanned rest: the error after it and the lowest speed in the 20 s after it."""
         t = np.asarray(self.times_s)
+        switch: dict = {}
+        if self.switches and t.size:
+            t_sw = self.switches[-1][0]
+            after = (t >= t_sw) & (t <= self.duration_s)
+            if after.any():
+                e = np.hypot(*(np.asarray(self.xy_m) - np.asarray(self.planned_xy_m))[after].T)
+                near = np.flatnonzero((t >= t_sw) & (t <= t_sw + 20.0))
+                planned = np.asarray(self.planned_xy_m)
+                p_speed = np.hypot(*np.diff(planned[near], axis=0).T) / np.maximum(np.diff(t[near]), 1e-6)
+                switch = {"switch_s": t_sw, "error_median_after_switch_m": float(np.median(e)),
+                          "error_max_after_switch_m": float(np.max(e)),
+                          "speed_min_after_switch_mps": float(np.min(np.asarray(self.speed_mps)[near])),
+                          "planned_speed_min_after_switch_mps": float(np.min(p_speed)) if p_speed.size else math.nan}
         inside = (t >= 0) & (t <= self.duration_s)
         err = np.hypot(*(np.asarray(self.xy_m) - np.asarray(self.planned_xy_m))[inside].T) if inside.any() \
             else np.array([math.nan])
@@ -105,7 +129,9 @@ class FlightReport:
             "error_median_m": float(np.median(err)), "error_p95_m": float(np.percentile(err, 95)),
             "error_max_m": float(np.max(err)),
             "speed_max_mps": float(np.max(np.asarray(self.speed_mps)[inside])) if inside.any() else math.nan,
-            "speed_commands": len(self.commands), "deadline_at_risk": bool(self.at_risk),
+            **switch, "speed_commands": len(self.commands), "pauses": sum(1 for _, p in self.pauses if p),
+            "switches": len(self.switches),
+            "deadline_at_risk": bool(self.at_risk),
         }
 
 
@@ -265,14 +291,22 @@ def _wait_for_start_line(link: VehicleLink, mission: FlyableMission, origin: Geo
 def fly_on_schedule(link: VehicleLink, mission: FlyableMission, origin: GeoOrigin, v_max_mps: float,
                     options: FlightOptions = FlightOptions(),
                     on_progress: Callable[[Progress, Telemetry, np.ndarray], None] | None = None,
-                    log: Callable[[str], None] = lambda s: None) -> FlightReport:
+                    log: Callable[[str], None] = lambda s: None,
+                    swaps: Callable[[], FlyableMission | None] | None = None) -> FlightReport:
     """Start AUTO and fly ``mission`` to its end; the vehicle hovers at the run-up point (see
-    :func:`prepare_flight`). Ends in LOITER (also on any error or Ctrl-C). Returns the report."""
+    :func:`prepare_flight`). Ends in LOITER (also on any error or Ctrl-C). Returns the report.
+
+    :param swaps: polled on every position: a mission that is now on the vehicle, verified,
+        continuing this one with a replanned rest (:func:`~.flyable.continue_mission`: the items the
+        vehicle flies and the next ones unchanged, so it goes on without a stop). The loop then
+        tracks its reference (the old plan until the switch, the new one after).
+    """
     check_at_start(link, mission, origin, options.start_tolerance_m)
     cap = min(v_max_mps, mission.limits.speed_mps)
     tracker = ScheduleTracker(mission.reference, max_speed_mps=cap, catch_up_s=options.catch_up_s,
                               arrival_tolerance_s=options.arrival_tolerance * mission.duration_s)
     report = FlightReport(duration_s=mission.duration_s, closed_loop=options.closed_loop)
+    tracker_reference = mission.reference
     goal = mission.reference.xy_m[-1]
     link.clear_reached()
     try:
@@ -288,12 +322,19 @@ def fly_on_schedule(link: VehicleLink, mission: FlyableMission, origin: GeoOrigi
         last_vt, last_cmd_t, last_cmd, last_seq = t_auto, -math.inf, math.nan, -1
         prev: tuple[float, np.ndarray] | None = None
         passed = False
+        paused = report_paused = False
+        heard = link.telemetry().status_count
         best = (math.inf, math.nan)
         while True:
             t = link.wait_for(lambda s: s.vehicle_time_s > last_vt, options.telemetry_timeout_s)
             if t is None:
                 raise FlightError("LINK_LOST", f"no position from the vehicle for {options.telemetry_timeout_s:g} s")
             last_vt = t.vehicle_time_s
+            if t.status_count > heard:  # what the vehicle says in flight goes to the log
+                for text in t.status_texts[-min(t.status_count - heard, len(t.status_texts)):]:
+                    if not text.startswith(("Mission: ", "Reached command")):
+                        log(f"vehicle: {text}")
+                heard = t.status_count
             if t.custom_mode != COPTER_MODES["AUTO"] or not t.armed:
                 raise FlightError("MODE_DENIED", f"the vehicle left AUTO ({t.mode_name}, armed={t.armed}) during the mission")
             ts = t.vehicle_time_s - t0
@@ -315,6 +356,18 @@ def fly_on_schedule(link: VehicleLink, mission: FlyableMission, origin: GeoOrigi
                     report.arrival_s, report.goal_miss_m = best[1], best[0]
                     log(f"passed the goal at t = {best[1]:.2f} s (T = {mission.duration_s:g} s), {best[0]:.2f} m off")
             prev = (ts, xy)
+            new = swaps() if swaps is not None and not passed else None
+            if new is not None:
+                reference = splice(tracker_reference, new.reference)
+                tracker = ScheduleTracker(reference, max_speed_mps=cap, catch_up_s=options.catch_up_s,
+                                          arrival_tolerance_s=options.arrival_tolerance * mission.duration_s,
+                                          start_tau_s=tracker._tau)
+                tracker_reference, mission = reference, new
+                link.clear_reached()
+                report.switches.append((ts, float(new.built.meta.get("continues_at_s", math.nan))))
+                last_seq, last_cmd = -1, math.nan
+                log(f"t = {ts:.1f} s: the replanned rest is on the vehicle: it continues from item "
+                    f"{new.built.meta.get('continues_at_seq')} (t = {new.built.meta.get('continues_at_s', math.nan):.1f} s)")
             if ts >= 0 and not passed:
                 progress = tracker.update(ts, xy)
                 if progress.deadline_at_risk:
@@ -322,6 +375,20 @@ def fly_on_schedule(link: VehicleLink, mission: FlyableMission, origin: GeoOrigi
                 if on_progress is not None:
                     on_progress(progress, t, xy)
                 if options.closed_loop:
+                    soon = ts + 0.5 * mission.limits.accel_time(tracker.planned_speed_max(ts, ts + 15.0))
+                    moving_soon = tracker.planned_speed_max(ts, soon) > options.pause_below_mps
+                    if paused and (progress.speed_raw_mps > options.resume_above_mps or moving_soon):
+                        paused = False
+                    elif not paused and progress.speed_raw_mps < options.pause_below_mps and not moving_soon \
+                            and ts < mission.duration_s:  # past T the vehicle only has to get there
+                        paused = True
+                    if paused != report_paused:
+                        link.send_command(MAV_CMD_DO_PAUSE_CONTINUE, (0.0 if paused else 1.0,))
+                        report.pauses.append((ts, paused))
+                        log(f"t = {ts:.1f} s: {'pause' if paused else 'continue'} the mission "
+                            f"(behind {progress.behind_m:+.1f} m, planned {tracker.planned_speed(ts):.2f} m/s)")
+                        report_paused = paused
+                        last_cmd = math.nan  # a resumed mission gets its speed at once
                     cmd = round(progress.speed_cmd_mps, 2)
                     # A new leg: the mission's own DO_CHANGE_SPEED just reset the speed, so answer at once.
                     due = t.mission_seq != last_seq or ts - last_cmd_t >= options.speed_period_s and (

@@ -443,12 +443,17 @@ class MissionTransfer:
         on this link: skip the wait for a heartbeat (:class:`MissionUploader` with ``keep_link``).
     :param verify_only: upload nothing: read the vehicle's mission back and compare it with
         ``items`` (``SUCCESS`` = the vehicle holds exactly them), e.g. before starting a flight.
+    :param partial_from: send only the items from this seq on (MISSION_WRITE_PARTIAL_LIST, no
+        clear): the vehicle keeps the ones before, e.g. the ones it is flying; it must already hold a
+        mission of ``len(items)`` items. The read-back still compares every item. No cleanup
+        after a failure (nor with ``clear_first=False``): the vehicle flies that mission.
     :param budget_s: longest wall time until a verified upload, s (then ``TIMEOUT``, and the
         cleanup, which has its own bound); None: only the retries bound it.
     :param nudge: send the next items unasked when the vehicle's request is overdue; None: only
         to autopilots in :data:`NUDGE_AUTOPILOTS` (known from their heartbeat).
     :param cleanup: after a failure that may have left part of our mission on the vehicle, clear it
-        and read back that it is empty (``vehicle_holds``); False: leave the vehicle as it is.
+        and read back that it is empty (``vehicle_holds``), if this transfer cleared first; False:
+        leave the vehicle as it is.
     """
 
     def __init__(self, link: Any, items: Sequence[MissionItem], *, timeout_s: float = DEFAULT_TIMEOUT_S,
@@ -457,8 +462,8 @@ class MissionTransfer:
                  clear_first: bool = True, home_item: bool = True,
                  target_system: int = 0, target_component: int = 0, cancel: threading.Event | None = None,
                  clock: Callable[[], float] = time.monotonic, on_message: MessageObserver | None = None,
-                 target_heard: bool = False, verify_only: bool = False, budget_s: float | None = None,
-                 nudge: bool | None = None, cleanup: bool = True) -> None:
+                 target_heard: bool = False, verify_only: bool = False, partial_from: int | None = None,
+                 budget_s: float | None = None, nudge: bool | None = None, cleanup: bool = True) -> None:
         for name, value in (("timeout_s", timeout_s), ("item_timeout_s", item_timeout_s),
                             ("heartbeat_timeout_s", heartbeat_timeout_s)):
             if not (isinstance(value, (int, float)) and value > 0 and math.isfinite(value)):
@@ -470,6 +475,11 @@ class MissionTransfer:
             raise ValueError(f"retries must be an int >= 0, got {retries!r}")
         if target_heard and not (target_system and target_component):
             raise ValueError("target_heard needs target_system and target_component")
+        if partial_from is not None and not (isinstance(partial_from, int) and 0 < partial_from < len(items)):
+            raise ValueError(f"partial_from must be a seq in 1..{len(items) - 1}, got {partial_from!r}")
+        self.partial_from = partial_from
+        #: The items the vehicle must ask for in an attempt.
+        self._needed = set(range(partial_from or 0, len(items)))
         self.target_heard = target_heard
         self.verify_only = verify_only
         self.link = link
@@ -494,6 +504,7 @@ class MissionTransfer:
         self._restarts = 0          # uploads restarted (vehicle silent, gave up, or a transient NACK)
         self._modified = False      # we sent MISSION_CLEAR_ALL or MISSION_COUNT: the vehicle's mission may have changed
         self._heard = False         # the target answered a mission message
+        self._cleared_first = False  # this transfer began with MISSION_CLEAR_ALL
         # Upload bookkeeping: every item sent at least once over all attempts (a vehicle finishing
         # an earlier attempt holds our mission too), and in this attempt (an ACCEPTED counts only
         # once every item of this attempt went out).
@@ -659,7 +670,10 @@ class MissionTransfer:
     def _after_failure(self, result: UploadResult) -> None:
         """Return ``result`` (raise _Finished), or first clean the vehicle's mission up."""
         # Only items we sent can be left on the vehicle; a vehicle that never answered gets no cleanup.
-        if (self.cleanup and self._modified and (self._sent or self._heard) and not self.verify_only
+        # A transfer that did not clear first (a mission replaced in flight: ArduPilot refuses to clear
+        # the mission it flies in AUTO) does not clear after a failure either.
+        if (self.cleanup and self._cleared_first and self._modified and (self._sent or self._heard)
+                and not self.verify_only
                 and self._pending is None
                 and result.status not in (UploadStatus.CONNECTION_ERROR, UploadStatus.SIGNING_REQUIRED,
                                           UploadStatus.CANCELLED, UploadStatus.SUCCESS)):
@@ -719,7 +733,7 @@ class MissionTransfer:
         self._op_start = self.clock()
 
     def _start_clear(self) -> None:
-        self._modified = True
+        self._modified = self._cleared_first = True
         self._enter_op(Phase.CLEAR)
         self._rtt_start("MISSION_ACK", -1)
         self._send("mission_clear_all", *self.target, mavlink.MAV_MISSION_TYPE_MISSION)
@@ -739,11 +753,15 @@ class MissionTransfer:
         self._answered.clear()
         self._nudge_at = math.inf
         self._enter_op(Phase.COUNT)
-        self._rtt_start("MISSION_REQUEST", 0)
+        self._rtt_start("MISSION_REQUEST", self.partial_from or 0)
         self._send_count()
 
     def _send_count(self) -> None:
-        self._send("mission_count", *self.target, len(self.items), mavlink.MAV_MISSION_TYPE_MISSION)
+        if self.partial_from is not None:
+            self._send("mission_write_partial_list", *self.target, self.partial_from, len(self.items) - 1,
+                       mavlink.MAV_MISSION_TYPE_MISSION)
+        else:
+            self._send("mission_count", *self.target, len(self.items), mavlink.MAV_MISSION_TYPE_MISSION)
 
     def _start_readback(self, purpose: _Readback) -> None:
         self._rb_purpose = purpose
@@ -805,7 +823,7 @@ class MissionTransfer:
         if self.phase in (Phase.COUNT, Phase.ITEMS, Phase.ACK, Phase.READBACK_COUNT, Phase.READBACK_ITEMS):
             self._send("mission_ack", *self.target, mavlink.MAV_MISSION_OPERATION_CANCELLED,
                        mavlink.MAV_MISSION_TYPE_MISSION)
-        if self.cleanup and not self.verify_only and (self.phase in (Phase.COUNT, Phase.ITEMS, Phase.ACK) or probing):
+        if self.cleanup and self._cleared_first and (self.phase in (Phase.COUNT, Phase.ITEMS, Phase.ACK) or probing):
             self._send("mission_clear_all", *self.target, mavlink.MAV_MISSION_TYPE_MISSION)
             note = "; MISSION_CLEAR_ALL sent, what the vehicle holds is not confirmed"
         raise _Finished(self._result(UploadStatus.CANCELLED,
@@ -891,8 +909,8 @@ class MissionTransfer:
             if phase is Phase.ACK:
                 self._restart(f"no MISSION_ACK after the last of the {len(self.items)} items")
             else:
-                self._restart(f"the vehicle stopped requesting items ({len(self._attempt_sent)} of "
-                              f"{len(self.items)} sent in this attempt)")
+                self._restart(f"the vehicle stopped requesting items ({len(self._attempt_sent & self._needed)} of "
+                              f"{len(self._needed)} sent in this attempt)")
             return
         if phase is Phase.READBACK_ITEMS:
             self._on_readback_timeout()
@@ -959,7 +977,7 @@ class MissionTransfer:
         self._restarts += 1
         self._total_retries += 1
         self._copies = 2  # the link loses messages: send each item twice from now on
-        if len(self._attempt_sent) == len(self.items):
+        if self._needed <= self._attempt_sent:
             self.log.append(f"{why}: reading the vehicle's mission back before uploading again")
             self._start_readback(_Readback.PROBE)
         else:
@@ -1007,7 +1025,7 @@ class MissionTransfer:
         if self.verify_only:
             self._t_upload = self._t_accepted = self.clock()
             self._start_readback(_Readback.VERIFY)
-        elif self.clear_first or not self.items:
+        elif self.clear_first and self.partial_from is None or not self.items:
             self._start_clear()
         else:
             self._start_upload()
@@ -1049,7 +1067,7 @@ class MissionTransfer:
             self._rtt_start("MISSION_REQUEST", seq + 1)
         self._nudge_base, self._nudges = seq, 0
         self._nudge_at = self.clock() + self._rto() if self._nudging() else math.inf
-        self.phase = Phase.ACK if len(self._attempt_sent) == len(self.items) else Phase.ITEMS
+        self.phase = Phase.ACK if self._needed <= self._attempt_sent else Phase.ITEMS
 
     def _send_item(self, seq: int) -> None:
         it = self.items[seq]
@@ -1071,7 +1089,7 @@ class MissionTransfer:
             self._send_item(seq)
         self._rtt_key = None
         self._nudge_at = self.clock() + self._rto(self._nudges) if self._nudges < NUDGE_MAX else math.inf
-        if len(self._attempt_sent) == len(self.items):
+        if self._needed <= self._attempt_sent:
             self.phase = Phase.ACK
 
     def _on_ack(self, msg: Any) -> None:
@@ -1093,8 +1111,8 @@ class MissionTransfer:
                     # Not every item of this attempt went out: a late ACK (of the clear, or of an
                     # earlier attempt). If the vehicle is really done it goes silent, and the probe
                     # read-back then finds our mission.
-                    self.log.append(f"ignored a MISSION_ACK(ACCEPTED) with {len(self._attempt_sent)} of "
-                                    f"{len(self.items)} items sent in this attempt")
+                    self.log.append(f"ignored a MISSION_ACK(ACCEPTED) with {len(self._attempt_sent & self._needed)} "
+                                    f"of {len(self._needed)} items sent in this attempt")
                     return
                 self._t_accepted = self.clock()
                 self._start_readback(_Readback.VERIFY)

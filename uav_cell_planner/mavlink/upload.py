@@ -35,7 +35,7 @@ def upload_mission(url: str, items: Sequence[MissionItem], *, signing_key: bytes
     :raises ValueError: a malformed ``url``, key or option.
     """
     check_url(url)
-    MissionTransfer(None, (), **options)  # a bad option is a ValueError before any link is opened
+    MissionTransfer(None, items, **options)  # a bad option is a ValueError before any link is opened
     began = time.monotonic()
     try:
         link = open_link(url, signing_key=signing_key)
@@ -65,13 +65,16 @@ class MissionUploader:
     :param url: pymavlink connection string (see :func:`upload_mission`).
     :param callback: called with ``(job_id, UploadResult)`` once per submitted job.
     :param keep_link: keep the link open between jobs (see above); default: one link per job.
+    :param link: run every job on this :class:`~.link.VehicleLink` instead (its own reader thread
+        hears the heartbeats and sends ours; it is not closed here; ``url`` only names it; its
+        signing is the link's own).
     :param signing_key: 32-byte MAVLink 2 signing key, or None (see :func:`upload_mission`).
     :param options: keyword arguments of :class:`MissionTransfer` (not ``cancel``, ``target_heard``).
     :raises ValueError: a malformed ``url``, key or option.
     """
 
     def __init__(self, url: str, callback: Callable[[int, UploadResult], None], keep_link: bool = False,
-                 signing_key: bytes | None = None, **options: Any) -> None:
+                 link: Any = None, signing_key: bytes | None = None, **options: Any) -> None:
         check_url(url)
         if signing_key is not None and (not isinstance(signing_key, bytes) or len(signing_key) != 32):
             raise ValueError("signing_key must be 32 bytes (see signing_key())")
@@ -81,6 +84,7 @@ class MissionUploader:
                 raise ValueError(f"MissionUploader manages {name} itself; do not pass {name}=")
         MissionTransfer(None, (), **options)  # validates the options now, not in the worker
         self.keep_link = keep_link
+        self._shared = link
         self._link: Any = None
         self._heard: dict[tuple[int, int], float] = {}  # autopilot (sysid, compid) -> monotonic time heard
         self._next_heartbeat = 0.0
@@ -89,6 +93,7 @@ class MissionUploader:
         self.options = options
         self._cv = threading.Condition()
         self._pending: tuple[int, tuple[MissionItem, ...]] | None = None
+        self._clear_first: dict[int, tuple[bool, int | None]] = {}
         self._reports: list[tuple[int, UploadResult]] = []
         self._running_cancel: threading.Event | None = None
         self._running_id: int | None = None
@@ -103,8 +108,13 @@ class MissionUploader:
         with self._cv:
             return self._pending is not None or self._running_id is not None
 
-    def submit(self, items: Sequence[MissionItem]) -> int:
-        """Queue ``items`` for upload, cancelling any earlier job; returns the new job id."""
+    def submit(self, items: Sequence[MissionItem], clear_first: bool = True, partial_from: int | None = None) -> int:
+        """Queue ``items`` for upload, cancelling any earlier job; returns the new job id.
+
+        :param clear_first: send MISSION_CLEAR_ALL first; False for a mission replaced in flight
+            (ArduPilot refuses to clear the mission it is flying in AUTO).
+        :param partial_from: send only the items from this seq on (see :class:`~.transfer.MissionTransfer`).
+        """
         with self._cv:
             if self._closed:
                 raise RuntimeError("MissionUploader is closed")
@@ -112,6 +122,7 @@ class MissionUploader:
             self._next_id += 1
             self._drop_pending("superseded by a newer mission before it started")
             self._pending = (job_id, tuple(items))
+            self._clear_first[job_id] = (clear_first, partial_from)
             if self._running_cancel is not None:
                 self._running_cancel.set()
             self._cv.notify_all()
@@ -166,8 +177,10 @@ class MissionUploader:
                 self._idle()
                 continue
             job_id, items = job
+            with self._cv:
+                clear_first, partial_from = self._clear_first.pop(job_id, (True, None))
             try:
-                result = self._upload(items, cancel)
+                result = self._upload(items, cancel, clear_first, partial_from)
             except Exception as err:  # a bug must not kill the worker silently
                 result = UploadResult(UploadStatus.CONNECTION_ERROR, f"uploader failed: {err!r}", Phase.HEARTBEAT,
                                       item_count=len(items))
@@ -175,9 +188,17 @@ class MissionUploader:
                 self._running_cancel, self._running_id = None, None
             self._report(job_id, result)
 
-    def _upload(self, items: Sequence[MissionItem], cancel: threading.Event) -> UploadResult:
+    def _upload(self, items: Sequence[MissionItem], cancel: threading.Event, clear_first: bool = True,
+                partial_from: int | None = None) -> UploadResult:
+        if self._shared is not None:
+            return self._upload_on_shared(items, cancel, clear_first, partial_from)
+        job = dict(self.options)
+        if not clear_first:
+            job["clear_first"] = False
+        if partial_from is not None:
+            job["partial_from"] = partial_from
         if not self.keep_link:
-            return upload_mission(self.url, items, cancel=cancel, signing_key=self._signing_key, **self.options)
+            return upload_mission(self.url, items, cancel=cancel, signing_key=self._signing_key, **job)
         began = time.monotonic()
         if self._link is None:
             try:
@@ -187,7 +208,7 @@ class MissionUploader:
                                     total_s=time.monotonic() - began, item_count=len(items))
             self._heard.clear()
         self._idle()  # drop what arrived since the last job, noting heartbeats
-        options = dict(self.options)
+        options = job
         want = (options.get("target_system", 0), options.get("target_component", 0))
         window = options.get("heartbeat_timeout_s", DEFAULT_HEARTBEAT_TIMEOUT_S)
         heard = [(t, ids) for ids, t in self._heard.items() if began - t <= window
@@ -204,8 +225,26 @@ class MissionUploader:
             self._heard[result.target] = time.monotonic()
         return result
 
+    def _upload_on_shared(self, items: Sequence[MissionItem], cancel: threading.Event,
+                          clear_first: bool = True, partial_from: int | None = None) -> UploadResult:
+        link = self._shared
+        options = dict(self.options) | {"clear_first": clear_first, "partial_from": partial_from}
+        if link.closed:
+            return UploadResult(UploadStatus.CONNECTION_ERROR, link.lost or f"link to {self.url} closed",
+                                Phase.HEARTBEAT, total_s=0.0, item_count=len(items))
+        t = link.telemetry()
+        window = options.get("heartbeat_timeout_s", DEFAULT_HEARTBEAT_TIMEOUT_S)
+        want = (options.get("target_system", 0), options.get("target_component", 0))
+        if t.target != (0, 0) and time.monotonic() - t.heartbeat_wall_s <= window \
+                and want[0] in (0, t.target[0]) and want[1] in (0, t.target[1]):
+            options.update(target_system=t.target[0], target_component=t.target[1], target_heard=True)
+        with link.channel() as channel:
+            return MissionTransfer(channel, items, cancel=cancel, **options).run()
+
     def _idle(self) -> None:
         """Kept link: read what arrived (noting autopilot heartbeats) and send our 1 Hz heartbeat."""
+        if self._shared is not None:
+            return
         link = self._link
         if link is None:
             return

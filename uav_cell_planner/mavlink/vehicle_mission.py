@@ -26,18 +26,26 @@ REFERENCE_PERIOD_S = 0.5
 
 
 def reference_of(plan: Plan):
-    """The timed trajectory a flight follows: the smoothed plan every 0.5 s, or the raw DP legs."""
-    if plan.smoothing == "none":
-        return plan.trajectory(sample_times(plan.mission.duration, plan.mission.delta))
-    return plan.trajectory(sample_times(plan.mission.duration, REFERENCE_PERIOD_S))
+    """The timed trajectory a flight follows, from the plan's first step (0, or a remainder's switch
+    step) to T: the smoothed plan every 0.5 s, or the raw DP legs."""
+    t0 = plan.start_time_s
+    period = plan.mission.delta if plan.smoothing == "none" else REFERENCE_PERIOD_S
+    return plan.trajectory(t0 + sample_times(plan.mission.duration - t0, period))
 
 
 def flyable_for(plan: Plan, origin: GeoOrigin, limits: VehicleLimits, tolerance_m: float = DEFAULT_FLY_TOLERANCE_M,
-                home_item: bool = True, legs: str = "spline") -> FlyableMission:
-    """The :class:`FlyableMission` of ``plan`` for a vehicle with ``limits`` (raises MissionRefused)."""
+                home_item: bool = True, legs: str = "auto", holds: bool = True) -> FlyableMission:
+    """The :class:`FlyableMission` of ``plan`` for a vehicle with ``limits`` (raises MissionRefused).
+
+    :param holds: hovers as holds (a mission that flies without the closed loop); the closed loop
+        flies it without holds and pauses the mission on the clock instead.
+
+    A remainder plan (``first_step`` > 0, uploaded in flight) has no run-up: its first item is
+    where the vehicle will be at the switch step.
+    """
     return build_flyable_mission(reference_of(plan), origin, plan.mission.uav_height, limits,
                                  smooth=plan.smoothing != "none", tolerance_m=tolerance_m, home_item=home_item,
-                                 legs=legs)
+                                 legs=legs, holds=holds, run_up=plan.first_step == 0)
 
 
 @dataclass
@@ -51,7 +59,7 @@ class VehicleRun:
 
 
 def run_on_vehicle(url: str, plan: Plan, origin: GeoOrigin, *, fly: bool, tolerance_m: float = DEFAULT_FLY_TOLERANCE_M,
-                   home_item: bool = True, legs: str = "spline", heartbeat_timeout_s: float = 3.0,
+                   home_item: bool = True, legs: str = "auto", heartbeat_timeout_s: float = 3.0,
                    options: FlightOptions = FlightOptions(), upload_options: dict | None = None,
                    on_built: Callable[[FlyableMission], None] = lambda m: None,
                    log: Callable[[str], None] = lambda s: None, run: VehicleRun | None = None) -> VehicleRun:
@@ -67,7 +75,8 @@ def run_on_vehicle(url: str, plan: Plan, origin: GeoOrigin, *, fly: bool, tolera
         run.limits = read_limits(link, telemetry.autopilot)
         log(f"vehicle limits ({run.limits.source}): speed {run.limits.speed_mps:g} m/s, accel "
             f"{run.limits.accel_mps2:g} m/s^2, jerk {run.limits.jerk_mps3:g} m/s^3")
-        run.mission = flyable_for(plan, origin, run.limits, tolerance_m, home_item, legs)
+        run.mission = flyable_for(plan, origin, run.limits, tolerance_m, home_item, legs,
+                                  holds=not (fly and options.closed_loop))
         on_built(run.mission)
         with link.channel() as channel:
             run.upload = MissionTransfer(channel, run.mission.items, home_item=home_item,

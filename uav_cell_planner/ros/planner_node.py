@@ -22,40 +22,54 @@ building them as Python message objects would cost more than the planning.
 The Planner (radio model and reward tables) is kept while the layout and the grid/radio parameters
 stay the same, so a change of duration, delta, v_max, start, goal or objective only reruns the DP.
 
-Seams for adapters (attach them through :mod:`uav_cell_planner.ros.extensions`):
+Adapters (the MCAP recorder, the vehicle link) are given to the node as factories and called
+through one interface, :class:`~.adapter.PlannerAdapter` (see :mod:`.adapter`): each new plan,
+each message received or published (:meth:`PlannerNode.publish`), their diagnostics, close.
 
-- ``node.plan_listeners: list[Callable[[PlanEvent], None]]`` - called on the executor thread after
-  each new plan is published; hand anything slow (a MAVLink upload) to a thread of your own.
-- ``node.message_hooks: list[Callable[[MessageRecord], None]]`` - called for every message received
-  on the layout topics (with the exact serialized bytes received, before validation) and every
-  message the node publishes (paths, diagnostics; serialized only when a hook is attached).
-- ``node.diagnostic_providers: list[Callable[[], DiagnosticStatus]]`` - extra statuses appended to
-  each DiagnosticArray; call ``node.publish_diagnostics()`` to publish a change at once.
-- Parameters: declare your own on the node; ``node.add_post_set_parameters_callback`` sees every
-  applied change (for a recorder); ``node.settings`` is the current validated PlannerSettings.
+Lifecycle: the node is a managed node (:class:`rclpy.lifecycle.LifecycleNode`, the standard
+``lifecycle_msgs`` services ``~/change_state``, ``~/get_state``, ``~/get_available_states``,
+``~/get_available_transitions``, ``~/get_transition_graph`` and the topic ``~/transition_event``).
+Constructed (unconfigured), it has its parameters, the ``~/replan`` service, the /diagnostics
+heartbeat and its adapters (constructed with the node, closed when it is destroyed, in every
+state). *configure* creates the layout subscriptions and the ``planned_path``/``waypoint_path``
+publishers (lifecycle publishers) with an empty planner state; *activate* enables the publishers
+and plans (at once if both layouts are known, then on every change); *deactivate* stops planning
+and publishing and keeps the layouts, the Planner and the last plan (layouts received meanwhile
+are kept and planned on at the next activate); *cleanup* and *shutdown* drop the layouts, plans
+and subscriptions and destroy the path publishers (so their latched plan goes too). Plan numbers
+keep counting across cleanups. Outside *active* the node does not plan (``~/replan`` answers
+``success=False``), so adapters get no plans; /diagnostics keeps publishing in every state, with
+the key ``lifecycle_state``. Parameter ``autostart`` (read-only, default true, as
+nav2_lifecycle_manager's) configures and activates the node at construction, which is how it ran
+before it was a lifecycle node.
 """
 from __future__ import annotations
 
+import math
 import sys
 import time
 from dataclasses import dataclass
 from functools import cached_property
+from pathlib import Path
 from typing import Any, Callable, Sequence
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Path
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, LifecyclePublisher, LifecycleState, TransitionCallbackReturn
 from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message, serialize_message
 from std_srvs.srv import Trigger
 
-from ..core import Evaluation, Layout, Mission, Plan, Planner, ScenarioError, Trajectory, sample_times
+from ..core import (Evaluation, Layout, Mission, Plan, Planner, ScenarioError, Trajectory, joined_trajectory,
+                    sample_times)
 from ..core.layout import check_positions_inside
 from . import conversions as conv
-from .extensions import EXTENSIONS, close_extensions, load_extensions
+from ..paths import MCAP_PATH_PARAMETER, default_log_path, log_file_for
+from .adapter import AdapterFactory, FlightClock, PlannerAdapter, default_adapters
 from .interfaces import (DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, LATCHED_QOS, MBS_LAYOUT_TOPIC, PLANNED_PATH_TOPIC,
                          PLANNER_NODE, REPLAN_SERVICE, UE_LAYOUT_TOPIC, WAYPOINT_PATH_TOPIC)
 from .parameters import PLANNER_PARAMS, ParameterSet, PlannerSettings, settings_from_values
@@ -67,8 +81,14 @@ DIAGNOSTICS_PERIOD_S = 1.0
 CLOCK_TOPIC = "/clock"
 #: How often a plan waiting for the first ``/clock`` message looks again (steady time), s.
 CLOCK_POLL_PERIOD_S = 0.05
+#: Plans kept to continue in flight (the flown one may be a few plans back), count.
+PLAN_HISTORY = 8
 #: Name of the planner's DiagnosticStatus.
 DIAGNOSTIC_NAME = f"{PLANNER_NODE}: planner"
+#: Parameter: configure and activate at construction (bool, read-only).
+AUTOSTART_PARAMETER = "autostart"
+AUTOSTART_DESCRIPTION = ("configure and activate the lifecycle node at start (as nav2_lifecycle_manager's autostart); "
+                         "false: it waits unconfigured for ~/change_state (read-only)")
 
 
 @dataclass(frozen=True, eq=False)
@@ -83,7 +103,7 @@ class PlanEvent:
     :param waypoint_path_cdr: ``waypoint_path`` as published; ``waypoint_path`` is the message.
     :param waypoints: capacity/outage of the DP waypoints; ``flown``: of the smoothed trajectory.
     :param node_seconds: wall time in the node from the start of planning until both paths were published, s.
-    :param sequence: 1 for the node's first plan, then counting up.
+    :param sequence: 1 for the node's first plan, then counting up (also across lifecycle cleanups).
     """
 
     plan: Plan
@@ -97,6 +117,8 @@ class PlanEvent:
     flown: Evaluation
     node_seconds: float
     sequence: int
+    #: A rest replanned in flight: the number of the plan whose flight it continues (0: a first plan).
+    continues: int = 0
 
     @cached_property
     def path(self) -> Path:
@@ -147,50 +169,182 @@ def type_name(msg_type: type) -> str:
     return f"{msg_type.__module__.split('.')[0]}/msg/{msg_type.__name__}"
 
 
-class PlannerNode(Node):
-    """Plans the UAV's mission for the latest layouts and parameters and publishes it.
+class PlannerNode(LifecycleNode):
+    """Plans the UAV's mission for the latest layouts and parameters and publishes it (a lifecycle node).
 
-    :param extensions: ``module:function`` adapters to attach (default: :data:`EXTENSIONS`).
+    :param adapters: factories of the adapters to attach, in order (``planner`` passes
+        :func:`~.adapter.default_adapters`); none by default.
     :param node_kwargs: passed to :class:`rclpy.node.Node` (e.g. ``context``, ``parameter_overrides``).
     :raises ScenarioError: the initial parameters make no valid mission.
     """
 
-    def __init__(self, extensions: Sequence[str] | None = None, **node_kwargs: Any) -> None:
+    def __init__(self, adapters: Sequence[AdapterFactory] = (), **node_kwargs: Any) -> None:
         super().__init__(PLANNER_NODE, **node_kwargs)
+        self._active = False  # planning and publishing (lifecycle state active)
+        self._plan_count = 0  # plans made since construction (plan numbers go on across cleanups)
         self.plan_listeners: list[Callable[[PlanEvent], None]] = []
         self.message_hooks: list[Callable[[MessageRecord], None]] = []
-        self.diagnostic_providers: list[Callable[[], DiagnosticStatus]] = []
+        self.diagnostic_providers: list[Callable[[], DiagnosticStatus | list[DiagnosticStatus]]] = []
         self.last_plan: PlanEvent | None = None
         self._layouts: dict[str, np.ndarray | None] = {UE_LAYOUT_TOPIC: None, MBS_LAYOUT_TOPIC: None}
         self._planner: tuple[tuple, Planner] | None = None
         self._state = ("WARN", "waiting", f"waiting for {UE_LAYOUT_TOPIC} and {MBS_LAYOUT_TOPIC}")
         self._last_error = ""
-        self._extensions: list[Any] = []
+        self._adapters: list[PlannerAdapter] = []
+        #: The plans flown since step 0 that each plan continues (a first plan: itself), by plan number.
+        self._chains: dict[int, tuple[Plan, ...]] = {}
+        self._start_ns: dict[int, int] = {}  # mission start of each plan, ns
+        #: The default base of this run's files (flight log, mission files), fixed at start.
+        self.default_log_path = default_log_path()
 
         self.params = ParameterSet(self, PLANNER_PARAMS, settings_from_values, self._on_parameters)
+        autostart = bool(self.declare_parameter(
+            AUTOSTART_PARAMETER, True, ParameterDescriptor(description=AUTOSTART_DESCRIPTION, read_only=True)).value)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._replan_timer = self.create_timer(self.settings.coalesce_delay, self._on_replan_timer,
                                                clock=steady, autostart=False)
         self._clock_timer = self.create_timer(CLOCK_POLL_PERIOD_S, self._on_clock_timer, clock=steady,
                                               autostart=False)
-        self._path_pub = self.create_publisher(Path, PLANNED_PATH_TOPIC, LATCHED_QOS)
-        self._waypoint_pub = self.create_publisher(Path, WAYPOINT_PATH_TOPIC, LATCHED_QOS)
+        # Created by configure, destroyed by cleanup/shutdown:
+        self._path_pub: LifecyclePublisher | None = None
+        self._waypoint_pub: LifecyclePublisher | None = None
+        self._layout_subs: dict[str, Any] = {}
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
-        self._layout_subs = {
-            topic: self.create_subscription(PoseArray, topic, self._layout_callback(topic), LATCHED_QOS, raw=True)
-            for topic in (UE_LAYOUT_TOPIC, MBS_LAYOUT_TOPIC)
-        }
         self.create_service(Trigger, REPLAN_SERVICE, self._on_replan_service)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=steady)
-        self._extensions = load_extensions(self, EXTENSIONS if extensions is None else extensions)
+        for factory in adapters:
+            self.attach(factory(self))
+        if autostart:
+            for transition in (self.trigger_configure, self.trigger_activate):
+                if transition() != TransitionCallbackReturn.SUCCESS:
+                    self.get_logger().error(f"autostart: {transition.__name__} failed; the node is "
+                                            f"{self.lifecycle_state()}")
+                    break
+        else:
+            self.get_logger().info("unconfigured (autostart is false): waiting for ~/change_state configure")
         self.publish_diagnostics()
-        self.get_logger().info(f"ready: waiting for {UE_LAYOUT_TOPIC} and {MBS_LAYOUT_TOPIC} in frame "
-                               f"{self.settings.frame_id!r}")
+        if self._active:
+            self.get_logger().info(f"ready: waiting for {UE_LAYOUT_TOPIC} and {MBS_LAYOUT_TOPIC} in frame "
+                                   f"{self.settings.frame_id!r}")
+
+    def attach(self, adapter: PlannerAdapter) -> None:
+        """Call ``adapter`` from now on (plans, messages, diagnostics; closed with the node)."""
+        if not isinstance(adapter, PlannerAdapter):
+            raise TypeError(f"{adapter!r} is not a PlannerAdapter (on_plan, on_message, diagnostics, close)")
+        self._adapters.append(adapter)
+        self.plan_listeners.append(adapter.on_plan)
+        self.message_hooks.append(adapter.on_message)
+        self.diagnostic_providers.append(adapter.diagnostics)
+
+    def run_file(self, suffix: str) -> Path:
+        """``<log base name><suffix>`` next to this run's flight log (parameter ``mcap_path`` when
+        an adapter declared it, else the default log path fixed at start), e.g. the mission file."""
+        value = self.get_parameter(MCAP_PATH_PARAMETER).value if self.has_parameter(MCAP_PATH_PARAMETER) else ""
+        base = log_file_for(str(value), self.default_log_path) or self.default_log_path
+        return base.with_name(base.stem + suffix)
 
     @property
     def settings(self) -> PlannerSettings:
         """The current validated settings (mission, objective, smoothing, output period, frame)."""
         return self.params.settings
+
+    # --- lifecycle ---------------------------------------------------------------------------
+
+    def lifecycle_state(self) -> str:
+        """Label of the current lifecycle state (``unconfigured``, ``inactive``, ``active``, ``finalized``,
+        or a transition state such as ``configuring``)."""
+        return str(self._state_machine.current_state[1])
+
+    def _transition(self, name: str, state: LifecycleState, work: Callable[[], None],
+                    base: Callable[[LifecycleState], TransitionCallbackReturn]) -> TransitionCallbackReturn:
+        """Run ``work`` then rclpy's default callback (the managed entities: the lifecycle publishers);
+        an exception is logged (rclpy would turn it into ERROR without a word) and gives FAILURE."""
+        try:
+            work()
+            result = base(state)
+        except Exception as err:
+            self.get_logger().error(f"{name} failed: {err!r}")
+            return TransitionCallbackReturn.FAILURE
+        if result == TransitionCallbackReturn.SUCCESS:
+            self.get_logger().info(f"{name}: from {state.label}")
+        return result
+
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Create the path publishers and the layout subscriptions; an empty planner state."""
+        def work() -> None:
+            try:
+                self._drop()
+                self._path_pub = self.create_lifecycle_publisher(Path, PLANNED_PATH_TOPIC, LATCHED_QOS)
+                self._waypoint_pub = self.create_lifecycle_publisher(Path, WAYPOINT_PATH_TOPIC, LATCHED_QOS)
+                self._layout_subs = {
+                    topic: self.create_subscription(PoseArray, topic, self._layout_callback(topic), LATCHED_QOS,
+                                                    raw=True)
+                    for topic in (UE_LAYOUT_TOPIC, MBS_LAYOUT_TOPIC)
+                }
+            except Exception:
+                self._drop()
+                raise
+            self._set_state("WARN", "waiting", f"waiting for {UE_LAYOUT_TOPIC} and {MBS_LAYOUT_TOPIC}")
+        return self._transition("configure", state, work, super().on_configure)
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Enable the publishers; plan at once if both layouts are known (and on every change from now on)."""
+        def work() -> None:
+            self._active = True
+        result = self._transition("activate", state, work, super().on_activate)
+        if result == TransitionCallbackReturn.SUCCESS:
+            self._schedule_replan()  # waiting for layouts: replan() says so on /diagnostics
+        else:
+            self._active = False
+        return result
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Stop planning and publishing; keep the layouts, the Planner and the last plan."""
+        return self._transition("deactivate", state, self._stop_planning, super().on_deactivate)
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Drop the layouts, the plans, the subscriptions and the path publishers (back to unconfigured)."""
+        return self._transition("cleanup", state, self._drop, super().on_cleanup)
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """As cleanup, from any state (finalized: the adapters stay until the node is destroyed)."""
+        def work() -> None:
+            self._stop_planning()
+            self._drop()
+        return self._transition("shutdown", state, work, super().on_shutdown)
+
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """A transition raised: drop everything and go back to unconfigured."""
+        self.get_logger().error(f"lifecycle error in {state.label}: dropping the planner state")
+        try:
+            self._stop_planning()
+            self._drop()
+        except Exception as err:
+            self.get_logger().error(f"error processing failed: {err!r}")
+            return TransitionCallbackReturn.FAILURE
+        return TransitionCallbackReturn.SUCCESS
+
+    def _stop_planning(self) -> None:
+        self._active = False
+        self._replan_timer.cancel()
+        self._clock_timer.cancel()
+
+    def _drop(self) -> None:
+        """Destroy the layout subscriptions and the path publishers; forget layouts and plans."""
+        for sub in self._layout_subs.values():
+            self.destroy_subscription(sub)
+        self._layout_subs = {}
+        for pub in (self._path_pub, self._waypoint_pub):
+            if pub is not None:
+                self.destroy_lifecycle_publisher(pub)
+        self._path_pub = self._waypoint_pub = None
+        self._layouts = {UE_LAYOUT_TOPIC: None, MBS_LAYOUT_TOPIC: None}
+        self._planner = None
+        self.last_plan = None
+        self._chains.clear()
+        self._start_ns.clear()
+        self._last_error = ""
+        self._state = ("WARN", "waiting", f"waiting for {UE_LAYOUT_TOPIC} and {MBS_LAYOUT_TOPIC}")
 
     # --- inputs ------------------------------------------------------------------------------
 
@@ -200,7 +354,10 @@ class PlannerNode(Node):
         return callback
 
     def _on_layout(self, topic: str, data: bytes) -> None:
-        self._emit(self._layout_subs[topic].topic_name, PoseArray, data, inbound=True, qos=LATCHED_QOS)
+        sub = self._layout_subs.get(topic)
+        if sub is None:  # taken just before cleanup destroyed the subscription
+            return
+        self._emit(sub.topic_name, PoseArray, data, inbound=True, qos=LATCHED_QOS)
         settings = self.settings
         try:
             xy = conv.layout_xy_from_cdr(data, settings.frame_id, topic)
@@ -217,8 +374,9 @@ class PlannerNode(Node):
         self._schedule_replan()
 
     def _schedule_replan(self) -> None:
-        """(Re)start the coalescing timer: one plan after the last change of a burst."""
-        self._replan_timer.reset()
+        """(Re)start the coalescing timer: one plan after the last change of a burst (only while active)."""
+        if self._active:
+            self._replan_timer.reset()
 
     def _on_replan_timer(self) -> None:
         self._replan_timer.cancel()
@@ -241,8 +399,12 @@ class PlannerNode(Node):
     # --- planning ------------------------------------------------------------------------------
 
     def replan(self) -> tuple[bool, str]:
-        """Plan for the current layouts and settings now and publish; returns (success, message)."""
+        """Plan for the current layouts and settings now and publish; returns (success, message).
+
+        Only in the lifecycle state active; otherwise ``(False, "not active ...")`` and nothing happens."""
         self._replan_timer.cancel()
+        if not self._active or self._path_pub is None or self._waypoint_pub is None:
+            return False, f"not active (lifecycle state {self.lifecycle_state()}): not planning"
         ue, mbs = self._layouts[UE_LAYOUT_TOPIC], self._layouts[MBS_LAYOUT_TOPIC]
         if ue is None or mbs is None:
             missing = " and ".join(t for t, xy in ((UE_LAYOUT_TOPIC, ue), (MBS_LAYOUT_TOPIC, mbs)) if xy is None)
@@ -260,9 +422,14 @@ class PlannerNode(Node):
             return False, message
         began = time.perf_counter()
         mission = settings.mission
+        flight = self._flight_clock()
+        chain: tuple[Plan, ...] = ()
         try:
             planner = self._planner_for(mission, Layout(mbs_xy=mbs, ue_xy=ue))
-            plan = planner.plan(settings.objective, settings.smoothing, mission=mission)
+            if flight is not None:
+                plan, chain = self._plan_remainder(planner, settings, *flight)
+            else:
+                plan = planner.plan(settings.objective, settings.smoothing, mission=mission)
         except ScenarioError as err:
             message = f"cannot plan, keeping the last plan: {err}"
             self._fail(message)
@@ -274,24 +441,37 @@ class PlannerNode(Node):
             self._fail(message)
             return False, message
         start_ns = settings.mission_start_ns
-        if start_ns is None:
+        if chain:  # in flight: the same mission clock as the plan flown
+            start_ns = self._start_ns[flight[1]]  # type: ignore[index]
+        elif start_ns is None:
             start_ns = self.get_clock().now().nanoseconds
-        flown = plan.trajectory(sample_times(mission.duration, settings.output_period))
+        plans = (*chain, plan)
+        flown = joined_trajectory(plans, sample_times(mission.duration, settings.output_period)) if chain \
+            else plan.trajectory(sample_times(mission.duration, settings.output_period))
         path = conv.trajectory_to_path_cdr(flown, mission.uav_height, settings.frame_id, start_ns)
         waypoint_path = conv.trajectory_to_path_cdr(plan.waypoint_trajectory(), mission.uav_height,
                                                     settings.frame_id, start_ns)
-        self._publish(self._path_pub, path, LATCHED_QOS)
-        self._publish(self._waypoint_pub, waypoint_path, LATCHED_QOS)
+        self.publish(self._path_pub, path, LATCHED_QOS)
+        self.publish(self._waypoint_pub, waypoint_path, LATCHED_QOS)
         node_seconds = time.perf_counter() - began
-        waypoints_eval = planner.evaluate(plan.waypoint_trajectory())
-        flown_eval = planner.evaluate(plan.trajectory())
-        sequence = 1 if self.last_plan is None else self.last_plan.sequence + 1
+        if chain:  # the whole mission as flown: the earlier plans until each switch, then this one
+            steps = sample_times(mission.duration, mission.delta)
+            waypoints_eval = flown_eval = planner.evaluate(joined_trajectory(plans, steps))
+        else:
+            waypoints_eval = planner.evaluate(plan.waypoint_trajectory())
+            flown_eval = planner.evaluate(plan.trajectory())
+        self._plan_count += 1
+        sequence = self._plan_count
+        self._chains[sequence], self._start_ns[sequence] = plans, start_ns
+        for old in [k for k in self._chains if k < sequence - PLAN_HISTORY]:
+            del self._chains[old], self._start_ns[old]
         event = PlanEvent(plan=plan, planner=planner, trajectory=flown, mission_start_ns=start_ns,
                           frame_id=settings.frame_id, path_cdr=path, waypoint_path_cdr=waypoint_path,
                           waypoints=waypoints_eval, flown=flown_eval,
-                          node_seconds=node_seconds, sequence=sequence)
+                          node_seconds=node_seconds, sequence=sequence, continues=flight[1] if chain else 0)
         self.last_plan = event
-        message = (f"plan {sequence}: {plan.objective} J={plan.objective_value:.6g}, capacity "
+        switch = f" (in flight: the rest from step {plan.first_step}, t = {plan.start_time_s:g} s)" if chain else ""
+        message = (f"plan {sequence}{switch}: {plan.objective} J={plan.objective_value:.6g}, capacity "
                    f"{flown_eval.capacity:.4g} bps/Hz, outage {flown_eval.outage:.3g}, {event.pose_count} poses "
                    f"over {mission.duration:g} s, planned in {plan.plan_seconds * 1e3:.1f} ms")
         self._set_state("OK", "planned", message)
@@ -302,6 +482,34 @@ class PlannerNode(Node):
             except Exception as err:  # an adapter's bug must not stop planning
                 self.get_logger().error(f"plan listener {listener!r} failed: {err!r}")
         return True, message
+
+    def _flight_clock(self) -> tuple[float, int, float] | None:
+        """(mission time s, plan number, earliest switch s) of the flight an adapter is flying, or None."""
+        for adapter in self._adapters:
+            if isinstance(adapter, FlightClock):
+                clock = adapter.flight_clock()
+                if clock is not None and clock[1] in self._chains:
+                    return clock
+        return None
+
+    def _plan_remainder(self, planner: Planner, settings: PlannerSettings, t_s: float, flown_sequence: int,
+                        earliest_s: float) -> tuple[Plan, tuple[Plan, ...]]:
+        """The rest of the mission from the flown plan's state at the first step boundary at least
+        ``replan_margin`` after ``t_s`` and not before ``earliest_s`` (raises InfeasibleRemainderError
+        / ScenarioError: the old plan stays)."""
+        chain = self._chains[flown_sequence]
+        flown = chain[-1]
+        mission = settings.mission
+        if (mission.delta, mission.duration) != (flown.mission.delta, flown.mission.duration):
+            raise ScenarioError(f"delta and duration cannot change in flight (flying delta = {flown.mission.delta:g} s, "
+                                f"T = {flown.mission.duration:g} s)")
+        switch_s = max(t_s + settings.replan_margin, earliest_s)
+        step = max(flown.first_step + 1, math.ceil(switch_s / mission.delta - 1e-9))
+        xy, velocity = flown.state_at(step * mission.delta)
+        plan = planner.plan_remainder(settings.objective, from_step=step, from_cell=flown.cell_at(step),
+                                      start_xy=xy, start_velocity=velocity, smoothing=settings.smoothing,
+                                      mission=mission)
+        return plan, chain
 
     def _planner_for(self, mission: Mission, layout: Layout) -> Planner:
         """The cached Planner when only :data:`~uav_cell_planner.core.PER_PLAN_FIELDS` changed, else a new one."""
@@ -327,7 +535,13 @@ class PlannerNode(Node):
     def diagnostic_status(self) -> DiagnosticStatus:
         """The planner's status: state, the latched plan's figures, and the last error."""
         level, status, message = self._state
-        values: dict[str, object] = {"status": status}
+        lifecycle = self.lifecycle_state()
+        if not self._active:  # not planning on purpose: OK, unless the last input was refused
+            held = f" (plan {self.last_plan.sequence} stays latched)" if self.last_plan is not None else ""
+            level = "WARN" if status == "error" else "OK"
+            message = f"{lifecycle}: not planning{held}" + (f"; {message}" if status == "error" else "")
+            status = lifecycle
+        values: dict[str, object] = {"status": status, "lifecycle_state": lifecycle}
         last = self.last_plan
         if last is not None:
             values |= conv.plan_values(last.plan, last.waypoints, last.flown)
@@ -352,13 +566,19 @@ class PlannerNode(Node):
         msg.status = [self.diagnostic_status()]
         for provider in list(self.diagnostic_providers):
             try:
-                msg.status.append(provider())
+                status = provider()
+                msg.status.extend(status if isinstance(status, list) else [status])
             except Exception as err:
                 self.get_logger().error(f"diagnostic provider {provider!r} failed: {err!r}")
-        self._publish(self._diag_pub, msg, DIAGNOSTICS_QOS)
+        self.publish(self._diag_pub, msg, DIAGNOSTICS_QOS)
 
-    def _publish(self, publisher: Any, msg: Any, qos: QoSProfile) -> None:
-        """Publish a message object or its serialized bytes, and show it to the message hooks."""
+    def publish(self, publisher: Any, msg: Any, qos: QoSProfile) -> None:
+        """Publish a message object or its serialized bytes on ``publisher`` (created with ``qos``)
+        and show it to every adapter's ``on_message``. Adapters publish through this, from any
+        thread (rclpy's publish is thread-safe; ``on_message`` runs on the caller's thread).
+        A lifecycle publisher that is not activated publishes nothing (and adapters see nothing)."""
+        if isinstance(publisher, LifecyclePublisher) and not publisher.is_activated:
+            return
         publisher.publish(msg)
         if self.message_hooks:
             data = msg if isinstance(msg, bytes) else serialize_message(msg)
@@ -380,17 +600,21 @@ class PlannerNode(Node):
                 self.get_logger().error(f"message hook {hook!r} failed: {err!r}")
 
     def destroy_node(self) -> None:
-        """Close the attached adapters, then destroy the node."""
+        """Close the attached adapters (last attached first), then destroy the node."""
         try:
-            close_extensions(self._extensions)
+            for adapter in reversed(self._adapters):
+                try:
+                    adapter.close()
+                except Exception as err:  # one adapter's bug must not keep the others open
+                    self.get_logger().error(f"closing adapter {adapter!r} failed: {err!r}")
         finally:
-            self._extensions = []
+            self._adapters = []
             super().destroy_node()
 
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``planner``: spin until SIGINT/SIGTERM (exit 0); bad parameters exit 2 with one line."""
-    return run_node(PlannerNode, "planner", args)
+    return run_node(lambda: PlannerNode(adapters=default_adapters()), "planner", args)
 
 
 if __name__ == "__main__":
