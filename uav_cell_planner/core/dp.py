@@ -23,6 +23,25 @@ class DPSolution:
     optimal_value: float
 
 
+def _best_next(nxt: np.ndarray, width: int, lo: int, hi: int, offsets: list[int], separable: bool,
+               rows: np.ndarray, best: np.ndarray) -> None:
+    """``best[c - lo]`` = the best value of step i+1 (``nxt``, flat padded grid) reachable by one action
+    from each interior cell c in ``[lo, hi)``; ``rows`` is scratch of size ``nxt.size - 2``.
+
+    With the full 3 x 3 action set the max is separable: first E-W, then N-S."""
+    if separable:
+        # rows[j] = max(nxt[j], nxt[j+1], nxt[j+2]): the E-W neighbourhood of cell j+1.
+        np.maximum(nxt[:-2], nxt[1:-1], out=rows)
+        np.maximum(rows, nxt[2:], out=rows)
+        # best[c - lo] = max(rows[c-1-W], rows[c-1], rows[c-1+W]) for cells c in [lo, hi).
+        np.maximum(rows[:hi - lo], rows[width:width + hi - lo], out=best)
+        np.maximum(best, rows[2 * width:2 * width + hi - lo], out=best)
+    else:
+        best[...] = nxt[lo + offsets[0]:hi + offsets[0]]
+        for off in offsets[1:]:
+            np.maximum(best, nxt[lo + off:hi + off], out=best)
+
+
 def solve(
     reward: np.ndarray,
     n_steps: int,
@@ -65,18 +84,7 @@ def solve(
     rows = np.empty(size - 2)
     best = np.empty(hi - lo)
     for i in range(n_steps - 1, -1, -1):
-        nxt = values[i + 1]
-        if separable:
-            # rows[j] = max(nxt[j], nxt[j+1], nxt[j+2]): the E-W neighbourhood of cell j+1.
-            np.maximum(nxt[:-2], nxt[1:-1], out=rows)
-            np.maximum(rows, nxt[2:], out=rows)
-            # best[c - lo] = max(rows[c-1-W], rows[c-1], rows[c-1+W]) for cells c in [lo, hi).
-            np.maximum(rows[:hi - lo], rows[width:width + hi - lo], out=best)
-            np.maximum(best, rows[2 * width:2 * width + hi - lo], out=best)
-        else:
-            best[...] = nxt[lo + offsets[0]:hi + offsets[0]]
-            for off in offsets[1:]:
-                np.maximum(best, nxt[lo + off:hi + off], out=best)
+        _best_next(values[i + 1], width, lo, hi, offsets, separable, rows, best)
         np.add(padded_reward[lo:hi], best, out=values[i, lo:hi])
     here = (start[1] + 1) * width + start[0] + 1
     optimal_value = float(values[0, here])
@@ -145,16 +153,7 @@ def solve_schedule(
     rows = np.empty(size - 2)
     best = np.empty(hi - lo)
     for i in range(n_steps - 1, -1, -1):
-        nxt = values[i + 1]
-        if separable:
-            np.maximum(nxt[:-2], nxt[1:-1], out=rows)
-            np.maximum(rows, nxt[2:], out=rows)
-            np.maximum(rows[:hi - lo], rows[width:width + hi - lo], out=best)
-            np.maximum(best, rows[2 * width:2 * width + hi - lo], out=best)
-        else:
-            best[...] = nxt[lo + offsets[0]:hi + offsets[0]]
-            for off in offsets[1:]:
-                np.maximum(best, nxt[lo + off:hi + off], out=best)
+        _best_next(values[i + 1], width, lo, hi, offsets, separable, rows, best)
         load(i)
         np.add(flat_reward[lo:hi], best, out=values[i, lo:hi])
     here = (start[1] + 1) * width + start[0] + 1
