@@ -264,6 +264,20 @@ def check_at_start(link: VehicleLink, mission: FlyableMission, origin: GeoOrigin
                           f"it is {dist:.1f} m from it at {t.relative_alt_m:.1f} m, armed={t.armed}")
 
 
+def _next_position(link: VehicleLink, after_s: float, timeout_s: float) -> Telemetry:
+    """The telemetry of the first position newer than vehicle time ``after_s``; ``LINK_LOST`` after ``timeout_s`` (wall)."""
+    t = link.wait_for(lambda s: s.vehicle_time_s > after_s, timeout_s)
+    if t is None:
+        raise FlightError("LINK_LOST", f"no position from the vehicle for {timeout_s:g} s")
+    return t
+
+
+def _check_auto(t: Telemetry, during: str) -> None:
+    """``MODE_DENIED`` unless the vehicle is armed in AUTO."""
+    if t.custom_mode != COPTER_MODES["AUTO"] or not t.armed:
+        raise FlightError("MODE_DENIED", f"the vehicle left AUTO ({t.mode_name}, armed={t.armed}) during {during}")
+
+
 def _wait_for_start_line(link: VehicleLink, mission: FlyableMission, origin: GeoOrigin, t_auto: float,
                          options: FlightOptions) -> float:
     """Vehicle time, s, at which the vehicle crosses the line through L_s normal to the run-up (interpolated)."""
@@ -272,12 +286,9 @@ def _wait_for_start_line(link: VehicleLink, mission: FlyableMission, origin: Geo
     u = u / np.hypot(*u)
     last_vt, prev = t_auto, None
     while True:
-        t = link.wait_for(lambda s: s.vehicle_time_s > last_vt, options.telemetry_timeout_s)
-        if t is None:
-            raise FlightError("LINK_LOST", f"no position from the vehicle for {options.telemetry_timeout_s:g} s")
+        t = _next_position(link, last_vt, options.telemetry_timeout_s)
         last_vt = t.vehicle_time_s
-        if t.custom_mode != COPTER_MODES["AUTO"] or not t.armed:
-            raise FlightError("MODE_DENIED", f"the vehicle left AUTO ({t.mode_name}) during the run-up")
+        _check_auto(t, "the run-up")
         along = float((vehicle_xy(t, origin) - start) @ u)
         if along >= 0:
             if prev is None or prev[1] >= along:
@@ -326,17 +337,14 @@ def fly_on_schedule(link: VehicleLink, mission: FlyableMission, origin: GeoOrigi
         heard = link.telemetry().status_count
         best = (math.inf, math.nan)
         while True:
-            t = link.wait_for(lambda s: s.vehicle_time_s > last_vt, options.telemetry_timeout_s)
-            if t is None:
-                raise FlightError("LINK_LOST", f"no position from the vehicle for {options.telemetry_timeout_s:g} s")
+            t = _next_position(link, last_vt, options.telemetry_timeout_s)
             last_vt = t.vehicle_time_s
             if t.status_count > heard:  # what the vehicle says in flight goes to the log
                 for text in t.status_texts[-min(t.status_count - heard, len(t.status_texts)):]:
                     if not text.startswith(("Mission: ", "Reached command")):
                         log(f"vehicle: {text}")
                 heard = t.status_count
-            if t.custom_mode != COPTER_MODES["AUTO"] or not t.armed:
-                raise FlightError("MODE_DENIED", f"the vehicle left AUTO ({t.mode_name}, armed={t.armed}) during the mission")
+            _check_auto(t, "the mission")
             ts = t.vehicle_time_s - t0
             xy = vehicle_xy(t, origin)
             report.times_s.append(ts)

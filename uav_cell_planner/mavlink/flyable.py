@@ -40,7 +40,7 @@ from ..core import Trajectory
 from .geodesy import GeoOrigin
 from .limits import VehicleLimits
 from .mission import (MAV_CMD_NAV_SPLINE_WAYPOINT, MAV_CMD_NAV_WAYPOINT, BuiltMission, build_mission,
-                      simplify_timed_path)
+                      leg_errors, simplify_timed_path)
 
 #: Leg kinds: ``spline`` (measured best for smoothed plans in SITL: doc/mavlink.md) or straight
 #: ``waypoint`` legs (best for the raw DP path); ``auto`` picks by the plan (:func:`legs_for`).
@@ -143,11 +143,7 @@ def check_flyable(trajectory: Trajectory, limits: VehicleLimits, smooth: bool) -
 
 def _chord_error(times: np.ndarray, xy: np.ndarray, i: int, j: int) -> float:
     """Largest distance, m, between the straight constant-speed leg i -> j and the samples between."""
-    if j - i < 2:
-        return 0.0
-    frac = (times[i + 1:j] - times[i]) / (times[j] - times[i])
-    model = xy[i] + frac[:, None] * (xy[j] - xy[i])
-    return float(np.hypot(*(model - xy[i + 1:j]).T).max())
+    return float(leg_errors(times, xy, i, j).max()) if j - i >= 2 else 0.0
 
 
 def merge_short_legs(times: np.ndarray, xy: np.ndarray, keep: np.ndarray, limits: VehicleLimits,

@@ -128,6 +128,14 @@ class BuiltMission:
     meta: dict = field(default_factory=dict)
 
 
+def leg_errors(times: np.ndarray, xy: np.ndarray, i: int, j: int) -> np.ndarray:
+    """(j-i-1,) distance, m, of each sample between i and j from the straight constant-speed leg
+    i -> j at the sample's time (the space-time error of replacing them by that leg)."""
+    frac = (times[i + 1:j] - times[i]) / (times[j] - times[i])
+    model = xy[i] + frac[:, None] * (xy[j] - xy[i])
+    return np.hypot(*(model - xy[i + 1:j]).T)
+
+
 def simplify_timed_path(times_s: np.ndarray, xy_m: np.ndarray, tolerance_m: float) -> np.ndarray:
     """Douglas-Peucker in space-time: indices of the samples to keep (first and last included).
 
@@ -154,9 +162,7 @@ def simplify_timed_path(times_s: np.ndarray, xy_m: np.ndarray, tolerance_m: floa
         i, j = stack.pop()
         if j - i < 2:
             continue
-        frac = (times[i + 1:j] - times[i]) / (times[j] - times[i])
-        model = xy[i] + frac[:, None] * (xy[j] - xy[i])
-        err = np.hypot(*(model - xy[i + 1:j]).T)
+        err = leg_errors(times, xy, i, j)
         k = int(np.argmax(err))
         if err[k] > tolerance_m:
             m = i + 1 + k
