@@ -39,7 +39,16 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PoseArray
+from nav_msgs.msg import Path as PathMsg
+
+from uav_cell_planner.core import Layout
+from uav_cell_planner.ros import conversions as conv
 from uav_cell_planner.ros.domain import DOMAIN_IDS, domain_in_use
+from uav_cell_planner.ros.interfaces import (DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, LATCHED_QOS, MBS_LAYOUT_TOPIC,
+                                             PLANNED_PATH_TOPIC, UE_LAYOUT_TOPIC, WAYPOINT_PATH_TOPIC)
+from uav_cell_planner.ros.planner_node import DIAGNOSTIC_NAME
 
 _LOCK_DIR = Path(tempfile.gettempdir()) / "uav_cell_planner_ros_domains"
 #: Domain ids this process has taken, with their locks: held until the process ends and never
@@ -238,3 +247,38 @@ class Probe:
         self.executor.remove_node(self.node)
         self.node.destroy_node()
         self.executor.shutdown()
+
+
+#: Timeout of :class:`PlannerGraph`'s waits, s (anything that should take well under a second).
+GRAPH_TIMEOUT = 20.0
+
+
+class PlannerGraph:
+    """The probe's side of the planner's interfaces: layout publishers, path and diagnostics collectors."""
+
+    def __init__(self, probe: Probe) -> None:
+        self.probe = probe
+        node = probe.node
+        self.mbs_pub = node.create_publisher(PoseArray, MBS_LAYOUT_TOPIC, LATCHED_QOS)
+        self.ue_pub = node.create_publisher(PoseArray, UE_LAYOUT_TOPIC, LATCHED_QOS)
+        self.paths = probe.collect(PathMsg, PLANNED_PATH_TOPIC, LATCHED_QOS)
+        self.waypoints = probe.collect(PathMsg, WAYPOINT_PATH_TOPIC, LATCHED_QOS)
+        self.diagnostics = probe.collect(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
+
+    def publish(self, layout: Layout, frame_id: str = "map") -> None:
+        self.mbs_pub.publish(conv.xy_to_pose_array(layout.mbs_xy, 30.0, frame_id, 0))
+        self.ue_pub.publish(conv.xy_to_pose_array(layout.ue_xy, 2.0, frame_id, 0))
+
+    def wait_paths(self, count: int) -> None:
+        assert self.probe.spin_until(lambda: len(self.paths) >= count and len(self.waypoints) >= count, GRAPH_TIMEOUT), (
+            f"expected {count} planned paths, got {len(self.paths)}")
+
+    def planner_statuses(self, since: int = 0) -> list[DiagnosticStatus]:
+        return [s for a in self.diagnostics[since:] for s in a.status if s.name == DIAGNOSTIC_NAME]
+
+    def wait_status(self, since: int, level: bytes, fragment: str) -> DiagnosticStatus:
+        def found() -> DiagnosticStatus | None:
+            return next((s for s in self.planner_statuses(since) if s.level == level and fragment in s.message), None)
+        assert self.probe.spin_until(lambda: found() is not None, GRAPH_TIMEOUT), (
+            f"no diagnostics of level {level!r} with {fragment!r}; got {[s.message for s in self.planner_statuses(since)]}")
+        return found()

@@ -9,19 +9,16 @@ test runs; one test here checks the state it is in.
 from __future__ import annotations
 
 import pytest
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from geometry_msgs.msg import PoseArray
+from diagnostic_msgs.msg import DiagnosticStatus
 from lifecycle_msgs.msg import State, Transition, TransitionEvent
 from lifecycle_msgs.srv import ChangeState, GetState
 from nav_msgs.msg import Path as PathMsg
 from rclpy.qos import QoSProfile
 from std_srvs.srv import Trigger
 
-from ros_helpers import NodeProcess, Probe, executable, ros_context, ros_domain  # noqa: F401 (fixtures)
-from uav_cell_planner.core import DEFAULT_MISSION, Layout, random_layout
-from uav_cell_planner.ros import conversions as conv
-from uav_cell_planner.ros.interfaces import (DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, LATCHED_QOS, MBS_LAYOUT_TOPIC,
-                                             PLANNED_PATH_TOPIC, PLANNER_NODE, UE_LAYOUT_TOPIC, WAYPOINT_PATH_TOPIC)
+from ros_helpers import NodeProcess, PlannerGraph, Probe, executable, ros_context, ros_domain  # noqa: F401 (fixtures)
+from uav_cell_planner.core import DEFAULT_MISSION, random_layout
+from uav_cell_planner.ros.interfaces import LATCHED_QOS, PLANNED_PATH_TOPIC, PLANNER_NODE, UE_LAYOUT_TOPIC
 from uav_cell_planner.ros.planner_node import DIAGNOSTIC_NAME
 
 pytestmark = pytest.mark.timeout(120)
@@ -38,25 +35,16 @@ def probe(ros_context):
     p.close()
 
 
-class Lifecycle:
+class Lifecycle(PlannerGraph):
     """The probe's side: layouts out; paths, diagnostics, transition events in; lifecycle service clients."""
 
     def __init__(self, probe: Probe) -> None:
-        self.probe = probe
+        super().__init__(probe)
         node = probe.node
-        self.mbs_pub = node.create_publisher(PoseArray, MBS_LAYOUT_TOPIC, LATCHED_QOS)
-        self.ue_pub = node.create_publisher(PoseArray, UE_LAYOUT_TOPIC, LATCHED_QOS)
-        self.paths = probe.collect(PathMsg, PLANNED_PATH_TOPIC, LATCHED_QOS)
-        self.waypoints = probe.collect(PathMsg, WAYPOINT_PATH_TOPIC, LATCHED_QOS)
-        self.diagnostics = probe.collect(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
         self.events = probe.collect(TransitionEvent, f"{NODE}/transition_event", QoSProfile(depth=100))
         self.change = node.create_client(ChangeState, f"{NODE}/change_state")
         self.get = node.create_client(GetState, f"{NODE}/get_state")
         self.replan_client = node.create_client(Trigger, f"{NODE}/replan")
-
-    def publish(self, layout: Layout) -> None:
-        self.mbs_pub.publish(conv.xy_to_pose_array(layout.mbs_xy, 30.0, "map", 0))
-        self.ue_pub.publish(conv.xy_to_pose_array(layout.ue_xy, 2.0, "map", 0))
 
     def wait_ready(self) -> None:
         for client in (self.change, self.get, self.replan_client):

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Path as PathMsg
 from rclpy.parameter import Parameter
@@ -21,12 +21,11 @@ from rclpy.parameter_client import AsyncParameterClient
 from rclpy.serialization import deserialize_message
 from std_srvs.srv import Trigger
 
-from ros_helpers import NodeProcess, Probe, executable, ros_context, ros_domain  # noqa: F401 (fixtures)
+from ros_helpers import NodeProcess, PlannerGraph, Probe, executable, ros_context, ros_domain  # noqa: F401 (fixtures)
 from uav_cell_planner.core import DEFAULT_MISSION, Layout, Mission, Planner, random_layout, sample_times
 from uav_cell_planner.ros import conversions as conv
-from uav_cell_planner.ros.interfaces import (DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, LATCHED_QOS, MBS_LAYOUT_TOPIC,
-                                             PLANNED_PATH_TOPIC, PLANNER_NODE, UE_LAYOUT_TOPIC, WAYPOINT_PATH_TOPIC)
-from uav_cell_planner.ros.planner_node import DIAGNOSTIC_NAME, PlannerNode
+from uav_cell_planner.ros.interfaces import LATCHED_QOS, PLANNED_PATH_TOPIC, PLANNER_NODE, UE_LAYOUT_TOPIC
+from uav_cell_planner.ros.planner_node import PlannerNode
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -43,36 +42,7 @@ def probe(ros_context):
     p.close()
 
 
-class Graph:
-    """The probe's side of the planner's interfaces: layout publishers, path and diagnostics collectors."""
-
-    def __init__(self, probe: Probe) -> None:
-        self.probe = probe
-        node = probe.node
-        self.mbs_pub = node.create_publisher(PoseArray, MBS_LAYOUT_TOPIC, LATCHED_QOS)
-        self.ue_pub = node.create_publisher(PoseArray, UE_LAYOUT_TOPIC, LATCHED_QOS)
-        self.paths = probe.collect(PathMsg, PLANNED_PATH_TOPIC, LATCHED_QOS)
-        self.waypoints = probe.collect(PathMsg, WAYPOINT_PATH_TOPIC, LATCHED_QOS)
-        self.diagnostics = probe.collect(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
-
-    def publish(self, layout: Layout, frame_id: str = "map") -> None:
-        self.mbs_pub.publish(conv.xy_to_pose_array(layout.mbs_xy, 30.0, frame_id, 0))
-        self.ue_pub.publish(conv.xy_to_pose_array(layout.ue_xy, 2.0, frame_id, 0))
-
-    def wait_paths(self, count: int) -> None:
-        assert self.probe.spin_until(lambda: len(self.paths) >= count and len(self.waypoints) >= count, TIMEOUT), (
-            f"expected {count} planned paths, got {len(self.paths)}")
-
-    def planner_statuses(self, since: int = 0) -> list[DiagnosticStatus]:
-        return [s for a in self.diagnostics[since:] for s in a.status if s.name == DIAGNOSTIC_NAME]
-
-    def wait_status(self, since: int, level: bytes, fragment: str) -> DiagnosticStatus:
-        def found() -> DiagnosticStatus | None:
-            return next((s for s in self.planner_statuses(since) if s.level == level and fragment in s.message), None)
-        assert self.probe.spin_until(lambda: found() is not None, TIMEOUT), (
-            f"no diagnostics of level {level!r} with {fragment!r}; got {[s.message for s in self.planner_statuses(since)]}")
-        return found()
-
+Graph = PlannerGraph  # the probe's side of the planner's interfaces (ros_helpers)
 
 def core_flown(mission: Mission, layout: Layout, objective: str = "pf", period_s: float = 1.0):
     planner = Planner(mission, layout)
