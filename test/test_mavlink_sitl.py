@@ -37,10 +37,11 @@ def fly(url: str, *extra: str, duration: float = 120, timeout: float = 240) -> t
     return out.returncode, doc, out.stderr
 
 
-def flight_in(tmp_path: Path, name: str, params: dict | None, *extra: str) -> tuple[int, dict | None, str]:
+def flight_in(tmp_path: Path, name: str, params: dict | None, *extra: str,
+              duration: float = 120) -> tuple[int, dict | None, str]:
     (tmp_path / name).mkdir()
     with running_sitl(tmp_path / name, params) as url:
-        return fly(url, "--fly", *extra)
+        return fly(url, "--fly", *extra, duration=duration)
 
 
 def test_fly_on_schedule_closed_loop(tmp_path: Path) -> None:
@@ -92,6 +93,27 @@ def test_plan_too_fast_for_the_vehicle_is_refused_before_upload(tmp_path: Path) 
         assert "WPNAV_SPEED" in out.stderr and "17.6" in out.stderr and "10.00 m/s" in out.stderr
         assert "Traceback" not in out.stderr
         assert _mission_count(url) <= 1  # ArduPilot always reports its home as item 0: nothing of ours
+
+
+def test_raw_dp_path_flies_on_time_around_its_corners(tmp_path: Path) -> None:
+    """The raw DP path (45- and 90-degree turns at up to 17.7 m/s) with straight legs: the mission
+    is timed for ArduCopter's corners (mavlink/corners.py) and leaves its hover early by what they
+    cost, so the closed loop still reaches L_f at T (before: +5.7 % at T = 240 s)."""
+    rc, doc, err = flight_in(tmp_path, "raw", None, "--smoothing", "none", duration=200)
+    assert rc == 0, err
+    flight = doc["flight"]
+    assert doc["legs"] == "auto" and doc["upload"]["status"] == "SUCCESS"
+    assert abs(flight["arrival_error_pct"]) <= 2.0, flight
+    assert flight["goal_miss_m"] < 5.0 and flight["speed_max_mps"] <= 17.7 + 0.5, flight
+
+
+def test_raw_dp_path_its_corners_make_late_is_refused_before_upload(tmp_path: Path) -> None:
+    """T = 120 s: the raw path's hover (16 s) cannot absorb what its 7 corners cost."""
+    with running_sitl(tmp_path, None) as url:
+        rc, doc, err = fly(url, "--fly", "--smoothing", "none", duration=120)
+        assert rc == 3, err
+        assert "corners" in err and "WPNAV_ACCEL" in err and "WPNAV_RADIUS" in err and "Traceback" not in err
+        assert _mission_count(url) <= 1
 
 
 def test_vehicle_not_ready_fails_by_name_in_bounded_time(tmp_path: Path) -> None:

@@ -26,7 +26,8 @@ from typing import Callable
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from .flyable import FlyableMission
+from ..core import Trajectory
+from .flyable import DEFAULT_ARRIVAL_TOLERANCE, FlyableMission
 from .geodesy import GeoOrigin, degrees_to_e7, geodetic_to_map_xy, map_to_geodetic
 from .link import COPTER_MODES, LinkError, Telemetry, VehicleLink, command_name, result_name
 from .schedule import Progress, ScheduleTracker, splice
@@ -34,6 +35,9 @@ from .transfer import MissionTransfer, UploadStatus
 
 #: MAV_CMD_DO_PAUSE_CONTINUE: param1 0 = pause (hold on the track), 1 = continue.
 MAV_CMD_DO_PAUSE_CONTINUE = mavlink.MAV_CMD_DO_PAUSE_CONTINUE
+#: How long before a reference timed for the vehicle leaves a hover the paused mission continues, s
+#: (the reference already holds the vehicle's start from rest; this covers the command's way).
+RESUME_LEAD_S = 1.0
 #: SET_POSITION_TARGET type mask: position only.
 _POSITION_ONLY = 0b110111111000
 
@@ -71,7 +75,7 @@ class FlightOptions:
     speed_step_mps: float = 0.1
     start_tolerance_m: float = 5.0
     catch_up_s: float = 6.0
-    arrival_tolerance: float = 0.02
+    arrival_tolerance: float = DEFAULT_ARRIVAL_TOLERANCE
     pause_below_mps: float = 0.15
     resume_above_mps: float = 0.3
 
@@ -299,6 +303,24 @@ def _wait_for_start_line(link: VehicleLink, mission: FlyableMission, origin: Geo
             raise FlightError("TIMEOUT", f"the vehicle did not reach L_s within {t.vehicle_time_s - t_auto:.0f} s of AUTO")
 
 
+def _cruise_lead(mission: FlyableMission, cap_mps: float) -> float | None:
+    """The tracker's ``cruise_lead_s`` for ``mission``: half the time the vehicle takes to reach
+    ``cap_mps`` from rest where its reference is timed for the vehicle, else None."""
+    return 0.5 * mission.limits.accel_time(cap_mps) if mission.timed_for_vehicle else None
+
+
+class _PlanPositions:
+    """The timed plan's position at a mission time, m (held at its ends): what a flight is measured against."""
+
+    def __init__(self, reference: Trajectory) -> None:
+        self.reference = reference
+        self._t = np.asarray(reference.times_s, dtype=np.float64)
+        self._xy = np.asarray(reference.xy_m, dtype=np.float64)
+
+    def __call__(self, t_s: float) -> tuple[float, float]:
+        return (float(np.interp(t_s, self._t, self._xy[:, 0])), float(np.interp(t_s, self._t, self._xy[:, 1])))
+
+
 def fly_on_schedule(link: VehicleLink, mission: FlyableMission, origin: GeoOrigin, v_max_mps: float,
                     options: FlightOptions = FlightOptions(),
                     on_progress: Callable[[Progress, Telemetry, np.ndarray], None] | None = None,
@@ -315,9 +337,11 @@ def fly_on_schedule(link: VehicleLink, mission: FlyableMission, origin: GeoOrigi
     check_at_start(link, mission, origin, options.start_tolerance_m)
     cap = min(v_max_mps, mission.limits.speed_mps)
     tracker = ScheduleTracker(mission.reference, max_speed_mps=cap, catch_up_s=options.catch_up_s,
-                              arrival_tolerance_s=options.arrival_tolerance * mission.duration_s)
+                              arrival_tolerance_s=options.arrival_tolerance * mission.duration_s,
+                              cruise_lead_s=_cruise_lead(mission, cap))
     report = FlightReport(duration_s=mission.duration_s, closed_loop=options.closed_loop)
     tracker_reference = mission.reference
+    plan_xy = _PlanPositions(mission.plan_reference or mission.reference)  # what the report compares with
     goal = mission.reference.xy_m[-1]
     link.clear_reached()
     try:
@@ -350,7 +374,7 @@ def fly_on_schedule(link: VehicleLink, mission: FlyableMission, origin: GeoOrigi
             report.times_s.append(ts)
             report.xy_m.append((float(xy[0]), float(xy[1])))
             report.speed_mps.append(t.ground_speed_mps)
-            report.planned_xy_m.append(tuple(tracker.planned_xy(ts)))
+            report.planned_xy_m.append(plan_xy(ts))
             # Closest approach to L_f, interpolated between position samples.
             if prev is not None and not passed:
                 d = xy - prev[1]
@@ -369,7 +393,8 @@ def fly_on_schedule(link: VehicleLink, mission: FlyableMission, origin: GeoOrigi
                 reference = splice(tracker_reference, new.reference)
                 tracker = ScheduleTracker(reference, max_speed_mps=cap, catch_up_s=options.catch_up_s,
                                           arrival_tolerance_s=options.arrival_tolerance * mission.duration_s,
-                                          start_tau_s=tracker._tau)
+                                          start_tau_s=tracker._tau, cruise_lead_s=_cruise_lead(new, cap))
+                plan_xy = _PlanPositions(splice(plan_xy.reference, new.plan_reference or new.reference))
                 tracker_reference, mission = reference, new
                 link.clear_reached()
                 report.switches.append((ts, float(new.built.meta.get("continues_at_s", math.nan))))
@@ -383,7 +408,9 @@ def fly_on_schedule(link: VehicleLink, mission: FlyableMission, origin: GeoOrigi
                 if on_progress is not None:
                     on_progress(progress, t, xy)
                 if options.closed_loop:
-                    soon = ts + 0.5 * mission.limits.accel_time(tracker.planned_speed_max(ts, ts + 15.0))
+                    # A reference timed for the vehicle already holds its start from the hover.
+                    soon = ts + (RESUME_LEAD_S if mission.timed_for_vehicle else
+                                 0.5 * mission.limits.accel_time(tracker.planned_speed_max(ts, ts + 15.0)))
                     moving_soon = tracker.planned_speed_max(ts, soon) > options.pause_below_mps
                     if paused and (progress.speed_raw_mps > options.resume_above_mps or moving_soon):
                         paused = False

@@ -38,6 +38,7 @@ import numpy as np
 
 from ..core import Trajectory
 from .geodesy import GeoOrigin
+from .corners import vehicle_timed
 from .limits import VehicleLimits
 from .mission import (MAV_CMD_NAV_SPLINE_WAYPOINT, MAV_CMD_NAV_WAYPOINT, BuiltMission, build_mission,
                       leg_errors, simplify_timed_path)
@@ -65,6 +66,8 @@ RUN_MARGIN_S = 1.0
 SPEED_SLACK_MPS = 1e-3
 #: Legs slower than this, m/s, become a hold and a leg at this speed (missions with holds).
 DEFAULT_CREEP_SPEED_MPS = 0.5
+#: Lateness at L_f, fraction of T, beyond which a mission is refused (the flight's target).
+DEFAULT_ARRIVAL_TOLERANCE = 0.02
 #: Below this speed, m/s, a leg is a hover.
 HOVER_SPEED_MPS = 1e-3
 
@@ -83,7 +86,10 @@ class FlyableMission:
 
     :param built: the items (home, run-up, L_s, ..., L_f, run-out) and their point-mass timing;
         ``built.arrival_s`` is on the mission clock (0 at L_s, negative for the run-up point).
-    :param reference: the timed plan the vehicle must follow, mission clock 0..T, map frame.
+    :param reference: the timed path the vehicle must follow, mission clock 0..T, map frame: the plan
+        itself, or for the raw DP path the plan as the vehicle can fly it (:func:`.corners.vehicle_timed`:
+        slowed for its corners, leaving its hovers early so that it still ends at L_f at T).
+    :param plan_reference: the timed plan (the DP's path, or its smoothing), mission clock 0..T.
     :param limits: the vehicle limits it was built for.
     :param runup_xy_m: (2,) where the vehicle hovers before the mission starts, m, map frame.
     :param runup_s: predicted time from the start of AUTO to passing L_s, s.
@@ -106,6 +112,13 @@ class FlyableMission:
     height_m: float
     plan_speed_max_mps: float
     plan_accel_max_mps2: float
+    plan_reference: Trajectory | None = None
+
+    @property
+    def timed_for_vehicle(self) -> bool:
+        """True when :attr:`reference` is the plan retimed to how the vehicle flies it (it then
+        already holds the vehicle's own speed changes: start from a hover, corners)."""
+        return self.plan_reference is not None and self.reference is not self.plan_reference
 
     @property
     def items(self):
@@ -202,7 +215,8 @@ def build_flyable_mission(trajectory: Trajectory, origin: GeoOrigin, height_m: f
                           smooth: bool, tolerance_m: float = DEFAULT_FLY_TOLERANCE_M,
                           max_tolerance_m: float = DEFAULT_MAX_TOLERANCE_M, home_item: bool = True,
                           legs: str = "auto", holds: bool = True,
-                          creep_speed_mps: float = DEFAULT_CREEP_SPEED_MPS, run_up: bool = True) -> FlyableMission:
+                          creep_speed_mps: float = DEFAULT_CREEP_SPEED_MPS, run_up: bool = True,
+                          arrival_tolerance: float = DEFAULT_ARRIVAL_TOLERANCE) -> FlyableMission:
     """The mission that flies ``trajectory`` (mission clock 0..T) on schedule on a vehicle with ``limits``.
 
     :param trajectory: the timed plan, densely sampled (e.g. every 0.5 s), map frame.
@@ -214,6 +228,8 @@ def build_flyable_mission(trajectory: Trajectory, origin: GeoOrigin, height_m: f
     :param legs: ``spline``: the points from L_s to L_f are MAV_CMD_NAV_SPLINE_WAYPOINTs (the
         run-up and run-out stay straight); ``waypoint``: straight MAV_CMD_NAV_WAYPOINT legs;
         ``auto``: :func:`legs_for`.
+    :param arrival_tolerance: fraction of T: straight legs whose corners (:mod:`.corners`) would make
+        the vehicle reach L_f later than that after T are refused.
     :raises MissionRefused: the vehicle cannot fly the plan on time (names the limit).
     :raises ValueError: bad trajectory, tolerance or height.
     """
@@ -221,6 +237,9 @@ def build_flyable_mission(trajectory: Trajectory, origin: GeoOrigin, height_m: f
     if not (math.isfinite(max_tolerance_m) and max_tolerance_m >= tolerance_m):
         raise ValueError(f"max_tolerance_m must be >= tolerance_m = {tolerance_m!r}, got {max_tolerance_m!r}")
     speed_max, accel_max = check_flyable(trajectory, limits, smooth)
+    flown = trajectory
+    if legs == "waypoint" and not smooth:
+        flown = _timed_for_corners(trajectory, limits, arrival_tolerance)
     times = np.asarray(trajectory.times_s, dtype=np.float64)
     xy = np.asarray(trajectory.xy_m, dtype=np.float64)
     keep = merge_short_legs(times, xy, simplify_timed_path(times, xy, tolerance_m), limits, max_tolerance_m)
@@ -261,10 +280,29 @@ def build_flyable_mission(trajectory: Trajectory, origin: GeoOrigin, height_m: f
     start_seq = int(built.nav_seq[1 if run_up else 0])
     goal_w = int(np.argmin(np.abs(built.arrival_s - k_t[-1])))
     runup_s = 1.5 * limits.accel_time(v0) + RUN_MARGIN_S if run_up else 0.0
-    return FlyableMission(built=built, reference=trajectory, limits=limits, runup_xy_m=runup_xy, runup_s=runup_s,
+    return FlyableMission(built=built, reference=flown, plan_reference=trajectory, limits=limits, runup_xy_m=runup_xy, runup_s=runup_s,
                           start_seq=start_seq, goal_seq=int(built.nav_seq[goal_w]), end_seq=int(built.nav_seq[-1]),
                           duration_s=float(times[-1]), height_m=float(height_m), plan_speed_max_mps=speed_max,
                           plan_accel_max_mps2=accel_max)
+
+
+def _timed_for_corners(trajectory: Trajectory, limits: VehicleLimits, arrival_tolerance: float) -> Trajectory:
+    """The raw DP path as the vehicle flies its corners (:func:`.corners.vehicle_timed`);
+    :class:`MissionRefused` if it would reach L_f more than ``arrival_tolerance`` · T late."""
+    timing = vehicle_timed(trajectory, limits)
+    t_end = float(trajectory.times_s[-1])
+    late = timing.arrival_s - t_end
+    if late > arrival_tolerance * t_end + 1e-9:
+        turns = sorted({round(turn) for turn, _ in timing.corners})
+        slowest = min((v for _, v in timing.corners), default=math.nan)
+        raise MissionRefused(
+            f"the straight legs turn {len(timing.corners)} corners ({', '.join(f'{t} deg' for t in turns)}), which the "
+            f"vehicle flies at down to {slowest:.1f} m/s ({limits.name('accel')} {limits.accel_mps2:g} m/s^2, "
+            f"{limits.name('jerk')} {limits.jerk_mps3:g} m/s^3, {limits.name('radius')} {limits.wp_radius_m:g} m); "
+            f"its hovers cannot absorb the {timing.corner_loss_s:.1f} s they cost: it would reach L_f at "
+            f"t = {timing.arrival_s:.1f} s, {late:.1f} s after T = {t_end:g} s (more than "
+            f"{100 * arrival_tolerance:g} %); fly the smoothed plan or give it more time", limits.name("accel"))
+    return timing.trajectory
 
 
 def _padded(items: list, count: int) -> list:
@@ -310,7 +348,7 @@ def continue_mission(flying: FlyableMission, rest: Trajectory, origin: GeoOrigin
     if kept.size == 0 or kept[-1] >= built.nav_seq.size - 2:
         raise ValueError(f"no waypoint of the flying mission to continue from before t = {keep_until_s:g} s")
     w = int(kept[-1])
-    reference = splice(flying.reference, rest)
+    reference = splice(flying.plan_reference or flying.reference, rest)
     t_from = float(built.arrival_s[w])
     after = np.asarray(reference.times_s) >= t_from - 1e-9
     tail_ref = Trajectory(times_s=reference.times_s[after], xy_m=reference.xy_m[after],

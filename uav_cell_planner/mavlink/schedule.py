@@ -84,12 +84,16 @@ class ScheduleTracker:
     :param catch_up_s: an along-track error of d metres adds d / catch_up_s m/s.
     :param arrival_tolerance_s: lateness at T that still counts as on time, s.
     :param start_tau_s: plan time of the vehicle's progress so far (a tracker taking over in flight).
+    :param cruise_lead_s: for a reference that already times the vehicle's own speed changes
+        (:func:`~.corners.vehicle_timed`): command the highest planned speed of the next
+        ``cruise_lead_s`` s instead of the speed ``lead_s`` ahead, and let the autopilot change speed
+        at its own jerk and acceleration (a command that ramps with the plan lags it by seconds).
     """
 
     def __init__(self, reference: Trajectory, max_speed_mps: float, min_speed_mps: float = DEFAULT_MIN_SPEED_MPS,
                  lead_s: float = DEFAULT_LEAD_S, catch_up_s: float = DEFAULT_CATCH_UP_S,
                  window_s: float = DEFAULT_WINDOW_S, arrival_tolerance_s: float = 0.0,
-                 start_tau_s: float | None = None) -> None:
+                 start_tau_s: float | None = None, cruise_lead_s: float | None = None) -> None:
         if not (max_speed_mps > min_speed_mps > 0):
             raise ValueError(f"need max_speed > min_speed > 0 m/s, got {max_speed_mps!r}, {min_speed_mps!r}")
         if not (catch_up_s > 0 and lead_s >= 0 and window_s > 0):
@@ -100,17 +104,24 @@ class ScheduleTracker:
         self.s = np.concatenate([[0.0], np.cumsum(seg)])
         self.total_m = float(self.s[-1])
         self.duration_s = float(self.t[-1])
+        # Past T the plan goes on at its final speed: the mission's run-out passes L_f at speed.
+        tail = self.t >= self.duration_s - 1.0
+        span = self.duration_s - float(self.t[tail][0])
+        self.end_speed_mps = (self.total_m - float(self.s[tail][0])) / span if span > 0 else 0.0
         self.max_speed, self.min_speed = float(max_speed_mps), float(min_speed_mps)
         self.lead_s, self.catch_up_s, self.window_s = float(lead_s), float(catch_up_s), float(window_s)
         self.arrival_tolerance_s = float(arrival_tolerance_s)
         self._tau = float(self.t[0]) if start_tau_s is None else float(start_tau_s)
+        self.cruise_lead_s = None if cruise_lead_s is None else float(cruise_lead_s)
 
     def planned_xy(self, t_s: float) -> np.ndarray:
         """(2,) planned position at mission time ``t_s``, m (held at the ends)."""
         return np.array([np.interp(t_s, self.t, self.xy[:, 0]), np.interp(t_s, self.t, self.xy[:, 1])])
 
     def planned_s(self, t_s: float) -> float:
-        """Planned along-track distance at ``t_s``, m."""
+        """Planned along-track distance at ``t_s``, m (past T: on at the final speed)."""
+        if t_s > self.duration_s:
+            return self.total_m + self.end_speed_mps * (t_s - self.duration_s)
         return float(np.interp(t_s, self.t, self.s))
 
     def planned_speed(self, t_s: float, span_s: float = 1.0) -> float:
@@ -153,7 +164,12 @@ class ScheduleTracker:
         if s_v >= self.planned_s(self._tau) - 1e-9:
             self._tau = max(self._tau, tau)
         behind = self.planned_s(t_s) - s_v
-        v_plan = self.planned_speed(min(t_s, self.duration_s) + self.lead_s)
+        if self.cruise_lead_s is None:
+            v_plan = self.planned_speed(min(t_s, self.duration_s) + self.lead_s)
+        elif t_s < self.duration_s:
+            v_plan = self.planned_speed_max(t_s, t_s + self.cruise_lead_s)
+        else:
+            v_plan = self.end_speed_mps
         raw = v_plan + behind / self.catch_up_s
         cmd = min(self.max_speed, max(self.min_speed, raw))
         remaining = self.total_m - s_v

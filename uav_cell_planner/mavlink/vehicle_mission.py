@@ -15,7 +15,7 @@ from typing import Callable
 
 from ..core import Plan, sample_times
 from .flight import FlightOptions, FlightReport, fly_on_schedule, hold_position, prepare_flight
-from .flyable import DEFAULT_FLY_TOLERANCE_M, FlyableMission, build_flyable_mission
+from .flyable import DEFAULT_ARRIVAL_TOLERANCE, DEFAULT_FLY_TOLERANCE_M, FlyableMission, build_flyable_mission
 from .geodesy import GeoOrigin
 from .limits import VehicleLimits, read_limits
 from .link import VehicleLink
@@ -34,7 +34,8 @@ def reference_of(plan: Plan):
 
 
 def flyable_for(plan: Plan, origin: GeoOrigin, limits: VehicleLimits, tolerance_m: float = DEFAULT_FLY_TOLERANCE_M,
-                home_item: bool = True, legs: str = "auto", holds: bool = True) -> FlyableMission:
+                home_item: bool = True, legs: str = "auto", holds: bool = True,
+                arrival_tolerance: float = DEFAULT_ARRIVAL_TOLERANCE) -> FlyableMission:
     """The :class:`FlyableMission` of ``plan`` for a vehicle with ``limits`` (raises MissionRefused).
 
     :param holds: hovers as holds (a mission that flies without the closed loop); the closed loop
@@ -45,7 +46,8 @@ def flyable_for(plan: Plan, origin: GeoOrigin, limits: VehicleLimits, tolerance_
     """
     return build_flyable_mission(reference_of(plan), origin, plan.mission.uav_height, limits,
                                  smooth=plan.smoothing != "none", tolerance_m=tolerance_m, home_item=home_item,
-                                 legs=legs, holds=holds, run_up=plan.first_step == 0)
+                                 legs=legs, holds=holds, run_up=plan.first_step == 0,
+                                 arrival_tolerance=arrival_tolerance)
 
 
 @dataclass
@@ -76,7 +78,7 @@ def run_on_vehicle(url: str, plan: Plan, origin: GeoOrigin, *, fly: bool, tolera
         log(f"vehicle limits ({run.limits.source}): speed {run.limits.speed_mps:g} m/s, accel "
             f"{run.limits.accel_mps2:g} m/s^2, jerk {run.limits.jerk_mps3:g} m/s^3")
         run.mission = flyable_for(plan, origin, run.limits, tolerance_m, home_item, legs,
-                                  holds=not (fly and options.closed_loop))
+                                  holds=not (fly and options.closed_loop), arrival_tolerance=options.arrival_tolerance)
         on_built(run.mission)
         with link.channel() as channel:
             run.upload = MissionTransfer(channel, run.mission.items, home_item=home_item,
