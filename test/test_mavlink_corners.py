@@ -97,6 +97,15 @@ def test_flyable_mission_of_a_raw_plan_flies_the_timed_path_and_keeps_the_plan()
     assert np.array_equal(mission.plan_reference.xy_m, reference_of(plan).xy_m)
     assert not np.array_equal(mission.reference.times_s, mission.plan_reference.times_s)
     assert float(mission.reference.times_s[-1]) == pytest.approx(240.0)
+    # Without the closed loop (holds in the mission) the hover's hold is the timed one: it leaves early.
+    with_holds = flyable_for(plan, DEFAULT_ORIGIN, COPTER, holds=True)
+    timing = vehicle_timed(reference_of(plan), COPTER)
+    (x, y, t_from, t_to), = timing.hovers
+    assert t_from > 40.0 and t_to < 168.0  # the plan hovers from 40 to 168 s
+    holds = [(w, it.param1) for w, seq in enumerate(with_holds.built.nav_seq)
+             if (it := with_holds.items[seq]).param1 > 0]
+    assert len(holds) == 1 and holds[0][1] == round(t_to - t_from)  # whole seconds, as ArduCopter stores it
+    assert np.allclose(with_holds.built.nav_xy_m[holds[0][0]], (x, y))
     smooth = flyable_for(raw_plan(240, "bezier"), DEFAULT_ORIGIN, COPTER, holds=False)
     assert smooth.reference is smooth.plan_reference  # smoothed plans are flown as planned
 

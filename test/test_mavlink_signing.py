@@ -9,6 +9,7 @@ on SERIAL1, where it refuses unsigned ones (``accept_unsigned_callback`` in GCS_
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import subprocess
 import sys
@@ -128,6 +129,32 @@ def test_uploader_and_cli_take_the_key(items, tmp_path):
         vehicle.close()
 
 
+def test_vehicle_link_signs_every_transfer_and_names_a_wrong_key(items):
+    """The kept link of --fly and the node (VehicleLink) signs, so a mission transfer on one of its
+    channels reaches a signing vehicle; a wrong key is named at the heartbeat."""
+    from uav_cell_planner.mavlink.link import LinkError, VehicleLink
+    from uav_cell_planner.mavlink.transfer import MissionTransfer
+
+    vehicle = ArduPilotStyleResponder(signing_key=KEY, heartbeat_hz=10.0)
+    try:
+        for key, want in ((KEY, UploadStatus.SUCCESS), (None, UploadStatus.SIGNING_REQUIRED)):
+            with VehicleLink(vehicle.url, signing_key=key) as link:
+                target = link.wait_heartbeat(5.0).target
+                with link.channel() as channel:
+                    result = MissionTransfer(channel, items, target_system=target[0], target_component=target[1],
+                                             target_heard=True, timeout_s=0.5).run()
+            assert result.status is want, result
+            if key is not None:
+                assert same_items(vehicle.received, items)
+                assert link.connection.mav.signing.sig_count > 0  # it read the vehicle's signed messages
+        with VehicleLink(vehicle.url, signing_key=hashlib.sha256(b"another key").digest()) as link:
+            with pytest.raises(LinkError, match="not the vehicle's") as err:
+                link.wait_heartbeat(1.5)
+        _no_key_in(str(err.value))
+    finally:
+        vehicle.close()
+
+
 @contextmanager
 def _sitl(tmp_path: Path) -> Iterator[dict[str, str]]:
     """The shared SITL at speed-up 1 (its signing timestamps follow its GPS clock, so a faster
@@ -165,3 +192,16 @@ def test_arducopter_sitl_with_signing(items, tmp_path):
         result = upload_mission(sitl["serial1"], items, signing_key=KEY)
         assert result.status is UploadStatus.SUCCESS, result
         assert len(result.readback) == len(items)
+        # The vehicle-timed mission over one signed link (limits read as parameters, then the
+        # upload on the same link), as --fly does it.
+        (tmp_path / "key").write_text(PASSPHRASE + "\n")
+        cli = [sys.executable, "-m", "uav_cell_planner.cli.mission", "--random-layout", "--seed", "1",
+               "--duration", "120", "--url", sitl["serial1"], "--vehicle-timing", "--json", "--heartbeat-timeout", "5"]
+        signed = subprocess.run([*cli, "--signing-key-file", str(tmp_path / "key")], capture_output=True, text=True,
+                                timeout=60)
+        assert signed.returncode == 0, signed.stderr
+        doc = json.loads(signed.stdout)
+        assert doc["upload"]["status"] == "SUCCESS" and doc["limits"]["source"].lower().startswith("ardu"), doc
+        unsigned = subprocess.run(cli, capture_output=True, text=True, timeout=60)
+        assert unsigned.returncode != 0 and "sign" in unsigned.stderr, unsigned.stderr
+        _no_key_in(signed.stdout + signed.stderr, unsigned.stdout + unsigned.stderr)

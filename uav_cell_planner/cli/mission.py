@@ -94,12 +94,10 @@ def main(argv: list[str] | None = None) -> int:
             key = read_signing_key(args.signing_key_file) if args.signing_key_file else None
         except ValueError as err:
             fail(str(err))
-        if key is not None and (args.fly or args.vehicle_timing):
-            fail("--signing-key-file works for uploads only, not yet with --fly or --vehicle-timing")
         scenario = scenario_from_args(args)
         plan = Planner(scenario.mission, scenario.layout).plan(args.objective, smoothing=args.smoothing)
         if args.fly or args.vehicle_timing:
-            return _on_vehicle(args, plan, origin)
+            return _on_vehicle(args, plan, origin, key)
         try:
             built = mission_from_plan(plan, origin, tolerance_m=args.tolerance, home_item=not args.no_home_item)
         except ValueError as err:
@@ -138,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
     return run_cli(body)
 
 
-def _on_vehicle(args: argparse.Namespace, plan, origin: GeoOrigin) -> int:
+def _on_vehicle(args: argparse.Namespace, plan, origin: GeoOrigin, key: bytes | None) -> int:
     """``--fly`` / ``--vehicle-timing``: the mission built for the vehicle, uploaded, maybe flown."""
     if not (args.ready_timeout > 0 and args.fly_tolerance >= 0):
         fail("--ready-timeout must be > 0 s and --fly-tolerance >= 0 m")
@@ -161,7 +159,7 @@ def _on_vehicle(args: argparse.Namespace, plan, origin: GeoOrigin) -> int:
                        options=FlightOptions(closed_loop=not args.open_loop, ready_timeout_s=args.ready_timeout),
                        upload_options=dict(timeout_s=args.timeout, item_timeout_s=args.item_timeout,
                                            retries=args.retries),
-                       on_built=write_files, log=log, run=run)
+                       on_built=write_files, log=log, run=run, signing_key=key)
     except MissionRefused as err:
         fail(f"refused: {err} (nothing was uploaded)", EXIT_REFUSED)
     except LinkError as err:

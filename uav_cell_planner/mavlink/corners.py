@@ -148,12 +148,14 @@ def traverse(length_m: float, cap_s_m: np.ndarray, cap_mps: np.ndarray, corners:
 class VehicleTiming:
     """The raw path as the vehicle flies it: ``trajectory`` (mission clock, map frame, every
     :data:`SAMPLE_PERIOD_S`), its predicted ``arrival_s`` at L_f, the ``corners`` it turns
-    ((turn deg, speed m/s) each) and the time the corners cost beyond the plan, ``corner_loss_s``."""
+    ((turn deg, speed m/s) each), the time the corners cost beyond the plan, ``corner_loss_s``, and
+    the ``hovers`` between the runs as ``(x m, y m, from s, to s)``: shorter than the plan's."""
 
     trajectory: Trajectory
     arrival_s: float
     corners: tuple[tuple[float, float], ...]
     corner_loss_s: float
+    hovers: tuple[tuple[float, float, float, float], ...] = ()
 
 
 def vehicle_timed(reference: Trajectory, limits: VehicleLimits) -> VehicleTiming:
@@ -183,7 +185,10 @@ def vehicle_timed(reference: Trajectory, limits: VehicleLimits) -> VehicleTiming
     corner_list: list[tuple[float, float]] = []
     loss = 0.0
     arrival = float(times[-1])
+    hovers: list[tuple[float, float, float, float]] = []
     for i, j in runs:
+        if i > 0 and out_t:  # the hover before this run, from where the previous run ended
+            hovers.append((float(xy[i, 0]), float(xy[i, 1]), free_from, float("nan")))
         pts = xy[i:j + 1]
         s_pts = np.concatenate([[0.0], np.cumsum(step[i:j])])
         caps = np.full(j - i, SPEED_MARGIN * min(float(speed[i:j].max()), limits.speed_mps))
@@ -199,6 +204,8 @@ def vehicle_timed(reference: Trajectory, limits: VehicleLimits) -> VehicleTiming
         planned = float(times[j] - times[i])
         loss += max(0.0, float(t_run[-1]) - planned)
         start = float(times[i]) if first else max(free_from, float(times[j]) - float(t_run[-1]))
+        if hovers and np.isnan(hovers[-1][3]):
+            hovers[-1] = (*hovers[-1][:3], start)
         free_from = start + float(t_run[-1])
         if last:
             arrival = free_from
@@ -220,4 +227,4 @@ def vehicle_timed(reference: Trajectory, limits: VehicleLimits) -> VehicleTiming
     sampled = np.column_stack([np.interp(grid, t_all, xy_all[:, 0]), np.interp(grid, t_all, xy_all[:, 1])])
     velocity = np.gradient(sampled, grid, axis=0) if grid.size > 1 else np.zeros_like(sampled)
     return VehicleTiming(trajectory=Trajectory(times_s=grid, xy_m=sampled, velocity_mps=velocity),
-                         arrival_s=arrival, corners=tuple(corner_list), corner_loss_s=loss)
+                         arrival_s=arrival, corners=tuple(corner_list), corner_loss_s=loss, hovers=tuple(hovers))

@@ -107,7 +107,8 @@ class FlightReport:
 
     def summary(self) -> dict:
         """Figures: arrival vs T, position error at equal times (0 <= t <= T), max speed; with a
-        switch to a replanned rest: the error after it and the lowest speed in the 20 s after it."""
+        switch to a replanned rest: the error after it, and the lowest speed and the largest turn
+        (:func:`_turn_max`, vehicle and plan) in the 20 s after it."""
         t = np.asarray(self.times_s)
         switch: dict = {}
         if self.switches and t.size:
@@ -121,7 +122,9 @@ class FlightReport:
                 switch = {"switch_s": t_sw, "error_median_after_switch_m": float(np.median(e)),
                           "error_max_after_switch_m": float(np.max(e)),
                           "speed_min_after_switch_mps": float(np.min(np.asarray(self.speed_mps)[near])),
-                          "planned_speed_min_after_switch_mps": float(np.min(p_speed)) if p_speed.size else math.nan}
+                          "planned_speed_min_after_switch_mps": float(np.min(p_speed)) if p_speed.size else math.nan,
+                          "turn_max_after_switch_deg": _turn_max(t, np.asarray(self.xy_m), t_sw, t_sw + 20.0),
+                          "planned_turn_max_after_switch_deg": _turn_max(t, planned, t_sw, t_sw + 20.0)}
         inside = (t >= 0) & (t <= self.duration_s)
         err = np.hypot(*(np.asarray(self.xy_m) - np.asarray(self.planned_xy_m))[inside].T) if inside.any() \
             else np.array([math.nan])
@@ -137,6 +140,28 @@ class FlightReport:
             "switches": len(self.switches),
             "deadline_at_risk": bool(self.at_risk),
         }
+
+
+def _turn_max(t: np.ndarray, xy: np.ndarray, t0: float, t1: float, span_s: float = 5.0,
+              min_step_m: float = 2.0) -> float:
+    """The largest change of course, degrees (0..180), over any ``span_s`` within ``[t0, t1]``, of
+    the track ``xy`` (m) sampled at ``t`` (s); the course of each sample is that of the next
+    ``min_step_m`` m or more (NaN where the track moves less: a hover has no course)."""
+    keep = np.flatnonzero((t >= t0) & (t <= t1))
+    course = np.full(keep.size, np.nan)
+    for n, k in enumerate(keep):
+        far = np.flatnonzero(np.hypot(*(xy[k + 1:] - xy[k]).T) >= min_step_m)
+        if far.size and t[k + 1 + far[0]] - t[k] <= span_s:
+            d = xy[k + 1 + far[0]] - xy[k]
+            course[n] = math.atan2(d[1], d[0])
+    turn = 0.0
+    for n in range(keep.size):
+        later = (t[keep] > t[keep[n]]) & (t[keep] <= t[keep[n]] + span_s) & ~np.isnan(course)
+        if np.isnan(course[n]) or not later.any():
+            continue
+        delta = np.abs(np.angle(np.exp(1j * (course[later] - course[n]))))
+        turn = max(turn, float(np.degrees(delta.max())))
+    return turn
 
 
 def _wall_bound(deadline_wall: float, what: str) -> None:

@@ -38,7 +38,7 @@ import numpy as np
 
 from ..core import Trajectory
 from .geodesy import GeoOrigin
-from .corners import vehicle_timed
+from .corners import VehicleTiming, vehicle_timed
 from .limits import VehicleLimits
 from .mission import (MAV_CMD_NAV_SPLINE_WAYPOINT, MAV_CMD_NAV_WAYPOINT, BuiltMission, build_mission,
                       leg_errors, simplify_timed_path)
@@ -237,9 +237,10 @@ def build_flyable_mission(trajectory: Trajectory, origin: GeoOrigin, height_m: f
     if not (math.isfinite(max_tolerance_m) and max_tolerance_m >= tolerance_m):
         raise ValueError(f"max_tolerance_m must be >= tolerance_m = {tolerance_m!r}, got {max_tolerance_m!r}")
     speed_max, accel_max = check_flyable(trajectory, limits, smooth)
-    flown = trajectory
+    flown, timing = trajectory, None
     if legs == "waypoint" and not smooth:
-        flown = _timed_for_corners(trajectory, limits, arrival_tolerance)
+        timing = _timed_for_corners(trajectory, limits, arrival_tolerance)
+        flown = timing.trajectory
     times = np.asarray(trajectory.times_s, dtype=np.float64)
     xy = np.asarray(trajectory.xy_m, dtype=np.float64)
     keep = merge_short_legs(times, xy, simplify_timed_path(times, xy, tolerance_m), limits, max_tolerance_m)
@@ -276,6 +277,8 @@ def build_flyable_mission(trajectory: Trajectory, origin: GeoOrigin, height_m: f
         for seq in built.nav_seq:
             items[seq] = replace(items[seq], param1=0.0)
         built = replace(built, items=tuple(items))
+    elif timing is not None:
+        built = _holds_of(built, timing)
     built = replace(built, meta={**built.meta, "legs": legs, "holds": holds})
     start_seq = int(built.nav_seq[1 if run_up else 0])
     goal_w = int(np.argmin(np.abs(built.arrival_s - k_t[-1])))
@@ -286,7 +289,22 @@ def build_flyable_mission(trajectory: Trajectory, origin: GeoOrigin, height_m: f
                           plan_accel_max_mps2=accel_max)
 
 
-def _timed_for_corners(trajectory: Trajectory, limits: VehicleLimits, arrival_tolerance: float) -> Trajectory:
+def _holds_of(built: BuiltMission, timing: VehicleTiming) -> BuiltMission:
+    """``built`` with the hold of each hover waypoint as long as :func:`.corners.vehicle_timed`
+    hovers there (shorter than the plan's: the runs leave early for their corners), so that a
+    mission flown without the closed loop leaves its hovers in time too (to the second). The items' planned
+    times (``arrival_s``) stay the plan's."""
+    items = list(built.items)
+    for x, y, t_from, t_to in timing.hovers:
+        for w, seq in enumerate(built.nav_seq):
+            if items[seq].param1 > 0 and math.hypot(*(built.nav_xy_m[w] - (x, y))) < 0.5:
+                # Whole seconds: ArduCopter stores a waypoint's hold as an integer (93.94 reads back as 93).
+                items[seq] = replace(items[seq], param1=float(max(0, round(t_to - t_from))))
+                break
+    return replace(built, items=tuple(items))
+
+
+def _timed_for_corners(trajectory: Trajectory, limits: VehicleLimits, arrival_tolerance: float) -> VehicleTiming:
     """The raw DP path as the vehicle flies its corners (:func:`.corners.vehicle_timed`);
     :class:`MissionRefused` if it would reach L_f more than ``arrival_tolerance`` · T late."""
     timing = vehicle_timed(trajectory, limits)
@@ -302,7 +320,7 @@ def _timed_for_corners(trajectory: Trajectory, limits: VehicleLimits, arrival_to
             f"its hovers cannot absorb the {timing.corner_loss_s:.1f} s they cost: it would reach L_f at "
             f"t = {timing.arrival_s:.1f} s, {late:.1f} s after T = {t_end:g} s (more than "
             f"{100 * arrival_tolerance:g} %); fly the smoothed plan or give it more time", limits.name("accel"))
-    return timing.trajectory
+    return timing
 
 
 def _padded(items: list, count: int) -> list:

@@ -22,7 +22,7 @@ from typing import Any, Callable
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from .transfer import GCS_COMPONENT_ID, GCS_SYSTEM_ID, open_link
+from .transfer import GCS_COMPONENT_ID, GCS_SYSTEM_ID, open_link, signing_problem
 
 #: ArduCopter custom modes (``HEARTBEAT.custom_mode``) that this package uses.
 COPTER_MODES = {"STABILIZE": 0, "AUTO": 3, "GUIDED": 4, "LOITER": 5, "RTL": 6, "LAND": 9, "BRAKE": 17}
@@ -143,12 +143,17 @@ class VehicleLink:
     :param url: pymavlink connection string (``tcp:127.0.0.1:5760``, ``udpout:HOST:PORT``, ...).
     :param on_message: optional observer of every message received (on the reader thread; its
         errors are swallowed and counted in :attr:`observer_errors`).
+    :param signing_key: 32-byte MAVLink 2 signing key (:func:`~.transfer.signing_key`): everything
+        sent on the link (telemetry requests, commands, parameters, mission transfers) is signed and
+        only messages signed with it are accepted. None: unsigned.
     :raises LinkError: the connection cannot be opened.
+    :raises ValueError: a malformed URL or key.
     """
 
-    def __init__(self, url: str, on_message: Callable[[Any], None] | None = None) -> None:
+    def __init__(self, url: str, on_message: Callable[[Any], None] | None = None,
+                 signing_key: bytes | None = None) -> None:
         try:
-            self.connection = open_link(url)
+            self.connection = open_link(url, signing_key=signing_key)
         except OSError as err:
             raise LinkError(f"cannot open {url}: {err}") from err
         if hasattr(self.connection, "handle_eof"):  # pymavlink TCP: prints and returns b"" forever on EOF
@@ -190,7 +195,7 @@ class VehicleLink:
         """The telemetry once an autopilot heartbeat was heard; :class:`LinkError` after ``timeout_s``."""
         got = self.wait_for(lambda t: t.target != (0, 0), timeout_s)
         if got is None:
-            raise LinkError(f"no autopilot heartbeat on {self.url} within {timeout_s:g} s")
+            raise self._unanswered(f"no autopilot heartbeat on {self.url} within {timeout_s:g} s")
         return got
 
     def channel(self) -> _Channel:
@@ -234,7 +239,7 @@ class VehicleLink:
                 ack = self._acks.pop(command, None)
             if ack is not None:
                 return int(ack.result)
-        raise LinkError(f"no COMMAND_ACK to {command_name(command)} after {retries + 1} tries")
+        raise self._unanswered(f"no COMMAND_ACK to {command_name(command)} after {retries + 1} tries")
 
     def send_command(self, command: int, params: tuple[float, ...] = ()) -> None:
         """Send COMMAND_LONG ``command`` without waiting for its ACK (e.g. a speed change in flight)."""
@@ -258,7 +263,7 @@ class VehicleLink:
                     self._state_lock.wait(0.1)
                 if name in self._params:
                     return self._params[name]
-        raise LinkError(f"vehicle did not report parameter {name} after {retries + 1} tries")
+        raise self._unanswered(f"vehicle did not report parameter {name} after {retries + 1} tries")
 
     def set_param(self, name: str, value: float, timeout_s: float = 1.0) -> float:
         """Set vehicle parameter ``name`` (PARAM_SET) and return the value it reports back."""
@@ -272,8 +277,14 @@ class VehicleLink:
             while name not in self._params and time.monotonic() < deadline:
                 self._state_lock.wait(0.1)
             if name not in self._params:
-                raise LinkError(f"vehicle did not confirm parameter {name}")
+                raise self._unanswered(f"vehicle did not confirm parameter {name}")
             return self._params[name]
+
+    def _unanswered(self, message: str) -> LinkError:
+        """The error for a vehicle that did not answer: ``message``, and why where MAVLink 2 signing
+        explains it (:func:`~.transfer.signing_problem`: it signs and we have no key, ...)."""
+        why = signing_problem(self.connection)
+        return LinkError(f"{message}: {why}" if why else message)
 
     def close(self) -> None:
         """Stop the reader thread and close the connection (idempotent)."""

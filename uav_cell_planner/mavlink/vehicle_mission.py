@@ -64,15 +64,17 @@ def run_on_vehicle(url: str, plan: Plan, origin: GeoOrigin, *, fly: bool, tolera
                    home_item: bool = True, legs: str = "auto", heartbeat_timeout_s: float = 3.0,
                    options: FlightOptions = FlightOptions(), upload_options: dict | None = None,
                    on_built: Callable[[FlyableMission], None] = lambda m: None,
-                   log: Callable[[str], None] = lambda s: None, run: VehicleRun | None = None) -> VehicleRun:
+                   log: Callable[[str], None] = lambda s: None, run: VehicleRun | None = None,
+                   signing_key: bytes | None = None) -> VehicleRun:
     """Steps 1-4 of the module docstring. Fills and returns ``run`` as it goes (so a caller that
     catches an error still sees what was done).
 
+    :param signing_key: MAVLink 2 signing key of the whole link (see :class:`~.link.VehicleLink`), or None.
     :raises LinkError: no link or no autopilot; :raises MissionRefused: the vehicle cannot fly it;
     :raises FlightError: the flight could not start or go on (the vehicle is left in LOITER).
     """
     run = run or VehicleRun()
-    with VehicleLink(url) as link:
+    with VehicleLink(url, signing_key=signing_key) as link:
         telemetry = link.wait_heartbeat(heartbeat_timeout_s)
         run.limits = read_limits(link, telemetry.autopilot)
         log(f"vehicle limits ({run.limits.source}): speed {run.limits.speed_mps:g} m/s, accel "
