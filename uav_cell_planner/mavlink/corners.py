@@ -15,11 +15,11 @@ and between corners the vehicle changes speed as fast as its jerk and accelerati
 (:func:`traverse`).
 
 :func:`vehicle_timed` uses it to time the raw path as the vehicle can fly it: each run of legs
-between two hovers is flown at the plan's leg speeds, slowed for its corners, and leaves its hover
-early by what the corners cost, so that it still ends where and when the plan ends it (the next
-hover, or L_f at T). Time a hover cannot give is lost; the predicted arrival says how much. The
-runs are timed at :data:`SPEED_MARGIN` of the run's top planned speed (at most the vehicle's):
-the closed loop flies the slower legs faster when behind, and keeps a margin to catch up with.
+between two hovers is flown at :data:`SPEED_MARGIN` of the run's top planned speed (at most the
+vehicle's: the closed loop flies the plan's slower legs faster when behind, and keeps a margin to
+catch up with), slowed for its corners, and leaves its hover early by what the corners cost, so
+that it still ends where and when the plan ends it (the next hover, or L_f at T). Time a hover
+cannot give is lost; the predicted arrival says how much.
 """
 from __future__ import annotations
 
@@ -158,60 +158,51 @@ class VehicleTiming:
     hovers: tuple[tuple[float, float, float, float], ...] = ()
 
 
+def _runs(moving: np.ndarray) -> list[tuple[int, int]]:
+    """The legs ``[i, j)`` of each run of consecutive moving legs."""
+    edges = np.diff(np.concatenate([[0], moving.astype(np.int8), [0]]))
+    return list(zip(np.flatnonzero(edges == 1).tolist(), np.flatnonzero(edges == -1).tolist()))
+
+
 def vehicle_timed(reference: Trajectory, limits: VehicleLimits) -> VehicleTiming:
     """Time the straight-leg path ``reference`` (the raw DP legs, mission clock 0..T) as the vehicle
-    flies it (module docstring): the runs of legs between hovers at the plan's leg speeds (at most
-    the vehicle's), slowed for the corners; each run leaves its hover early by what it needs
-    beyond the plan, so that it ends where and when the plan ends it, or as soon after as it can."""
+    flies it (module docstring): each run of legs between hovers at :data:`SPEED_MARGIN` of its top
+    planned speed (at most the vehicle's), slowed for its corners, from L_s at speed or from rest,
+    to a hover at rest or through L_f at speed; it leaves its hover early by what it needs beyond
+    the plan, so that it ends where and when the plan ends it, or as soon after as it can."""
     times = np.asarray(reference.times_s, dtype=np.float64)
     xy = np.asarray(reference.xy_m, dtype=np.float64)
     step = np.hypot(*np.diff(xy, axis=0).T)
     speed = step / np.diff(times)
     moving = speed >= HOVER_SPEED_MPS
-    runs: list[tuple[int, int]] = []  # legs [i, j) of each run of moving legs
-    i = 0
-    while i < moving.size:
-        if moving[i]:
-            j = i
-            while j < moving.size and moving[j]:
-                j += 1
-            runs.append((i, j))
-            i = j
-        else:
-            i += 1
     out_t: list[np.ndarray] = []
     out_xy: list[np.ndarray] = []
     free_from = float(times[0])  # the earliest the next run may start (the end of the previous one)
     corner_list: list[tuple[float, float]] = []
+    hovers: list[tuple[float, float, float, float]] = []
     loss = 0.0
     arrival = float(times[-1])
-    hovers: list[tuple[float, float, float, float]] = []
-    for i, j in runs:
-        if i > 0 and out_t:  # the hover before this run, from where the previous run ended
-            hovers.append((float(xy[i, 0]), float(xy[i, 1]), free_from, float("nan")))
+    for i, j in _runs(moving):
         pts = xy[i:j + 1]
         s_pts = np.concatenate([[0.0], np.cumsum(step[i:j])])
-        caps = np.full(j - i, SPEED_MARGIN * min(float(speed[i:j].max()), limits.speed_mps))
-        corners = [(c.s_m, min(corner_speed_mps(c.turn_deg, limits), caps[max(0, np.searchsorted(s_pts, c.s_m) - 1)],
-                               caps[min(caps.size - 1, np.searchsorted(s_pts, c.s_m))]))
-                   for c in polyline_corners(pts)]
-        corner_list += [(c.turn_deg, v) for c, (_, v) in zip(polyline_corners(pts), corners)]
-        first = i == 0 and moving[0]
-        last = j == moving.size
-        v0 = float(caps[0]) if first else 0.0   # from L_s at speed (the run-up), else from a hover
-        v1 = float(caps[-1]) if last else 0.0   # through L_f at speed (the run-out), else to a hover
-        t_run, s_run = traverse(float(s_pts[-1]), s_pts[:-1], caps, corners, v0, v1, limits)
-        planned = float(times[j] - times[i])
-        loss += max(0.0, float(t_run[-1]) - planned)
-        start = float(times[i]) if first else max(free_from, float(times[j]) - float(t_run[-1]))
-        if hovers and np.isnan(hovers[-1][3]):
-            hovers[-1] = (*hovers[-1][:3], start)
-        free_from = start + float(t_run[-1])
+        cap = SPEED_MARGIN * min(float(speed[i:j].max()), limits.speed_mps)
+        turns = [(c.s_m, c.turn_deg, min(corner_speed_mps(c.turn_deg, limits), cap)) for c in polyline_corners(pts)]
+        corner_list += [(turn, v) for _, turn, v in turns]
+        first, last = i == 0, j == moving.size
+        v0 = cap if first else 0.0   # from L_s at speed (the run-up), else from a hover
+        v1 = cap if last else 0.0    # through L_f at speed (the run-out), else to a hover
+        t_run, s_run = traverse(float(s_pts[-1]), np.array([0.0]), np.array([cap]),
+                                [(s_c, v) for s_c, _, v in turns], v0, v1, limits)
+        duration = float(t_run[-1])
+        loss += max(0.0, duration - float(times[j] - times[i]))
+        start = float(times[i]) if first else max(free_from, float(times[j]) - duration)
+        if out_t:  # the hover before this run: from where the previous run ended until it leaves
+            hovers.append((float(xy[i, 0]), float(xy[i, 1]), free_from, start))
+        free_from = start + duration
         if last:
             arrival = free_from
-        run_xy = np.column_stack([np.interp(s_run, s_pts, pts[:, 0]), np.interp(s_run, s_pts, pts[:, 1])])
         out_t.append(start + t_run)
-        out_xy.append(run_xy)
+        out_xy.append(np.column_stack([np.interp(s_run, s_pts, pts[:, 0]), np.interp(s_run, s_pts, pts[:, 1])]))
     # Hovers between the runs: the samples of the runs joined; where nothing moves, the last point.
     t_all = np.concatenate(out_t) if out_t else times
     xy_all = np.vstack(out_xy) if out_xy else xy
