@@ -1,7 +1,10 @@
 """Re-plan every recorded plan offline with the core and compare it with the recorded paths.
 
 For plan record i (``/uav_cell_planner/plan_inputs``) the layouts are the recorded
-``/ue_layout`` and ``/mbs_layout`` messages whose CDR bytes have the recorded sha256; the paths
+``/ue_layout`` (or ``/ue_state``, for a plan whose record names a ``ue_state_sha256``: the UEs with
+their velocities, positions holding at the cloud's stamp - mission start, decoded by the node's own
+:func:`uav_cell_planner.ros.ue_state.read_ue_state`) and ``/mbs_layout`` messages whose CDR bytes
+have the recorded sha256; the paths
 are the first ``/planned_path`` and ``/waypoint_path`` after the record. A plan is reproduced when
 both paths have the expected number of poses, every pose is within :data:`POSITION_TOL_M` of the
 core's position (x, y; z = UAV height), every pose stamp equals
@@ -126,16 +129,23 @@ def _compare(name: str, msg: Any, xy: np.ndarray, z: float, stamps: np.ndarray, 
 
 def check_log(contents: LogContents) -> CheckReport:
     """Re-plan every plan record of ``contents`` and compare (see the module docstring)."""
+    from ..ros.ue_state import read_ue_state
+
     problems: list[str] = []
-    layouts: dict[str, np.ndarray] = {}
+    layouts: dict[str, Any] = {}  # sha256 -> (P, 2) positions (PoseArray) or a UeState (ue_state)
     # recorded (resolved) name -> the topic's role (its name in topics.TOPICS)
-    role = {contents.topic(t): t for t in (T.UE_LAYOUT, T.MBS_LAYOUT, T.PLAN_INPUTS, T.PLANNED_PATH, T.WAYPOINT_PATH)}
+    role = {contents.topic(t): t for t in (*T.LAYOUTS, T.PLAN_INPUTS, T.PLANNED_PATH, T.WAYPOINT_PATH)}
     for msg in contents.messages:
-        if role.get(msg.topic) in (T.UE_LAYOUT, T.MBS_LAYOUT):
+        kind = role.get(msg.topic)
+        if kind in T.LAYOUTS and layout_digest(msg.data) not in layouts:
             try:
-                layouts.setdefault(layout_digest(msg.data), pose_array_xy(deserialize(msg)))
+                decoded = deserialize(msg)
+                layouts[layout_digest(msg.data)] = (read_ue_state(decoded, None, msg.topic) if kind == T.UE_STATE
+                                                    else pose_array_xy(decoded))
             except UndecodableMessage as err:
                 problems.append(str(err))
+            except ScenarioError:
+                pass  # a cloud the node refused too: no plan names it
     relevant = [(role[m.topic], m) for m in contents.messages
                 if role.get(m.topic) in (T.PLAN_INPUTS, T.PLANNED_PATH, T.WAYPOINT_PATH)]
     plans: list[PlanCheck] = []
@@ -167,16 +177,27 @@ def check_log(contents: LogContents) -> CheckReport:
     return CheckReport(plans=plans, problems=problems)
 
 
-def _planner(inputs: PlanInputs, ue: np.ndarray, mbs: np.ndarray, cache: dict[tuple, Planner]) -> Planner:
-    """A Planner for the plan's layout and radio/grid fields, shared by plans that differ only per plan."""
-    key = (inputs.ue_layout_sha256, inputs.mbs_layout_sha256, inputs.mission.planner_key())
+def _planner(inputs: PlanInputs, ue: Any, mbs: np.ndarray, cache: dict[tuple, Planner]) -> Planner:
+    """A Planner for the plan's layout and radio/grid fields, shared by plans that differ only per plan.
+
+    ``ue``: positions of a PoseArray, or the UeState of a cloud (placed at mission time
+    stamp - ``mission_start_ns``, as the node places it)."""
+    from ..ros.ue_state import UeState, layout_time_s
+
+    if isinstance(ue, UeState):
+        time_s = layout_time_s(ue.stamp_ns, inputs.mission_start_ns)
+        layout = Layout(mbs_xy=mbs, ue_xy=ue.xy, ue_velocity=ue.velocity, time_s=time_s)
+    else:
+        time_s, layout = 0.0, Layout(mbs_xy=mbs, ue_xy=ue)
+    key = (inputs.ue_layout_sha256, inputs.ue_state_sha256, inputs.mbs_layout_sha256, inputs.mission.planner_key(),
+           time_s)
     if key not in cache:
         cache.clear()  # one set of reward tables at a time
-        cache[key] = Planner(inputs.mission, Layout(mbs_xy=mbs, ue_xy=ue))
+        cache[key] = Planner(inputs.mission, layout)
     return cache[key]
 
 
-def _check_one(check: PlanCheck, paths: dict[str, RecordedMessage], layouts: dict[str, np.ndarray],
+def _check_one(check: PlanCheck, paths: dict[str, RecordedMessage], layouts: dict[str, Any],
                planners: dict[tuple, Planner], chains: dict[int, tuple]) -> None:
     inputs = check.inputs
     if inputs is None:
@@ -185,9 +206,13 @@ def _check_one(check: PlanCheck, paths: dict[str, RecordedMessage], layouts: dic
     for topic in (T.PLANNED_PATH, T.WAYPOINT_PATH):
         if topic not in paths:
             check.differences.append(f"no {topic} recorded after the plan record")
-    ue, mbs = layouts.get(inputs.ue_layout_sha256), layouts.get(inputs.mbs_layout_sha256)
+    ue_name = "ue_state" if inputs.ue_state_sha256 else "ue_layout"
+    ue = layouts.get(inputs.ue_state_sha256 or inputs.ue_layout_sha256)
+    mbs = layouts.get(inputs.mbs_layout_sha256)
+    if ue is not None and isinstance(ue, np.ndarray) == bool(inputs.ue_state_sha256):
+        ue = None  # the sha256 names a message of the other UE topic
     if ue is None or mbs is None:
-        which = [n for n, v in (("ue_layout", ue), ("mbs_layout", mbs)) if v is None]
+        which = [n for n, v in ((ue_name, ue), ("mbs_layout", mbs)) if v is None]
         check.differences.append(f"{' and '.join(which)} of the plan not found in the log (sha256 mismatch)")
         return
     if check.differences:

@@ -8,7 +8,7 @@ It follows the contract of :mod:`.planner_log` through the adapter interface:
   Default: ``$ROS_LOG_DIR`` or ``~/.ros/log``, then ``uav_cell_planner/<timestamped name>``.
   An unwritable path is logged as an error, shown on ``/diagnostics`` (``uav_cell_planner: mcap``
   WARN) and planning goes on without a log; so does a later write error (disk full).
-- ``on_message``: layouts as the exact bytes received; ``/diagnostics``, ``/mavlink/mission``,
+- ``on_message``: layouts (``ue_layout``, ``mbs_layout``, ``ue_state``) as the exact bytes received; ``/diagnostics``, ``/mavlink/mission``,
   ``vehicle_pose``, ``planned_pose`` and ``flight_progress`` as published (by the node or any
   adapter: :data:`.topics.RECORDED_AS_PUBLISHED`);
 - ``on_plan``: per plan the plan inputs, both paths (the CDR bytes the node published,
@@ -105,6 +105,8 @@ class NodeRecorder:
         self._layouts: dict[str, deque[tuple[bytes, np.ndarray]]] = {
             T.UE_LAYOUT: deque(maxlen=LAYOUT_HISTORY), T.MBS_LAYOUT: deque(maxlen=LAYOUT_HISTORY),
         }
+        #: Received ue_state clouds: (bytes, positions, velocities, stamp ns).
+        self._ue_states: deque[tuple[bytes, np.ndarray, np.ndarray, int]] = deque(maxlen=LAYOUT_HISTORY)
         self._queue: deque[Callable[[], Any]] = deque()
         self._cond = threading.Condition()
         self._closing = False
@@ -177,7 +179,7 @@ class NodeRecorder:
         if log is None:
             return
         name = self._default_names.get(record.topic, "")
-        if record.inbound and name in self._layouts:
+        if record.inbound and name in T.LAYOUTS:
             self._inputs_changed_ns = time.monotonic_ns()  # a plan may follow: visuals wait for it
             data, time_ns = record.serialized, record.time_ns
             self._enqueue(lambda: self._write_layout(name, data, time_ns))
@@ -239,6 +241,16 @@ class NodeRecorder:
 
         assert self.log is not None
         self.log.record_layout(topic, data, time_ns)
+        if topic == T.UE_STATE:
+            from ..core import ScenarioError
+            from ..ros.ue_state import ue_state_from_cdr
+
+            try:
+                state = ue_state_from_cdr(data, None, topic)
+            except ScenarioError:
+                return  # the node rejects it too
+            self._ue_states.append((data, state.xy, state.velocity, state.stamp_ns))
+            return
         try:
             xy = decode_pose_array(data)[2][:, :2]  # numpy view of the bytes, no message objects
         except CdrError:
@@ -251,6 +263,19 @@ class NodeRecorder:
                 return data
         return b""  # not seen: --check will report the plan's layout as missing
 
+    def _ue_state_bytes(self, layout: Any, mission_start_ns: int) -> bytes | None:
+        """The bytes of the ue_state cloud a plan's UEs came from (they have velocities), else None."""
+        from ..ros.ue_state import layout_time_s
+
+        if layout.ue_velocity is None:
+            return None  # from a ue_layout PoseArray
+        for data, xy, velocity, stamp_ns in reversed(self._ue_states):
+            if (xy.shape == layout.ue_xy.shape and np.array_equal(xy, layout.ue_xy)
+                    and np.array_equal(velocity, layout.ue_velocity)
+                    and layout_time_s(stamp_ns, mission_start_ns) == layout.time_s):
+                return data
+        return b""  # not seen: --check will report the plan's ue_state as missing
+
     def _write_plan(self, job: _PlanJob) -> None:
         """Plan inputs and both paths now; the visuals go to the one-plan slot (replacing an older plan's)."""
         assert self.log is not None
@@ -258,6 +283,7 @@ class NodeRecorder:
             plan=job.plan, planned_path=job.path_cdr, waypoint_path=job.waypoint_path_cdr,
             mission_start_ns=job.mission_start_ns, output_period_s=job.output_period_s, frame_id=job.frame_id,
             ue_layout=self._layout_bytes(T.UE_LAYOUT, job.layout.ue_xy),
+            ue_state=self._ue_state_bytes(job.layout, job.mission_start_ns),
             mbs_layout=self._layout_bytes(T.MBS_LAYOUT, job.layout.mbs_xy), log_time_ns=job.log_time_ns,
             capacity=job.capacity, outage=job.outage, visuals=False, index=job.sequence, continues=job.continues,
         )

@@ -6,14 +6,15 @@ Times are the node clock in ns (``node.get_clock().now().nanoseconds``). The nod
 
 1. ``record_parameters(params, t)`` once at start and after every accepted parameter change,
    ``params`` = every node parameter (name -> value or ``rclpy.parameter.Parameter``).
-2. ``record_layout(topic, data, t)`` in the ``ue_layout`` / ``mbs_layout`` callbacks with the
+2. ``record_layout(topic, data, t)`` in the ``ue_layout`` / ``mbs_layout`` / ``ue_state`` callbacks with the
    **exact received bytes** (a ``raw=True`` subscription; ``deserialize_message`` them for use),
    whether the layout is then accepted or not.
 3. ``record_plan(...)`` right after publishing a plan, with the published ``planned_path`` and
    ``waypoint_path`` (messages, or better their CDR bytes exactly as published: recorded as
    they are, no serialization), the core ``Plan`` and ``Planner``, the mission start (ns) the
    stamps were made from, the output period and frame id, and the raw bytes of the two layout
-   messages the plan was made from. It records, in this order, the plan inputs
+   messages the plan was made from (``ue_state=`` the bytes of the ``ue_state`` cloud instead of
+   ``ue_layout`` when the UEs came from one). It records, in this order, the plan inputs
    (``/uav_cell_planner/plan_inputs``), both paths, the layout markers and the SIR heat map
    (``visuals=False`` leaves the last two out; :meth:`PlannerLog.record_visuals` writes them alone).
    The heat map is computed once per radio set-up and re-stamped per plan (:class:`~.visuals.SirMapCache`).
@@ -87,6 +88,9 @@ class PlanInputs:
     from_cell: tuple[int, ...] = ()
     start_xy: tuple[float, ...] = ()
     start_velocity: tuple[float, ...] = ()
+    #: The plan's UEs came from this ``/ue_state`` cloud (sha256 of its CDR bytes; then
+    #: ``ue_layout_sha256`` is empty); the positions hold at stamp - ``mission_start_ns``.
+    ue_state_sha256: str = ""
 
     def to_values(self) -> dict[str, Any]:
         """Flat parameter values of the record."""
@@ -100,6 +104,8 @@ class PlanInputs:
             mission_start_ns=int(self.mission_start_ns), ue_layout_sha256=self.ue_layout_sha256,
             mbs_layout_sha256=self.mbs_layout_sha256,
         )
+        if self.ue_state_sha256:  # only for plans from a ue_state cloud: other records are unchanged
+            values["ue_state_sha256"] = self.ue_state_sha256
         for key in ("objective_value", "capacity", "outage", "plan_seconds"):
             value = float(getattr(self, key))
             if np.isfinite(value):
@@ -134,6 +140,7 @@ class PlanInputs:
             from_cell=tuple(int(v) for v in values.get("remainder.from_cell", ())),
             start_xy=tuple(float(v) for v in values.get("remainder.start_xy", ())),
             start_velocity=tuple(float(v) for v in values.get("remainder.start_velocity", ())),
+            ue_state_sha256=str(values.get("ue_state_sha256", "")),
         )
 
 
@@ -186,10 +193,10 @@ class PlannerLog:
         return self.recorder.write_message(self.topics[topic], msg, log_time_ns, qos=T.TOPICS[topic][1])
 
     def record_layout(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None) -> bool:
-        """A received layout, ``topic`` ``ue_layout`` or ``mbs_layout``, as the exact CDR bytes."""
+        """A received layout, ``topic`` ``ue_layout``, ``mbs_layout`` or ``ue_state``, as the exact CDR bytes."""
         name = topic if topic.startswith("/") else "/" + topic
-        if name not in (T.UE_LAYOUT, T.MBS_LAYOUT):
-            raise ValueError(f"layout topic must be ue_layout or mbs_layout, got {topic!r}")
+        if name not in T.LAYOUTS:
+            raise ValueError(f"layout topic must be ue_layout, mbs_layout or ue_state, got {topic!r}")
         type_name, qos = T.TOPICS[name]
         return self.recorder.write(self.topics[name], type_name, data, log_time_ns, publish_time_ns, qos)
 
@@ -231,6 +238,7 @@ class PlannerLog:
         visuals: bool = True,
         index: int | None = None,
         continues: int = 0,
+        ue_state: bytes | None = None,
     ) -> int:
         """Record one published plan with its inputs (and markers and heat map); returns its number.
 
@@ -242,6 +250,7 @@ class PlannerLog:
         published (recorded unchanged). ``capacity``/``outage`` are taken from
         ``planner.evaluate(plan.trajectory())`` when ``planner`` is given and they are not.
         ``visuals`` (and ``planner`` given): also the layout markers and the SIR heat map.
+        ``ue_state``: the bytes of the ``ue_state`` cloud the UEs came from (``ue_layout`` is then ignored).
         """
         if planner is not None and not (np.isfinite(capacity) and np.isfinite(outage)):
             evaluation = planner.evaluate(plan.trajectory())
@@ -253,7 +262,9 @@ class PlannerLog:
         inputs = PlanInputs(
             index=index, mission=plan.mission, objective=plan.objective, smoothing=plan.smoothing,
             output_period_s=float(output_period_s), frame_id=frame_id, mission_start_ns=int(mission_start_ns),
-            ue_layout_sha256=layout_digest(ue_layout), mbs_layout_sha256=layout_digest(mbs_layout),
+            ue_layout_sha256="" if ue_state is not None else layout_digest(ue_layout),
+            mbs_layout_sha256=layout_digest(mbs_layout),
+            ue_state_sha256="" if ue_state is None else layout_digest(ue_state),
             objective_value=float(plan.objective_value), capacity=capacity, outage=outage,
             plan_seconds=float(plan.plan_seconds),
             **_remainder_fields(plan, continues),

@@ -7,6 +7,7 @@ topic                           type                                  QoS (offer
 =============================== ===================================== ==========================
 ``/ue_layout``                  ``geometry_msgs/msg/PoseArray``       reliable, transient local, 1
 ``/mbs_layout``                 ``geometry_msgs/msg/PoseArray``       reliable, transient local, 1
+``/ue_state``                   ``sensor_msgs/msg/PointCloud2``       reliable, transient local, 1
 ``/planned_path``               ``nav_msgs/msg/Path``                 reliable, transient local, 1
 ``/waypoint_path``              ``nav_msgs/msg/Path``                 reliable, transient local, 1
 ``/diagnostics``                ``diagnostic_msgs/msg/DiagnosticArray`` reliable, volatile, 10
@@ -42,6 +43,7 @@ from .rosbag2_format import Qos
 
 UE_LAYOUT = "/ue_layout"
 MBS_LAYOUT = "/mbs_layout"
+UE_STATE = "/ue_state"
 PLANNED_PATH = "/planned_path"
 WAYPOINT_PATH = "/waypoint_path"
 DIAGNOSTICS = "/diagnostics"
@@ -58,6 +60,7 @@ FLIGHT_PROGRESS = "/flight_progress"
 RELATIVE: dict[str, str] = {
     UE_LAYOUT: "ue_layout",
     MBS_LAYOUT: "mbs_layout",
+    UE_STATE: "ue_state",
     PLANNED_PATH: "planned_path",
     WAYPOINT_PATH: "waypoint_path",
     DIAGNOSTICS: "/diagnostics",
@@ -79,6 +82,7 @@ LATCHED = Qos(depth=1, reliable=True, transient_local=True)
 TOPICS: dict[str, tuple[str, Qos]] = {
     UE_LAYOUT: ("geometry_msgs/msg/PoseArray", LATCHED),
     MBS_LAYOUT: ("geometry_msgs/msg/PoseArray", LATCHED),
+    UE_STATE: ("sensor_msgs/msg/PointCloud2", LATCHED),
     PLANNED_PATH: ("nav_msgs/msg/Path", LATCHED),
     WAYPOINT_PATH: ("nav_msgs/msg/Path", LATCHED),
     DIAGNOSTICS: ("diagnostic_msgs/msg/DiagnosticArray", Qos(depth=10)),
@@ -91,6 +95,8 @@ TOPICS: dict[str, tuple[str, Qos]] = {
     PLANNED_POSE: ("geometry_msgs/msg/PoseStamped", Qos(depth=10)),
     FLIGHT_PROGRESS: ("std_msgs/msg/Float64MultiArray", Qos(depth=10)),
 }
+#: The received layout topics, recorded as the exact bytes received.
+LAYOUTS = (UE_LAYOUT, MBS_LAYOUT, UE_STATE)
 #: Topics recorded as published (by the node or an adapter), message by message.
 RECORDED_AS_PUBLISHED = frozenset({DIAGNOSTICS, MAVLINK_MISSION, VEHICLE_POSE, PLANNED_POSE, FLIGHT_PROGRESS})
 

@@ -14,6 +14,10 @@ LAYOUT_PUBLISHER_NODE = "layout_publisher"
 #: Inputs, geometry_msgs/msg/PoseArray in the map frame (x east, y north, m; z ignored).
 UE_LAYOUT_TOPIC = "ue_layout"
 MBS_LAYOUT_TOPIC = "mbs_layout"
+#: Input, sensor_msgs/msg/PointCloud2: UE positions and velocities (fields x, y, vx, vy; map frame,
+#: m and m/s; header.stamp = when the positions hold, 0 = the mission start), see ros/ue_state.py.
+#: The latest of ``ue_state`` and ``ue_layout`` is the UE layout (a PoseArray: static UEs).
+UE_STATE_TOPIC = "ue_state"
 #: Outputs, nav_msgs/msg/Path: the flown (smoothed) trajectory and the raw DP waypoints.
 PLANNED_PATH_TOPIC = "planned_path"
 WAYPOINT_PATH_TOPIC = "waypoint_path"

@@ -4,6 +4,12 @@ The layout is a seeded random one (``-p seed:=1 -p mbs:=4 -p ues:=100``, uniform
 or the layout of a scenario file (``-p scenario:=path.yaml``). Both PoseArrays are in ``frame_id``
 (``map``), z = the antenna/UE height. Changing a parameter at run time publishes the new layout.
 The node keeps spinning: a transient-local publisher serves late joiners only while it lives.
+
+A scenario file with UE velocities (``ues.velocities``) is published on ``ue_state`` instead of
+``ue_layout``: a ``sensor_msgs/PointCloud2`` with FLOAT64 fields x, y, vx, vy (:mod:`.ue_state`),
+``header.stamp`` 0 = the positions hold at the mission start, as in the file. The node has one UE
+publisher at a time: switching between a static and a moving layout destroys the other one, so
+that a late joiner never gets both an old PoseArray and a newer cloud (or the reverse).
 """
 from __future__ import annotations
 
@@ -14,11 +20,13 @@ from typing import Any, Mapping
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
 from geometry_msgs.msg import PoseArray
+from sensor_msgs.msg import PointCloud2
 
 from ..core import DEFAULT_MISSION, Layout, ScenarioError, random_layout
 from ..scenario_file import load_scenario
 from .conversions import xy_to_pose_array
-from .interfaces import LATCHED_QOS, LAYOUT_PUBLISHER_NODE, MBS_LAYOUT_TOPIC, UE_LAYOUT_TOPIC
+from .interfaces import LATCHED_QOS, LAYOUT_PUBLISHER_NODE, MBS_LAYOUT_TOPIC, UE_LAYOUT_TOPIC, UE_STATE_TOPIC
+from .ue_state import ue_state_cloud
 from .parameters import MISSION_PARAMS, ParameterSet, ParamSpec
 from .runner import run_node
 
@@ -79,21 +87,30 @@ class LayoutPublisher(Node):
     def __init__(self, **node_kwargs: Any) -> None:
         super().__init__(LAYOUT_PUBLISHER_NODE, **node_kwargs)
         self._mbs_pub = self.create_publisher(PoseArray, MBS_LAYOUT_TOPIC, LATCHED_QOS)
-        self._ue_pub = self.create_publisher(PoseArray, UE_LAYOUT_TOPIC, LATCHED_QOS)
+        self._ue_pub = self.create_publisher(PoseArray, UE_LAYOUT_TOPIC, LATCHED_QOS)  # or PointCloud2 on ue_state
         self.params = ParameterSet(self, LAYOUT_PARAMS, layout_source, lambda source, _changed: self.publish(source))
         self.publish(self.params.settings)
 
     def publish(self, source: LayoutSource) -> None:
-        """Publish ``source`` on both topics with one stamp, back to back (one burst for the planner)."""
+        """Publish ``source`` on both topics with one stamp, back to back (one burst for the planner);
+        UEs with velocities on ``ue_state`` (stamp 0: at the mission start), else on ``ue_layout``."""
         stamp_ns = self.get_clock().now().nanoseconds
         lay = source.layout
+        moving = lay.ue_velocity is not None
         # Serialized first, so that the two messages leave within microseconds of each other.
         mbs = serialize_message(xy_to_pose_array(lay.mbs_xy, source.mbs_height, source.frame_id, stamp_ns))
-        ues = serialize_message(xy_to_pose_array(lay.ue_xy, source.ue_height, source.frame_id, stamp_ns))
+        if moving:
+            ues = serialize_message(ue_state_cloud(lay.ue_xy, lay.ue_velocity, source.frame_id, 0))
+        else:
+            ues = serialize_message(xy_to_pose_array(lay.ue_xy, source.ue_height, source.frame_id, stamp_ns))
+        msg_type, topic = (PointCloud2, UE_STATE_TOPIC) if moving else (PoseArray, UE_LAYOUT_TOPIC)
+        if self._ue_pub.msg_type is not msg_type:  # one UE publisher at a time (its latched sample goes with it)
+            self.destroy_publisher(self._ue_pub)
+            self._ue_pub = self.create_publisher(msg_type, topic, LATCHED_QOS)
         self._mbs_pub.publish(mbs)
         self._ue_pub.publish(ues)
         self.get_logger().info(f"published {source.description}: {lay.mbs_xy.shape[0]} MBSs on {MBS_LAYOUT_TOPIC}, "
-                               f"{lay.ue_xy.shape[0]} UEs on {UE_LAYOUT_TOPIC} (frame {source.frame_id!r})")
+                               f"{lay.ue_xy.shape[0]} UEs on {topic} (frame {source.frame_id!r})")
 
 
 def main(args: list[str] | None = None) -> int:

@@ -3,7 +3,9 @@
 Graph (names in :mod:`uav_cell_planner.ros.interfaces`, parameters in
 :mod:`uav_cell_planner.ros.parameters`, conversions in :mod:`uav_cell_planner.ros.conversions`):
 
-- subscribes ``ue_layout`` and ``mbs_layout`` (geometry_msgs/PoseArray, map frame, latched QoS);
+- subscribes ``ue_layout`` and ``mbs_layout`` (geometry_msgs/PoseArray, map frame, latched QoS) and
+  ``ue_state`` (sensor_msgs/PointCloud2: UE positions and velocities, :mod:`.ue_state`; the latest of
+  ``ue_state`` and ``ue_layout`` is the UE layout, a PoseArray meaning static UEs);
 - publishes ``planned_path`` (the flown, smoothed trajectory every ``output_period`` s) and
   ``waypoint_path`` (the DP waypoints, one per ``delta``), nav_msgs/Path, latched QoS, every pose
   stamped with mission start + t, z = ``uav_height``, orientation = heading of travel;
@@ -57,6 +59,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Path
+from sensor_msgs.msg import PointCloud2
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNode, LifecyclePublisher, LifecycleState, TransitionCallbackReturn
@@ -68,10 +71,11 @@ from ..core import (Evaluation, Layout, Mission, Plan, Planner, ScenarioError, T
                     sample_times)
 from ..core.layout import check_positions_inside
 from . import conversions as conv
+from . import ue_state
 from ..paths import MCAP_PATH_PARAMETER, default_log_path, log_file_for
 from .adapter import AdapterFactory, FlightClock, PlannerAdapter, default_adapters
 from .interfaces import (DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, LATCHED_QOS, MBS_LAYOUT_TOPIC, PLANNED_PATH_TOPIC,
-                         PLANNER_NODE, REPLAN_SERVICE, UE_LAYOUT_TOPIC, WAYPOINT_PATH_TOPIC)
+                         PLANNER_NODE, REPLAN_SERVICE, UE_LAYOUT_TOPIC, UE_STATE_TOPIC, WAYPOINT_PATH_TOPIC)
 from .parameters import PLANNER_PARAMS, ParameterSet, PlannerSettings, settings_from_values
 from .runner import run_node
 
@@ -188,6 +192,9 @@ class PlannerNode(LifecycleNode):
         self.last_plan: PlanEvent | None = None
         self._layouts: dict[str, np.ndarray | None] = {UE_LAYOUT_TOPIC: None, MBS_LAYOUT_TOPIC: None}
         self._planner: tuple[tuple, Planner] | None = None
+        #: The UE velocities of the last accepted ``ue_state``: (its positions array, velocities, stamp ns);
+        #: used while that array is the UE layout (a ``ue_layout`` PoseArray replaces it: static UEs).
+        self._ue_motion: tuple[np.ndarray, np.ndarray, int] | None = None
         self._state = ("WARN", "waiting", f"waiting for {UE_LAYOUT_TOPIC} and {MBS_LAYOUT_TOPIC}")
         self._last_error = ""
         self._adapters: list[PlannerAdapter] = []
@@ -281,6 +288,8 @@ class PlannerNode(LifecycleNode):
                                                     raw=True)
                     for topic in (UE_LAYOUT_TOPIC, MBS_LAYOUT_TOPIC)
                 }
+                self._layout_subs[UE_STATE_TOPIC] = self.create_subscription(
+                    PointCloud2, UE_STATE_TOPIC, self._layout_callback(UE_STATE_TOPIC), LATCHED_QOS, raw=True)
             except Exception:
                 self._drop()
                 raise
@@ -357,15 +366,22 @@ class PlannerNode(LifecycleNode):
         sub = self._layout_subs.get(topic)
         if sub is None:  # taken just before cleanup destroyed the subscription
             return
-        self._emit(sub.topic_name, PoseArray, data, inbound=True, qos=LATCHED_QOS)
+        self._emit(sub.topic_name, sub.msg_type, data, inbound=True, qos=LATCHED_QOS)
         settings = self.settings
         try:
-            xy = conv.layout_xy_from_cdr(data, settings.frame_id, topic)
+            if topic == UE_STATE_TOPIC:
+                state = ue_state.ue_state_from_cdr(data, settings.frame_id, topic)
+                xy = state.xy
+            else:
+                xy = conv.layout_xy_from_cdr(data, settings.frame_id, topic)
             check_positions_inside(f"{topic}:", xy, settings.mission.area)
         except ScenarioError as err:
             self._fail(f"layout rejected, keeping the last good one: {err}")
             return
-        self._layouts[topic] = xy
+        if topic == UE_STATE_TOPIC:  # the UE layout, with its velocities
+            self._layouts[UE_LAYOUT_TOPIC], self._ue_motion = xy, (xy, state.velocity, state.stamp_ns)
+        else:
+            self._layouts[topic] = xy
         self.get_logger().info(f"{topic}: {xy.shape[0]} positions")
         self._schedule_replan()
 
@@ -424,8 +440,12 @@ class PlannerNode(LifecycleNode):
         mission = settings.mission
         flight = self._flight_clock()
         chain: tuple[Plan, ...] = ()
+        # In flight: the same mission clock as the plan flown (moving UEs are placed on it).
+        start_ns = self._start_ns[flight[1]] if flight is not None else settings.mission_start_ns
+        if start_ns is None:
+            start_ns = self.get_clock().now().nanoseconds
         try:
-            planner = self._planner_for(mission, Layout(mbs_xy=mbs, ue_xy=ue))
+            planner = self._planner_for(mission, self._ue_layout(mbs, ue, start_ns))
             if flight is not None:
                 plan, chain = self._plan_remainder(planner, settings, *flight)
             else:
@@ -440,11 +460,6 @@ class PlannerNode(LifecycleNode):
                        f"and {ue.shape[0]} UEs")
             self._fail(message)
             return False, message
-        start_ns = settings.mission_start_ns
-        if chain:  # in flight: the same mission clock as the plan flown
-            start_ns = self._start_ns[flight[1]]  # type: ignore[index]
-        elif start_ns is None:
-            start_ns = self.get_clock().now().nanoseconds
         plans = (*chain, plan)
         flown = joined_trajectory(plans, sample_times(mission.duration, settings.output_period)) if chain \
             else plan.trajectory(sample_times(mission.duration, settings.output_period))
@@ -511,10 +526,20 @@ class PlannerNode(LifecycleNode):
                                       mission=mission)
         return plan, chain
 
+    def _ue_layout(self, mbs: np.ndarray, ue: np.ndarray, start_ns: int) -> Layout:
+        """The layout to plan with: from a ``ue_state`` with its velocities, the positions holding at
+        mission time :func:`.ue_state.layout_time_s` (stamp - mission start); from a PoseArray static."""
+        motion = self._ue_motion
+        if motion is None or motion[0] is not ue:
+            return Layout(mbs_xy=mbs, ue_xy=ue)
+        return Layout(mbs_xy=mbs, ue_xy=ue, ue_velocity=motion[1],
+                      time_s=ue_state.layout_time_s(motion[2], start_ns))
+
     def _planner_for(self, mission: Mission, layout: Layout) -> Planner:
         """The cached Planner when only :data:`~uav_cell_planner.core.PER_PLAN_FIELDS` changed, else a new one."""
+        velocity = layout.ue_velocity
         key = (mission.planner_key(), layout.mbs_xy.tobytes(), layout.ue_xy.tobytes(), layout.mbs_xy.shape,
-               layout.ue_xy.shape)
+               layout.ue_xy.shape, None if velocity is None else velocity.tobytes(), layout.time_s)
         if self._planner is None or self._planner[0] != key:
             self._planner = None  # release the old tables before building the new ones
             self._planner = (key, Planner(mission, layout))
