@@ -312,7 +312,7 @@ def test_a_ue_state_in_flight_replans_the_rest_on_the_flown_mission_clock(probe,
     step = int(np.ceil((50.0 + node.settings.replan_margin) / MISSION.delta - 1e-9))
     assert rest.plan.first_step == step
     # The core's remainder of the same layout, its positions holding at mission time 50 s.
-    layout = Layout(mbs_xy=second.mbs_xy, ue_xy=second.ue_xy, ue_velocity=second.ue_velocity, time_s=50.0)
+    layout = Layout(mbs_xy=first.mbs_xy, ue_xy=second.ue_xy, ue_velocity=second.ue_velocity, time_s=50.0)
     flown = events[0].plan
     xy, velocity = flown.state_at(step * MISSION.delta)
     expected = Planner(MISSION, layout).plan_remainder("pf", from_step=step, from_cell=flown.cell_at(step),
@@ -362,7 +362,7 @@ def test_layout_publisher_feeds_moving_ues_to_the_planner(probe, tmp_path):
     graph = PlannerGraph(probe)
     with NodeProcess([executable("layout_publisher"), "--ros-args", "-p", f"scenario:={scenario}"], tmp_path) as pub, \
             NodeProcess([executable("planner"), "--ros-args", "--params-file", str(PARAMS_FILE),
-                         "-p", "mcap_path:=", "-p", "coalesce_delay:=0.2"], tmp_path) as planner:
+                         "-p", "coalesce_delay:=0.2"], tmp_path) as planner:
         graph.wait_paths(1)
         # mission start = time of planning; the cloud's stamp 0 places the UEs at the mission start
         np.testing.assert_array_equal(conv.path_xy(graph.paths[0]), core_flown(moving))
