@@ -174,7 +174,8 @@ class PlannerLog:
         self._sir_lock = threading.Lock()  # heat-map cache
         recorder.add_metadata(T.METADATA_NAME, {"node": node_name, "topics": json.dumps(self.topics)})
         for topic, (type_name, qos) in T.TOPICS.items():
-            recorder.add_topic(self.topics[topic], type_name, qos)
+            if topic not in T.ON_FIRST_MESSAGE:
+                recorder.add_topic(self.topics[topic], type_name, qos)
 
     @classmethod
     def open(cls, path: Any, node_name: str = "/uav_cell_planner", on_error: Callable[[str], Any] | None = None,

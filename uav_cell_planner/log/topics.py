@@ -97,6 +97,9 @@ TOPICS: dict[str, tuple[str, Qos]] = {
 }
 #: The received layout topics, recorded as the exact bytes received.
 LAYOUTS = (UE_LAYOUT, MBS_LAYOUT, UE_STATE)
+#: Topics whose channel is added with their first message (not when the log is opened), so that a
+#: log of a run without them has exactly the channels it had before they existed.
+ON_FIRST_MESSAGE = frozenset({UE_STATE})
 #: Topics recorded as published (by the node or an adapter), message by message.
 RECORDED_AS_PUBLISHED = frozenset({DIAGNOSTICS, MAVLINK_MISSION, VEHICLE_POSE, PLANNED_POSE, FLIGHT_PROGRESS})
 
