@@ -483,7 +483,8 @@ class PlannerNode(LifecycleNode):
         event = PlanEvent(plan=plan, planner=planner, trajectory=flown, mission_start_ns=start_ns,
                           frame_id=settings.frame_id, path_cdr=path, waypoint_path_cdr=waypoint_path,
                           waypoints=waypoints_eval, flown=flown_eval,
-                          node_seconds=node_seconds, sequence=sequence, continues=flight[1] if chain else 0)
+                          node_seconds=node_seconds, sequence=sequence,
+                          continues=flight[1] if flight is not None else 0)
         self.last_plan = event
         switch = f" (in flight: the rest from step {plan.first_step}, t = {plan.start_time_s:g} s)" if chain else ""
         message = (f"plan {sequence}{switch}: {plan.objective} J={plan.objective_value:.6g}, capacity "

@@ -19,8 +19,10 @@ from the recorded bytes.
 """
 from __future__ import annotations
 
+import itertools
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -88,7 +90,7 @@ def read_ue_state(msg: Any, frame_id: str | None, what: str) -> UeState:
         raise ScenarioError(f"{what}: no field {' and '.join(repr(n) for n in missing)} "
                             f"(fields: {', '.join(all_names) or 'none'}); x and y are required")
     spans = sorted((fields[n][0], fields[n][0] + np.dtype(fields[n][1]).itemsize, n) for n in wanted)
-    for (_, end, a), (start, _, b) in zip(spans, spans[1:]):
+    for (_, end, a), (start, _, b) in itertools.pairwise(spans):
         if start < end:
             raise ScenarioError(f"{what}: fields {a!r} and {b!r} overlap")
     if spans[-1][1] > point_step:
@@ -143,7 +145,7 @@ def ue_state_from_cdr(data: bytes, frame_id: str | None, what: str) -> UeState:
 
     try:
         msg = deserialize_message(bytes(data), PointCloud2)
-    except Exception as err:  # rclpy's RMWError is not exported
+    except Exception as err:  # noqa: BLE001 (rclpy's RMWError is not exported)
         raise ScenarioError(f"{what}: not a valid sensor_msgs/msg/PointCloud2: {' '.join(str(err).split())[:200]}") \
             from None
     return read_ue_state(msg, frame_id, what)
