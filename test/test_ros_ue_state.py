@@ -367,3 +367,24 @@ def test_layout_publisher_feeds_moving_ues_to_the_planner(probe, tmp_path):
         # mission start = time of planning; the cloud's stamp 0 places the UEs at the mission start
         np.testing.assert_array_equal(conv.path_xy(graph.paths[0]), core_flown(moving))
         assert planner.stop() == 0 and pub.stop() == 0
+
+
+def test_a_random_layout_with_ue_speed_moves_and_keeps_the_seeds_positions(probe):
+    from uav_cell_planner.ros.layout_publisher import layout_source
+
+    source = layout_source({"seed": 3, "ues": 20, "ue_speed": 1.5})
+    assert np.array_equal(source.layout.ue_xy, random_layout(3, 4, 20, MISSION.area).ue_xy)
+    np.testing.assert_allclose(np.hypot(*source.layout.ue_velocity.T), 1.5, rtol=1e-12)
+    assert layout_source({"seed": 3, "ues": 20}).layout.ue_velocity is None  # default 0: static, on ue_layout
+    node = LayoutPublisher(context=probe.node.context, parameter_overrides=[Parameter("ue_speed", value=2.0)])
+    try:
+        probe.executor.add_node(node)
+        clouds = probe.collect(PointCloud2, UE_STATE_TOPIC, LATCHED_QOS)
+        assert probe.spin_until(lambda: clouds, TIMEOUT)
+        got = read_ue_state(clouds[0], "map", UE_STATE_TOPIC)
+        assert np.array_equal(got.velocity, layout_source({"ue_speed": 2.0}).layout.ue_velocity)
+        refused = node.set_parameters([Parameter("ue_speed", value=-1.0)])[0]
+        assert not refused.successful and "ue_speed must be >= 0" in refused.reason
+    finally:
+        probe.executor.remove_node(node)
+        node.destroy_node()

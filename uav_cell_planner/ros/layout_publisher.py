@@ -5,7 +5,9 @@ or the layout of a scenario file (``-p scenario:=path.yaml``). Both PoseArrays a
 (``map``), z = the antenna/UE height. Changing a parameter at run time publishes the new layout.
 The node keeps spinning: a transient-local publisher serves late joiners only while it lives.
 
-A scenario file with UE velocities (``ues.velocities``) is published on ``ue_state`` instead of
+A scenario file with UE velocities (``ues.velocities``), or a random layout with ``ue_speed`` > 0
+(every UE at that speed in a direction of :func:`~uav_cell_planner.core.layout.random_ue_velocities`
+of the seed), is published on ``ue_state`` instead of
 ``ue_layout``: a ``sensor_msgs/PointCloud2`` with FLOAT64 fields x, y, vx, vy (:mod:`.ue_state`),
 ``header.stamp`` 0 = the positions hold at the mission start, as in the file. The node has one UE
 publisher at a time: switching between a static and a moving layout destroys the other one, so
@@ -23,6 +25,7 @@ from geometry_msgs.msg import PoseArray
 from sensor_msgs.msg import PointCloud2
 
 from ..core import DEFAULT_MISSION, Layout, ScenarioError, random_layout
+from ..core.layout import random_ue_velocities
 from ..scenario_file import load_scenario
 from .conversions import xy_to_pose_array
 from .interfaces import LATCHED_QOS, LAYOUT_PUBLISHER_NODE, MBS_LAYOUT_TOPIC, UE_LAYOUT_TOPIC, UE_STATE_TOPIC
@@ -42,6 +45,9 @@ LAYOUT_PARAMS: tuple[ParamSpec, ...] = (
               unit="count", minimum=1, maximum=1_000_000),
     ParamSpec("area", _AREA.default, "area of the random layout [x_min, y_min, x_max, y_max], m, map frame",
               "double_array", unit="m"),
+    ParamSpec("ue_speed", 0.0, "speed of every UE of the random layout, each in a random direction, m/s (>= 0); "
+              "above 0 the UEs go on ue_state with their velocities, 0: static UEs on ue_layout", "double",
+              unit="m/s", minimum=0.0),
     ParamSpec("scenario", "", "scenario file (YAML/JSON) whose layout to publish instead of a random one; "
               "empty: random", "string"),
     ParamSpec("frame_id", "map", "frame_id of the published PoseArrays", "string"),
@@ -77,8 +83,12 @@ def layout_source(values: Mapping[str, Any]) -> LayoutSource:
         raise ScenarioError(f"parameter area must be [x_min, y_min, x_max, y_max] with x_max > x_min and "
                             f"y_max > y_min, got {full['area']}")
     layout = random_layout(full["seed"], full["mbs"], full["ues"], tuple(full["area"]))
+    speed = float(full["ue_speed"])
+    if speed > 0.0:  # random_ue_velocities' own stream: the positions stay those of the seed
+        layout = Layout(mbs_xy=layout.mbs_xy, ue_xy=layout.ue_xy,
+                        ue_velocity=random_ue_velocities(full["seed"], full["ues"], speed))
     return LayoutSource(layout, DEFAULT_MISSION.mbs_height, DEFAULT_MISSION.ue_height, full["frame_id"],
-                        f"random layout seed {full['seed']}")
+                        f"random layout seed {full['seed']}" + (f", UEs at {speed:g} m/s" if speed > 0.0 else ""))
 
 
 class LayoutPublisher(Node):
