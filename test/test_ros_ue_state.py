@@ -388,3 +388,30 @@ def test_a_random_layout_with_ue_speed_moves_and_keeps_the_seeds_positions(probe
     finally:
         probe.executor.remove_node(node)
         node.destroy_node()
+
+
+def test_a_static_cloud_plans_as_its_posearray_and_checks(probe, tmp_path):
+    """A cloud of x, y alone (or all velocities zero), stamped now, mission start = time of planning:
+    the static plan of its positions, the mission start taken after planning as for a PoseArray."""
+    lay = random_layout(41, 4, 60, MISSION.area)
+    mcap = tmp_path / "static.mcap"
+    node = PlannerNode(adapters=[NodeRecorder], context=probe.node.context,
+                       parameter_overrides=[Parameter("mcap_path", value=str(mcap))])
+    try:
+        probe.executor.add_node(node)
+        events: list = []
+        node.plan_listeners.append(events.append)
+        graph = PlannerGraph(probe)
+        graph.mbs_pub.publish(conv.xy_to_pose_array(lay.mbs_xy, 30.0, "map", 0))
+        stamp = node.get_clock().now().nanoseconds
+        cloud = _cloud(XY, 16, [[{"x": x, "y": y} for x, y in lay.ue_xy.tolist()]])
+        cloud.header.stamp.sec, cloud.header.stamp.nanosec = divmod(stamp, 10**9)
+        probe.node.create_publisher(PointCloud2, UE_STATE_TOPIC, LATCHED_QOS).publish(cloud)
+        assert probe.spin_until(lambda: events, TIMEOUT)
+    finally:
+        probe.executor.remove_node(node)
+        node.destroy_node()
+    assert not events[0].planner.layout.is_moving and events[0].mission_start_ns > stamp
+    np.testing.assert_array_equal(events[0].trajectory.xy_m, core_flown(lay))
+    report = check_log(read_log(mcap))
+    assert report.ok and len(report.plans) == 1, [p.describe() for p in report.plans] + report.problems

@@ -272,7 +272,7 @@ class NodeRecorder:
         for data, xy, velocity, stamp_ns in reversed(self._ue_states):
             if (xy.shape == layout.ue_xy.shape and np.array_equal(xy, layout.ue_xy)
                     and np.array_equal(velocity, layout.ue_velocity)
-                    and layout_time_s(stamp_ns, mission_start_ns) == layout.time_s):
+                    and (not layout.is_moving or layout_time_s(stamp_ns, mission_start_ns) == layout.time_s)):
                 return data
         return b""  # not seen: --check will report the plan's ue_state as missing
 

@@ -440,12 +440,15 @@ class PlannerNode(LifecycleNode):
         mission = settings.mission
         flight = self._flight_clock()
         chain: tuple[Plan, ...] = ()
-        # In flight: the same mission clock as the plan flown (moving UEs are placed on it).
+        # In flight: the same mission clock as the plan flown. Moving UEs are placed on the mission
+        # clock, so a mission starting at the time of planning starts now; a static one when published.
         start_ns = self._start_ns[flight[1]] if flight is not None else settings.mission_start_ns
-        if start_ns is None:
-            start_ns = self.get_clock().now().nanoseconds
         try:
-            planner = self._planner_for(mission, self._ue_layout(mbs, ue, start_ns))
+            now_ns = self.get_clock().now().nanoseconds
+            layout = self._ue_layout(mbs, ue, now_ns if start_ns is None else start_ns)
+            if start_ns is None and layout.is_moving:
+                start_ns = now_ns
+            planner = self._planner_for(mission, layout)
             if flight is not None:
                 plan, chain = self._plan_remainder(planner, settings, *flight)
             else:
@@ -460,6 +463,8 @@ class PlannerNode(LifecycleNode):
                        f"and {ue.shape[0]} UEs")
             self._fail(message)
             return False, message
+        if start_ns is None:
+            start_ns = self.get_clock().now().nanoseconds
         plans = (*chain, plan)
         flown = joined_trajectory(plans, sample_times(mission.duration, settings.output_period)) if chain \
             else plan.trajectory(sample_times(mission.duration, settings.output_period))
