@@ -166,16 +166,15 @@ class PlannerLog:
         self.recorder = recorder
         self.node_name = node_name
         #: Recorded (resolved) name of each topic of :data:`.topics.TOPICS`.
-        self.topics: dict[str, str] = {t: (topics or {}).get(t, t) for t in T.TOPICS}
+        self.topics: dict[str, str] = {t: (topics or {}).get(t, t) for t in T.ALL_TOPICS}
         self.plans = 0
         #: The SIR heat map of the newest radio set-up (computed once, re-stamped per plan).
         self.sir_maps = SirMapCache()
         self._plan_lock = threading.Lock()  # plan index (any thread may record)
         self._sir_lock = threading.Lock()  # heat-map cache
         recorder.add_metadata(T.METADATA_NAME, {"node": node_name, "topics": json.dumps(self.topics)})
-        for topic, (type_name, qos) in T.TOPICS.items():
-            if topic not in T.ON_FIRST_MESSAGE:
-                recorder.add_topic(self.topics[topic], type_name, qos)
+        for topic, (type_name, qos) in T.TOPICS.items():  # ON_FIRST_MESSAGE: with their first message
+            recorder.add_topic(self.topics[topic], type_name, qos)
 
     @classmethod
     def open(cls, path: Any, node_name: str = "/uav_cell_planner", on_error: Callable[[str], Any] | None = None,
@@ -198,7 +197,7 @@ class PlannerLog:
         name = topic if topic.startswith("/") else "/" + topic
         if name not in T.LAYOUTS:
             raise ValueError(f"layout topic must be ue_layout, mbs_layout or ue_state, got {topic!r}")
-        type_name, qos = T.TOPICS[name]
+        type_name, qos = T.ALL_TOPICS[name]
         return self.recorder.write(self.topics[name], type_name, data, log_time_ns, publish_time_ns, qos)
 
     def record_parameters(self, params: Mapping[str, Any], log_time_ns: int) -> bool:

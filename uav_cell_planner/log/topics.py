@@ -7,7 +7,6 @@ topic                           type                                  QoS (offer
 =============================== ===================================== ==========================
 ``/ue_layout``                  ``geometry_msgs/msg/PoseArray``       reliable, transient local, 1
 ``/mbs_layout``                 ``geometry_msgs/msg/PoseArray``       reliable, transient local, 1
-``/ue_state``                   ``sensor_msgs/msg/PointCloud2``       reliable, transient local, 1
 ``/planned_path``               ``nav_msgs/msg/Path``                 reliable, transient local, 1
 ``/waypoint_path``              ``nav_msgs/msg/Path``                 reliable, transient local, 1
 ``/diagnostics``                ``diagnostic_msgs/msg/DiagnosticArray`` reliable, volatile, 10
@@ -21,6 +20,8 @@ topic                           type                                  QoS (offer
 ``/flight_progress``            ``std_msgs/msg/Float64MultiArray``    reliable, volatile, 10
 =============================== ===================================== ==========================
 
+``/ue_state`` (``sensor_msgs/msg/PointCloud2``, reliable, transient local, 1: moving UEs) is recorded
+too, its channel added with its first message (:data:`ON_FIRST_MESSAGE`).
 ``/mavlink/mission`` and the last three are what the vehicle adapter publishes; the recorder
 writes every message published there (it does not know the vehicle adapter).
 
@@ -82,7 +83,6 @@ LATCHED = Qos(depth=1, reliable=True, transient_local=True)
 TOPICS: dict[str, tuple[str, Qos]] = {
     UE_LAYOUT: ("geometry_msgs/msg/PoseArray", LATCHED),
     MBS_LAYOUT: ("geometry_msgs/msg/PoseArray", LATCHED),
-    UE_STATE: ("sensor_msgs/msg/PointCloud2", LATCHED),
     PLANNED_PATH: ("nav_msgs/msg/Path", LATCHED),
     WAYPOINT_PATH: ("nav_msgs/msg/Path", LATCHED),
     DIAGNOSTICS: ("diagnostic_msgs/msg/DiagnosticArray", Qos(depth=10)),
@@ -95,18 +95,21 @@ TOPICS: dict[str, tuple[str, Qos]] = {
     PLANNED_POSE: ("geometry_msgs/msg/PoseStamped", Qos(depth=10)),
     FLIGHT_PROGRESS: ("std_msgs/msg/Float64MultiArray", Qos(depth=10)),
 }
+#: Topics whose channel is added with their first message, not when the log is opened (the
+#: channels of :data:`TOPICS`), so that a log of a run without them has exactly the channels it had
+#: before they existed: topic -> (type name, offered QoS).
+ON_FIRST_MESSAGE: dict[str, tuple[str, Qos]] = {UE_STATE: ("sensor_msgs/msg/PointCloud2", LATCHED)}
+#: Every topic a log may hold.
+ALL_TOPICS: dict[str, tuple[str, Qos]] = {**TOPICS, **ON_FIRST_MESSAGE}
 #: The received layout topics, recorded as the exact bytes received.
 LAYOUTS = (UE_LAYOUT, MBS_LAYOUT, UE_STATE)
-#: Topics whose channel is added with their first message (not when the log is opened), so that a
-#: log of a run without them has exactly the channels it had before they existed.
-ON_FIRST_MESSAGE = frozenset({UE_STATE})
 #: Topics recorded as published (by the node or an adapter), message by message.
 RECORDED_AS_PUBLISHED = frozenset({DIAGNOSTICS, MAVLINK_MISSION, VEHICLE_POSE, PLANNED_POSE, FLIGHT_PROGRESS})
 
 
 def resolved_topics(resolve: Callable[[str], str]) -> dict[str, str]:
-    """Each topic of :data:`TOPICS` -> its name resolved by ``resolve`` (``node.resolve_topic_name``)."""
-    return {topic: resolve(RELATIVE[topic]) for topic in TOPICS}
+    """Each topic of :data:`ALL_TOPICS` -> its name resolved by ``resolve`` (``node.resolve_topic_name``)."""
+    return {topic: resolve(RELATIVE[topic]) for topic in ALL_TOPICS}
 
 
 def to_time(stamp_ns: int) -> Any:
