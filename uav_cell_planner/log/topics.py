@@ -20,6 +20,8 @@ topic                           type                                  QoS (offer
 ``/flight_progress``            ``std_msgs/msg/Float64MultiArray``    reliable, volatile, 10
 =============================== ===================================== ==========================
 
+``/ue_state`` (``sensor_msgs/msg/PointCloud2``, reliable, transient local, 1: moving UEs) is recorded
+too, its channel added with its first message (:data:`ON_FIRST_MESSAGE`).
 ``/mavlink/mission`` and the last three are what the vehicle adapter publishes; the recorder
 writes every message published there (it does not know the vehicle adapter).
 
@@ -42,6 +44,7 @@ from .rosbag2_format import Qos
 
 UE_LAYOUT = "/ue_layout"
 MBS_LAYOUT = "/mbs_layout"
+UE_STATE = "/ue_state"
 PLANNED_PATH = "/planned_path"
 WAYPOINT_PATH = "/waypoint_path"
 DIAGNOSTICS = "/diagnostics"
@@ -58,6 +61,7 @@ FLIGHT_PROGRESS = "/flight_progress"
 RELATIVE: dict[str, str] = {
     UE_LAYOUT: "ue_layout",
     MBS_LAYOUT: "mbs_layout",
+    UE_STATE: "ue_state",
     PLANNED_PATH: "planned_path",
     WAYPOINT_PATH: "waypoint_path",
     DIAGNOSTICS: "/diagnostics",
@@ -91,13 +95,21 @@ TOPICS: dict[str, tuple[str, Qos]] = {
     PLANNED_POSE: ("geometry_msgs/msg/PoseStamped", Qos(depth=10)),
     FLIGHT_PROGRESS: ("std_msgs/msg/Float64MultiArray", Qos(depth=10)),
 }
+#: Topics whose channel is added with their first message, not when the log is opened (the
+#: channels of :data:`TOPICS`), so that a log of a run without them has exactly the channels it had
+#: before they existed: topic -> (type name, offered QoS).
+ON_FIRST_MESSAGE: dict[str, tuple[str, Qos]] = {UE_STATE: ("sensor_msgs/msg/PointCloud2", LATCHED)}
+#: Every topic a log may hold.
+ALL_TOPICS: dict[str, tuple[str, Qos]] = {**TOPICS, **ON_FIRST_MESSAGE}
+#: The received layout topics, recorded as the exact bytes received.
+LAYOUTS = (UE_LAYOUT, MBS_LAYOUT, UE_STATE)
 #: Topics recorded as published (by the node or an adapter), message by message.
 RECORDED_AS_PUBLISHED = frozenset({DIAGNOSTICS, MAVLINK_MISSION, VEHICLE_POSE, PLANNED_POSE, FLIGHT_PROGRESS})
 
 
 def resolved_topics(resolve: Callable[[str], str]) -> dict[str, str]:
-    """Each topic of :data:`TOPICS` -> its name resolved by ``resolve`` (``node.resolve_topic_name``)."""
-    return {topic: resolve(RELATIVE[topic]) for topic in TOPICS}
+    """Each topic of :data:`ALL_TOPICS` -> its name resolved by ``resolve`` (``node.resolve_topic_name``)."""
+    return {topic: resolve(RELATIVE[topic]) for topic in ALL_TOPICS}
 
 
 def to_time(stamp_ns: int) -> Any:
