@@ -8,20 +8,31 @@ It follows the contract of :mod:`.planner_log` through the adapter interface:
   Default: ``$ROS_LOG_DIR`` or ``~/.ros/log``, then ``uav_cell_planner/<timestamped name>``.
   An unwritable path is logged as an error, shown on ``/diagnostics`` (``uav_cell_planner: mcap``
   WARN) and planning goes on without a log; so does a later write error (disk full).
+- lifecycle (:class:`~uav_cell_planner.ros.adapter.ManagedAdapter`): the file is written only while
+  the node is *active*. ``on_activate`` opens a new file per activation: the first is ``mcap_path``'s
+  file, the n-th (after a deactivate) ``<stem>_<n>.mcap`` beside it (an MCAP file cannot be reopened
+  for appending once its summary is written); each file begins with one parameter snapshot (every
+  parameter is declared by then: the adapters declare theirs at construction) and the layouts
+  received before it (the last :data:`LAYOUT_HISTORY` of each topic, with their receive times), so
+  that every file checks on its own. ``on_deactivate`` writes everything queued (the newest plan's
+  visuals included) and finalises the file before the transition ends: a real MCAP reader reads it
+  at once. While inactive nothing is written and no file is open; layouts received are remembered
+  for the next file.
 - ``on_message``: layouts as the exact bytes received; ``/diagnostics``, ``/mavlink/mission``,
   ``vehicle_pose``, ``planned_pose`` and ``flight_progress`` as published (by the node or any
   adapter: :data:`.topics.RECORDED_AS_PUBLISHED`);
 - ``on_plan``: per plan the plan inputs, both paths (the CDR bytes the node published,
   ``event.path_cdr`` / ``event.waypoint_path_cdr``: exactly what subscribers receive, recorded
   without deserializing), the layout markers and the SIR heat map;
-- post-set parameter callback: a snapshot of all parameters at start and after each change;
-- ``close()`` (node destruction: SIGINT, SIGTERM) writes what is queued
-  and closes the file.
+- post-set parameter callback: a snapshot of all parameters at the start of each file and after each
+  change while recording;
+- ``close()`` (node destruction: SIGINT, SIGTERM) writes what is queued and finalises the file,
+  in whatever state the node is.
 
 Threading (the node's rule: never block planning or the executor): the hooks and the plan
 listener run on the executor and only take what they need from the node (the already
 serialized bytes, the core plan, the node clock's time, which becomes the record's log time) and
-queue it; one worker thread (``mcap-recorder``) does everything heavy in queue order: building
+queue it; one worker thread (``mcap-recorder``, one per activation) does everything heavy in queue order: building
 the plan-inputs record, finding the bytes of the layouts a plan used, the markers, the heat map
 and all writing. So the file holds the same records with the same log times, in the same order,
 as if they were written on the executor.
@@ -102,7 +113,8 @@ class NodeRecorder:
         self.visuals_skipped = 0
         #: Thread id of the worker (None until started), for tests.
         self.worker_ident: int | None = None
-        self._layouts: dict[str, deque[tuple[bytes, np.ndarray]]] = {
+        #: Per layout topic: (bytes, positions, receive time ns) of the last layouts received.
+        self._layouts: dict[str, deque[tuple[bytes, np.ndarray, int]]] = {
             T.UE_LAYOUT: deque(maxlen=LAYOUT_HISTORY), T.MBS_LAYOUT: deque(maxlen=LAYOUT_HISTORY),
         }
         self._queue: deque[Callable[[], Any]] = deque()
@@ -111,31 +123,65 @@ class NodeRecorder:
         self._visuals: _PlanJob | None = None  # the newest plan's visuals, not yet built (guarded by _cond)
         self._inputs_changed_ns = 0  # time.monotonic_ns() of the last layout received / parameter change
         self._thread: threading.Thread | None = None
+        #: True from ``on_activate`` (file open) to ``on_deactivate``: records are queued only then.
+        self._recording = False
+        #: Activations that opened (or tried to open) a file.
+        self.activations = 0
+        #: The files written, in order (one per activation).
+        self.files: list[Path] = []
         default = str(node.default_log_path)
         value = node.declare_parameter(
             PARAMETER, default,
             ParameterDescriptor(description="MCAP flight log file (a directory gets a timestamped file; "
-                                            "empty disables); read at start", read_only=True),
+                                            "empty disables); read at start; a new file per activation",
+                                read_only=True),
         ).value
-        path = log_file_for(str(value), node.default_log_path)
-        if path is None:
+        #: The first activation's file (later ones: :meth:`file_for`); None: recording disabled.
+        self.path = log_file_for(str(value), node.default_log_path)
+        self._topics = T.resolved_topics(node.resolve_topic_name)  # as the node names them: namespace, remaps
+        #: Recorded (resolved) topic name -> its name in :data:`.topics.TOPICS`.
+        self._default_names = {resolved: default for default, resolved in self._topics.items()}
+        if self.path is None:
             node.get_logger().info("MCAP recording disabled (mcap_path is empty)")
             return
-        topics = T.resolved_topics(node.resolve_topic_name)  # as the node names them: namespace, remaps
-        #: Recorded (resolved) topic name -> its name in :data:`.topics.TOPICS`.
-        self._default_names = {resolved: default for default, resolved in topics.items()}
+        node.add_post_set_parameters_callback(self._on_parameters_set)
+
+    def file_for(self, activation: int) -> Path:
+        """The file of the ``activation``-th activation (1: ``mcap_path``'s file, n: ``<stem>_<n>.mcap``)."""
+        assert self.path is not None
+        return self.path if activation <= 1 else self.path.with_name(f"{self.path.stem}_{activation}{self.path.suffix}")
+
+    # --- lifecycle (executor) -------------------------------------------------------------------------
+
+    def on_activate(self) -> None:
+        """Open this activation's file, start the worker; write the parameters and the layouts held."""
+        if self.path is None:
+            return
+        self.activations += 1
+        path = self.file_for(self.activations)
         try:
-            self.log = PlannerLog.open(path, node_name=node.get_fully_qualified_name(), on_error=self._on_error,
-                                       topics=topics)
+            log = PlannerLog.open(path, node_name=self.node.get_fully_qualified_name(), on_error=self._on_error,
+                                  topics=self._topics)
         except RecorderError as err:
             self._on_error(f"{err}; planning goes on without recording")
             return
+        self.error = ""
+        self.log = log
+        self.files.append(path)
+        with self._cond:
+            self._closing, self._visuals = False, None
         self._thread = threading.Thread(target=self._run, name="mcap-recorder", daemon=True)
         self._thread.start()
         atexit.register(self.close)  # runs before the recorder's own atexit close (LIFO)
-        node.get_logger().info(f"recording the flight log to {path}")
-        node.add_post_set_parameters_callback(self._on_parameters_set)
+        self.node.get_logger().info(f"recording the flight log to {path}")
+        self._recording = True
         self.record_parameters()
+        self._enqueue(self._write_held_layouts)
+
+    def on_deactivate(self) -> None:
+        """Stop recording: write everything queued, then finalise the file (returns when it is closed)."""
+        self._recording = False
+        self._finish(CLOSE_TIMEOUT_S)
 
     # --- executor side: take what is needed, queue it ---------------------------------------------
 
@@ -164,30 +210,34 @@ class NodeRecorder:
         self.record_parameters()
 
     def record_parameters(self) -> None:
-        """Queue a snapshot of every parameter, taken now."""
+        """Queue a snapshot of every parameter, taken now (while recording)."""
         log = self.log
-        if log is not None:
+        if log is not None and self._recording:
             params = self.node.get_parameters_by_prefix("")
             values, now = {name: p.value for name, p in params.items()}, self._now()
             self._enqueue(lambda: log.record_parameters(values, now))
 
     def on_message(self, record: Any) -> None:
-        """Message hook: layouts in (exact bytes), diagnostics out; paths go with their plan."""
+        """Message hook: layouts in (exact bytes), diagnostics out; paths go with their plan. While not
+        recording, layouts are only remembered (on the executor: no worker runs then)."""
         log = self.log
-        if log is None:
+        if self.path is None:
             return
         name = self._default_names.get(record.topic, "")
         if record.inbound and name in self._layouts:
             self._inputs_changed_ns = time.monotonic_ns()  # a plan may follow: visuals wait for it
             data, time_ns = record.serialized, record.time_ns
-            self._enqueue(lambda: self._write_layout(name, data, time_ns))
+            if not (self._recording and self._enqueue(lambda: self._write_layout(name, data, time_ns))):
+                self._remember_layout(name, data, time_ns)
+        elif log is None or not self._recording:
+            return
         elif not record.inbound and name in T.RECORDED_AS_PUBLISHED:
             msg, time_ns = record.message, record.time_ns  # the published object (no round trip)
             self._enqueue(lambda: log.record_published(name, msg, time_ns))
 
     def on_plan(self, event: Any) -> None:
         """Plan listener: queue the plan (its bytes, core plan and layout); log time = now."""
-        if self.log is None:
+        if self.log is None or not self._recording:
             return
         job = _PlanJob(
             sequence=int(event.sequence), plan=event.plan, layout=event.planner.radio.layout,
@@ -235,18 +285,30 @@ class NodeRecorder:
 
     def _write_layout(self, topic: str, data: bytes, time_ns: int) -> None:
         """Record a received layout and remember its positions, to find the bytes a plan was made from."""
-        from ..ros.cdr import CdrError, decode_pose_array
-
         assert self.log is not None
         self.log.record_layout(topic, data, time_ns)
+        self._remember_layout(topic, data, time_ns)
+
+    def _remember_layout(self, topic: str, data: bytes, time_ns: int) -> None:
+        """Remember a received layout's positions (worker while recording, else executor)."""
+        from ..ros.cdr import CdrError, decode_pose_array
+
         try:
             xy = decode_pose_array(data)[2][:, :2]  # numpy view of the bytes, no message objects
         except CdrError:
             return  # the node rejects it too: no plan is made from it
-        self._layouts[topic].append((data, np.ascontiguousarray(xy, dtype=np.float64)))
+        self._layouts[topic].append((data, np.ascontiguousarray(xy, dtype=np.float64), time_ns))
+
+    def _write_held_layouts(self) -> None:
+        """At the start of a file: the layouts remembered (received before it), in the order received."""
+        assert self.log is not None
+        held = sorted(((t, topic, data) for topic, entries in self._layouts.items() for data, _, t in entries),
+                      key=lambda entry: entry[0])
+        for time_ns, topic, data in held:
+            self.log.record_layout(topic, data, time_ns)
 
     def _layout_bytes(self, topic: str, xy: np.ndarray) -> bytes:
-        for data, candidate in reversed(self._layouts[topic]):
+        for data, candidate, _ in reversed(self._layouts[topic]):
             if candidate.shape == xy.shape and np.array_equal(candidate, xy):
                 return data
         return b""  # not seen: --check will report the plan's layout as missing
@@ -280,12 +342,16 @@ class NodeRecorder:
         from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 
         log = self.log
-        if log is not None and log.active:
+        if log is not None and log.active and self._recording:
             level, message = DiagnosticStatus.OK, f"recording to {log.recorder.path}"
         elif self.error or (log is not None and log.recorder.error):
             level, message = DiagnosticStatus.WARN, self.error or log.recorder.error
-        else:
+        elif self.path is None:
             level, message = DiagnosticStatus.OK, "recording disabled"
+        elif log is not None:
+            level, message = DiagnosticStatus.OK, f"not recording (node not active); {log.recorder.path} finalised"
+        else:
+            level, message = DiagnosticStatus.OK, f"not recording until the node is activated ({self.path})"
         values = [KeyValue(key="path", value=str(log.recorder.path) if log else ""),
                   KeyValue(key="plans_recorded", value=str(log.plans if log else 0)),
                   KeyValue(key="records_queued", value=str(self.pending)),
@@ -294,7 +360,12 @@ class NodeRecorder:
                                 hardware_id=self.node.get_fully_qualified_name(), values=values)
 
     def close(self, timeout_s: float = CLOSE_TIMEOUT_S) -> None:
-        """Write everything queued, then close the file (idempotent)."""
+        """Write everything queued, then close the file (idempotent; node destruction, interpreter exit)."""
+        self._recording = False
+        self._finish(timeout_s)
+
+    def _finish(self, timeout_s: float) -> None:
+        """Stop the worker once it has written everything queued, then finalise the file (idempotent)."""
         with self._cond:
             self._closing = True
             self._cond.notify_all()
@@ -304,6 +375,8 @@ class NodeRecorder:
             if thread.is_alive():
                 self._on_error(f"MCAP recorder still writing after {timeout_s:g} s; closing the file with "
                                f"{self.pending} records not written")
+        with self._cond:
+            self._queue.clear()  # not written in time (reported): a next file starts empty
         atexit.unregister(self.close)
         if self.log is not None:
             self.log.close()

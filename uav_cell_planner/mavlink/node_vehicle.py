@@ -22,9 +22,26 @@ one kept :class:`~.link.VehicleLink`, and flies it on schedule (:mod:`.node_flig
   ``mavlink/mission`` (diagnostic_msgs/DiagnosticArray: every mission item, count, clear and ACK
   sent, every ACK received, and each upload's result, one DiagnosticStatus per message, name
   ``mavlink/<direction>/<kind>``), ``vehicle_pose``, ``planned_pose``, ``flight_progress``.
+- **Lifecycle** (:class:`~uav_cell_planner.ros.adapter.ManagedAdapter`): the MAVLink link is open
+  only while the node is *active*. ``on_activate`` has the worker open it (the GCS heartbeat
+  starts; ``vehicle_pose`` follows the vehicle); ``on_deactivate`` cancels the upload in flight
+  (reported ``CANCELLED``) and a plan waiting for upload, closes the uploader and the link and
+  returns once they are closed: while inactive nothing is sent to the vehicle, and
+  ``~/upload_mission`` and ``~/start_mission`` refuse (``INACTIVE``). A flight in progress is not a
+  reason to refuse the transition (a lifecycle manager deactivates on shutdown and reset):
+  deactivate commands LOITER first (the vehicle holds its position; a pilot can take over), then
+  closes the link, which ends the flight (``uav_cell_planner: flight`` failed). The next
+  activate opens the link again; the verified mission is kept (a flight checks it by read-back).
 - **/diagnostics**: ``uav_cell_planner: mavlink`` and ``uav_cell_planner: flight``. Results arrive
   on other threads; they are stored under a lock and a guard condition wakes the executor, which
-  publishes /diagnostics and answers the services.
+  publishes /diagnostics and answers the services. What the vehicle holds comes from the
+  transfers' read-back (:attr:`~.transfer.UploadResult.vehicle_holds`), never from what was sent:
+  key ``vehicle_holds`` (``OURS``, ``EMPTY``, ``OTHER``, ``UNKNOWN``), ``vehicle_holds_plan`` (the
+  plan read back, 0 if none) and a ``vehicle holds: ...`` phrase in the message, e.g. after a
+  failed upload that was cleaned up ``vehicle holds: nothing (cleared)``. ``verified_plan`` is
+  the plan the vehicle was last read back to hold (0 once a read-back showed something else or
+  a transfer that reached the vehicle ended without one). A transfer that never reached the
+  vehicle (no heartbeat, link not opened, mission not built) leaves the last read-back standing.
 """
 from __future__ import annotations
 
@@ -49,6 +66,7 @@ from .link import LinkError, VehicleLink
 from .mission import DEFAULT_TOLERANCE_M, BuiltMission, mission_from_plan
 from .node_flight import POSE_PERIOD_S, NodeFlight
 from .qgc_plan import write_plan
+from .transfer import VehicleMission
 from .upload import (DEFAULT_HEARTBEAT_TIMEOUT_S, DEFAULT_ITEM_TIMEOUT_S, DEFAULT_RETRIES, DEFAULT_TIMEOUT_S,
                      MissionTransfer, MissionUploader, Phase, UploadResult, UploadStatus, check_url)
 from .vehicle_mission import flyable_for, reference_of
@@ -69,6 +87,8 @@ MAVLINK_TOPIC = "mavlink/mission"
 #: Messages recorded in the MCAP log, by direction (the read-back's requests and items are not).
 RECORDED = {"sent": frozenset({"MISSION_CLEAR_ALL", "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ACK"}),
             "received": frozenset({"MISSION_ACK"})}
+#: Longest wait of ``on_deactivate`` for the worker to close the uploader and the link, s.
+DEACTIVATE_TIMEOUT_S = 10.0
 
 _HOME_ITEM = "mavlink_home_item"
 #: Boolean parameters (declared apart: ParamSpec has no bool): name -> (default, description).
@@ -189,6 +209,17 @@ def _json_safe(value: Any) -> Any:
     return None if isinstance(value, float) and math.isnan(value) else value
 
 
+def holds_phrase(holds: VehicleMission, plan: int, items: int) -> str:
+    """What the vehicle holds, from a read-back, as the /diagnostics message says it."""
+    if holds is VehicleMission.OURS:
+        return f"plan {plan} (read back)"
+    if holds is VehicleMission.EMPTY:
+        return "nothing (cleared)"
+    if holds is VehicleMission.OTHER:
+        return f"another mission ({items} items, read back)"
+    return "unknown (no read-back)"
+
+
 def reason_of(result: UploadResult) -> str:
     """The named reason of a failed upload: ``NO_HEARTBEAT``, ``ERROR_ACK:MAV_MISSION_NO_SPACE``, ..."""
     if result.status is UploadStatus.ERROR_ACK and result.mav_result:
@@ -251,8 +282,8 @@ class NodeVehicle:
         self._built: dict[int, tuple[Any, BuiltMission | FlyableMission]] = {}  # uploader job id -> (job, mission)
         self._verified: tuple[FlyableMission, int, GeoOrigin, float] | None = None  # flyable mission on the vehicle
         # State shown on /diagnostics (guarded by _lock).
-        self._state = "idle"
-        self._message = "no plan yet"
+        self._state = "inactive"
+        self._message = "inactive: MAVLink link closed"
         self._last: UploadResult | None = None
         self._last_plan = 0       # plan of the last upload started
         self._latest_plan = 0     # newest plan seen
@@ -270,6 +301,11 @@ class NodeVehicle:
         self._uploader_key: tuple | None = None
         self._retire = False      # close the uploader (link parameters changed)
         self._closed = False
+        # What the vehicle holds, from the last read-back (guarded by _lock): kind, plan, items.
+        self._holds: tuple[VehicleMission, int, int] = (VehicleMission.UNKNOWN, 0, -1)
+        self._active = False      # lifecycle: the link may be open (on_activate .. on_deactivate)
+        self._link_request = 0    # incremented by on_activate/on_deactivate (guarded by _lock)
+        self._link_done = 0       # the last request the worker has carried out
 
         self._wake = node.create_guard_condition(self._on_results)
         group = ReentrantCallbackGroup()
@@ -325,6 +361,8 @@ class NodeVehicle:
                 self._cv.notify_all()
             if not config.enabled:
                 self._state, self._message = "disabled", "disabled (mavlink_url is empty)"
+            elif self._state == "disabled" and not self._active:
+                self._state, self._message = "inactive", "inactive: MAVLink link closed"
             elif self._state == "disabled":
                 self._state, self._message = "idle", "enabled: the next plan (or ~/upload_mission) is uploaded"
         self.node.get_logger().info(f"MAVLink parameters changed: {', '.join(p.name for p in params)}")
@@ -352,6 +390,40 @@ class NodeVehicle:
     def on_message(self, record: Any) -> None:
         """Adapter interface: this adapter needs none of the node's messages."""
 
+    def on_activate(self) -> None:
+        """Lifecycle: the worker opens the link (if ``mavlink_url`` is set); does not wait for it."""
+        with self._cv:
+            self._active = True
+            self._link_request += 1
+            if self._state == "inactive":
+                self._state = "idle"
+                self._message = "no plan yet" if not self._latest_plan else \
+                    "active again: the next plan (or ~/upload_mission) is uploaded"
+            self._cv.notify_all()
+
+    def on_deactivate(self) -> None:
+        """Lifecycle: LOITER if a flight runs; cancel uploads; returns once the uploader and link are closed."""
+        if self.flight.flying:
+            self.node.get_logger().warning("MAVLink: deactivated during a flight: commanding LOITER and closing "
+                                           "the link (the flight ends)")
+            self.flight.close()  # LOITER (hold position)
+        with self._cv:
+            self._active = False
+            dropped, self._job = self._job, None
+            if self._uploader is not None:
+                self._uploader.cancel()  # non-blocking: the worker closes it and the link
+            self._link_request += 1
+            request = self._link_request
+            self._cv.notify_all()
+            done = self._cv.wait_for(lambda: self._link_done >= request or self._closed, DEACTIVATE_TIMEOUT_S)
+            self._state, self._message = "inactive", "inactive: MAVLink link closed"
+        if dropped is not None and dropped.reply is not None:
+            self._finish_later(dropped, UploadResult(UploadStatus.CANCELLED, "the node was deactivated",
+                                                     Phase.HEARTBEAT, total_s=0.0))
+        if not done:
+            self.node.get_logger().error(f"MAVLink: the link was not closed within {DEACTIVATE_TIMEOUT_S:g} s of "
+                                         f"deactivate; it closes when the worker is free")
+
     def diagnostics(self) -> list[Any]:
         """``uav_cell_planner: mavlink`` and ``uav_cell_planner: flight``."""
         return [self.diagnostic_status(), self.flight.diagnostic_status(diagnostic_status)]
@@ -361,6 +433,9 @@ class NodeVehicle:
         from rclpy.task import Future
 
         config, event = self.config, self.node.last_plan
+        if not self._active:
+            response.success, response.message = False, "INACTIVE: the node is not active (MAVLink link closed)"
+            return response
         if not config.enabled:
             response.success, response.message = False, "MAVLink upload disabled: mavlink_url is empty"
             return response
@@ -376,7 +451,7 @@ class NodeVehicle:
 
     def _enqueue(self, job: _Job) -> None:
         with self._cv:
-            if self._closed:
+            if self._closed or not self._active:
                 return
             superseded, self._job = self._job, job
             if superseded is not None and superseded.reply is not None and not job.upload:
@@ -389,7 +464,7 @@ class NodeVehicle:
             elif not job.config.enabled:
                 self._state, self._message = "disabled", "disabled (mavlink_url is empty)"
             else:  # on_service: the vehicle keeps what it has
-                held = f"; the vehicle holds plan {self._verified_plan}" if self._verified_plan else ""
+                held = f"; vehicle holds: {holds_phrase(*self._holds)}"
                 self._state = "idle"
                 self._message = f"plan {job.event.sequence} not uploaded: waiting for ~/upload_mission{held}"
             self._latest_plan = job.event.sequence
@@ -404,16 +479,27 @@ class NodeVehicle:
     def _work(self) -> None:
         while True:
             with self._cv:
-                while self._job is None and not self._closed and not self._retire:
+                while (self._job is None and not self._closed and not self._retire
+                       and self._link_done == self._link_request):
                     self._cv.wait()
                 if self._closed:
                     return
                 job, self._job = self._job, None
                 retire, self._retire = self._retire, False
-            if retire and self._uploader is not None:
+                request, active, config = self._link_request, self._active, self.config
+            if (retire or not active) and self._uploader is not None:
                 uploader, self._uploader = self._uploader, None
                 uploader.close()  # reports what it still had as CANCELLED
-            if job is None:
+            if request != self._link_done:  # a lifecycle transition: open or close the link
+                if not active and self._vlink is not None:
+                    self._vlink.close()
+                    self._vlink, self._limits = None, None
+                elif active and config.enabled:
+                    self._link_for(config)  # an error is kept in _link_error; the next upload tries again
+                with self._cv:
+                    self._link_done = request
+                    self._cv.notify_all()
+            if job is None or not active:
                 continue
             try:
                 self._run(job)
@@ -507,6 +593,8 @@ class NodeVehicle:
     def _flight_request(self) -> tuple:
         """For :class:`~.node_flight.NodeFlight`: the verified vehicle-timed mission to fly."""
         config = self.config
+        if not self._active:
+            raise FlightError("INACTIVE", "the node is not active (MAVLink link closed)")
         if not config.enabled:
             raise FlightError("NO_LINK", "mavlink_url is empty")
         if config.mission != "vehicle":
@@ -589,10 +677,11 @@ class NodeVehicle:
         self._publish_record("received", "UPLOAD_RESULT", values)
         with self._lock:
             built = self._built.pop(job_id, None)
+            reached = self._read_back(job, result)
             if result.ok and built is not None and isinstance(built[1], FlyableMission):
                 self._verified = (built[1], job.event.sequence, job.config.origin, job.event.plan.mission.v_max)
-            elif result.ok:
-                self._verified = None  # the vehicle now holds a point-mass mission
+            elif result.ok or reached:
+                self._verified = None  # the vehicle now holds a point-mass mission, or not this one
         if result.ok and built is not None and isinstance(built[1], FlyableMission) and job.event.plan.first_step > 0:
             if self.flight.swap(built[1], job.event.sequence):
                 self.node.get_logger().info(f"MAVLink: plan {job.event.sequence} (the rest of the mission) is on "
@@ -606,9 +695,10 @@ class NodeVehicle:
                 self._last = result
                 self._plan_to_result_s = time.perf_counter() - job.built_at
                 message = f"plan {job.event.sequence}: {self._summary(result)}"
+                if not result.ok:
+                    message += f"; vehicle holds: {holds_phrase(*self._holds)}"
                 if result.ok:
                     self._state, self._message = "verified", message
-                    self._verified_plan = job.event.sequence
                 elif result.status is not UploadStatus.CANCELLED:
                     self._state, self._message = "failed", message
                 elif self._job is None:  # cancelled and nothing newer waiting (e.g. the link changed)
@@ -616,6 +706,17 @@ class NodeVehicle:
             key = "verified" if result.ok else "cancelled" if result.status is UploadStatus.CANCELLED else "failed"
             self._counts[key] += 1
         self._finish_later(job, result)
+
+    def _read_back(self, job: _Job, result: UploadResult) -> bool:
+        """Take what the vehicle holds from ``result`` (under ``_lock``); True if the transfer reached
+        the vehicle (a transfer that ended waiting for the heartbeat sent it nothing)."""
+        holds = VehicleMission.OURS if result.ok else result.vehicle_holds
+        if holds is VehicleMission.UNKNOWN and result.phase is Phase.HEARTBEAT:
+            return False
+        plan = job.event.sequence if holds is VehicleMission.OURS else 0
+        self._holds = (holds, plan, result.vehicle_items)
+        self._verified_plan = plan
+        return True
 
     def _finish_later(self, job: _Job, result: UploadResult) -> None:
         """Queue ``result`` for the executor (publish /diagnostics, answer a service call)."""
@@ -662,6 +763,9 @@ class NodeVehicle:
                 "items": self._items, "build_ms": self._build_ms, "wpl": str(self.wpl_path),
                 "uploads_verified": self._counts["verified"], "uploads_failed": self._counts["failed"],
                 "uploads_cancelled": self._counts["cancelled"], "plan_to_result_s": self._plan_to_result_s,
+                "vehicle_holds": self._holds[0].value, "vehicle_holds_plan": self._holds[1],
+                "vehicle_items": self._holds[2], "link": "open" if self._vlink is not None and not self._vlink.closed
+                else "closed",
             }
             wpl_error = self._wpl_error
         if not config.enabled:

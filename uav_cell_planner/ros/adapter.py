@@ -13,12 +13,26 @@ explicitly; there is no registry of module names). The node then calls it throug
   MAVLink records on ``/mavlink/mission`` and its pose on ``vehicle_pose``, and the recorder
   writes what it sees there, neither knowing the other;
 - ``diagnostics()`` for its DiagnosticStatus entries on each ``/diagnostics``;
+- ``on_activate()`` / ``on_deactivate()`` of an adapter that also implements :class:`ManagedAdapter`
+  (both default adapters do): the node's lifecycle transitions, see below;
 - ``close()`` when the node is destroyed (reverse order of construction);
 - ``flight_clock()`` of an adapter that also implements :class:`FlightClock`.
 
-The node is a lifecycle node; adapters do not take part in its transitions: they are constructed
-with it and closed when it is destroyed, in whatever state it is. Outside the state *active* the
-node does not plan, so ``on_plan`` is not called, and no layout is received while it is unconfigured.
+Lifecycle. Adapters are constructed with the node (they declare their parameters, services and
+publishers then, so that *configure* finds every parameter declared) and closed when it is
+destroyed. What they do to the outside world belongs to the state *active*, as in Nav2's
+lifecycle servers: the node calls ``on_activate()`` of each :class:`ManagedAdapter` in order of
+construction (the recorder first, so that it records what the others do from their start) during
+*activate*, before it plans, and ``on_deactivate()`` in reverse order (the recorder last, so that
+it records what the others do on their way out) during *deactivate*, after it stopped planning,
+and during *shutdown* or error processing from *active*. The MCAP recorder opens a new file on
+each activation and finalises it on deactivation (:mod:`~uav_cell_planner.log.node_recorder`); the
+vehicle adapter opens its MAVLink link on activation and closes it on deactivation, commanding
+LOITER first if a flight is running (:mod:`~uav_cell_planner.mavlink.node_vehicle`). An adapter
+that raises in ``on_activate`` fails the transition (the ones already activated are deactivated
+again). Adapters without these methods live in every state. Outside the state *active* the node
+does not plan, so ``on_plan`` is not called, and no layout is received while it is unconfigured;
+``on_message`` and ``diagnostics()`` are called in every state.
 
 What an adapter may use of the node: the rclpy ``Node`` API (parameters, services, publishers,
 guard conditions, logger, clock), ``node.settings``, ``node.last_plan``, ``node.publish(...)``,
@@ -53,6 +67,21 @@ class PlannerAdapter(Protocol):
 
 
 @runtime_checkable
+class ManagedAdapter(Protocol):
+    """An adapter that takes part in the node's lifecycle (see the module docstring).
+
+    ``on_activate()`` starts what it does to the outside world (open a file, a link); it runs on the
+    executor during the transition, so it must not block for long (open, do not wait for a peer).
+    ``on_deactivate()`` stops it and returns once it has (a file finalised, a link closed); called
+    only after a successful ``on_activate()``.
+    """
+
+    def on_activate(self) -> None: ...
+
+    def on_deactivate(self) -> None: ...
+
+
+@runtime_checkable
 class FlightClock(Protocol):
     """An adapter that flies the plans (the vehicle adapter) also tells the node the mission clock.
 
@@ -81,4 +110,5 @@ def default_adapters() -> tuple[AdapterFactory, ...]:
     return (NodeRecorder, NodeVehicle)
 
 
-__all__ = ["AdapterFactory", "FlightClock", "ParamSpec", "PlannerAdapter", "default_adapters", "diagnostic_status"]
+__all__ = ["AdapterFactory", "FlightClock", "ManagedAdapter", "ParamSpec", "PlannerAdapter", "default_adapters",
+           "diagnostic_status"]

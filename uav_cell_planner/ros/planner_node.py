@@ -29,13 +29,15 @@ each message received or published (:meth:`PlannerNode.publish`), their diagnost
 Lifecycle: the node is a managed node (:class:`rclpy.lifecycle.LifecycleNode`, the standard
 ``lifecycle_msgs`` services ``~/change_state``, ``~/get_state``, ``~/get_available_states``,
 ``~/get_available_transitions``, ``~/get_transition_graph`` and the topic ``~/transition_event``).
-Constructed (unconfigured), it has its parameters, the ``~/replan`` service, the /diagnostics
-heartbeat and its adapters (constructed with the node, closed when it is destroyed, in every
-state). *configure* creates the layout subscriptions and the ``planned_path``/``waypoint_path``
-publishers (lifecycle publishers) with an empty planner state; *activate* enables the publishers
-and plans (at once if both layouts are known, then on every change); *deactivate* stops planning
-and publishing and keeps the layouts, the Planner and the last plan (layouts received meanwhile
-are kept and planned on at the next activate); *cleanup* and *shutdown* drop the layouts, plans
+Constructed (unconfigured), it has its parameters (the adapters' too), the ``~/replan`` service,
+the /diagnostics heartbeat and its adapters (constructed with the node, closed when it is
+destroyed). *configure* creates the layout subscriptions and the ``planned_path``/``waypoint_path``
+publishers (lifecycle publishers) with an empty planner state; *activate* activates the adapters
+(:class:`~.adapter.ManagedAdapter`, in order: the MCAP recorder opens its file, the vehicle adapter
+its MAVLink link), enables the publishers and plans (at once if both layouts are known, then on
+every change); *deactivate* stops planning and publishing, deactivates the adapters in reverse
+order (the link is closed, the MCAP file finalised) and keeps the layouts, the Planner and the
+last plan (layouts received meanwhile are kept and planned on at the next activate); *cleanup* and *shutdown* drop the layouts, plans
 and subscriptions and destroy the path publishers (so their latched plan goes too). Plan numbers
 keep counting across cleanups. Outside *active* the node does not plan (``~/replan`` answers
 ``success=False``), so adapters get no plans; /diagnostics keeps publishing in every state, with
@@ -69,7 +71,7 @@ from ..core import (Evaluation, Layout, Mission, Plan, Planner, ScenarioError, T
 from ..core.layout import check_positions_inside
 from . import conversions as conv
 from ..paths import MCAP_PATH_PARAMETER, default_log_path, log_file_for
-from .adapter import AdapterFactory, FlightClock, PlannerAdapter, default_adapters
+from .adapter import AdapterFactory, FlightClock, ManagedAdapter, PlannerAdapter, default_adapters
 from .interfaces import (DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, LATCHED_QOS, MBS_LAYOUT_TOPIC, PLANNED_PATH_TOPIC,
                          PLANNER_NODE, REPLAN_SERVICE, UE_LAYOUT_TOPIC, WAYPOINT_PATH_TOPIC)
 from .parameters import PLANNER_PARAMS, ParameterSet, PlannerSettings, settings_from_values
@@ -181,6 +183,7 @@ class PlannerNode(LifecycleNode):
     def __init__(self, adapters: Sequence[AdapterFactory] = (), **node_kwargs: Any) -> None:
         super().__init__(PLANNER_NODE, **node_kwargs)
         self._active = False  # planning and publishing (lifecycle state active)
+        self._adapters_active = False  # the managed adapters' on_activate ran (and on_deactivate not yet)
         self._plan_count = 0  # plans made since construction (plan numbers go on across cleanups)
         self.plan_listeners: list[Callable[[PlanEvent], None]] = []
         self.message_hooks: list[Callable[[MessageRecord], None]] = []
@@ -288,28 +291,37 @@ class PlannerNode(LifecycleNode):
         return self._transition("configure", state, work, super().on_configure)
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        """Enable the publishers; plan at once if both layouts are known (and on every change from now on)."""
+        """Activate the adapters (recorder first), enable the publishers; plan at once if both layouts
+        are known (and on every change from now on)."""
         def work() -> None:
+            self._activate_adapters()
             self._active = True
         result = self._transition("activate", state, work, super().on_activate)
         if result == TransitionCallbackReturn.SUCCESS:
             self._schedule_replan()  # waiting for layouts: replan() says so on /diagnostics
         else:
             self._active = False
+            self._deactivate_adapters()
         return result
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        """Stop planning and publishing; keep the layouts, the Planner and the last plan."""
-        return self._transition("deactivate", state, self._stop_planning, super().on_deactivate)
+        """Stop planning and publishing, deactivate the adapters (recorder last); keep the layouts,
+        the Planner and the last plan."""
+        def work() -> None:
+            self._stop_planning()
+            self._deactivate_adapters()
+        return self._transition("deactivate", state, work, super().on_deactivate)
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Drop the layouts, the plans, the subscriptions and the path publishers (back to unconfigured)."""
         return self._transition("cleanup", state, self._drop, super().on_cleanup)
 
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
-        """As cleanup, from any state (finalized: the adapters stay until the node is destroyed)."""
+        """As cleanup, from any state; from active the adapters are deactivated first (finalized: the
+        adapters stay until the node is destroyed)."""
         def work() -> None:
             self._stop_planning()
+            self._deactivate_adapters()
             self._drop()
         return self._transition("shutdown", state, work, super().on_shutdown)
 
@@ -318,11 +330,42 @@ class PlannerNode(LifecycleNode):
         self.get_logger().error(f"lifecycle error in {state.label}: dropping the planner state")
         try:
             self._stop_planning()
+            self._deactivate_adapters()
             self._drop()
         except Exception as err:
             self.get_logger().error(f"error processing failed: {err!r}")
             return TransitionCallbackReturn.FAILURE
         return TransitionCallbackReturn.SUCCESS
+
+    def _activate_adapters(self) -> None:
+        """``on_activate()`` of the managed adapters in order; if one raises, those before it are
+        deactivated again and the error goes on (the transition fails)."""
+        done: list[ManagedAdapter] = []
+        try:
+            for adapter in self._adapters:
+                if isinstance(adapter, ManagedAdapter):
+                    adapter.on_activate()
+                    done.append(adapter)
+        except Exception:
+            for adapter in reversed(done):
+                self._call_adapter(adapter.on_deactivate)
+            raise
+        self._adapters_active = True
+
+    def _deactivate_adapters(self) -> None:
+        """``on_deactivate()`` of the managed adapters in reverse order (the recorder last), once per activation."""
+        if not self._adapters_active:
+            return
+        self._adapters_active = False
+        for adapter in reversed(self._adapters):
+            if isinstance(adapter, ManagedAdapter):
+                self._call_adapter(adapter.on_deactivate)
+
+    def _call_adapter(self, call: Callable[[], None]) -> None:
+        try:
+            call()
+        except Exception as err:  # one adapter's bug must not keep the others active
+            self.get_logger().error(f"{call!r} failed: {err!r}")
 
     def _stop_planning(self) -> None:
         self._active = False
