@@ -334,6 +334,7 @@ class ArduPilotStyleResponder:
         self.nack_phase = dict(nack_phase or {})
         self.readback_stall_at = readback_stall_at
         self.heartbeat_period_s = 1.0 / heartbeat_hz
+        self.heard: list[tuple[float, str]] = []  # (time.monotonic(), type) of every message received
         self.request_lists = 0                  # MISSION_REQUEST_LISTs received (read-backs started)
         self.acks_received: list[int] = []       # MISSION_ACK types the GCS sent us
         self.stored: list[MissionItem] = list(initial or [])  # what it holds, as ArduPilot would store it
@@ -379,6 +380,8 @@ class ArduPilotStyleResponder:
             if self._incoming is not None and now >= self._request_deadline:
                 self._send_request()
             msg = self.conn.recv_match(blocking=True, timeout=0.02)
+            if msg is not None and msg.get_type() != "BAD_DATA":
+                self.heard.append((time.monotonic(), msg.get_type()))
             if msg is None or self.mute or msg.get_type() == "BAD_DATA":
                 continue
             self._handle(msg)
