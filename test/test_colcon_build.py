@@ -64,16 +64,32 @@ def test_installed_planner_runs_from_the_install_tree(install, ros_domain):
 
 
 def test_launch_file_starts_both_executables_with_the_params_file():
-    """launch/launch_ros are not installable here: check the launch file's structure instead."""
+    """launch/launch_ros are not installable here: check the launch file's structure instead. The
+    planner is a managed node: a launch_ros LifecycleNode (issue 11), named as before, with the params file."""
     source = (REPO / "launch" / "planner.launch.py").read_text()
     tree = ast.parse(source)
     functions = {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}
     assert "generate_launch_description" in functions
-    nodes = [c for c in ast.walk(tree) if isinstance(c, ast.Call) and getattr(c.func, "id", "") == "Node"]
-    executables = {kw.value.value for c in nodes for kw in c.keywords if kw.arg == "executable"}
-    assert executables == {"planner", "layout_publisher"}
-    assert any(kw.arg == "parameters" for c in nodes for kw in c.keywords)
-    assert '"planner.yaml"' in source
+    imported = {alias.name for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module == "launch_ros.actions"
+                for alias in n.names}
+    assert {"Node", "LifecycleNode"} <= imported
+
+    def constant_keywords(call: ast.Call) -> dict[str, object]:
+        return {kw.arg: kw.value.value for kw in call.keywords if isinstance(kw.value, ast.Constant)}
+
+    calls = {kind: [constant_keywords(c) | {"parameters": any(kw.arg == "parameters" for kw in c.keywords)}
+                    for c in ast.walk(tree) if isinstance(c, ast.Call) and getattr(c.func, "id", "") == kind]
+             for kind in ("Node", "LifecycleNode")}
+    assert [c["executable"] for c in calls["Node"]] == ["layout_publisher"]
+    planner = calls["LifecycleNode"]
+    assert len(planner) == 1, planner
+    assert {k: planner[0].get(k) for k in ("package", "executable", "name", "namespace", "parameters")} == {
+        "package": PACKAGE, "executable": "planner", "name": "uav_cell_planner", "namespace": "", "parameters": True}
+    params = next(kw.value for c in ast.walk(tree) if isinstance(c, ast.Call) and getattr(c.func, "id", "") ==
+                  "LifecycleNode" for kw in c.keywords if kw.arg == "parameters")
+    assert isinstance(params, ast.List) and ast.unparse(params) == "[params_file]"  # the params_file argument
+    assert '"planner.yaml"' in source and 'LaunchConfiguration("params_file")' in source
+    executables = {"planner", "layout_publisher"}
     setup = (REPO / "setup.py").read_text()
     for name in executables:
         assert f"{name} = uav_cell_planner.ros." in setup
