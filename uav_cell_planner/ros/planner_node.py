@@ -342,13 +342,12 @@ class PlannerNode(LifecycleNode):
         deactivated again and the error goes on (the transition fails)."""
         done: list[ManagedAdapter] = []
         try:
-            for adapter in self._adapters:
-                if isinstance(adapter, ManagedAdapter):
-                    adapter.on_activate()
-                    done.append(adapter)
+            for managed in self._managed_adapters():
+                managed.on_activate()
+                done.append(managed)
         except Exception:
-            for adapter in reversed(done):
-                self._call_adapter(adapter.on_deactivate)
+            for managed in reversed(done):
+                self._call_adapter(managed.on_deactivate)
             raise
         self._adapters_active = True
 
@@ -357,9 +356,12 @@ class PlannerNode(LifecycleNode):
         if not self._adapters_active:
             return
         self._adapters_active = False
-        for adapter in reversed(self._adapters):
-            if isinstance(adapter, ManagedAdapter):
-                self._call_adapter(adapter.on_deactivate)
+        for managed in reversed(self._managed_adapters()):
+            self._call_adapter(managed.on_deactivate)
+
+    def _managed_adapters(self) -> list[ManagedAdapter]:
+        """The adapters that take part in the lifecycle, in order of construction."""
+        return [adapter for adapter in self._adapters if isinstance(adapter, ManagedAdapter)]
 
     def _call_adapter(self, call: Callable[[], None]) -> None:
         try:
