@@ -532,7 +532,7 @@ class NodeVehicle:
         self._write_files(built)
         with self._lock:
             self._build_ms, self._items = build_ms, len(built.items)
-        if not job.upload:
+        if not job.upload or not self._active:  # deactivated meanwhile: nothing more goes to the vehicle
             return
         uploader = self._uploader_for(config, link)
         with self._lock:
