@@ -127,8 +127,6 @@ class NodeRecorder:
         self._recording = False
         #: Activations that opened (or tried to open) a file.
         self.activations = 0
-        #: The files written, in order (one per activation).
-        self.files: list[Path] = []
         default = str(node.default_log_path)
         value = node.declare_parameter(
             PARAMETER, default,
@@ -167,7 +165,6 @@ class NodeRecorder:
             return
         self.error = ""
         self.log = log
-        self.files.append(path)
         with self._cond:
             self._closing, self._visuals = False, None
         self._thread = threading.Thread(target=self._run, name="mcap-recorder", daemon=True)
