@@ -12,8 +12,10 @@ the node shows of it.
   ``planned_pose`` (where the plan puts the vehicle now, same conventions) and
   ``flight_progress`` (std_msgs/Float64MultiArray, the values of :data:`PROGRESS_FIELDS`, labelled
   in ``layout.dim[0].label``), at most every :data:`PROGRESS_PERIOD_S` of vehicle time.
+- :meth:`NodeFlight.stop` (the node's *deactivate*): LOITER (the vehicle holds its position), and
+  the flight ends ``stopped`` (WARN) when its link is closed.
 - /diagnostics ``uav_cell_planner: flight``: ``idle`` / ``preparing`` / ``flying`` / ``finished``
-  / ``failed``; while flying the schedule error (s, m), the predicted arrival and the current item
+  / ``failed`` / ``stopped``; while flying the schedule error (s, m), the predicted arrival and the current item
   (WARN with the predicted arrival when the deadline is at risk); when finished the flight's
   figures (:meth:`~.flight.FlightReport.summary`), which ``uav-cell-replay --summary`` reports.
 """
@@ -97,6 +99,7 @@ class NodeFlight:
         self._clock: tuple[float, float] | None = None   # (vehicle time of the last position, mission time then)
         self._swap: tuple[FlyableMission, int] | None = None  # a verified remainder waiting for the loop
         self._mission: FlyableMission | None = None
+        self._stop_reason = ""  # set by stop(): the flight thread ends as "stopped"
 
     # --- telemetry -> vehicle_pose (executor timer of the owner) ---------------------------------------
 
@@ -182,6 +185,7 @@ class NodeFlight:
             except FlightError as err:
                 return str(err)
             self._link, self._sequence, self._clock, self._swap = link, sequence, None, None
+            self._stop_reason = ""
             self._mission = mission
             self._state, self._message = "preparing", f"preparing plan {sequence}"
             self._values, self._pending_reply = {"plan": sequence}, reply
@@ -200,6 +204,8 @@ class NodeFlight:
             if start_at_ns is not None:
                 auto_at = start_at_ns - int(mission.runup_s * 1e9)
                 while self.node.get_clock().now().nanoseconds < auto_at:
+                    if self._stop_reason:
+                        raise FlightError("STOPPED", self._stop_reason)
                     time.sleep(0.01)
             with self._lock:
                 self._state, self._message = "flying", f"flying plan {sequence}"
@@ -215,20 +221,52 @@ class NodeFlight:
                                  f"{summary['arrival_error_pct']:+.2f} %), median error {summary['error_median_m']:.1f} m")
                 self._summary = summary
             log.info(f"flight: {self._message}")
-        except (FlightError, LinkError) as err:
-            if link.telemetry().armed:
+        except Exception as err:
+            if self._stop_reason:  # stop(): LOITER was commanded, the link closed under the flight
+                with self._lock:
+                    self._state, self._message = "stopped", f"plan {sequence}: stopped ({self._stop_reason}): LOITER"
+                log.warning(f"flight: {self._message}")
+                self._answer(False, self._message)
+            else:
+                self._failed(link, sequence, err)
+        self._kick()
+
+    def _failed(self, link: VehicleLink, sequence: int, err: Exception) -> None:
+        """The flight failed: leave the vehicle in LOITER (best effort) and say why."""
+        log = self.node.get_logger()
+        if isinstance(err, (FlightError, LinkError)):
+            if not link.closed and link.telemetry().armed:
                 hold_position(link)
             with self._lock:
                 self._state, self._message = "failed", f"plan {sequence}: {err}"
             log.error(f"flight failed: {err}")
             self._answer(False, f"plan {sequence}: {err}")
-        except Exception as err:  # a bug: never leave the vehicle in AUTO unattended
-            hold_position(link)
+        else:  # a bug: never leave the vehicle in AUTO unattended
+            if not link.closed:
+                hold_position(link)
             with self._lock:
                 self._state, self._message = "failed", f"plan {sequence}: internal error {err!r}"
             log.error(f"flight failed: {err!r}")
             self._answer(False, f"plan {sequence}: internal error {err!r}")
-        self._kick()
+
+    def stop(self, reason: str) -> bool:
+        """End a running flight: LOITER now (the vehicle holds its position); the flight thread ends
+        ``stopped`` once the caller closes the link. False if no flight runs."""
+        with self._lock:
+            thread, link = self._thread, self._link
+            if thread is None or not thread.is_alive():
+                return False
+            self._stop_reason = reason
+        if link is not None and not link.closed:
+            hold_position(link)
+        return True
+
+    def wait_ended(self, timeout_s: float) -> bool:
+        """Wait for the flight thread to end (after :meth:`stop` and the link closed); True if it has."""
+        thread = self._thread
+        if thread is not None and thread is not threading.current_thread():
+            thread.join(timeout_s)
+        return thread is None or not thread.is_alive()
 
     def _answer(self, ok: bool, message: str) -> None:
         with self._lock:
@@ -287,7 +325,8 @@ class NodeFlight:
             values = {"status": state, **self._values}
             if state == "finished":
                 values.update(self._summary)
-        level = "ERROR" if state == "failed" else "WARN" if values.get("deadline_at_risk") else "OK"
+        level = "ERROR" if state == "failed" else "WARN" if values.get("deadline_at_risk") or state == "stopped" \
+            else "OK"
         if level == "WARN" and state == "flying":
             message = f"{message}: deadline at risk, predicted arrival {values.get('predicted_arrival_s', math.nan):.1f} s"
         return diagnostic_status(level, DIAGNOSTIC_NAME, message, self.node.get_fully_qualified_name(), values)

@@ -30,7 +30,7 @@ one kept :class:`~.link.VehicleLink`, and flies it on schedule (:mod:`.node_flig
   ``~/upload_mission`` and ``~/start_mission`` refuse (``INACTIVE``). A flight in progress is not a
   reason to refuse the transition (a lifecycle manager deactivates on shutdown and reset):
   deactivate commands LOITER first (the vehicle holds its position; a pilot can take over), then
-  closes the link, which ends the flight (``uav_cell_planner: flight`` failed). The next
+  closes the link, which ends the flight (``uav_cell_planner: flight`` ``stopped``, WARN). The next
   activate opens the link again; the verified mission is kept (a flight checks it by read-back).
 - **/diagnostics**: ``uav_cell_planner: mavlink`` and ``uav_cell_planner: flight``. Results arrive
   on other threads; they are stored under a lock and a guard condition wakes the executor, which
@@ -403,10 +403,10 @@ class NodeVehicle:
 
     def on_deactivate(self) -> None:
         """Lifecycle: LOITER if a flight runs; cancel uploads; returns once the uploader and link are closed."""
-        if self.flight.flying:
-            self.node.get_logger().warning("MAVLink: deactivated during a flight: commanding LOITER and closing "
-                                           "the link (the flight ends)")
-            self.flight.close()  # LOITER (hold position)
+        flying = self.flight.stop("the node was deactivated")  # LOITER: the vehicle holds its position
+        if flying:
+            self.node.get_logger().warning("MAVLink: deactivated during a flight: LOITER commanded; closing the "
+                                           "link ends the flight")
         with self._cv:
             self._active = False
             dropped, self._job = self._job, None
@@ -417,6 +417,8 @@ class NodeVehicle:
             self._cv.notify_all()
             done = self._cv.wait_for(lambda: self._link_done >= request or self._closed, DEACTIVATE_TIMEOUT_S)
             self._state, self._message = "inactive", "inactive: MAVLink link closed"
+        if flying and not self.flight.wait_ended(DEACTIVATE_TIMEOUT_S):
+            self.node.get_logger().error("MAVLink: the flight thread did not end after the link closed")
         if dropped is not None and dropped.reply is not None:
             self._finish_later(dropped, UploadResult(UploadStatus.CANCELLED, "the node was deactivated",
                                                      Phase.HEARTBEAT, total_s=0.0))
