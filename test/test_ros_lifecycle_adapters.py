@@ -67,9 +67,11 @@ class Vehicle:
             if status.name == node_vehicle.DIAGNOSTIC_NAME:
                 self.values.append((status.message, conv.diagnostic_values(status)))
 
-    def wait(self, **expected: str) -> tuple[str, dict[str, str]]:
+    def wait(self, since: int = 0, **expected: str) -> tuple[str, dict[str, str]]:
+        """The first status from index ``since`` on with the ``expected`` values."""
         def found():
-            return next(((m, v) for m, v in self.values if all(v.get(k) == e for k, e in expected.items())), None)
+            return next(((m, v) for m, v in self.values[since:] if all(v.get(k) == e for k, e in expected.items())),
+                        None)
         assert self.probe.spin_until(lambda: found() is not None, TIMEOUT), (
             f"no mavlink diagnostics with {expected}; last: {self.values[-2:]}")
         return found()
@@ -133,12 +135,13 @@ def test_activate_opens_and_deactivate_closes_the_mavlink_link_and_the_mcap_file
             assert "HEARTBEAT" in heard_during(peer, probe, 1.5)
 
             # deactivate: the file is finalised when the transition ends; nothing more reaches the peer
+            mark = len(vehicle.values)
             graph.transition(Transition.TRANSITION_DEACTIVATE)
             counts = finalised(out)
             assert counts[T.PLAN_INPUTS] == 1 and counts[T.PARAMETERS] == 1
             assert counts[T.MAVLINK_MISSION] >= 3  # items sent, the ACK, the upload result
             size = out.stat().st_size
-            vehicle.wait(status="inactive", link="closed")
+            vehicle.wait(mark, status="inactive", link="closed")
             graph.publish(layout_b)  # received and kept while inactive
             graph.wait_diagnostics(0, lifecycle_state="inactive", ue_layout_positions="50")
             assert upload.wait_for_service(TIMEOUT)
@@ -234,3 +237,55 @@ def test_diagnostics_say_what_the_vehicle_holds_from_the_read_back(probe, tmp_pa
             assert proc.stop() == 0, proc.output()
     finally:
         peer.close()
+
+
+@pytest.mark.sitl
+@pytest.mark.timeout(300)
+def test_deactivate_during_a_flight_commands_loiter_and_ends_the_flight(probe, tmp_path):
+    """On the shared ArduCopter SITL: a flight through ~/start_mission, then deactivate. The transition
+    succeeds, the vehicle (seen on its second MAVLink port, not through the node) is armed in LOITER, the
+    flight status is ``stopped``, the MCAP file is finalised; activate opens the link again."""
+    from sitl_support import running_sitl, sitl_or_skip
+    from uav_cell_planner.mavlink.link import COPTER_MODES, VehicleLink
+    from uav_cell_planner.ros.interfaces import FLIGHT_DIAGNOSTIC
+
+    sitl_or_skip()
+    graph, vehicle = Lifecycle(probe), Vehicle(probe)
+    flight: list[tuple[int, dict[str, str]]] = []
+    probe.node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, lambda m: flight.extend(
+        (s.level[0], conv.diagnostic_values(s)) for s in m.status if s.name == FLIGHT_DIAGNOSTIC), DIAGNOSTICS_QOS)
+    start = probe.node.create_client(Trigger, f"{NODE}/start_mission")
+    graph.publish(random_layout(1, 4, 100, DEFAULT_MISSION.area))
+    out = tmp_path / "flight.mcap"
+    with running_sitl(tmp_path) as url, NodeProcess(
+            [executable("planner"), "--ros-args", "-p", f"mavlink_url:={url}", "-p", "mavlink_mission:=vehicle",
+             "-p", "duration:=120.0", "-p", f"mcap_path:={out}"], tmp_path) as proc:
+        graph.wait_ready()
+        assert start.wait_for_service(TIMEOUT)
+        for _ in range(60):  # until the vehicle-timed mission is verified on the vehicle
+            response = probe.result(start.call_async(Trigger.Request()), 120.0)
+            if response.success or "NO_MISSION" not in response.message:
+                break
+            probe.spin_for(0.5)
+        assert response.success, (response.message, proc.output())
+        probe.spin_for(3.0)  # in AUTO, on the mission
+        assert flight[-1][1]["status"] == "flying", flight[-1:]
+
+        mark = len(vehicle.values)
+        graph.transition(Transition.TRANSITION_DEACTIVATE)
+        assert probe.spin_until(lambda: flight and flight[-1][1]["status"] == "stopped", TIMEOUT), flight[-1:]
+        assert flight[-1][0] == 1  # WARN
+        vehicle.wait(mark, status="inactive", link="closed")
+        port = int(url.rsplit(":", 1)[1])
+        with VehicleLink(f"tcp:127.0.0.1:{port + 2}") as own:  # SITL's SERIAL1: our own look at the vehicle
+            own.wait_heartbeat(10.0)
+            seen = own.wait_for(lambda t: t.custom_mode >= 0, 5.0)
+            assert seen is not None and seen.armed and seen.custom_mode == COPTER_MODES["LOITER"], seen
+        finalised(out)
+
+        mark = len(vehicle.values)
+        graph.transition(Transition.TRANSITION_ACTIVATE)
+        vehicle.wait(mark, link="open")
+        assert proc.stop() == 0, proc.output()
+    log = proc.output()
+    assert "Traceback" not in log and "LOITER commanded" in log, log
