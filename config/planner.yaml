@@ -72,6 +72,8 @@
     mavlink_fly_tolerance: 5.0
     # legs of a vehicle-timed mission: auto (splines for a smoothed plan, straight legs for the raw DP path), spline or waypoint (straight)
     mavlink_legs: "auto"
+    # file holding the MAVLink 2 signing key of the vehicle (64 hex digits, 32 raw bytes or a passphrase, as MAVProxy and QGroundControl take it): everything sent on the link is signed and only messages signed with it are accepted; empty: unsigned. The key itself is never logged, published or recorded
+    mavlink_signing_key_file: ""
     # item 0 is home (ArduPilot's convention); false for PX4
     mavlink_home_item: true
     # correct the speed in flight from the schedule error (~/start_mission)

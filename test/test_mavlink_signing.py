@@ -155,6 +155,20 @@ def test_vehicle_link_signs_every_transfer_and_names_a_wrong_key(items):
         vehicle.close()
 
 
+def test_node_parameter_reads_the_key_file_and_never_shows_the_key(tmp_path):
+    from uav_cell_planner.mavlink.node_vehicle import config_from_values
+
+    (tmp_path / "key").write_text(PASSPHRASE + "\n")
+    config = config_from_values({"mavlink_signing_key_file": str(tmp_path / "key")})
+    assert config.signing_key == KEY
+    assert config_from_values({}).signing_key is None
+    assert config.link_key != config_from_values({}).link_key  # a new key means a new link
+    _no_key_in(repr(config))
+    with pytest.raises(ValueError, match="cannot read") as err:
+        config_from_values({"mavlink_signing_key_file": str(tmp_path / "missing")})
+    assert str(tmp_path / "missing") in str(err.value)
+
+
 @contextmanager
 def _sitl(tmp_path: Path) -> Iterator[dict[str, str]]:
     """The shared SITL at speed-up 1 (its signing timestamps follow its GPS clock, so a faster

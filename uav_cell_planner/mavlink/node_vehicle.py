@@ -51,7 +51,7 @@ import os
 import sys
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -66,7 +66,7 @@ from .link import LinkError, VehicleLink
 from .mission import DEFAULT_TOLERANCE_M, BuiltMission, mission_from_plan
 from .node_flight import POSE_PERIOD_S, NodeFlight
 from .qgc_plan import write_plan
-from .transfer import VehicleMission
+from .transfer import VehicleMission, read_signing_key
 from .upload import (DEFAULT_HEARTBEAT_TIMEOUT_S, DEFAULT_ITEM_TIMEOUT_S, DEFAULT_RETRIES, DEFAULT_TIMEOUT_S,
                      MissionTransfer, MissionUploader, Phase, UploadResult, UploadStatus, check_url)
 from .vehicle_mission import flyable_for, reference_of
@@ -130,9 +130,13 @@ MAVLINK_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("mavlink_legs", LEG_KINDS[0], "legs of a vehicle-timed mission: auto (splines for a smoothed "
               "plan, straight legs for the raw DP path), spline or waypoint (straight)",
               "string", choices=LEG_KINDS),
+    ParamSpec("mavlink_signing_key_file", "", "file holding the MAVLink 2 signing key of the vehicle (64 hex "
+              "digits, 32 raw bytes or a passphrase, as MAVProxy and QGroundControl take it): everything sent "
+              "on the link is signed and only messages signed with it are accepted; empty: unsigned. The key "
+              "itself is never logged, published or recorded", "string"),
 )
 _SPECS = {s.name: s for s in MAVLINK_PARAMS}
-_LINK_FIELDS = ("url", "timeout_s", "item_timeout_s", "retries", "heartbeat_timeout_s", "home_item")
+_LINK_FIELDS = ("url", "timeout_s", "item_timeout_s", "retries", "heartbeat_timeout_s", "home_item", "signing_key")
 
 
 def _mine(name: str) -> bool:
@@ -157,6 +161,8 @@ class MavlinkConfig:
     legs: str = "auto"
     closed_loop: bool = True
     autostart: bool = False
+    #: The 32-byte signing key read from ``mavlink_signing_key_file``, or None (never in a repr).
+    signing_key: bytes | None = field(default=None, repr=False)
 
     @property
     def enabled(self) -> bool:
@@ -181,6 +187,8 @@ def config_from_values(values: Mapping[str, Any]) -> MavlinkConfig:
     url = str(v["mavlink_url"]).strip()
     if url:
         check_url(url)
+    key_file = str(v["mavlink_signing_key_file"]).strip()
+    key = read_signing_key(key_file) if key_file else None  # ValueError names the file, never the key
     config = MavlinkConfig(
         url=url, mode=v["mavlink_upload"],
         origin=GeoOrigin(float(v["origin_lat"]), float(v["origin_lon"]), float(v["origin_alt"])),
@@ -189,7 +197,7 @@ def config_from_values(values: Mapping[str, Any]) -> MavlinkConfig:
         retries=int(v["mavlink_retries"]), heartbeat_timeout_s=float(v["mavlink_heartbeat_timeout"]),
         mission=str(v["mavlink_mission"]), fly_tolerance_m=float(v["mavlink_fly_tolerance"]),
         legs=str(v["mavlink_legs"]), closed_loop=bool(v["mavlink_closed_loop"]),
-        autostart=bool(v["mavlink_autostart"]))
+        autostart=bool(v["mavlink_autostart"]), signing_key=key)
     MissionTransfer(None, (), **config.uploader_options())  # raises ValueError for a bad option
     return config
 
@@ -277,6 +285,7 @@ class NodeVehicle:
         self._record_pub = node.create_publisher(DiagnosticArray, MAVLINK_TOPIC, self._record_qos)
         self._vlink: VehicleLink | None = None       # the kept link (worker thread opens and closes it)
         self._vlink_url = ""
+        self._vlink_key: bytes | None = None
         self._link_error = ""
         self._limits: VehicleLimits | None = None    # read once per link
         self._built: dict[int, tuple[Any, BuiltMission | FlyableMission]] = {}  # uploader job id -> (job, mission)
@@ -577,7 +586,8 @@ class NodeVehicle:
 
     def _link_for(self, config: MavlinkConfig) -> VehicleLink | None:
         """The kept link to ``config.url`` (opened, or reopened after it was lost or the URL changed)."""
-        if self._vlink is not None and (self._vlink.closed or self._vlink_url != config.url):
+        if self._vlink is not None and (self._vlink.closed or self._vlink_url != config.url
+                                        or self._vlink_key != config.signing_key):
             if self._uploader is not None:
                 self._uploader.close()
                 self._uploader = None
@@ -585,8 +595,8 @@ class NodeVehicle:
             self._vlink, self._limits = None, None
         if self._vlink is None:
             try:
-                self._vlink = VehicleLink(config.url)
-                self._vlink_url, self._link_error = config.url, ""
+                self._vlink = VehicleLink(config.url, signing_key=config.signing_key)
+                self._vlink_url, self._vlink_key, self._link_error = config.url, config.signing_key, ""
             except LinkError as err:
                 self._link_error = str(err)
                 return None
