@@ -143,7 +143,8 @@ def test_publish_start_offset_and_rate(recorded_run):
     out, _, _, _ = recorded_run
     records = read_log(out).on(T.PLAN_INPUTS)
     gap_s = (records[1].log_time_ns - records[0].log_time_ns) / 1e9
-    base = [executable("uav-cell-replay"), str(out), "--publish", "--topics", T.PLAN_INPUTS, "--hold", "0"]
+    base = [executable("uav-cell-replay"), str(out), "--publish", "--topics", T.PLAN_INPUTS, "--hold", "0",
+            "--wait", "0"]  # nobody subscribes
     began = time.monotonic()
     run = subprocess.run(base + ["--rate", "0.5"], capture_output=True, text=True, timeout=60)
     elapsed = time.monotonic() - began
@@ -160,7 +161,7 @@ def test_publish_replay_into_a_fresh_planner_gives_the_same_path(recorded_run, p
     paths = probe.collect(PathMsg, T.PLANNED_PATH, LATCHED_QOS)
     with NodeProcess([executable("planner"), "--ros-args", "-p", f"mission_start_time:={START_S}"], tmp_path) as node:
         replay = subprocess.run([executable("uav-cell-replay"), str(out), "--publish", "--rate", "4",
-                                 "--topics", T.UE_LAYOUT, T.MBS_LAYOUT, "--delay", "1.0"],
+                                 "--topics", T.UE_LAYOUT, T.MBS_LAYOUT],  # waits for the planner
                                 capture_output=True, text=True, timeout=60)
         assert replay.returncode == 0, replay.stderr
         assert "published 6 messages" in replay.stdout
@@ -195,7 +196,8 @@ def test_sigkilled_node_keeps_everything_older_than_one_second(probe, tmp_path):
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_publish_loop_ends_cleanly_on_a_signal(recorded_run, ros_domain, sig):
     out, _, _, _ = recorded_run
-    proc = subprocess.Popen([executable("uav-cell-replay"), str(out), "--publish", "--loop", "--rate", "20"],
+    proc = subprocess.Popen([executable("uav-cell-replay"), str(out), "--publish", "--loop", "--rate", "20",
+                             "--wait", "0"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
         time.sleep(2.0)

@@ -13,6 +13,7 @@ Exit codes, one per outcome (with one line on stderr for each but 0 and 1):
 - 3: the file is damaged (``--summary``, ``--check``; takes precedence over 1);
 - 4: the file is truncated, it ends before its footer (``--summary``, ``--check``; 1 takes precedence);
 - 5: ``--recover`` found no intact message to recover (OUT is not written);
+- 6: ``--publish``: no subscriber matched within ``--wait`` seconds, nothing was published;
 - 141: stdout was closed early (``uav-cell-replay FILE | head``), nothing more is written.
 """
 from __future__ import annotations
@@ -22,7 +23,7 @@ import sys
 
 from ..log.reader import LogContents, LogReadError, read_log
 from ..log.recorder import NothingRecoveredError, RecorderError, recover
-from ..log.replay import PublishOptions, check_lines, publish, summary_lines, write_lines
+from ..log.replay import NoSubscriberError, PublishOptions, check_lines, publish, summary_lines, write_lines
 from .common import fail, print_error, run_cli
 
 EXIT_OK = 0
@@ -31,6 +32,7 @@ EXIT_USAGE = 2
 EXIT_DAMAGED = 3
 EXIT_TRUNCATED = 4
 EXIT_NOTHING_RECOVERED = 5
+EXIT_NO_SUBSCRIBER = 6
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -47,8 +49,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--loop", action="store_true", help="--publish in a loop until Ctrl-C")
     p.add_argument("--start-offset", type=float, default=0.0, metavar="S",
                    help="--publish starting S seconds after the first message")
+    p.add_argument("--wait", type=float, default=10.0, metavar="S",
+                   help="--publish: wait up to S seconds for matched subscribers before the first message, "
+                        "exit 6 if there are none (default 10; 0: publish at once)")
+    p.add_argument("--wait-for", nargs="+", metavar="TOPIC",
+                   help="--publish: the topics that must each have a subscriber (default: every --topics topic, "
+                        "or else any one topic)")
     p.add_argument("--delay", type=float, default=0.0, metavar="S",
-                   help="--publish: wait S seconds after creating the publishers (discovery)")
+                   help="--publish: sleep S more seconds after the wait for subscribers")
     p.add_argument("--hold", type=float, default=1.0, metavar="S",
                    help="--publish: keep the publishers S seconds after the last message (default 1)")
     p.add_argument("-v", "--verbose", action="store_true", help="--publish: print every message")
@@ -116,11 +124,14 @@ def _body(argv: list[str] | None) -> int:
         if not contents.complete and not (args.summary or args.check):
             print_error(f"{args.file}: {contents.state()}; publishing what is intact")
         options = PublishOptions(rate=args.rate, topics=args.topics, loop=args.loop,
-                                 start_offset_s=args.start_offset, delay_s=args.delay, hold_s=args.hold)
+                                 start_offset_s=args.start_offset, delay_s=args.delay, hold_s=args.hold,
+                                 wait_s=args.wait, wait_topics=args.wait_for)
         try:
             count = publish(contents, options, echo=print if args.verbose else None)
         except ValueError as err:
             fail(str(err))
+        except NoSubscriberError as err:
+            fail(str(err), EXIT_NO_SUBSCRIBER)
         print(f"published {count} messages")
     return code
 
