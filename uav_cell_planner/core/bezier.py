@@ -21,13 +21,15 @@ def bernstein_basis(degree: int, t_hat: np.ndarray) -> np.ndarray:
         log_t, log_1mt = np.log(t), np.log1p(-t)
         term_t = np.where(i == 0, 0.0, i * log_t)
         term_1mt = np.where(i == degree, 0.0, (degree - i) * log_1mt)
-    return np.exp(log_binom + term_t + term_1mt)
+    basis: np.ndarray = np.exp(log_binom + term_t + term_1mt)
+    return basis
 
 
 def bezier_position(control_xy: np.ndarray, t_hat: np.ndarray) -> np.ndarray:
     """(S, 2) points of the Bezier curve with control points ``control_xy`` (N+1, 2) at ``t_hat``."""
     control_xy = np.asarray(control_xy, dtype=np.float64)
-    return bernstein_basis(control_xy.shape[0] - 1, t_hat) @ control_xy
+    points: np.ndarray = bernstein_basis(control_xy.shape[0] - 1, t_hat) @ control_xy
+    return points
 
 
 def bezier_velocity(control_xy: np.ndarray, t_hat: np.ndarray, duration_s: float) -> np.ndarray:
@@ -41,4 +43,5 @@ def bezier_velocity(control_xy: np.ndarray, t_hat: np.ndarray, duration_s: float
     if degree == 0:
         return np.zeros((np.size(t_hat), 2))
     legs = np.diff(control_xy, axis=0)
-    return (degree / duration_s) * (bernstein_basis(degree - 1, t_hat) @ legs)
+    velocity: np.ndarray = (degree / duration_s) * (bernstein_basis(degree - 1, t_hat) @ legs)
+    return velocity

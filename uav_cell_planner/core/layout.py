@@ -54,7 +54,7 @@ class Layout:
             return True  # static layouts: positions are all there is (as before velocities existed)
         return (
             self.is_moving and other.is_moving and self.time_s == other.time_s
-            and np.array_equal(self.ue_velocity, other.ue_velocity)
+            and np.array_equal(self.ue_velocity, other.ue_velocity)  # type: ignore[arg-type]  # moving: not None
         )
 
     @property
@@ -74,9 +74,10 @@ class Layout:
         ``2L - (y mod 2L)``, ``L = x_max - x_min``. A static UE (zero velocity), and every UE at
         ``t_s == time_s``, keeps its position bit for bit.
         """
-        if not self.is_moving or t_s == self.time_s:
+        velocity = self.ue_velocity
+        if velocity is None or not self.is_moving or t_s == self.time_s:
             return self.ue_xy
-        xy, _ = _reflected(self.ue_xy, self.ue_velocity, float(t_s) - self.time_s, area)
+        xy, _ = _reflected(self.ue_xy, velocity, float(t_s) - self.time_s, area)
         return xy
 
     def at(self, t_s: float, area: tuple[float, float, float, float]) -> "Layout":
@@ -84,7 +85,7 @@ class Layout:
 
         A static layout is returned unchanged.
         """
-        if not self.is_moving or float(t_s) == self.time_s:
+        if self.ue_velocity is None or not self.is_moving or float(t_s) == self.time_s:
             return self
         xy, velocity = _reflected(self.ue_xy, self.ue_velocity, float(t_s) - self.time_s, area)
         return Layout(mbs_xy=self.mbs_xy, ue_xy=xy, ue_velocity=velocity, time_s=float(t_s))

@@ -117,7 +117,7 @@ def _finite_float(name: str, value: Any) -> float:
     return number
 
 
-def _float_tuple(name: str, value: Any, length: int) -> tuple:
+def _float_tuple(name: str, value: Any, length: int) -> tuple[float, ...]:
     try:
         items = list(value)
     except TypeError:

@@ -10,15 +10,18 @@ from .radio import RadioModel
 
 
 def _pf(rates: np.ndarray) -> np.ndarray:
-    return np.log10(rates).sum(axis=1)
+    reward: np.ndarray = np.log10(rates).sum(axis=1)
+    return reward
 
 
 def _sum_rate(rates: np.ndarray) -> np.ndarray:
-    return rates.sum(axis=1)
+    reward: np.ndarray = rates.sum(axis=1)
+    return reward
 
 
 def _p5(rates: np.ndarray) -> np.ndarray:
-    return np.percentile(rates, 5.0, axis=1)  # linear interpolation, numpy's default
+    reward: np.ndarray = np.percentile(rates, 5.0, axis=1)  # linear interpolation, numpy's default
+    return reward
 
 
 #: Reward of one step from the (P, K) rates (bps/Hz) -> (P,): proportional fair, sum rate, 5th percentile.

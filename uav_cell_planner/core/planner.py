@@ -9,7 +9,7 @@ import functools
 import math
 import time
 from dataclasses import dataclass
-from typing import Iterable, Sequence
+from typing import Any, Iterable, Sequence
 
 import numpy as np
 
@@ -257,7 +257,7 @@ class Planner:
         self.grid = mission.grid
         self.radio = RadioModel(mission, layout)
         self._tables: dict[str, np.ndarray] = {}
-        self._schedules: dict[tuple, RewardSchedule] = {}
+        self._schedules: dict[tuple[Any, ...], RewardSchedule] = {}
         self._points: np.ndarray | None = None
 
     def reward_grid(self, objective: str) -> np.ndarray:
@@ -518,7 +518,8 @@ class Planner:
         plan = RemainderPlan(
             mission=mission, objective=objective, cells=solution.cells, waypoints_xy=waypoints_xy,
             objective_value=value, optimal_value=solution.optimal_value, smoothing=smoothing, plan_seconds=0.0,
-            flown_at_steps=None, from_step=i, start_xy=p0, start_velocity_mps=v0, control_xy=control,
+            flown_at_steps=None,  # type: ignore[arg-type]  # set below, from the plan itself
+            from_step=i, start_xy=p0, start_velocity_mps=v0, control_xy=control,
         )
         bound = plan.max_speed_bound_mps()
         if bound > mission.v_max + 1e-6:  # the construction guarantees it; a failure is refused, never flown
@@ -614,6 +615,8 @@ class Planner:
 
 def _check_cell(grid: Grid, cell: object) -> tuple[int, int]:
     """``(ix, iy)`` as ints inside the grid, or :class:`ScenarioError` naming the cell."""
+    ix: Any
+    iy: Any
     try:
         ix, iy = cell  # type: ignore[misc]
         ok = all(not isinstance(v, bool) and float(v) == int(v) for v in (ix, iy))

@@ -85,7 +85,7 @@ class RadioModel:
 
     @property
     def n_ues(self) -> int:
-        return self.layout.ue_xy.shape[0]
+        return int(self.layout.ue_xy.shape[0])
 
     def uav_power_mw(self, uav_xy: np.ndarray) -> np.ndarray:
         """(P, K) power received by each UE from the UAV at each of ``uav_xy`` (P, 2), mW."""
@@ -93,7 +93,8 @@ class RadioModel:
         d_sq = (uav_xy[:, 0:1] - ue[None, :, 0]) ** 2
         d_sq += (uav_xy[:, 1:2] - ue[None, :, 1]) ** 2
         d_sq += self._uav_dh_sq
-        return self._uav_gain * np.power(d_sq, self._uav_exponent)
+        power: np.ndarray = self._uav_gain * np.power(d_sq, self._uav_exponent)
+        return power
 
     def rates(self, uav_xy: np.ndarray) -> np.ndarray:
         """(P, K) rate ``R_k`` of every UE with the UAV at each of ``uav_xy`` (P, 2), bps/Hz."""
@@ -108,7 +109,8 @@ class RadioModel:
         uav_load = by_uav.sum(axis=1, keepdims=True).astype(np.float64)
         mbs_load = self.mbs_load - by_uav @ self._best_onehot  # (P, M)
         cell_load = np.where(by_uav, uav_load, mbs_load[:, self.best_mbs])
-        return np.log2(1.0 + sir) / cell_load
+        rates: np.ndarray = np.log2(1.0 + sir) / cell_load
+        return rates
 
     def block_size(self) -> int:
         """Positions per block so that one (block, K) float array stays near 512 KiB (cache-sized: no page faults per block)."""

@@ -32,7 +32,8 @@ class Trajectory:
         # Each sample takes the heading of the last moving sample at or before it (the first before any move).
         last = np.maximum.accumulate(np.where(speed > 1e-9, np.arange(speed.size), -1))
         last[last < 0] = moving[0]
-        return raw[last]
+        headings: np.ndarray = raw[last]
+        return headings
 
 
 def mission_stamps_ns(mission_start_ns: int, times_s: np.ndarray) -> np.ndarray:
