@@ -4,7 +4,7 @@ PYTHON ?= python3
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: venv demo test bench reproduce clean
+.PHONY: venv demo lint test bench reproduce clean
 
 venv: $(STAMP)
 
@@ -18,6 +18,11 @@ $(STAMP): requirements.txt requirements-dev.txt requirements-runtime.txt require
 ## demo: start the layout publisher and the planner node, print the first plan, plot it to out/
 demo: $(STAMP)
 	$(PY) scripts/demo.py --out out
+
+## lint: mypy (strict on core/; setup.cfg [mypy]) and ruff (ruff.toml), in well under a minute
+lint: $(STAMP)
+	$(PY) -m mypy uav_cell_planner
+	$(PY) -m ruff check .
 
 ## test: the whole test suite (real rclpy/DDS, MAVSDK autopilot, MCAP readers, colcon build)
 test: $(STAMP)

@@ -25,10 +25,9 @@ from uav_cell_planner.log.recorder import McapRecorder
 from uav_cell_planner.ros import conversions as conv
 from uav_cell_planner.ros.interfaces import LATCHED_QOS
 from uav_cell_planner.ros.planner_node import PlannerNode
+from uav_cell_planner.log.node_recorder import NodeRecorder as RECORDER
 
 pytestmark = pytest.mark.timeout(120)
-
-from uav_cell_planner.log.node_recorder import NodeRecorder as RECORDER
 TIMEOUT = 20.0
 GATE_S = 15.0  # the longest a held-up visual waits (a regression shows as a replan this slow)
 

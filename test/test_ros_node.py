@@ -471,7 +471,7 @@ def test_sigint_or_sigterm_at_any_moment_exits_0_without_traceback(probe, tmp_pa
             for when, sig, planner in sorted(stops, key=lambda s: s[0]):
                 time.sleep(max(0.0, when - time.monotonic()))
                 planner._signal_group(sig)
-            for when, sig, planner in stops:
+            for _when, sig, planner in stops:
                 code, output = planner.stop(sig), planner.output()
                 assert code == 0 and "Traceback" not in output, (
                     f"run {run}: {sig.name} at a random moment: exit {code}\n{output[-3000:]}")

@@ -78,7 +78,7 @@ def _is_fixed(field_type: Any, default: Any) -> bool:
     return False
 
 
-def _fixed_layout(cls: type, mod: int) -> Any:
+def _fixed_layout(cls: Any, mod: int) -> Any:
     key = (cls, mod)
     found = _FIXED.get(key, _MISSING)
     if found is _MISSING:

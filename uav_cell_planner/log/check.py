@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from ..core import Layout, Planner, ScenarioError, joined_trajectory, mission_stamps_ns, sample_times
+from ..core import Layout, Plan, Planner, ScenarioError, joined_trajectory, mission_stamps_ns, sample_times
 from . import topics as T
 from .planner_log import PlanInputs, layout_digest
 from .reader import LogContents, RecordedMessage
@@ -201,9 +201,11 @@ def _check_one(check: PlanCheck, paths: dict[str, RecordedMessage], layouts: dic
     try:
         mission = inputs.mission
         planner = _planner(inputs, ue, mbs, planners)
+        plan: Plan
         if earlier:
             plan = planner.plan_remainder(inputs.objective, from_step=inputs.from_step,
-                                          from_cell=tuple(inputs.from_cell), start_xy=np.array(inputs.start_xy),
+                                          from_cell=tuple(inputs.from_cell),  # type: ignore[arg-type]  # checked there
+                                          start_xy=np.array(inputs.start_xy),
                                           start_velocity=np.array(inputs.start_velocity),
                                           smoothing=inputs.smoothing, mission=mission)
         else:

@@ -44,12 +44,10 @@ queue and builds the newest plan's visuals before closing the file: nothing queu
 from __future__ import annotations
 
 import atexit
-import os
 import threading
 import time
 from collections import deque
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
@@ -283,7 +281,7 @@ class NodeRecorder:
         if log is not None and log.active:
             level, message = DiagnosticStatus.OK, f"recording to {log.recorder.path}"
         elif self.error or (log is not None and log.recorder.error):
-            level, message = DiagnosticStatus.WARN, self.error or log.recorder.error
+            level, message = DiagnosticStatus.WARN, self.error or log.recorder.error  # type: ignore[union-attr]
         else:
             level, message = DiagnosticStatus.OK, "recording disabled"
         values = [KeyValue(key="path", value=str(log.recorder.path) if log else ""),

@@ -59,8 +59,8 @@ def _remainder_fields(plan: Plan, continues: int) -> dict[str, Any]:
     if step <= 0:
         return {}
     return {"continues": int(continues), "from_step": step, "from_cell": tuple(int(v) for v in plan.cells[0]),
-            "start_xy": tuple(float(v) for v in plan.start_xy),
-            "start_velocity": tuple(float(v) for v in plan.start_velocity_mps)}
+            "start_xy": tuple(float(v) for v in plan.start_xy),  # type: ignore[attr-defined]  # a RemainderPlan
+            "start_velocity": tuple(float(v) for v in plan.start_velocity_mps)}  # type: ignore[attr-defined]
 
 
 @dataclass(frozen=True)

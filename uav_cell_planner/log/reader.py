@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import json
 import mmap
+import os
 import struct
 import zlib
 from dataclasses import dataclass, field
@@ -179,7 +180,7 @@ class LogContents:
         return [m for m in self.messages if m.topic == name]
 
 
-def read_log(path: str | Path) -> LogContents:
+def read_log(path: str | os.PathLike[str]) -> LogContents:
     """Read every intact record of ``path`` (see the module docstring).
 
     :raises LogReadError: the file cannot be opened, or does not start with the MCAP magic.
@@ -493,7 +494,8 @@ class _Scanner:
 
     def read_chunk_records(self, pos: int, chunk: _Chunk) -> None:
         """The schemas, channels and messages of a chunk that checked out (remembered for its message indexes)."""
-        data, offset, index = chunk.data, 0, {}
+        data, offset = chunk.data, 0
+        index: dict[int, list[tuple[int, int]]] = {}
         try:
             while offset < len(data):
                 if len(data) - offset < 9:

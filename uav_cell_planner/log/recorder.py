@@ -339,7 +339,7 @@ class McapRecorder:
                 if not (pending and self._guard(lambda: self._flush_locked(fsync=False))):
                     continue
             try:
-                os.fsync(self._sync_fd)
+                os.fsync(self._sync_fd)  # type: ignore[arg-type]  # None once closed: the TypeError below
             except (OSError, TypeError) as err:
                 with self._lock:
                     if self._bag is not None:

@@ -127,15 +127,15 @@ def summary_lines(contents: LogContents, name: str = "") -> list[str]:
             f"  plan {inputs.index} at {format_time(record.log_time_ns)}: {inputs.objective}/{inputs.smoothing}, "
             f"T={m.duration:g} s, J={inputs.objective_value:.6g}, flown capacity={inputs.capacity:.6g} bps/Hz, "
             f"flown outage={inputs.outage:.4g}"
-            + (f"; diagnostics: " + ", ".join(f"{k}={v}" for k, v in figures.items()) if figures else "")
+            + ("; diagnostics: " + ", ".join(f"{k}={v}" for k, v in figures.items()) if figures else "")
         )
     flights = flight_reports(diagnostics)
     lines.append(f"flights: {len(flights)} (vehicle_pose: {len(contents.on(T.VEHICLE_POSE))} msgs, "
                  f"flight_progress: {len(contents.on(T.FLIGHT_PROGRESS))} msgs)")
     for values in flights:
-        figures = ", ".join(f"{k}={values[k]}" for k in FLIGHT_FIGURES if k in values)
+        shown = ", ".join(f"{k}={values[k]}" for k in FLIGHT_FIGURES if k in values)
         lines.append(f"  plan {values.get('plan', '?')}: {values['status']}: {values['message']}"
-                     + (f"; {figures}" if figures else ""))
+                     + (f"; {shown}" if shown else ""))
     return lines
 
 

@@ -155,7 +155,7 @@ def merge_short_legs(times: np.ndarray, xy: np.ndarray, keep: np.ndarray, limits
     ``max_tolerance_m``; the shortest leg goes first. First and last points always stay.
     """
     kept = list(int(k) for k in keep)
-    blocked: set[int] = set()
+    blocked: set[tuple[int, int]] = set()
     while True:
         worst, choice = math.inf, None
         for n in range(len(kept) - 1):
@@ -328,10 +328,10 @@ def continue_mission(flying: FlyableMission, rest: Trajectory, origin: GeoOrigin
     if len(items) > len(built.items):
         raise ValueError(f"the replanned rest needs {len(items)} items; the mission on the vehicle has room for "
                          f"{len(built.items)} (built with spare items: pad_mission)")
-    items = tuple(_padded(items, len(built.items)))
+    padded = tuple(_padded(items, len(built.items)))
     nav_seq = np.concatenate([built.nav_seq[:w + 1], tb.nav_seq[1:] + shift])
     combined = replace(
-        tb, items=items, nav_seq=nav_seq,
+        tb, items=padded, nav_seq=nav_seq,
         nav_xy_m=np.vstack([built.nav_xy_m[:w + 1], tb.nav_xy_m[1:]]),
         arrival_s=np.concatenate([built.arrival_s[:w + 1], tb.arrival_s[1:]]),
         hold_s=np.concatenate([built.hold_s[:w + 1], tb.hold_s[1:]]),

@@ -325,7 +325,12 @@ def fly(items: list[MissionItem] | tuple[MissionItem, ...], origin: GeoOrigin, h
 
     :raises ValueError: a leg with no speed commanded, or a non-positive speed.
     """
-    seqs, lat_e7, lon_e7, heights, holds, speeds = [], [], [], [], [], []
+    seqs: list[int] = []
+    lat_e7: list[int] = []
+    lon_e7: list[int] = []
+    heights: list[float] = []
+    holds: list[float] = []
+    speeds: list[float] = []
     speed = math.nan
     for item in list(items)[1 if home_item else 0:]:
         if item.command == MAV_CMD_DO_CHANGE_SPEED:
@@ -342,7 +347,8 @@ def fly(items: list[MissionItem] | tuple[MissionItem, ...], origin: GeoOrigin, h
             holds.append(item.param1)
     if not seqs:
         raise ValueError("mission has no NAV_WAYPOINT to fly")
-    xy = geodetic_to_map_xy(e7_to_degrees(lat_e7), e7_to_degrees(lon_e7), origin, up_m=np.asarray(heights))
+    xy = geodetic_to_map_xy(e7_to_degrees(np.asarray(lat_e7)), e7_to_degrees(np.asarray(lon_e7)), origin,
+                            up_m=np.asarray(heights))
     legs = np.hypot(*np.diff(xy, axis=0).T)
     hold = np.asarray(holds, dtype=np.float64)
     v = np.asarray(speeds, dtype=np.float64)

@@ -35,7 +35,6 @@ import sys
 import threading
 import time
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, Mapping
 
 from ..core import ScenarioError
@@ -345,7 +344,7 @@ class NodeVehicle:
                 self.node.get_logger().warning(f"MAVLink: plan {event.sequence} not uploaded: a flight is running")
         self._enqueue(_Job(event, config, upload=upload, built_at=time.perf_counter()))
 
-    def flight_clock(self) -> tuple[float, int] | None:
+    def flight_clock(self) -> tuple[float, int, float] | None:
         """:class:`~uav_cell_planner.ros.adapter.FlightClock`: the mission clock of the flight, if one flies."""
         return self.flight.flight_clock()
 
@@ -432,7 +431,7 @@ class NodeVehicle:
         try:
             if config.mission == "vehicle":
                 mission: BuiltMission | FlyableMission = self._flyable(job, link)
-                built = mission.built
+                built = mission.built  # type: ignore[union-attr]  # _flyable gives a FlyableMission
             else:
                 mission = built = mission_from_plan(event.plan, config.origin, tolerance_m=config.tolerance_m,
                                                     home_item=config.home_item)

@@ -131,8 +131,8 @@ def plan_document(mission: BuiltMission | Sequence[MissionItem], *, home_item: b
         items = list(mission.items)
         home_item = mission.home_item
         if home is None and not home_item:
-            lat, lon, alt = map_to_geodetic(mission.nav_xy_m[:1], mission.origin, up_m=0.0)
-            home = (float(lat[0]), float(lon[0]), float(alt[0]))
+            lat0, lon0, alt0 = map_to_geodetic(mission.nav_xy_m[:1], mission.origin, up_m=0.0)
+            home = (float(lat0[0]), float(lon0[0]), float(alt0[0]))
     else:
         items = list(mission)
         home_item = True if home_item is None else home_item
@@ -257,11 +257,12 @@ def parse_plan(text: str, source: str = "<text>") -> QgcPlan:
     home_json = _get(mission, "plannedHomePosition", list, where)
     if len(home_json) != 3:
         raise ValueError(f"{where}.plannedHomePosition: expected [lat, lon, alt], got {home_json!r}")
-    home = tuple(_number(v, f"{where}.plannedHomePosition[{k}]", allow_null=False) for k, v in enumerate(home_json))
+    lat, lon, alt = (_number(v, f"{where}.plannedHomePosition[{k}]", allow_null=False) for k, v in enumerate(home_json))
+    home = (lat, lon, alt)
     home_item = firmware == FIRMWARE_ARDUPILOT
     first_seq = 1 if home_item else 0
 
-    rows = []
+    rows: list[dict[str, Any]] = []
     for index, obj in enumerate(_get(mission, "items", list, where)):
         at = f"{where}.items[{index}]"
         kind = _get(obj, "type", str, at)

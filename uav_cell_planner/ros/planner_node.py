@@ -50,7 +50,7 @@ import sys
 import time
 from dataclasses import dataclass
 from functools import cached_property
-from pathlib import Path
+import pathlib
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -236,7 +236,7 @@ class PlannerNode(LifecycleNode):
         self.message_hooks.append(adapter.on_message)
         self.diagnostic_providers.append(adapter.diagnostics)
 
-    def run_file(self, suffix: str) -> Path:
+    def run_file(self, suffix: str) -> pathlib.Path:
         """``<log base name><suffix>`` next to this run's flight log (parameter ``mcap_path`` when
         an adapter declared it, else the default log path fixed at start), e.g. the mission file."""
         value = self.get_parameter(MCAP_PATH_PARAMETER).value if self.has_parameter(MCAP_PATH_PARAMETER) else ""
@@ -468,7 +468,8 @@ class PlannerNode(LifecycleNode):
         event = PlanEvent(plan=plan, planner=planner, trajectory=flown, mission_start_ns=start_ns,
                           frame_id=settings.frame_id, path_cdr=path, waypoint_path_cdr=waypoint_path,
                           waypoints=waypoints_eval, flown=flown_eval,
-                          node_seconds=node_seconds, sequence=sequence, continues=flight[1] if chain else 0)
+                          node_seconds=node_seconds, sequence=sequence,
+                          continues=flight[1] if chain else 0)  # type: ignore[index]  # chain: in flight
         self.last_plan = event
         switch = f" (in flight: the rest from step {plan.first_step}, t = {plan.start_time_s:g} s)" if chain else ""
         message = (f"plan {sequence}{switch}: {plan.objective} J={plan.objective_value:.6g}, capacity "

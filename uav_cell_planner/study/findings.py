@@ -16,6 +16,7 @@ difference over the mean of the reference, its interval scaled by the same
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import SupportsIndex
 
 import numpy as np
 
@@ -79,7 +80,7 @@ def _missing(result: SweepResult, claim: str, *methods: str) -> Finding | None:
     return None
 
 
-def _where(result: SweepResult, i: int, k: int, t_offset: int = 0) -> str:
+def _where(result: SweepResult, i: SupportsIndex, k: SupportsIndex, t_offset: int = 0) -> str:
     later = result.durations_s[_above_first(result)] if t_offset else result.durations_s
     return f"{result.config.mbs_counts[i]} MBSs, T = {later[k]:g} s"
 

@@ -239,7 +239,7 @@ def table(rows: list[dict[str, Any]], sweep: str, smoothing: str) -> dict[tuple[
     return result
 
 
-def _fmt(mean: float, half: float, scale: float = 1.0, digits: int = 4) -> str:
+def _fmt(mean: float | np.ndarray, half: float | np.ndarray, scale: float = 1.0, digits: int = 4) -> str:
     if not np.isfinite(half):
         return f"{mean * scale:.{digits}f}"
     return f"{mean * scale:.{digits}f} ± {half * scale:.{digits}f}"
