@@ -127,6 +127,11 @@ def _float_tuple(name: str, value: Any, length: int) -> tuple[float, ...]:
     return tuple(_finite_float(name, v) for v in items)
 
 
+#: Largest dynamic programme a Mission may need: (N + 1) steps x grid cells values (float64, 160 MB,
+#: and as many back-pointers). A larger one is refused with its size instead of exhausting memory.
+MAX_DP_VALUES = 20_000_000
+
+
 def _validate(m: Mission) -> None:
     x_min, y_min, x_max, y_max = m.area
     if not (x_max > x_min and y_max > y_min):
@@ -148,6 +153,20 @@ def _validate(m: Mission) -> None:
         raise ScenarioError(f"duration {m.duration:g} s is not a multiple of delta {m.delta:g} s")
     grid = m.grid
     check_reachable(m, grid.cell_of(m.start, "start"), grid.cell_of(m.goal, "goal"))
+    size = (m.n_steps + 1) * grid.nx * grid.ny
+    if size > MAX_DP_VALUES:
+        raise ScenarioError(
+            f"mission too large to plan: {_count(m.n_steps + 1)} steps (duration / delta + 1) x {_count(grid.nx)} x "
+            f"{_count(grid.ny)} cells (area / grid_step) = {_count(size)} values, more than {MAX_DP_VALUES:.3g}; "
+            "use a larger delta or grid_step, a shorter duration or a smaller area")
+    from .radio import check_link_budget  # radio imports this module
+
+    check_link_budget(m)
+
+
+def _count(n: int) -> str:
+    """``n`` for a message: exact when short, else ``~1e<digits>`` (also past float's range)."""
+    return str(n) if n < 10**9 else f"~1e{len(str(n)) - 1}"
 
 
 def check_reachable(m: Mission, start: tuple[int, int], goal: tuple[int, int]) -> None:

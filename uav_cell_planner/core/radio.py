@@ -6,11 +6,15 @@ powers are dBm (received powers mW); rates are spectral efficiencies in bps/Hz.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .layout import Layout
-from .mission import Mission
+from .errors import ScenarioError
+
+if TYPE_CHECKING:  # types only: the Mission's validation calls check_link_budget (no import cycle)
+    from .layout import Layout
+    from .mission import Mission
 
 #: Positions per block when rates are computed for many UAV positions (small blocks stay in cache and reuse freed memory).
 _BLOCK_ELEMENTS = 1 << 16
@@ -41,6 +45,47 @@ def _hata_coefficients(f_mhz: float, h_b_m: float, h_m_m: float) -> tuple[float,
 def received_power_mw(tx_power_dbm: float, path_loss_db: np.ndarray) -> np.ndarray:
     """``S = 10^((P_tx - L) / 10)``, mW."""
     return np.power(10.0, (tx_power_dbm - path_loss_db) / 10.0)
+
+
+#: Received powers the model works with, mW (-1500 to +1500 dBm): every sum over UEs, ratio (SIR)
+#: and log2 of them stays finite in float64. A link budget outside is a parameter error.
+POWER_RANGE_MW = (1e-150, 1e150)
+
+
+def _uav_link(mission: Mission) -> tuple[float, float, float]:
+    """``(exponent, gain, dh^2)`` of the UAV's received power ``S = gain * (d_m^2)^exponent``, mW (d in m).
+
+    ``S_uav = 10^((P - A - C)/10) * d_km^(-B/10) = gain * (d_m^2)^(-B/20)``; ``gain`` is inf when it
+    overflows (:func:`check_link_budget` refuses such a mission)."""
+    uav_a, uav_b = _hata_coefficients(mission.carrier_mhz, mission.uav_height, mission.ue_height)
+    try:
+        gain = 10.0 ** ((mission.uav_power_dbm - uav_a) / 10.0) * 1000.0 ** (uav_b / 10.0)
+    except OverflowError:
+        gain = math.inf
+    dh = mission.uav_height - mission.ue_height
+    return -uav_b / 20.0, gain, dh * dh  # (a product overflows to inf, ** would raise)
+
+
+def check_link_budget(mission: Mission) -> None:
+    """Raise :class:`ScenarioError` unless the MBS and UAV received powers are within :data:`POWER_RANGE_MW`
+    at every distance of the mission: from right above a UE (the height difference) to the area's
+    diagonal. The power is monotone in the distance, so its two ends bound it."""
+    x_min, y_min, x_max, y_max = mission.area
+    with np.errstate(all="ignore"):
+        diagonal_sq = np.float64(x_max - x_min) ** 2 + np.float64(y_max - y_min) ** 2
+        exponent, gain, dh_sq = _uav_link(mission)
+        uav = gain * np.power(np.array([dh_sq, dh_sq + diagonal_sq]), exponent)
+        dh_mbs = mission.mbs_height - mission.ue_height
+        d_km = np.sqrt(np.array([dh_mbs * dh_mbs, dh_mbs * dh_mbs + diagonal_sq])) / 1000.0
+        mbs = received_power_mw(mission.mbs_power_dbm,
+                                hata_suburban_db(d_km, mission.carrier_mhz, mission.mbs_height, mission.ue_height))
+    low, high = POWER_RANGE_MW
+    for link, power, names in (("UAV", uav, "carrier_mhz, uav_power_dbm, uav_height, ue_height"),
+                               ("MBS", mbs, "carrier_mhz, mbs_power_dbm, mbs_height, ue_height")):
+        if not (np.all(power >= low) and np.all(power <= high)):  # NaN fails too
+            raise ScenarioError(
+                f"the {link} link is outside the radio model: received power {power[0]:.3g} to {power[1]:.3g} mW "
+                f"over the area (must be within {low:g} to {high:g} mW); check {names}")
 
 
 class RadioModel:
@@ -77,11 +122,8 @@ class RadioModel:
         self._best_onehot[np.arange(n_ues), self.best_mbs] = 1.0
         #: (M,) UEs per MBS when the UAV serves nobody.
         self.mbs_load = self._best_onehot.sum(axis=0)
-        uav_a, uav_b = _hata_coefficients(mission.carrier_mhz, mission.uav_height, mission.ue_height)
-        # S_uav = 10^((P - A - C)/10) * d_km^(-B/10) = gain * (d_m^2)^(-B/20) with d in metres.
-        self._uav_exponent = -uav_b / 20.0
-        self._uav_gain = 10.0 ** ((mission.uav_power_dbm - uav_a) / 10.0) * 1000.0 ** (uav_b / 10.0)
-        self._uav_dh_sq = (mission.uav_height - mission.ue_height) ** 2
+        # S_uav = gain * (d_m^2)^exponent (the Mission checked that it stays within POWER_RANGE_MW)
+        self._uav_exponent, self._uav_gain, self._uav_dh_sq = _uav_link(mission)
 
     @property
     def n_ues(self) -> int:

@@ -34,6 +34,14 @@ LATCHED_QOS = QoSProfile(
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 
+#: The node's services: reliable, keep all. The default service QoS keeps the last 10 requests,
+#: so a burst of calls (several clients, a script) lost the others and their callers waited forever.
+SERVICE_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_ALL,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
 #: /diagnostics as diagnostic_updater publishes it: reliable, volatile.
 DIAGNOSTICS_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,

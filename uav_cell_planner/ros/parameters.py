@@ -260,8 +260,18 @@ class PlannerSettings:
         return None if self.mission_start_time == 0.0 else int(round(self.mission_start_time * 1e9))
 
 
+#: Most poses of ``planned_path`` (duration / output_period + 1); 100,000 poses are a message of about 7 MB.
+MAX_PATH_POSES = 100_000
+#: Latest ROS time a stamp can hold, s: ``builtin_interfaces/Time.sec`` is an int32.
+MAX_STAMP_S = 2**31 - 1
+
+
 def settings_from_values(values: Mapping[str, Any]) -> PlannerSettings:
     """Validated settings from coerced parameter values (missing names take their defaults).
+
+    Besides each value's own bounds and the Mission's checks, the path must be buildable:
+    at most :data:`MAX_PATH_POSES` poses, and its last stamp (mission start + duration) at most
+    :data:`MAX_STAMP_S`.
 
     :raises ScenarioError: (or InfeasibleMissionError) naming the bad value.
     """
@@ -269,7 +279,16 @@ def settings_from_values(values: Mapping[str, Any]) -> PlannerSettings:
     if not str(full["frame_id"]).strip():
         raise ScenarioError("parameter frame_id must not be empty")
     mission = Mission(**{s.name: full[s.name] for s in MISSION_PARAMS})
-    return PlannerSettings(mission=mission, **{s.name: full[s.name] for s in NODE_PARAMS})
+    settings = PlannerSettings(mission=mission, **{s.name: full[s.name] for s in NODE_PARAMS})
+    poses = mission.duration / settings.output_period + 1
+    if not poses <= MAX_PATH_POSES * (1 + 1e-9):  # (the rounding of an exact fit passes)
+        raise ScenarioError(f"parameter output_period {settings.output_period!r} s gives {poses:.3g} poses over the "
+                            f"duration {mission.duration:g} s, more than {MAX_PATH_POSES} in planned_path")
+    if settings.mission_start_time + mission.duration > MAX_STAMP_S:
+        raise ScenarioError(f"parameter mission_start_time {settings.mission_start_time!r} s: the mission ends past "
+                            f"{MAX_STAMP_S} s (duration {mission.duration:g} s), the latest ROS time "
+                            "(builtin_interfaces/Time sec is an int32)")
+    return settings
 
 
 #: Key of the params file's section: every node that loads the file, under any namespace and node

@@ -71,7 +71,7 @@ from . import conversions as conv
 from ..paths import MCAP_PATH_PARAMETER, default_log_path, log_file_for
 from .adapter import AdapterFactory, FlightClock, PlannerAdapter, default_adapters
 from .interfaces import (DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, LATCHED_QOS, MBS_LAYOUT_TOPIC, PLANNED_PATH_TOPIC,
-                         PLANNER_NODE, REPLAN_SERVICE, UE_LAYOUT_TOPIC, WAYPOINT_PATH_TOPIC)
+                         PLANNER_NODE, REPLAN_SERVICE, SERVICE_QOS, UE_LAYOUT_TOPIC, WAYPOINT_PATH_TOPIC)
 from .parameters import PLANNER_PARAMS, ParameterSet, PlannerSettings, settings_from_values
 from .runner import run_node
 
@@ -210,7 +210,7 @@ class PlannerNode(LifecycleNode):
         self._waypoint_pub: LifecyclePublisher | None = None
         self._layout_subs: dict[str, Any] = {}
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
-        self.create_service(Trigger, REPLAN_SERVICE, self._on_replan_service)
+        self.create_service(Trigger, REPLAN_SERVICE, self._on_replan_service, qos_profile=SERVICE_QOS)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=steady)
         for factory in adapters:
             self.attach(factory(self))
@@ -438,6 +438,10 @@ class PlannerNode(LifecycleNode):
             grid = mission.grid
             message = (f"cannot plan, keeping the last plan: out of memory for a {grid.nx} x {grid.ny} grid "
                        f"and {ue.shape[0]} UEs")
+            self._fail(message)
+            return False, message
+        except Exception as err:  # a defect must not end the node: named on /diagnostics, the last plan kept
+            message = f"cannot plan, keeping the last plan: {type(err).__name__}: {err}"
             self._fail(message)
             return False, message
         start_ns = settings.mission_start_ns
