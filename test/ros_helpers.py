@@ -2,9 +2,9 @@
 
 Use in a test module::
 
-    from ros_helpers import NodeProcess, Probe, executable, ros_context, ros_domain  # noqa: F401 (fixtures)
+    from ros_helpers import NodeProcess, Probe, executable
 
-    def test_x(ros_context, tmp_path):
+    def test_x(ros_context, tmp_path):  # the fixtures ros_context and ros_domain are in conftest.py
         probe = Probe(ros_context)
         with NodeProcess([executable("planner"), "--ros-args", "-p", "duration:=160"], tmp_path) as proc:
             ...
@@ -30,14 +30,11 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import Any, Callable, Iterator, Sequence
+from typing import Any, Callable, Sequence
 
-import pytest
-import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseArray
@@ -81,34 +78,6 @@ def ros_environment(domain_id: int) -> dict[str, str]:
     env.pop("ROS_LOCALHOST_ONLY", None)  # deprecated in Jazzy; the discovery range replaces it
     env.update(ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
     return env
-
-
-@pytest.fixture(scope="module")
-def ros_domain() -> Iterator[int]:
-    """The module's private ROS domain id, set in os.environ for the module's duration."""
-    domain = allocate_domain_id()
-    saved = {k: os.environ.get(k) for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOCALHOST_ONLY")}
-    os.environ.pop("ROS_LOCALHOST_ONLY", None)
-    os.environ.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    try:
-        yield domain
-    finally:
-        for key, value in saved.items():
-            if value is None:
-                os.environ.pop(key, None)
-            else:
-                os.environ[key] = value
-
-
-@pytest.fixture(scope="module")
-def ros_context(ros_domain: int) -> Iterator[Context]:
-    """An initialised rclpy Context in the module's domain (no signal handlers: pytest keeps SIGINT)."""
-    context = Context()
-    rclpy.init(context=context, domain_id=ros_domain, signal_handler_options=SignalHandlerOptions.NO)
-    try:
-        yield context
-    finally:
-        rclpy.try_shutdown(context=context)
 
 
 _REPO = Path(__file__).resolve().parents[1]

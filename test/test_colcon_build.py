@@ -10,8 +10,6 @@ from pathlib import Path
 
 import pytest
 
-from ros_helpers import ros_domain  # noqa: F401 (fixture)
-
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 PACKAGE = "uav_cell_planner"

@@ -20,7 +20,7 @@ from rclpy.parameter_client import AsyncParameterClient
 from std_srvs.srv import Trigger
 
 from mavlink_peers import ArduPilotStyleResponder, MavsdkAutopilot, free_port, same_items
-from ros_helpers import NodeProcess, Probe, executable, ros_context, ros_domain  # noqa: F401 (fixtures)
+from ros_helpers import NodeProcess, Probe, executable
 from uav_cell_planner.core import DEFAULT_MISSION, Layout, Planner, random_layout
 from uav_cell_planner.log import topics as T
 from uav_cell_planner.mavlink.geodesy import DEFAULT_ORIGIN

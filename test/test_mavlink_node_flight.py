@@ -13,7 +13,7 @@ from geometry_msgs.msg import PoseArray, PoseStamped
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
-from ros_helpers import NodeProcess, Probe, executable, ros_context, ros_domain  # noqa: F401 (fixtures)
+from ros_helpers import NodeProcess, Probe, executable
 from sitl_support import running_sitl, sitl_or_skip
 from uav_cell_planner.core import DEFAULT_MISSION, random_layout
 from uav_cell_planner.log import topics as T

@@ -6,7 +6,7 @@ from rclpy.serialization import serialize_message
 from rosbags.highlevel import AnyReader
 
 from mcap_support import layout_msg, path_msg
-from ros_helpers import Probe, ros_context, ros_domain  # noqa: F401 (fixtures)
+from ros_helpers import Probe
 from uav_cell_planner.core import Mission, Planner, random_layout
 from uav_cell_planner.log import topics as T
 from uav_cell_planner.log.cdr import serialize_exact

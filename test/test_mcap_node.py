@@ -17,7 +17,7 @@ from rcl_interfaces.msg import ParameterEvent
 from rclpy.serialization import deserialize_message
 from rosbags.highlevel import AnyReader
 
-from ros_helpers import NodeProcess, Probe, executable, ros_context, ros_domain  # noqa: F401 (fixtures)
+from ros_helpers import NodeProcess, Probe, executable
 from uav_cell_planner.core import DEFAULT_MISSION, random_layout
 from uav_cell_planner.log import topics as T
 from uav_cell_planner.log.check import check_log

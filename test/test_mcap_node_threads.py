@@ -14,7 +14,7 @@ import pytest
 from geometry_msgs.msg import PoseArray
 from rclpy.parameter import Parameter
 
-from ros_helpers import Probe, ros_context, ros_domain  # noqa: F401 (fixtures)
+from ros_helpers import Probe
 from uav_cell_planner.core import DEFAULT_MISSION, random_layout
 from uav_cell_planner.log import topics as T
 from uav_cell_planner.log import visuals

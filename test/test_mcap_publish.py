@@ -13,7 +13,7 @@ from rcl_interfaces.msg import ParameterEvent
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from mcap_support import layout_msg
-from ros_helpers import Probe, executable, ros_context, ros_domain  # noqa: F401 (fixtures)
+from ros_helpers import Probe, executable
 from rclpy.serialization import serialize_message
 from uav_cell_planner.cli.replay import EXIT_NO_SUBSCRIBER
 from uav_cell_planner.log import topics as T

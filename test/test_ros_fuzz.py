@@ -27,7 +27,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 from std_srvs.srv import Trigger
 
-from ros_helpers import NodeProcess, PlannerGraph, Probe, executable, ros_context, ros_domain  # noqa: F401 (fixtures)
+from ros_helpers import NodeProcess, PlannerGraph, Probe, executable
 from uav_cell_planner.core import DEFAULT_MISSION, random_layout
 from uav_cell_planner.ros import conversions as conv
 from uav_cell_planner.ros.interfaces import PLANNER_NODE

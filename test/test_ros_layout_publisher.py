@@ -6,7 +6,7 @@ import pytest
 from geometry_msgs.msg import PoseArray
 from rclpy.parameter import Parameter
 
-from ros_helpers import Probe, ros_context, ros_domain  # noqa: F401 (fixtures)
+from ros_helpers import Probe
 from uav_cell_planner.core import DEFAULT_MISSION, Scenario, ScenarioError, random_layout
 from uav_cell_planner.ros import conversions as conv
 from uav_cell_planner.ros.interfaces import LATCHED_QOS, MBS_LAYOUT_TOPIC, UE_LAYOUT_TOPIC

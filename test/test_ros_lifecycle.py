@@ -16,7 +16,7 @@ from nav_msgs.msg import Path as PathMsg
 from rclpy.qos import QoSProfile
 from std_srvs.srv import Trigger
 
-from ros_helpers import NodeProcess, PlannerGraph, Probe, executable, ros_context, ros_domain  # noqa: F401 (fixtures)
+from ros_helpers import NodeProcess, PlannerGraph, Probe, executable
 from uav_cell_planner.core import DEFAULT_MISSION, random_layout
 from uav_cell_planner.ros.interfaces import LATCHED_QOS, PLANNED_PATH_TOPIC, PLANNER_NODE, UE_LAYOUT_TOPIC
 from uav_cell_planner.ros.planner_node import DIAGNOSTIC_NAME

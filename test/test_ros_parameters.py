@@ -9,7 +9,6 @@ import pytest
 import yaml
 from rclpy.parameter import Parameter
 
-from ros_helpers import ros_context, ros_domain  # noqa: F401 (fixtures)
 from uav_cell_planner.core import DEFAULT_MISSION, ScenarioError
 from uav_cell_planner.ros.parameters import PLANNER_PARAMS, PLANNER_SPECS, params_yaml, settings_from_values
 from uav_cell_planner.ros.layout_publisher import LAYOUT_PARAMS
