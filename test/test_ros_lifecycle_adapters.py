@@ -25,7 +25,7 @@ from rclpy.serialization import deserialize_message
 from std_srvs.srv import Trigger
 
 from mavlink_peers import ArduPilotStyleResponder
-from ros_helpers import NodeProcess, PlannerGraph, Probe, executable, ros_context, ros_domain  # noqa: F401 (fixtures)
+from ros_helpers import NodeProcess, PlannerGraph, Probe, executable
 from test_ros_lifecycle import Lifecycle
 from uav_cell_planner.core import DEFAULT_MISSION, Layout, random_layout
 from uav_cell_planner.log import topics as T

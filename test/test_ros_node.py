@@ -21,7 +21,7 @@ from rclpy.parameter_client import AsyncParameterClient
 from rclpy.serialization import deserialize_message
 from std_srvs.srv import Trigger
 
-from ros_helpers import NodeProcess, PlannerGraph, Probe, executable, ros_context, ros_domain  # noqa: F401 (fixtures)
+from ros_helpers import NodeProcess, PlannerGraph, Probe, executable
 from uav_cell_planner.core import DEFAULT_MISSION, Layout, Mission, Planner, random_layout, sample_times
 from uav_cell_planner.ros import conversions as conv
 from uav_cell_planner.ros.interfaces import LATCHED_QOS, PLANNED_PATH_TOPIC, PLANNER_NODE, UE_LAYOUT_TOPIC
@@ -471,7 +471,7 @@ def test_sigint_or_sigterm_at_any_moment_exits_0_without_traceback(probe, tmp_pa
             for when, sig, planner in sorted(stops, key=lambda s: s[0]):
                 time.sleep(max(0.0, when - time.monotonic()))
                 planner._signal_group(sig)
-            for when, sig, planner in stops:
+            for _when, sig, planner in stops:
                 code, output = planner.stop(sig), planner.output()
                 assert code == 0 and "Traceback" not in output, (
                     f"run {run}: {sig.name} at a random moment: exit {code}\n{output[-3000:]}")

@@ -13,7 +13,7 @@ from rclpy.parameter import Parameter
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import PointCloud2, PointField
 
-from ros_helpers import NodeProcess, PlannerGraph, Probe, executable, ros_context, ros_domain  # noqa: F401 (fixtures)
+from ros_helpers import NodeProcess, PlannerGraph, Probe, executable
 from uav_cell_planner.cli.replay import main as replay_main
 from uav_cell_planner.core import (DEFAULT_MISSION, Layout, Planner, Scenario, ScenarioError, joined_trajectory,
                                    random_layout, sample_times)

@@ -55,7 +55,6 @@ queue and builds the newest plan's visuals before closing the file: nothing queu
 from __future__ import annotations
 
 import atexit
-import os
 import threading
 import time
 from collections import deque
@@ -368,7 +367,7 @@ class NodeRecorder:
         if log is not None and log.active and self._recording:
             level, message = DiagnosticStatus.OK, f"recording to {log.recorder.path}"
         elif self.error or (log is not None and log.recorder.error):
-            level, message = DiagnosticStatus.WARN, self.error or log.recorder.error
+            level, message = DiagnosticStatus.WARN, self.error or log.recorder.error  # type: ignore[union-attr]
         elif self.path is None:
             level, message = DiagnosticStatus.OK, "recording disabled"
         elif log is not None:

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core import Trajectory
-from .limits import VehicleLimits, accel_time
+from .limits import VehicleLimits
 
 #: Turn angle at and beyond which ArduCopter stops at the corner, degrees (fit to SITL, see above).
 STOP_TURN_DEG = 140.0

@@ -106,11 +106,12 @@ class LayoutPublisher(Node):
         UEs with velocities on ``ue_state`` (stamp 0: at the mission start), else on ``ue_layout``."""
         stamp_ns = self.get_clock().now().nanoseconds
         lay = source.layout
-        moving = lay.ue_velocity is not None
+        velocity = lay.ue_velocity
+        moving = velocity is not None
         # Serialized first, so that the two messages leave within microseconds of each other.
         mbs = serialize_message(xy_to_pose_array(lay.mbs_xy, source.mbs_height, source.frame_id, stamp_ns))
-        if moving:
-            ues = serialize_message(ue_state_cloud(lay.ue_xy, lay.ue_velocity, source.frame_id, 0))
+        if velocity is not None:
+            ues = serialize_message(ue_state_cloud(lay.ue_xy, velocity, source.frame_id, 0))
         else:
             ues = serialize_message(xy_to_pose_array(lay.ue_xy, source.ue_height, source.frame_id, stamp_ns))
         msg_type, topic = (PointCloud2, UE_STATE_TOPIC) if moving else (PoseArray, UE_LAYOUT_TOPIC)

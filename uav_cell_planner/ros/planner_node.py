@@ -54,7 +54,7 @@ import sys
 import time
 from dataclasses import dataclass
 from functools import cached_property
-from pathlib import Path
+import pathlib
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -77,7 +77,8 @@ from . import ue_state
 from ..paths import MCAP_PATH_PARAMETER, default_log_path, log_file_for
 from .adapter import AdapterFactory, FlightClock, ManagedAdapter, PlannerAdapter, default_adapters
 from .interfaces import (DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, LATCHED_QOS, MBS_LAYOUT_TOPIC, PLANNED_PATH_TOPIC,
-                         PLANNER_NODE, REPLAN_SERVICE, UE_LAYOUT_TOPIC, UE_STATE_TOPIC, WAYPOINT_PATH_TOPIC)
+                         PLANNER_NODE, REPLAN_SERVICE, SERVICE_QOS, UE_LAYOUT_TOPIC, UE_STATE_TOPIC,
+                         WAYPOINT_PATH_TOPIC)
 from .parameters import PLANNER_PARAMS, ParameterSet, PlannerSettings, settings_from_values
 from .runner import run_node
 
@@ -220,7 +221,7 @@ class PlannerNode(LifecycleNode):
         self._waypoint_pub: LifecyclePublisher | None = None
         self._layout_subs: dict[str, Any] = {}
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
-        self.create_service(Trigger, REPLAN_SERVICE, self._on_replan_service)
+        self.create_service(Trigger, REPLAN_SERVICE, self._on_replan_service, qos_profile=SERVICE_QOS)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=steady)
         for factory in adapters:
             self.attach(factory(self))
@@ -246,7 +247,7 @@ class PlannerNode(LifecycleNode):
         self.message_hooks.append(adapter.on_message)
         self.diagnostic_providers.append(adapter.diagnostics)
 
-    def run_file(self, suffix: str) -> Path:
+    def run_file(self, suffix: str) -> pathlib.Path:
         """``<log base name><suffix>`` next to this run's flight log (parameter ``mcap_path`` when
         an adapter declared it, else the default log path fixed at start), e.g. the mission file."""
         value = self.get_parameter(MCAP_PATH_PARAMETER).value if self.has_parameter(MCAP_PATH_PARAMETER) else ""
@@ -506,6 +507,10 @@ class PlannerNode(LifecycleNode):
             grid = mission.grid
             message = (f"cannot plan, keeping the last plan: out of memory for a {grid.nx} x {grid.ny} grid "
                        f"and {ue.shape[0]} UEs")
+            self._fail(message)
+            return False, message
+        except Exception as err:  # a defect must not end the node: named on /diagnostics, the last plan kept
+            message = f"cannot plan, keeping the last plan: {type(err).__name__}: {err}"
             self._fail(message)
             return False, message
         if start_ns is None:
