@@ -21,10 +21,13 @@ from typing import Iterator
 import pytest
 
 from mavlink_peers import ArduPilotStyleResponder, same_items, zigzag_mission
+from ros_helpers import NodeProcess, PlannerGraph, Probe, executable
 from sitl_support import free_base_port, sitl_or_skip
 from uav_cell_planner.core import DEFAULT_MISSION, Scenario, random_layout
+from uav_cell_planner.mavlink.node_vehicle import DIAGNOSTIC_NAME
 from uav_cell_planner.mavlink.upload import (MissionUploader, UploadStatus, open_link, read_signing_key, signing_key,
                                              upload_mission)
+from uav_cell_planner.ros import conversions as conv
 from uav_cell_planner.scenario_file import save_scenario
 
 pytestmark = pytest.mark.timeout(60)
@@ -167,6 +170,33 @@ def test_node_parameter_reads_the_key_file_and_never_shows_the_key(tmp_path):
     with pytest.raises(ValueError, match="cannot read") as err:
         config_from_values({"mavlink_signing_key_file": str(tmp_path / "missing")})
     assert str(tmp_path / "missing") in str(err.value)
+
+
+def test_node_uploads_to_a_signing_vehicle_with_its_key_file(ros_context, tmp_path):
+    """The planner with ``mavlink_signing_key_file`` verifies its upload on a signing vehicle; the
+    key is nowhere in its output or its MCAP log (the parameter snapshot holds the file name)."""
+    (tmp_path / "key").write_text(PASSPHRASE + "\n")
+    vehicle = ArduPilotStyleResponder(signing_key=KEY, heartbeat_hz=10.0)
+    probe = Probe(ros_context, "signing_probe")
+    try:
+        graph = PlannerGraph(probe)
+        graph.publish(random_layout(1, 4, 100, DEFAULT_MISSION.area))
+        mcap = tmp_path / "run.mcap"
+        with NodeProcess([executable("planner"), "--ros-args", "-p", f"mavlink_url:={vehicle.url}",
+                          "-p", f"mavlink_signing_key_file:={tmp_path / 'key'}", "-p", f"mcap_path:={mcap}"],
+                         tmp_path) as node:
+            def verified() -> bool:
+                return any(s.name == DIAGNOSTIC_NAME and conv.diagnostic_values(s).get("status") == "verified"
+                           for a in graph.diagnostics for s in a.status)
+            assert probe.spin_until(verified, 30.0), node.output()
+            assert node.stop() == 0
+        assert vehicle.stored and vehicle.counts_received >= 1
+        log = mcap.read_bytes()
+        assert KEY not in log and b"mavlink_signing_key_file" in log
+        _no_key_in(node.output(), log.decode("latin-1"))
+    finally:
+        probe.close()
+        vehicle.close()
 
 
 @contextmanager
