@@ -197,12 +197,15 @@ def test_sigkilled_node_keeps_everything_older_than_one_second(probe, tmp_path):
 def test_publish_loop_ends_cleanly_on_a_signal(recorded_run, ros_domain, sig):
     out, _, _, _ = recorded_run
     proc = subprocess.Popen([executable("uav-cell-replay"), str(out), "--publish", "--loop", "--rate", "20",
-                             "--wait", "0"],
+                             "--wait", "0", "--verbose"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
-        time.sleep(2.0)
+        assert proc.stdout is not None
+        first = proc.stdout.readline()  # the replay is publishing (under load its start takes seconds)
+        time.sleep(0.5)
         os.killpg(proc.pid, sig)
         stdout, stderr = proc.communicate(timeout=10)
+        stdout = first + stdout
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)

@@ -19,7 +19,9 @@ Exit codes, one per outcome (with one line on stderr for each but 0 and 1):
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+from typing import Any
 
 from ..log.reader import LogContents, LogReadError, read_log
 from ..log.recorder import NothingRecoveredError, RecorderError, recover
@@ -137,8 +139,17 @@ def _body(argv: list[str] | None) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Console entry point ``uav-cell-replay``."""
-    return run_cli(lambda: _body(argv))
+    """Console entry point ``uav-cell-replay``. SIGTERM stops it as SIGINT does, at any moment (before
+    ``--publish`` has begun: exit 130; while it publishes: the count, exit 0), never with a traceback."""
+    previous = signal.signal(signal.SIGTERM, _terminate)
+    try:
+        return run_cli(lambda: _body(argv))
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _terminate(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
 
 
 if __name__ == "__main__":
