@@ -80,6 +80,29 @@ def test_bad_mavlink_parameters_at_start_exit_2_with_one_line(tmp_path):
     assert done.stderr.strip().splitlines()[-1].startswith("planner: error: MAVLink URL"), done.stderr
 
 
+def test_a_burst_of_upload_and_start_calls_is_answered_call_by_call(ros_context, tmp_path):
+    """~/upload_mission and ~/start_mission keep every request (SERVICE_QOS), as ~/replan does: with
+    the default service QoS (the last 10) the other callers of a burst waited forever."""
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    calls = 30
+    burst = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=calls, reliability=ReliabilityPolicy.RELIABLE)
+    probe = Probe(ros_context, "service_burst_probe")
+    try:
+        with NodeProcess([executable("planner"), "--ros-args", "-p", f"mcap_path:={tmp_path}/x.mcap"],
+                         tmp_path) as node:
+            for service, words in (("upload_mission", "mavlink_url is empty"), ("start_mission", "NO_LINK")):
+                client = probe.node.create_client(Trigger, f"/{PLANNER_NODE}/{service}", qos_profile=burst)
+                assert client.wait_for_service(TIMEOUT), node.output()
+                futures = [client.call_async(Trigger.Request()) for _ in range(calls)]
+                assert probe.spin_until(lambda: all(f.done() for f in futures), TIMEOUT), \
+                    f"{sum(not f.done() for f in futures)} of {calls} {service} calls unanswered"
+                assert all(not f.result().success and words in f.result().message for f in futures)
+            assert node.stop() == 0
+    finally:
+        probe.close()
+
+
 def test_wpl_path_follows_the_log():
     from uav_cell_planner.paths import log_file_for
 

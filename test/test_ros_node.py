@@ -460,17 +460,24 @@ def test_sigint_or_sigterm_at_any_moment_exits_0_without_traceback(probe, tmp_pa
         phases = {"before ready": 0, "after the first plan": 0}
         for run in range(12):  # two planners at a time (more load, half the time): 24 stops
             planners = [NodeProcess(command(f"run{run}_{k}.mcap"), tmp_path) for k in range(2)]
-            stops = []
+            stops, after_plan = [], []
             for k, planner in enumerate(planners):
                 deadline = time.monotonic() + TIMEOUT
                 while not _handles_sigterm(planner.process.pid) and planner.alive:
                     assert time.monotonic() < deadline, "the entry point never installed its handlers"
                     time.sleep(0.001)
-                stops.append((time.monotonic() + rng.uniform(0.0, min(1.5 * first_plan_s, 2.0)),
-                              (signal.SIGINT, signal.SIGTERM)[(run + k) % 2], planner))
+                sig = (signal.SIGINT, signal.SIGTERM)[(run + k) % 2]
+                stops.append((time.monotonic() + rng.uniform(0.0, min(1.5 * first_plan_s, 2.0)), sig, planner))
+                if run % 3 == 2 and k == 1:  # this one while it plans on: however slow the machine is today
+                    after_plan.append(stops.pop())
             for when, sig, planner in sorted(stops, key=lambda s: s[0]):
                 time.sleep(max(0.0, when - time.monotonic()))
                 planner._signal_group(sig)
+            for _when, sig, planner in after_plan:
+                assert probe.spin_until(lambda: "plan 1:" in planner.output(), TIMEOUT), planner.output()
+                time.sleep(rng.uniform(0.0, 0.3))
+                planner._signal_group(sig)
+            stops += after_plan
             for _when, sig, planner in stops:
                 code, output = planner.stop(sig), planner.output()
                 assert code == 0 and "Traceback" not in output, (

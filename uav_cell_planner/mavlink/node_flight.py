@@ -28,7 +28,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ..ros.interfaces import FLIGHT_DIAGNOSTIC as DIAGNOSTIC_NAME
+from ..ros.interfaces import FLIGHT_DIAGNOSTIC as DIAGNOSTIC_NAME, SERVICE_QOS
 from .flight import FlightError, FlightOptions, fly_on_schedule, hold_position, prepare_flight, vehicle_xy
 from .flyable import FlyableMission
 from .geodesy import GeoOrigin
@@ -92,7 +92,8 @@ class NodeFlight:
         self.planned_pub = node.create_publisher(PoseStamped, PLANNED_POSE_TOPIC, self._qos)
         self.progress_pub = node.create_publisher(Float64MultiArray, FLIGHT_PROGRESS_TOPIC, self._qos)
         self._wake = node.create_guard_condition(self._on_wake)
-        node.create_service(Trigger, START_SERVICE, self._on_start, callback_group=ReentrantCallbackGroup())
+        node.create_service(Trigger, START_SERVICE, self._on_start, callback_group=ReentrantCallbackGroup(),
+                            qos_profile=SERVICE_QOS)
         self._link: VehicleLink | None = None
         self._origin: GeoOrigin | None = None
         self._sequence = 0                 # plan flown now

@@ -56,6 +56,7 @@ from typing import Any, Mapping
 
 from ..core import ScenarioError
 from ..ros.adapter import ParamSpec, diagnostic_status
+from ..ros.interfaces import SERVICE_QOS
 from .flight import FlightError, FlightOptions
 from .flyable import (DEFAULT_FLY_TOLERANCE_M, LEG_KINDS, FlyableMission, MissionRefused, continue_mission,
                       pad_mission)
@@ -317,7 +318,8 @@ class NodeVehicle:
 
         self._wake = node.create_guard_condition(self._on_results)
         group = ReentrantCallbackGroup()
-        self._service = node.create_service(Trigger, UPLOAD_SERVICE, self._on_service, callback_group=group)
+        self._service = node.create_service(Trigger, UPLOAD_SERVICE, self._on_service, callback_group=group,
+                                            qos_profile=SERVICE_QOS)
         self.flight = NodeFlight(node, self._flight_request, FlightOptions())
         node.create_timer(POSE_PERIOD_S, lambda: self.flight.publish_pose(self._vlink, self.config.origin))
         self._thread = threading.Thread(target=self._work, name="mavlink-mission", daemon=True)
