@@ -148,8 +148,10 @@ def test_continue_mission_keeps_the_flown_items_and_fits_the_padded_mission(plan
     assert len(cm.items) == len(flying.items)                       # written over the tail, same length
     assert [it.seq for it in cm.items] == list(range(len(cm.items)))
     assert cm.built.meta["continues_at_s"] <= rest.start_time_s
-    # The reference is the flown plan until the switch, then the rest; the mission follows it.
+    # The reference is the flown plan until the switch, then the rest; the mission follows it. It is
+    # the plan itself (a smoothed plan is flown as planned: the loop keeps its mode after the swap).
     ref = cm.reference
+    assert ref is cm.plan_reference and not cm.timed_for_vehicle
     assert np.allclose(ref.xy_m[ref.times_s < rest.start_time_s], flying.reference.xy_m[
         flying.reference.times_s < rest.start_time_s])
     flown = fly(cm.items, DEFAULT_ORIGIN, start_time_s=float(cm.built.arrival_s[0]))

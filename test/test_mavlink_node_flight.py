@@ -114,13 +114,14 @@ def test_node_replans_in_flight_without_stopping(ros_context, tmp_path: Path, ca
     final = [f for f in run["flight"] if f["status"] in ("finished", "failed")][-1]
     assert final["status"] == "finished", (final, run["output"])
     assert final["switches"] == "1" and "in flight: the rest from step" in run["output"], run["output"]
-    assert abs(float(final["arrival_error_pct"])) <= 2.0, final
-    assert float(final["error_median_after_switch_m"]) <= 10.0, final
+    figures = {k: final[k] for k in final if "switch" in k or k.startswith("arrival")}
+    told = [line for line in run["output"].splitlines() if "in flight" in line or "replanned rest" in line]
+    assert abs(float(final["arrival_error_pct"])) <= 2.0, (figures, told)
+    assert float(final["error_median_after_switch_m"]) <= 10.0, (figures, told)
     # Never stops at the switch where the plan flies (>= 9 m/s in the short one). ArduCopter restarts
     # the leg it flies when the mission changes ("Auto mission changed, restarted command"), which
     # costs speed for a few seconds: the stated floor is 2 m/s (doc/mavlink.md, "Replanning in
     # flight"). The paper's plan hovers at t = 100 s (0.03-0.05 m/s), and the vehicle with it.
-    figures = {k: final[k] for k in final if "switch" in k or k.startswith("arrival")}
     if plan_flies:
         assert float(final["planned_speed_min_after_switch_mps"]) > 5.0, figures
         assert float(final["speed_min_after_switch_mps"]) >= 2.0, figures

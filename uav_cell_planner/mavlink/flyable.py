@@ -393,5 +393,8 @@ def continue_mission(flying: FlyableMission, rest: Trajectory, origin: GeoOrigin
         hold_s=np.concatenate([built.hold_s[:w + 1], tb.hold_s[1:]]),
         leg_speed_mps=np.concatenate([built.leg_speed_mps[:w], tb.leg_speed_mps]),
         meta={**tb.meta, "continues_at_seq": int(built.nav_seq[w]), "continues_at_s": t_from})
-    return replace(tail, built=combined, reference=reference, runup_xy_m=flying.runup_xy_m, runup_s=flying.runup_s,
+    # The plan flown then continued; for a raw path also as the vehicle flies it (the tail timed for it).
+    flown = splice(flying.reference, tail.reference) if tail.timed_for_vehicle else reference
+    return replace(tail, built=combined, reference=flown, plan_reference=reference,
+                   runup_xy_m=flying.runup_xy_m, runup_s=flying.runup_s,
                    start_seq=flying.start_seq, goal_seq=int(tail.goal_seq + shift), end_seq=int(tail.end_seq + shift))
