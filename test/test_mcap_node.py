@@ -186,8 +186,11 @@ def test_sigkilled_node_keeps_everything_older_than_one_second(probe, tmp_path):
     assert contents.truncated
     recorded_stamps = {T.from_time(deserialize_message(m.data, DiagnosticArray).header.stamp)
                        for m in contents.on(T.DIAGNOSTICS)}
-    seen_old = [T.from_time(d.header.stamp) for d in inputs.diagnostics
-                if T.from_time(d.header.stamp) < killed_ns - 1_000_000_000]
+    # The recorder records while the node is active (doc/ros.md, lifecycle): what it published
+    # before its activation (autostart) is not in the file, by design.
+    active = [d for d in inputs.diagnostics if any(conv.diagnostic_values(s).get("lifecycle_state") == "active"
+                                                   for s in d.status)]
+    seen_old = [T.from_time(d.header.stamp) for d in active if T.from_time(d.header.stamp) < killed_ns - 1_000_000_000]
     assert len(seen_old) >= 2
     assert set(seen_old) <= recorded_stamps
     assert len(contents.on(T.PLANNED_PATH)) == 1 and check_log(contents).ok
