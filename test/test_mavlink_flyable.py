@@ -133,8 +133,25 @@ def test_tracker_progress_is_monotone_on_a_path_that_comes_back() -> None:
         assert abs(p.late_s) < 1.0, ts
 
 
+def test_closed_loop_mission_has_speed_items_only_for_its_run_up(plan) -> None:
+    """The loop commands the speed from L_s on; each item written in flight costs speed, so a
+    mission flown with the loop carries no per-leg speed items (about half the items)."""
+    from uav_cell_planner.mavlink.mission import MAV_CMD_DO_CHANGE_SPEED
+    from uav_cell_planner.mavlink.vehicle_mission import flyable_for
+
+    loop = flyable_for(plan, DEFAULT_ORIGIN, LIMITS, holds=False)
+    alone = flyable_for(plan, DEFAULT_ORIGIN, LIMITS, holds=True)
+    speeds = [it.seq for it in loop.items if it.command == MAV_CMD_DO_CHANGE_SPEED]
+    assert speeds and all(seq < loop.start_seq for seq in speeds)
+    assert len(loop.items) < 0.7 * len(alone.items)
+    assert [loop.items[s].command for s in loop.built.nav_seq] == [alone.items[s].command for s in alone.built.nav_seq]
+    assert all(loop.items[s].x == alone.items[t].x for s, t in zip(loop.built.nav_seq, alone.built.nav_seq))
+    assert [it.seq for it in loop.items] == list(range(len(loop.items)))
+
+
 def test_continue_mission_keeps_the_flown_items_and_fits_the_padded_mission(plan) -> None:
-    from uav_cell_planner.mavlink.flyable import continue_mission, pad_mission
+    from uav_cell_planner.mavlink.flyable import changed_through, continue_mission, pad_mission
+    from uav_cell_planner.mavlink.mission import MAV_CMD_DO_CHANGE_SPEED
     from uav_cell_planner.mavlink.vehicle_mission import flyable_for, reference_of
 
     flying = pad_mission(flyable_for(plan, DEFAULT_ORIGIN, LIMITS, holds=False), 2 * 40)
@@ -154,9 +171,17 @@ def test_continue_mission_keeps_the_flown_items_and_fits_the_padded_mission(plan
     assert ref is cm.plan_reference and not cm.timed_for_vehicle
     assert np.allclose(ref.xy_m[ref.times_s < rest.start_time_s], flying.reference.xy_m[
         flying.reference.times_s < rest.start_time_s])
-    flown = fly(cm.items, DEFAULT_ORIGIN, start_time_s=float(cm.built.arrival_s[0]))
-    err = np.hypot(*(flown.position(ref.times_s) - ref.xy_m).T)
-    assert err.max() <= 15.0 + 0.05
+    # Its waypoints lie on the reference at their planned times (the loop times the legs: a mission
+    # flown with it has no per-leg speed items, so the kinematic model cannot fly it alone).
+    b = cm.built
+    planned = np.column_stack([np.interp(b.arrival_s, ref.times_s, ref.xy_m[:, 0]),
+                               np.interp(b.arrival_s, ref.times_s, ref.xy_m[:, 1])])
+    inside = (b.arrival_s >= 0) & (b.arrival_s <= plan.mission.duration)
+    assert np.hypot(*(b.nav_xy_m - planned)[inside].T).max() <= 15.0 + 0.05
+    # The spare items are the same no-op in both, so a partial write stops where the rest ends.
+    last = changed_through(flying.items, cm.items, kept + 1)
+    assert all(it.command == MAV_CMD_DO_CHANGE_SPEED and it.param2 == -1.0 for it in cm.items[last + 1:])
+    assert kept + 1 <= last < len(cm.items) - 1 and cm.items[last + 1:] == flying.items[last + 1:]
     with pytest.raises(ValueError, match="room for"):  # an unpadded mission has no room for a longer rest
         continue_mission(flyable_for(plan, DEFAULT_ORIGIN, LIMITS, holds=False), reference_of(rest), DEFAULT_ORIGIN,
                          keep_until_s=8.0, smooth=True)

@@ -79,35 +79,34 @@ def _fly_through_the_node(ros_context, tmp_path: Path, replace_at_s: float | Non
             "replaced": replaced, "output": output}
 
 
-def test_node_flies_the_plan_on_schedule_and_logs_it(ros_context, tmp_path: Path, capsys) -> None:
-    sitl_or_skip()
-    run = _fly_through_the_node(ros_context, tmp_path)
+def _published_and_logged(run: dict, capsys) -> None:
+    """What a flight through the node shows: ``vehicle_pose``, ``planned_pose`` and
+    ``flight_progress`` published and recorded with the MAVLink records, and ``uav-cell-replay
+    --summary`` reporting the flight with its figures."""
     flight, poses, planned, progress, mcap = (run[k] for k in ("flight", "poses", "planned", "progress", "mcap"))
-    final = [f for f in flight if f["status"] in ("finished", "failed")][-1]
-    assert final["status"] == "finished", final
-    assert abs(float(final["arrival_error_pct"])) <= 2.0 and float(final["error_median_m"]) <= 10.0, final
     assert any(f["status"] == "flying" and "late_s" in f for f in flight)
     assert len(poses) > 20 and all(p.header.frame_id == "map" for p in poses)
     assert abs(poses[-1].pose.position.z - DEFAULT_MISSION.uav_height) < 5.0
     assert planned and progress and len(progress[0].data) == len(PROGRESS_FIELDS)
     assert progress[0].layout.dim[0].label == ",".join(PROGRESS_FIELDS)
-
     contents = read_log(mcap)
     for topic in (T.VEHICLE_POSE, T.PLANNED_POSE, T.FLIGHT_PROGRESS, T.MAVLINK_MISSION):
         assert contents.on(topic), f"nothing recorded on {topic}"
     capsys.readouterr()
     assert replay_main([str(mcap), "--summary"]) == 0
     out = capsys.readouterr().out
-    assert "flights: 1" in out and "plan 1: finished" in out and "arrival_error_pct=" in out, out
+    assert "flights: 1" in out and ": finished" in out and "arrival_error_pct=" in out, out
 
 
 @pytest.mark.parametrize("duration_s, replace_at_s, plan_flies", [(120.0, 30.0, True), (240.0, 100.0, False)],
                          ids=["short", "paper"])
 def test_node_replans_in_flight_without_stopping(ros_context, tmp_path: Path, capsys, duration_s: float,
                                                  replace_at_s: float, plan_flies: bool) -> None:
-    """The UE layout is replaced in flight (the short mission at t = 30 s, flying at 9.7 m/s; the
-    paper's T = 240 s at t = 100 s): the node plans the rest from the flown state, the vehicle
-    gets it without a stop or a turn back (the items it flies stay), follows it and still meets T."""
+    """The node flies the plan through ``~/start_mission`` on schedule and publishes and logs the flight
+    (:func:`_published_and_logged`); the UE layout is replaced in flight (the short mission at t = 30 s,
+    flying at 9.7 m/s; the paper's T = 240 s at t = 100 s): the node plans the rest from the flown
+    state, the vehicle gets it without a stop or a turn back (the items it flies stay), follows it
+    and still meets T."""
     sitl_or_skip()
     run = _fly_through_the_node(ros_context, tmp_path, replace_at_s=replace_at_s, duration_s=duration_s)
     assert run["replaced"], run["output"]
@@ -117,6 +116,7 @@ def test_node_replans_in_flight_without_stopping(ros_context, tmp_path: Path, ca
     figures = {k: final[k] for k in final if "switch" in k or k.startswith("arrival")}
     told = [line for line in run["output"].splitlines() if "in flight" in line or "replanned rest" in line]
     assert abs(float(final["arrival_error_pct"])) <= 2.0, (figures, told)
+    assert float(final["error_median_m"]) <= 10.0, (dict(final), told)  # the whole flight, against the joined plan
     assert float(final["error_median_after_switch_m"]) <= 10.0, (figures, told)
     # Never stops at the switch where the plan flies (>= 9 m/s in the short one). ArduCopter restarts
     # the leg it flies when the mission changes ("Auto mission changed, restarted command"), which
@@ -130,6 +130,7 @@ def test_node_replans_in_flight_without_stopping(ros_context, tmp_path: Path, ca
         figures
     with capsys.disabled():
         print(f"\nswitch figures: {figures}")
+    _published_and_logged(run, capsys)
     contents = read_log(run["mcap"])
     assert len(contents.on(T.PLAN_INPUTS)) >= 2  # both plans recorded
     capsys.readouterr()

@@ -44,8 +44,21 @@ def flight_in(tmp_path: Path, name: str, params: dict | None, *extra: str,
         return fly(url, "--fly", *extra, duration=duration)
 
 
-def test_fly_on_schedule_closed_loop(tmp_path: Path) -> None:
-    rc, doc, err = flight_in(tmp_path, "fly", None)
+@pytest.fixture(scope="module")
+def default_flights(tmp_path_factory) -> dict[str, tuple[int, dict | None, str]]:
+    """The smoothed plan (T = 120 s) and the raw DP path (T = 200 s) with the closed loop, on two
+    SITLs with the default WPNAV tuning, flown at once (the suite's time: each flight is mostly
+    waiting for the simulated vehicle)."""
+    sitl_or_skip()
+    tmp = tmp_path_factory.mktemp("default_flights")
+    with ThreadPoolExecutor(2) as pool:
+        smooth = pool.submit(flight_in, tmp, "fly", None)
+        raw = pool.submit(flight_in, tmp, "raw", None, "--smoothing", "none", duration=200)
+        return {"smooth": smooth.result(), "raw": raw.result()}
+
+
+def test_fly_on_schedule_closed_loop(default_flights) -> None:
+    rc, doc, err = default_flights["smooth"]
     assert rc == 0, err
     flight = doc["flight"]
     assert doc["upload"]["status"] == "SUCCESS"
@@ -95,11 +108,11 @@ def test_plan_too_fast_for_the_vehicle_is_refused_before_upload(tmp_path: Path) 
         assert _mission_count(url) <= 1  # ArduPilot always reports its home as item 0: nothing of ours
 
 
-def test_raw_dp_path_flies_on_time_around_its_corners(tmp_path: Path) -> None:
+def test_raw_dp_path_flies_on_time_around_its_corners(default_flights) -> None:
     """The raw DP path (45- and 90-degree turns at up to 17.7 m/s) with straight legs: the mission
     is timed for ArduCopter's corners (mavlink/corners.py) and leaves its hover early by what they
     cost, so the closed loop still reaches L_f at T (before: +5.7 % at T = 240 s)."""
-    rc, doc, err = flight_in(tmp_path, "raw", None, "--smoothing", "none", duration=200)
+    rc, doc, err = default_flights["raw"]
     assert rc == 0, err
     flight = doc["flight"]
     assert doc["legs"] == "auto" and doc["upload"]["status"] == "SUCCESS"

@@ -32,7 +32,8 @@ model does not capture.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import astuple, dataclass, replace
+from typing import Sequence
 
 import numpy as np
 
@@ -40,8 +41,8 @@ from ..core import Trajectory
 from .geodesy import GeoOrigin
 from .corners import VehicleTiming, vehicle_timed
 from .limits import VehicleLimits
-from .mission import (MAV_CMD_NAV_SPLINE_WAYPOINT, MAV_CMD_NAV_WAYPOINT, BuiltMission, build_mission,
-                      leg_errors, simplify_timed_path)
+from .mission import (MAV_CMD_DO_CHANGE_SPEED, MAV_CMD_NAV_SPLINE_WAYPOINT, MAV_FRAME_MISSION,
+                      SPEED_TYPE_GROUND, BuiltMission, MissionItem, build_mission, leg_errors, simplify_timed_path)
 
 #: Leg kinds: ``spline`` (measured best for smoothed plans in SITL: doc/mavlink.md) or straight
 #: ``waypoint`` legs (best for the raw DP path); ``auto`` picks by the plan (:func:`legs_for`).
@@ -276,7 +277,7 @@ def build_flyable_mission(trajectory: Trajectory, origin: GeoOrigin, height_m: f
         items = list(built.items)
         for seq in built.nav_seq:
             items[seq] = replace(items[seq], param1=0.0)
-        built = replace(built, items=tuple(items))
+        built = _loop_timed(replace(built, items=tuple(items)), int(built.nav_seq[1 if run_up else 0]))
     elif timing is not None:
         built = _holds_of(built, timing)
     built = replace(built, meta={**built.meta, "legs": legs, "holds": holds})
@@ -287,6 +288,19 @@ def build_flyable_mission(trajectory: Trajectory, origin: GeoOrigin, height_m: f
                           start_seq=start_seq, goal_seq=int(built.nav_seq[goal_w]), end_seq=int(built.nav_seq[-1]),
                           duration_s=float(times[-1]), height_m=float(height_m), plan_speed_max_mps=speed_max,
                           plan_accel_max_mps2=accel_max)
+
+
+def _loop_timed(built: BuiltMission, start_seq: int) -> BuiltMission:
+    """``built`` without its speed items after L_s (item ``start_seq``): the closed loop commands the
+    speed from there on (MAV_CMD_DO_CHANGE_SPEED, :mod:`.flight`), and every item written in flight
+    costs speed (ArduCopter restarts the leg it flies once per item written in AUTO), so a mission
+    flown with the loop is about half as many items: half as many restarts when its rest is
+    rewritten, and a faster upload. The run-up keeps its speed item (the loop starts at L_s)."""
+    keep = [it for it in built.items if it.command != MAV_CMD_DO_CHANGE_SPEED or it.seq < start_seq]
+    index = {it.seq: k for k, it in enumerate(keep)}
+    items = tuple(replace(it, seq=k) for k, it in enumerate(keep))
+    return replace(built, items=items, nav_seq=np.asarray([index[int(s)] for s in built.nav_seq]),
+                   meta={**built.meta, "speed_items": "run-up only (closed loop)"})
 
 
 def _holds_of(built: BuiltMission, timing: VehicleTiming) -> BuiltMission:
@@ -324,20 +338,34 @@ def _timed_for_corners(trajectory: Trajectory, limits: VehicleLimits, arrival_to
 
 
 def _padded(items: list, count: int) -> list:
-    """``items`` followed by copies of its last NAV item (zero-length legs, flown at once) up to ``count``."""
-    last = next(it for it in reversed(items) if it.command in (MAV_CMD_NAV_WAYPOINT, MAV_CMD_NAV_SPLINE_WAYPOINT))
+    """``items`` followed by spare items up to ``count``: MAV_CMD_DO_CHANGE_SPEED with speed -1 ("no
+    change"), which the vehicle passes at once. They are the same whatever the mission, so a rest
+    rewritten in flight need not send them again (each item written in AUTO costs speed)."""
     out = list(items)
     while len(out) < count:
-        out.append(replace(last, seq=len(out), current=0, command=MAV_CMD_NAV_WAYPOINT, param1=0.0, param4=math.nan))
+        out.append(MissionItem(seq=len(out), frame=MAV_FRAME_MISSION, command=MAV_CMD_DO_CHANGE_SPEED, current=0,
+                               autocontinue=1, param1=SPEED_TYPE_GROUND, param2=-1.0, param3=-1.0, param4=0.0,
+                               x=0, y=0, z=0.0, mission_type=0))
     return out
 
 
 def pad_mission(mission: FlyableMission, count: int) -> FlyableMission:
-    """``mission`` with spare items up to ``count`` (copies of its last waypoint, flown at once), so
-    that a replanned rest can later be written over its tail in flight (MISSION_WRITE_PARTIAL_LIST
-    keeps the mission's length)."""
+    """``mission`` with spare items up to ``count`` (no-op speed items, :func:`_padded`), so that a
+    replanned rest can later be written over its tail in flight (MISSION_WRITE_PARTIAL_LIST keeps
+    the mission's length)."""
     items = _padded(list(mission.built.items), count)
     return replace(mission, built=replace(mission.built, items=tuple(items)))
+
+
+def changed_through(old: Sequence[MissionItem], new: Sequence[MissionItem], first: int) -> int:
+    """The last seq from ``first`` on where ``new`` differs from ``old`` (NaN equals NaN), at least
+    ``first``: what a partial write must send for the vehicle to hold ``new``."""
+    def same(a: MissionItem, b: MissionItem) -> bool:
+        return all(x == y or (isinstance(x, float) and isinstance(y, float) and math.isnan(x) and math.isnan(y))
+                   for x, y in zip(astuple(a), astuple(b)))
+    if len(old) != len(new):
+        return len(new) - 1
+    return max([first] + [k for k in range(first, len(new)) if not same(old[k], new[k])])
 
 
 def continue_mission(flying: FlyableMission, rest: Trajectory, origin: GeoOrigin, *, keep_until_s: float,

@@ -334,7 +334,8 @@ def fly(items: list[MissionItem] | tuple[MissionItem, ...], origin: GeoOrigin, h
     speed = math.nan
     for item in list(items)[1 if home_item else 0:]:
         if item.command == MAV_CMD_DO_CHANGE_SPEED:
-            speed = item.param2
+            if item.param2 > 0:  # -1: no change (as ArduCopter reads it)
+                speed = item.param2
         elif item.command in (MAV_CMD_NAV_WAYPOINT, MAV_CMD_NAV_SPLINE_WAYPOINT):
             if seqs:
                 if not speed > 0:

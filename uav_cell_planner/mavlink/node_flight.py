@@ -59,6 +59,10 @@ def _pose(stamp_ns: int, frame_id: str, xy: np.ndarray, z: float, heading_rad: f
     return msg
 
 
+#: Waypoints after the one flown to that a replanned rest leaves as they are (see flight_clock).
+KEPT_WAYPOINTS = 2
+
+
 class NodeFlight:
     """Flights of the node (see the module docstring); owned by :class:`~.node_vehicle.NodeVehicle`.
 
@@ -126,8 +130,11 @@ class NodeFlight:
 
         The mission time is that of the last position plus the vehicle time since (the link's
         clock), so it stays right between positions. The earliest switch is the planned arrival at
-        the second waypoint after the one the vehicle flies to (it keeps those items and the ones
-        before; ArduCopter compares the current and next two waypoints on a mission change), plus 1 s."""
+        the third waypoint after the one the vehicle flies to, plus 1 s: it keeps those items and
+        the ones before. ArduCopter compares the current and the next two waypoints on a mission
+        change and restarts the current leg when one of them changed; the third is the margin for a
+        vehicle that reaches the next waypoint while the rest is being written (measured: with only
+        two, such a flight restarted its leg at every item written and came to a stop)."""
         with self._lock:
             if self._state != "flying" or self._clock is None or self._link is None or self._mission is None:
                 return None
@@ -135,7 +142,7 @@ class NodeFlight:
         telemetry = link.telemetry()
         built = mission.built
         w = int(np.searchsorted(built.nav_seq, telemetry.mission_seq))  # the waypoint flown to
-        earliest = float(built.arrival_s[min(w + 2, built.arrival_s.size - 1)]) + 1.0
+        earliest = float(built.arrival_s[min(w + KEPT_WAYPOINTS, built.arrival_s.size - 1)]) + 1.0
         return t + max(0.0, telemetry.vehicle_time_s - vt), sequence, earliest
 
     def current_mission(self) -> FlyableMission | None:

@@ -447,6 +447,9 @@ class MissionTransfer:
         clear): the vehicle keeps the ones before, e.g. the ones it is flying; it must already hold a
         mission of ``len(items)`` items. The read-back still compares every item. No cleanup
         after a failure (nor with ``clear_first=False``): the vehicle flies that mission.
+    :param partial_to: with ``partial_from``, the last seq sent (default: the last item): the vehicle
+        already holds the ones after it (ArduCopter restarts the leg it flies once per item written
+        in AUTO, so a rest rewritten in flight sends only what changed).
     :param budget_s: longest wall time until a verified upload, s (then ``TIMEOUT``, and the
         cleanup, which has its own bound); None: only the retries bound it.
     :param nudge: send the next items unasked when the vehicle's request is overdue; None: only
@@ -463,6 +466,7 @@ class MissionTransfer:
                  target_system: int = 0, target_component: int = 0, cancel: threading.Event | None = None,
                  clock: Callable[[], float] = time.monotonic, on_message: MessageObserver | None = None,
                  target_heard: bool = False, verify_only: bool = False, partial_from: int | None = None,
+                 partial_to: int | None = None,
                  budget_s: float | None = None, nudge: bool | None = None, cleanup: bool = True) -> None:
         for name, value in (("timeout_s", timeout_s), ("item_timeout_s", item_timeout_s),
                             ("heartbeat_timeout_s", heartbeat_timeout_s)):
@@ -477,9 +481,14 @@ class MissionTransfer:
             raise ValueError("target_heard needs target_system and target_component")
         if partial_from is not None and not (isinstance(partial_from, int) and 0 < partial_from < len(items)):
             raise ValueError(f"partial_from must be a seq in 1..{len(items) - 1}, got {partial_from!r}")
+        if partial_to is not None and not (partial_from is not None and isinstance(partial_to, int)
+                                           and partial_from <= partial_to < len(items)):
+            raise ValueError(f"partial_to must be a seq in partial_from..{len(items) - 1}, got {partial_to!r}")
         self.partial_from = partial_from
+        #: The last seq sent.
+        self._last_seq = len(items) - 1 if partial_to is None else partial_to
         #: The items the vehicle must ask for in an attempt.
-        self._needed = set(range(partial_from or 0, len(items)))
+        self._needed = set(range(partial_from or 0, self._last_seq + 1))
         self.target_heard = target_heard
         self.verify_only = verify_only
         self.link = link
@@ -758,7 +767,7 @@ class MissionTransfer:
 
     def _send_count(self) -> None:
         if self.partial_from is not None:
-            self._send("mission_write_partial_list", *self.target, self.partial_from, len(self.items) - 1,
+            self._send("mission_write_partial_list", *self.target, self.partial_from, self._last_seq,
                        mavlink.MAV_MISSION_TYPE_MISSION)
         else:
             self._send("mission_count", *self.target, len(self.items), mavlink.MAV_MISSION_TYPE_MISSION)
@@ -1084,7 +1093,7 @@ class MissionTransfer:
             self._nudge_at = math.inf
             return
         self._nudges += 1
-        last = min(self._nudge_base + self._nudges, len(self.items) - 1)
+        last = min(self._nudge_base + self._nudges, self._last_seq)
         for seq in range(self._nudge_base, last + 1):
             self._send_item(seq)
         self._rtt_key = None

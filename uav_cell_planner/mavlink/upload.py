@@ -93,7 +93,7 @@ class MissionUploader:
         self.options = options
         self._cv = threading.Condition()
         self._pending: tuple[int, tuple[MissionItem, ...]] | None = None
-        self._clear_first: dict[int, tuple[bool, int | None]] = {}
+        self._clear_first: dict[int, tuple[bool, int | None, int | None]] = {}
         self._reports: list[tuple[int, UploadResult]] = []
         self._running_cancel: threading.Event | None = None
         self._running_id: int | None = None
@@ -108,12 +108,14 @@ class MissionUploader:
         with self._cv:
             return self._pending is not None or self._running_id is not None
 
-    def submit(self, items: Sequence[MissionItem], clear_first: bool = True, partial_from: int | None = None) -> int:
+    def submit(self, items: Sequence[MissionItem], clear_first: bool = True, partial_from: int | None = None,
+               partial_to: int | None = None) -> int:
         """Queue ``items`` for upload, cancelling any earlier job; returns the new job id.
 
         :param clear_first: send MISSION_CLEAR_ALL first; False for a mission replaced in flight
             (ArduPilot refuses to clear the mission it is flying in AUTO).
-        :param partial_from: send only the items from this seq on (see :class:`~.transfer.MissionTransfer`).
+        :param partial_from: send only the items from this seq on (see :class:`~.transfer.MissionTransfer`),
+            up to ``partial_to`` (default: the last).
         """
         with self._cv:
             if self._closed:
@@ -122,7 +124,7 @@ class MissionUploader:
             self._next_id += 1
             self._drop_pending("superseded by a newer mission before it started")
             self._pending = (job_id, tuple(items))
-            self._clear_first[job_id] = (clear_first, partial_from)
+            self._clear_first[job_id] = (clear_first, partial_from, partial_to)
             if self._running_cancel is not None:
                 self._running_cancel.set()
             self._cv.notify_all()
@@ -178,9 +180,9 @@ class MissionUploader:
                 continue
             job_id, items = job
             with self._cv:
-                clear_first, partial_from = self._clear_first.pop(job_id, (True, None))
+                clear_first, partial_from, partial_to = self._clear_first.pop(job_id, (True, None, None))
             try:
-                result = self._upload(items, cancel, clear_first, partial_from)
+                result = self._upload(items, cancel, clear_first, partial_from, partial_to)
             except Exception as err:  # a bug must not kill the worker silently
                 result = UploadResult(UploadStatus.CONNECTION_ERROR, f"uploader failed: {err!r}", Phase.HEARTBEAT,
                                       item_count=len(items))
@@ -189,14 +191,16 @@ class MissionUploader:
             self._report(job_id, result)
 
     def _upload(self, items: Sequence[MissionItem], cancel: threading.Event, clear_first: bool = True,
-                partial_from: int | None = None) -> UploadResult:
+                partial_from: int | None = None, partial_to: int | None = None) -> UploadResult:
         if self._shared is not None:
-            return self._upload_on_shared(items, cancel, clear_first, partial_from)
+            return self._upload_on_shared(items, cancel, clear_first, partial_from, partial_to)
         job = dict(self.options)
         if not clear_first:
             job["clear_first"] = False
         if partial_from is not None:
             job["partial_from"] = partial_from
+        if partial_to is not None:
+            job["partial_to"] = partial_to
         if not self.keep_link:
             return upload_mission(self.url, items, cancel=cancel, signing_key=self._signing_key, **job)
         began = time.monotonic()
@@ -226,9 +230,11 @@ class MissionUploader:
         return result
 
     def _upload_on_shared(self, items: Sequence[MissionItem], cancel: threading.Event,
-                          clear_first: bool = True, partial_from: int | None = None) -> UploadResult:
+                          clear_first: bool = True, partial_from: int | None = None,
+                          partial_to: int | None = None) -> UploadResult:
         link = self._shared
-        options = dict(self.options) | {"clear_first": clear_first, "partial_from": partial_from}
+        options = dict(self.options) | {"clear_first": clear_first, "partial_from": partial_from,
+                                        "partial_to": partial_to}
         if link.closed:
             return UploadResult(UploadStatus.CONNECTION_ERROR, link.lost or f"link to {self.url} closed",
                                 Phase.HEARTBEAT, total_s=0.0, item_count=len(items))
