@@ -180,6 +180,7 @@ def test_continue_mission_keeps_the_flown_items_and_fits_the_padded_mission(plan
     assert np.hypot(*(b.nav_xy_m - planned)[inside].T).max() <= 15.0 + 0.05
     # The spare items are the same no-op in both, so a partial write stops where the rest ends.
     last = changed_through(flying.items, cm.items, kept + 1)
+    assert cm.built.meta["changed_through_seq"] == last  # what the node's partial write sends up to
     assert all(it.command == MAV_CMD_DO_CHANGE_SPEED and it.param2 == -1.0 for it in cm.items[last + 1:])
     assert kept + 1 <= last < len(cm.items) - 1 and cm.items[last + 1:] == flying.items[last + 1:]
     with pytest.raises(ValueError, match="room for"):  # an unpadded mission has no room for a longer rest

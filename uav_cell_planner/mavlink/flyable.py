@@ -273,15 +273,15 @@ def build_flyable_mission(trajectory: Trajectory, origin: GeoOrigin, height_m: f
         for seq in built.nav_seq[1 if run_up else 0:-1]:
             items[seq] = replace(items[seq], command=MAV_CMD_NAV_SPLINE_WAYPOINT, param4=0.0)
         built = replace(built, items=tuple(items))
+    start_seq = int(built.nav_seq[1 if run_up else 0])
     if not holds:
         items = list(built.items)
         for seq in built.nav_seq:
             items[seq] = replace(items[seq], param1=0.0)
-        built = _loop_timed(replace(built, items=tuple(items)), int(built.nav_seq[1 if run_up else 0]))
+        built = _loop_timed(replace(built, items=tuple(items)), start_seq)  # the items before L_s keep their seq
     elif timing is not None:
         built = _holds_of(built, timing)
     built = replace(built, meta={**built.meta, "legs": legs, "holds": holds})
-    start_seq = int(built.nav_seq[1 if run_up else 0])
     goal_w = int(np.argmin(np.abs(built.arrival_s - k_t[-1])))
     runup_s = 1.5 * limits.accel_time(v0) + RUN_MARGIN_S if run_up else 0.0
     return FlyableMission(built=built, reference=flown, plan_reference=trajectory, limits=limits, runup_xy_m=runup_xy, runup_s=runup_s,
@@ -420,7 +420,8 @@ def continue_mission(flying: FlyableMission, rest: Trajectory, origin: GeoOrigin
         arrival_s=np.concatenate([built.arrival_s[:w + 1], tb.arrival_s[1:]]),
         hold_s=np.concatenate([built.hold_s[:w + 1], tb.hold_s[1:]]),
         leg_speed_mps=np.concatenate([built.leg_speed_mps[:w], tb.leg_speed_mps]),
-        meta={**tb.meta, "continues_at_seq": int(built.nav_seq[w]), "continues_at_s": t_from})
+        meta={**tb.meta, "continues_at_seq": int(built.nav_seq[w]), "continues_at_s": t_from,
+              "changed_through_seq": changed_through(built.items, padded, int(built.nav_seq[w]) + 1)})
     # The plan flown then continued; for a raw path also as the vehicle flies it (the tail timed for it).
     flown = splice(flying.reference, tail.reference) if tail.timed_for_vehicle else reference
     return replace(tail, built=combined, reference=flown, plan_reference=reference,

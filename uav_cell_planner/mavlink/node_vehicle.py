@@ -58,8 +58,8 @@ from ..core import ScenarioError
 from ..ros.adapter import ParamSpec, diagnostic_status
 from ..ros.interfaces import SERVICE_QOS
 from .flight import FlightError, FlightOptions
-from .flyable import (DEFAULT_FLY_TOLERANCE_M, LEG_KINDS, FlyableMission, MissionRefused, changed_through,
-                      continue_mission, pad_mission)
+from .flyable import (DEFAULT_FLY_TOLERANCE_M, LEG_KINDS, FlyableMission, MissionRefused, continue_mission,
+                      pad_mission)
 from .geodesy import DEFAULT_ORIGIN, GeoOrigin
 from .limits import VehicleLimits, read_limits
 from .link import LinkError, VehicleLink
@@ -548,12 +548,11 @@ class NodeVehicle:
             return
         uploader = self._uploader_for(config, link)
         with self._lock:
-            partial = int(mission.built.meta["continues_at_seq"]) + 1 if isinstance(mission, FlyableMission) \
-                and event.plan.first_step > 0 else None
-            flying = self.flight.current_mission() if partial is not None else None
-            last = changed_through(flying.items, built.items, partial) if flying is not None and partial else None
-            job_id = uploader.submit(built.items, clear_first=event.plan.first_step == 0, partial_from=partial,
-                                     partial_to=last)
+            rest = mission.built.meta if isinstance(mission, FlyableMission) and event.plan.first_step > 0 else None
+            # A rest written over the tail in flight: the items after the kept ones, up to the last changed.
+            job_id = uploader.submit(built.items, clear_first=event.plan.first_step == 0,
+                                     partial_from=int(rest["continues_at_seq"]) + 1 if rest else None,
+                                     partial_to=int(rest["changed_through_seq"]) if rest else None)
             self._jobs[job_id] = job
             self._built[job_id] = (job, mission)
             self._current_upload = job_id

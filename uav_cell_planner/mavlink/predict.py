@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core import Trajectory
+from .schedule import ScheduleTracker
 
 #: Integration step of the prediction, s.
 STEP_S = 0.05
@@ -39,15 +40,11 @@ def predict_flight(reference: Trajectory, speed_cap_mps: float, accel_mps2: floa
 
     :param start_speed_mps: the speed at the start (default: the plan's, as after a run-up).
     """
+    # Planned progress as the loop sees it; past T at the final speed (the run-out passes the goal at speed).
+    s_plan = ScheduleTracker(reference, max_speed_mps=speed_cap_mps).planned_s
     t_ref = np.asarray(reference.times_s, dtype=np.float64)
-    s_ref = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(np.asarray(reference.xy_m), axis=0).T))])
-    total, t0, t_end = float(s_ref[-1]), float(t_ref[0]), float(t_ref[-1])
-
-    v_end = (s_ref[-1] - np.interp(t_end - 1.0, t_ref, s_ref)) / 1.0
-
-    def s_plan(t: float) -> float:
-        """Planned progress; past T at the final speed (the mission's run-out passes the goal at speed)."""
-        return float(np.interp(t, t_ref, s_ref)) if t <= t_end else total + v_end * (t - t_end)
+    t0, t_end = float(t_ref[0]), float(t_ref[-1])
+    total = s_plan(t_end)
 
     v = (s_plan(t0 + 1.0) - s_plan(t0)) if start_speed_mps is None else float(start_speed_mps)
     s, a, t = 0.0, 0.0, t0

@@ -104,10 +104,9 @@ class ScheduleTracker:
         self.s = np.concatenate([[0.0], np.cumsum(seg)])
         self.total_m = float(self.s[-1])
         self.duration_s = float(self.t[-1])
-        # Past T the plan goes on at its final speed: the mission's run-out passes L_f at speed.
-        tail = self.t >= self.duration_s - 1.0
-        span = self.duration_s - float(self.t[tail][0])
-        self.end_speed_mps = (self.total_m - float(self.s[tail][0])) / span if span > 0 else 0.0
+        # Past T the plan goes on at its final speed (over its last second): the mission's run-out
+        # passes L_f at speed.
+        self.end_speed_mps = self.total_m - float(np.interp(self.duration_s - 1.0, self.t, self.s))
         self.max_speed, self.min_speed = float(max_speed_mps), float(min_speed_mps)
         self.lead_s, self.catch_up_s, self.window_s = float(lead_s), float(catch_up_s), float(window_s)
         self.arrival_tolerance_s = float(arrival_tolerance_s)
