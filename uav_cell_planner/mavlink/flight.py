@@ -26,7 +26,6 @@ from typing import Callable
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from ..core import Trajectory
 from .flyable import DEFAULT_ARRIVAL_TOLERANCE, FlyableMission
 from .geodesy import GeoOrigin, degrees_to_e7, geodetic_to_map_xy, map_to_geodetic
 from .link import COPTER_MODES, LinkError, Telemetry, VehicleLink, command_name, result_name
@@ -334,18 +333,6 @@ def _cruise_lead(mission: FlyableMission, cap_mps: float) -> float | None:
     return 0.5 * mission.limits.accel_time(cap_mps) if mission.timed_for_vehicle else None
 
 
-class _PlanPositions:
-    """The timed plan's position at a mission time, m (held at its ends): what a flight is measured against."""
-
-    def __init__(self, reference: Trajectory) -> None:
-        self.reference = reference
-        self._t = np.asarray(reference.times_s, dtype=np.float64)
-        self._xy = np.asarray(reference.xy_m, dtype=np.float64)
-
-    def __call__(self, t_s: float) -> tuple[float, float]:
-        return (float(np.interp(t_s, self._t, self._xy[:, 0])), float(np.interp(t_s, self._t, self._xy[:, 1])))
-
-
 def fly_on_schedule(link: VehicleLink, mission: FlyableMission, origin: GeoOrigin, v_max_mps: float,
                     options: FlightOptions = FlightOptions(),
                     on_progress: Callable[[Progress, Telemetry, np.ndarray], None] | None = None,
@@ -366,7 +353,8 @@ def fly_on_schedule(link: VehicleLink, mission: FlyableMission, origin: GeoOrigi
                               cruise_lead_s=_cruise_lead(mission, cap))
     report = FlightReport(duration_s=mission.duration_s, closed_loop=options.closed_loop)
     tracker_reference = mission.reference
-    plan_xy = _PlanPositions(mission.plan_reference or mission.reference)  # what the report compares with
+    plan_reference = mission.plan_reference or mission.reference  # what the report compares with
+    plan_xy = ScheduleTracker(plan_reference, max_speed_mps=cap).planned_xy
     goal = mission.reference.xy_m[-1]
     link.clear_reached()
     try:
@@ -399,7 +387,7 @@ def fly_on_schedule(link: VehicleLink, mission: FlyableMission, origin: GeoOrigi
             report.times_s.append(ts)
             report.xy_m.append((float(xy[0]), float(xy[1])))
             report.speed_mps.append(t.ground_speed_mps)
-            report.planned_xy_m.append(plan_xy(ts))
+            report.planned_xy_m.append(tuple(plan_xy(ts)))
             # Closest approach to L_f, interpolated between position samples.
             if prev is not None and not passed:
                 d = xy - prev[1]
@@ -419,7 +407,8 @@ def fly_on_schedule(link: VehicleLink, mission: FlyableMission, origin: GeoOrigi
                 tracker = ScheduleTracker(reference, max_speed_mps=cap, catch_up_s=options.catch_up_s,
                                           arrival_tolerance_s=options.arrival_tolerance * mission.duration_s,
                                           start_tau_s=tracker._tau, cruise_lead_s=_cruise_lead(new, cap))
-                plan_xy = _PlanPositions(splice(plan_xy.reference, new.plan_reference or new.reference))
+                plan_reference = splice(plan_reference, new.plan_reference or new.reference)
+                plan_xy = ScheduleTracker(plan_reference, max_speed_mps=cap).planned_xy
                 tracker_reference, mission = reference, new
                 link.clear_reached()
                 report.switches.append((ts, float(new.built.meta.get("continues_at_s", math.nan))))
