@@ -3,7 +3,9 @@ real rclpy + DDS; the recorder logs it and ``uav-cell-replay --check`` re-plans 
 from __future__ import annotations
 
 import hashlib
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Iterator
 
 import numpy as np
 import pytest
@@ -223,24 +225,31 @@ def check_deserialize(msg):
     return deserialize(msg)
 
 
-def test_check_names_a_missing_ue_state(tmp_path, probe, capsys):
-    """--check fails by name when the ue_state cloud a plan used is not in the log."""
-    moving = moving_layout(5)
-    mcap = tmp_path / "run.mcap"
-    node = PlannerNode(adapters=[NodeRecorder], context=probe.node.context, parameter_overrides=[
+@contextmanager
+def _planner_in_process(probe, mcap: Path, adapters: list) -> Iterator[tuple[PlannerNode, list, PlannerGraph]]:
+    """A planner node with ``adapters`` on the probe's executor (mission start START_S, recording to
+    ``mcap``): yields (node, the plan events it makes, the probe's graph); destroyed at the end."""
+    node = PlannerNode(adapters=adapters, context=probe.node.context, parameter_overrides=[
         Parameter("mission_start_time", value=START_S), Parameter("mcap_path", value=str(mcap))])
     try:
         probe.executor.add_node(node)
         events: list = []
         node.plan_listeners.append(events.append)
-        graph = PlannerGraph(probe)
+        yield node, events, PlannerGraph(probe)
+    finally:
+        probe.executor.remove_node(node)
+        node.destroy_node()
+
+
+def test_check_names_a_missing_ue_state(tmp_path, probe, capsys):
+    """--check fails by name when the ue_state cloud a plan used is not in the log."""
+    moving = moving_layout(5)
+    mcap = tmp_path / "run.mcap"
+    with _planner_in_process(probe, mcap, [NodeRecorder]) as (_node, events, graph):
         graph.mbs_pub.publish(conv.xy_to_pose_array(moving.mbs_xy, 30.0, "map", 0))
         probe.node.create_publisher(PointCloud2, UE_STATE_TOPIC, LATCHED_QOS).publish(
             ue_state_cloud(moving.ue_xy, moving.ue_velocity, "map", 0))
         assert probe.spin_until(lambda: events, TIMEOUT)
-    finally:
-        probe.executor.remove_node(node)
-        node.destroy_node()
     contents = read_log(mcap)
     assert check_log(contents).ok
     cut = tmp_path / "no_state.mcap"  # the same log without its /ue_state message
@@ -289,13 +298,7 @@ def test_a_ue_state_in_flight_replans_the_rest_on_the_flown_mission_clock(probe,
         return clocks[-1]
 
     first, second = moving_layout(21), moving_layout(22, speed_mps=5.0)
-    node = PlannerNode(adapters=[NodeRecorder, clock_factory], context=probe.node.context, parameter_overrides=[
-        Parameter("mission_start_time", value=START_S), Parameter("mcap_path", value=str(mcap))])
-    try:
-        probe.executor.add_node(node)
-        events: list = []
-        node.plan_listeners.append(events.append)
-        graph = PlannerGraph(probe)
+    with _planner_in_process(probe, mcap, [NodeRecorder, clock_factory]) as (node, events, graph):
         state_pub = probe.node.create_publisher(PointCloud2, UE_STATE_TOPIC, LATCHED_QOS)
         graph.mbs_pub.publish(conv.xy_to_pose_array(first.mbs_xy, 30.0, "map", 0))
         state_pub.publish(ue_state_cloud(first.ue_xy, first.ue_velocity, "map", 0))
@@ -304,9 +307,6 @@ def test_a_ue_state_in_flight_replans_the_rest_on_the_flown_mission_clock(probe,
         clocks[0].t_s = 50.0  # flying plan 1, 50 s into the mission; the UEs tracked at t = 50 s
         state_pub.publish(ue_state_cloud(second.ue_xy, second.ue_velocity, "map", START_NS + 50_000_000_000))
         assert probe.spin_until(lambda: len(events) == 2, TIMEOUT)
-    finally:
-        probe.executor.remove_node(node)
-        node.destroy_node()
     rest = events[1]
     assert rest.continues == 1 and rest.mission_start_ns == START_NS
     step = int(np.ceil((50.0 + node.settings.replan_margin) / MISSION.delta - 1e-9))
