@@ -24,9 +24,12 @@ lint: $(STAMP)
 	$(PY) -m mypy uav_cell_planner
 	$(PY) -m ruff check .
 
-## test: the whole test suite (real rclpy/DDS, MAVSDK autopilot, MCAP readers, colcon build)
+## test: the whole test suite (real rclpy/DDS, MAVSDK autopilot, MCAP readers, colcon build): everything but
+## the SITL flights on 2 workers (pytest-xdist, a test module per worker), then the flights alone (they keep
+## time at a 10x speed-up, so they run with nothing else loading the machine)
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -m "not sitl" -n 2 --dist loadfile
+	$(PY) -m pytest -q -m sitl
 
 ## bench: the planner, node, MAVLink and MCAP benchmarks (scripts that print figures, not tests)
 bench: $(STAMP)
