@@ -116,3 +116,26 @@ def test_defaults_are_the_paper_section():
     assert (m.uav_height, m.mbs_height, m.ue_height, m.carrier_mhz, m.mbs_power_dbm, m.uav_power_dbm) == (
         120, 30, 2, 1500, 46, 30)
     assert m.outage_threshold == 0.05 and m.n_steps == 30 and m.grid.size == 121
+
+
+def test_ue_snapshot_steps_plans_moving_ues_on_coarser_snapshots(tmp_path, capsys):
+    """--ue-snapshot-steps R: the core's plan on UE snapshots every R steps, said in the JSON; 0 is refused."""
+    layout = random_layout(5, 4, 60, Mission().area)
+    doc = {"mbs": {"positions": layout.mbs_xy.tolist()},
+           "ues": {"positions": layout.ue_xy.tolist(),
+                   "velocities": (np.random.default_rng(5).normal(size=(60, 2)) * 6.0).tolist()}}
+    path = _write(tmp_path, doc)
+    scenario = scenario_from_dict(doc)
+    plans = {r: Planner(scenario.mission, scenario.layout).plan("pf", period_steps=r) for r in (1, 10)}
+    assert not np.array_equal(plans[1].waypoints_xy, plans[10].waypoints_xy), "choose UEs whose snapshots matter"
+    for r, args in ((1, []), (10, ["--ue-snapshot-steps", "10"])):
+        assert main([path, "--json", *args]) == 0
+        out = json.loads(capsys.readouterr().out)
+        np.testing.assert_array_equal(out["waypoints"], plans[r].waypoints_xy)
+        assert out["ue_snapshot_steps"] == r
+    for bad in ("0", "1.5"):
+        with pytest.raises(SystemExit) as exit_info:
+            main([path, "--ue-snapshot-steps", bad])
+        assert exit_info.value.code == 2
+        assert f"--ue-snapshot-steps: must be an integer >= 1 (decision steps per UE snapshot), got '{bad}'" \
+            in capsys.readouterr().err

@@ -276,3 +276,21 @@ def test_plan_on_coarser_snapshots_uses_the_snapshot_rewards():
     assert coarse.objective_value == pytest.approx(table[steps, coarse.cells[:, 1], coarse.cells[:, 0]].sum(), rel=1e-12)
     best, _ = _brute_force_schedule(table[:6], (0, 0), tuple(coarse.cells[5]), available_actions(mission))
     assert table[steps[:6], coarse.cells[:6, 1], coarse.cells[:6, 0]].sum() == pytest.approx(best, rel=1e-12)
+
+
+def test_a_plan_says_which_ue_snapshots_its_rewards_had():
+    """``Plan.period_steps`` is what a log records and a check re-plans with: r for a moving layout's
+    approximate schedule, 1 for exact rewards (static layouts, given rewards, a snapshot per step)."""
+    mission = Mission(duration=160)
+    moving = Planner(mission, _moving(n_ues=20))
+    assert moving.plan("pf", smoothing="none", period_steps=5).period_steps == 5
+    assert moving.plan("pf", smoothing="none").period_steps == 1
+    rest = moving.plan_remainder("pf", from_step=4, from_cell=(2, 2), smoothing="none", period_steps=3)
+    assert rest.period_steps == 3
+    given = moving.plan_remainder("pf", from_step=4, from_cell=(2, 2), smoothing="none", period_steps=3,
+                                  rewards=moving.reward_schedule("pf"))
+    assert given.period_steps == 1
+    static = Planner(mission, _moving(n_ues=20).frozen())
+    assert static.plan("pf", period_steps=5).period_steps == 1
+    with pytest.raises(ScenarioError, match="period_steps"):
+        moving.plan("pf", period_steps=0)

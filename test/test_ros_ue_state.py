@@ -12,6 +12,7 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseArray
 from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import PointCloud2, PointField
 
@@ -27,7 +28,7 @@ from uav_cell_planner.log.reader import read_log
 from uav_cell_planner.log.recorder import McapRecorder
 from uav_cell_planner.log.replay import topic_qos
 from uav_cell_planner.ros import conversions as conv
-from uav_cell_planner.ros.interfaces import LATCHED_QOS, UE_LAYOUT_TOPIC, UE_STATE_TOPIC
+from uav_cell_planner.ros.interfaces import LATCHED_QOS, PLANNER_NODE, UE_LAYOUT_TOPIC, UE_STATE_TOPIC
 from uav_cell_planner.ros.layout_publisher import LayoutPublisher
 from uav_cell_planner.ros.planner_node import PlannerNode
 from uav_cell_planner.ros.ue_state import layout_time_s, read_ue_state, ue_state_cloud, ue_state_from_cdr
@@ -48,9 +49,10 @@ def moving_layout(seed: int, speed_mps: float = 3.0) -> Layout:
     return Layout(mbs_xy=lay.mbs_xy, ue_xy=lay.ue_xy, ue_velocity=random_ue_velocities(seed, 100, speed_mps))
 
 
-def core_flown(layout: Layout) -> np.ndarray:
-    """(S, 2) positions of the core's plan of ``layout`` (pf, bezier) at the node's output times."""
-    plan = Planner(MISSION, layout).plan("pf", "bezier")
+def core_flown(layout: Layout, period_steps: int = 1) -> np.ndarray:
+    """(S, 2) positions of the core's plan of ``layout`` (pf, bezier; UE snapshots every ``period_steps``)
+    at the node's output times."""
+    plan = Planner(MISSION, layout).plan("pf", "bezier", period_steps=period_steps)
     return plan.trajectory(sample_times(MISSION.duration, 1.0)).xy_m
 
 
@@ -175,6 +177,21 @@ def test_planner_plans_moving_ues_from_ue_state_and_check_replans_them_bit_exact
         graph.wait_paths(2)
         np.testing.assert_array_equal(conv.path_xy(graph.paths[1]), core_flown(later))
 
+        # 2b. ue_snapshot_steps: the core's plan on UE snapshots every 5 steps (not the exact one), recorded
+        params = AsyncParameterClient(probe.node, PLANNER_NODE)
+        assert params.wait_for_services(TIMEOUT)
+        refused = probe.result(params.set_parameters([Parameter("ue_snapshot_steps", value=0)]), TIMEOUT).results[0]
+        assert not refused.successful and "ue_snapshot_steps" in refused.reason, refused.reason
+        assert probe.result(params.set_parameters([Parameter("ue_snapshot_steps", value=5)]),
+                            TIMEOUT).results[0].successful
+        graph.wait_paths(3)
+        np.testing.assert_array_equal(conv.path_xy(graph.paths[2]), core_flown(later, period_steps=5))
+        assert not np.array_equal(conv.path_xy(graph.paths[2]), conv.path_xy(graph.paths[1]))
+        assert probe.result(params.set_parameters([Parameter("ue_snapshot_steps", value=1)]),
+                            TIMEOUT).results[0].successful
+        graph.wait_paths(4)
+        np.testing.assert_array_equal(conv.path_xy(graph.paths[3]), core_flown(later))
+
         # 3. a malformed cloud is refused by name; the plan stays
         since = len(graph.diagnostics)
         bad = _cloud([("x", 8, 0), ("vx", 8, 8), ("vy", 8, 16)], 24, ONE)
@@ -182,14 +199,14 @@ def test_planner_plans_moving_ues_from_ue_state_and_check_replans_them_bit_exact
         status = graph.wait_status(since, DiagnosticStatus.WARN, "no field 'y'")
         assert "layout rejected, keeping the last good one: ue_state: no field 'y'" in status.message
         probe.spin_for(0.5)
-        assert len(graph.paths) == 2
+        assert len(graph.paths) == 4
 
         # 4. a PoseArray on ue_layout is the latest UE layout: static UEs, the core's static plan
         static = random_layout(12, 4, 100, MISSION.area)
         graph.ue_pub.publish(conv.xy_to_pose_array(static.ue_xy, 2.0, "map", 0))
-        graph.wait_paths(3)
+        graph.wait_paths(5)
         np.testing.assert_array_equal(
-            conv.path_xy(graph.paths[2]), core_flown(Layout(mbs_xy=moving.mbs_xy, ue_xy=static.ue_xy)))
+            conv.path_xy(graph.paths[4]), core_flown(Layout(mbs_xy=moving.mbs_xy, ue_xy=static.ue_xy)))
         assert planner.stop() == 0
 
     contents = read_log(mcap)
@@ -199,13 +216,15 @@ def test_planner_plans_moving_ues_from_ue_state_and_check_replans_them_bit_exact
     assert ue_state_from_cdr(recorded[1].data, "map", "").stamp_ns == START_NS + 40_000_000_000
     inputs = [T.event_values(check_deserialize(m)) for m in contents.on(T.PLAN_INPUTS)]
     sha = [hashlib.sha256(m.data).hexdigest() for m in recorded[:2]]
-    assert [(v["ue_layout_sha256"], v.get("ue_state_sha256")) for v in inputs[:2]] == [("", sha[0]), ("", sha[1])]
-    assert "ue_state_sha256" not in inputs[2] and inputs[2]["ue_layout_sha256"]
+    assert [(v["ue_layout_sha256"], v.get("ue_state_sha256")) for v in inputs[:4]] == [
+        ("", sha[0]), ("", sha[1]), ("", sha[1]), ("", sha[1])]
+    assert [v.get("ue_snapshot_steps") for v in inputs] == [None, None, 5, None, None]  # recorded where not exact
+    assert "ue_state_sha256" not in inputs[4] and inputs[4]["ue_layout_sha256"]
     report = check_log(contents)
-    assert report.ok and len(report.plans) == 3, [p.describe() for p in report.plans] + report.problems
+    assert report.ok and len(report.plans) == 5, [p.describe() for p in report.plans] + report.problems
     capsys.readouterr()
     assert replay_main([str(mcap), "--check"]) == 0
-    assert "check: 3 of 3 plans reproduced exactly" in capsys.readouterr().out
+    assert "check: 5 of 5 plans reproduced exactly" in capsys.readouterr().out
 
     # A real MCAP reader decodes /ue_state with the recorded ros2msg schema.
     from mcap.reader import make_reader

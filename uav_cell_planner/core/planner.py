@@ -8,7 +8,7 @@ from __future__ import annotations
 import functools
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Iterable, Sequence
 
 import numpy as np
@@ -42,6 +42,9 @@ class Plan:
     :param optimal_value: the DP's optimal value (equal to ``objective_value`` up to rounding).
     :param smoothing: ``bezier`` or ``none``.
     :param plan_seconds: wall time of reward table + DP + smoothing, s.
+    :param period_steps: steps per UE-position snapshot of the rewards planned with: r > 1 for a moving
+        layout planned on the approximate schedule of :class:`~.schedule.RewardSchedule`, else 1 (exact
+        rewards: a static layout, given rewards, or a snapshot per step).
     """
 
     mission: Mission
@@ -54,6 +57,7 @@ class Plan:
     plan_seconds: float
     #: The flown trajectory sampled at ``i * delta`` (computed while planning; see :meth:`trajectory`).
     flown_at_steps: Trajectory
+    period_steps: int = field(default=1, kw_only=True)
 
     def waypoint_trajectory(self) -> Trajectory:
         """The raw DP path: waypoint i at ``i * delta``."""
@@ -400,7 +404,7 @@ class Planner:
         return Plan(
             mission=mission, objective=objective, cells=solution.cells, waypoints_xy=waypoints_xy,
             objective_value=value, optimal_value=solution.optimal_value, smoothing=smoothing,
-            plan_seconds=time.perf_counter() - began, flown_at_steps=flown,
+            plan_seconds=time.perf_counter() - began, flown_at_steps=flown, period_steps=check_period(period_steps),
         )
 
     # --- the remainder of a mission ---------------------------------------------------------------
@@ -520,6 +524,7 @@ class Planner:
             objective_value=value, optimal_value=solution.optimal_value, smoothing=smoothing, plan_seconds=0.0,
             flown_at_steps=None,  # type: ignore[arg-type]  # set below, from the plan itself
             from_step=i, start_xy=p0, start_velocity_mps=v0, control_xy=control,
+            period_steps=check_period(period_steps) if rewards is None and self.layout.is_moving else 1,
         )
         bound = plan.max_speed_bound_mps()
         if bound > mission.v_max + 1e-6:  # the construction guarantees it; a failure is refused, never flown

@@ -232,9 +232,11 @@ def _check_one(check: PlanCheck, paths: dict[str, RecordedMessage], layouts: dic
                                           from_cell=tuple(inputs.from_cell),  # type: ignore[arg-type]  # checked there
                                           start_xy=np.array(inputs.start_xy),
                                           start_velocity=np.array(inputs.start_velocity),
-                                          smoothing=inputs.smoothing, mission=mission)
+                                          smoothing=inputs.smoothing, mission=mission,
+                                          period_steps=inputs.ue_snapshot_steps)
         else:
-            plan = planner.plan(inputs.objective, smoothing=inputs.smoothing, mission=mission)
+            plan = planner.plan(inputs.objective, smoothing=inputs.smoothing, mission=mission,
+                                period_steps=inputs.ue_snapshot_steps)
     except (ScenarioError, ValueError) as err:
         check.differences.append(f"re-planning failed: {err}")
         return

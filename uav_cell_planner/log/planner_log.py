@@ -91,6 +91,8 @@ class PlanInputs:
     #: The plan's UEs came from this ``/ue_state`` cloud (sha256 of its CDR bytes; then
     #: ``ue_layout_sha256`` is empty); the positions hold at stamp - ``mission_start_ns``.
     ue_state_sha256: str = ""
+    #: Steps per UE-position snapshot of the moving UEs' rewards (:attr:`~..core.Plan.period_steps`).
+    ue_snapshot_steps: int = 1
 
     def to_values(self) -> dict[str, Any]:
         """Flat parameter values of the record."""
@@ -106,6 +108,8 @@ class PlanInputs:
         )
         if self.ue_state_sha256:  # only for plans from a ue_state cloud: other records are unchanged
             values["ue_state_sha256"] = self.ue_state_sha256
+        if self.ue_snapshot_steps != 1:  # only for approximate moving-UE rewards: other records are unchanged
+            values["ue_snapshot_steps"] = int(self.ue_snapshot_steps)
         for key in ("objective_value", "capacity", "outage", "plan_seconds"):
             value = float(getattr(self, key))
             if np.isfinite(value):
@@ -141,6 +145,7 @@ class PlanInputs:
             start_xy=tuple(float(v) for v in values.get("remainder.start_xy", ())),
             start_velocity=tuple(float(v) for v in values.get("remainder.start_velocity", ())),
             ue_state_sha256=str(values.get("ue_state_sha256", "")),
+            ue_snapshot_steps=int(values.get("ue_snapshot_steps", 1)),
         )
 
 
@@ -266,7 +271,7 @@ class PlannerLog:
             mbs_layout_sha256=layout_digest(mbs_layout),
             ue_state_sha256="" if ue_state is None else layout_digest(ue_state),
             objective_value=float(plan.objective_value), capacity=capacity, outage=outage,
-            plan_seconds=float(plan.plan_seconds),
+            plan_seconds=float(plan.plan_seconds), ue_snapshot_steps=int(plan.period_steps),
             **_remainder_fields(plan, continues),
         )
         self._write(T.PLAN_INPUTS, T.snapshot_event(inputs.to_values(), self.node_name, log_time_ns), log_time_ns)

@@ -228,6 +228,11 @@ NODE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("replan_margin", 4.0, "in flight, a replan takes over at the first step boundary at least this "
               "long after the mission time of the change (time to build and upload the rest), s (0 to 60)",
               "double", unit="s", minimum=0.0, maximum=60.0),
+    ParamSpec("ue_snapshot_steps", 1, "moving UEs (ue_state): decision steps per snapshot of the UE positions "
+              "in the time-varying rewards, count (1 to 1000000); 1 = a snapshot every step (exact); r > 1 "
+              "computes about 1/r of the rewards, an approximation (doc/model.md, Reward schedules); a static "
+              "layout ignores it",
+              "integer", unit="count", minimum=1, maximum=1_000_000),
 )
 
 PLANNER_PARAMS: tuple[ParamSpec, ...] = NODE_PARAMS + MISSION_PARAMS
@@ -243,6 +248,7 @@ class PlannerSettings:
     :param mission_start_time: ROS time of the mission start, s; 0 = the time of planning.
     :param coalesce_delay: delay of a replan after the last change, s.
     :param replan_margin: in flight, the least time between the mission time of a replan and its switch, s.
+    :param ue_snapshot_steps: moving UEs: decision steps per UE-position snapshot of the rewards (1: exact).
     """
 
     mission: Mission
@@ -253,6 +259,7 @@ class PlannerSettings:
     mission_start_time: float
     coalesce_delay: float
     replan_margin: float = 4.0
+    ue_snapshot_steps: int = 1
 
     @property
     def mission_start_ns(self) -> int | None:

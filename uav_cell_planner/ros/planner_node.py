@@ -498,7 +498,8 @@ class PlannerNode(LifecycleNode):
             if flight is not None:
                 plan, chain = self._plan_remainder(planner, settings, *flight)
             else:
-                plan = planner.plan(settings.objective, settings.smoothing, mission=mission)
+                plan = planner.plan(settings.objective, settings.smoothing, mission=mission,
+                                    period_steps=settings.ue_snapshot_steps)
         except ScenarioError as err:
             message = f"cannot plan, keeping the last plan: {err}"
             self._fail(message)
@@ -579,7 +580,7 @@ class PlannerNode(LifecycleNode):
         xy, velocity = flown.state_at(step * mission.delta)
         plan = planner.plan_remainder(settings.objective, from_step=step, from_cell=flown.cell_at(step),
                                       start_xy=xy, start_velocity=velocity, smoothing=settings.smoothing,
-                                      mission=mission)
+                                      mission=mission, period_steps=settings.ue_snapshot_steps)
         return plan, chain
 
     def _ue_layout(self, mbs: np.ndarray, ue: np.ndarray, start_ns: int) -> Layout:
