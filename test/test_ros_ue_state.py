@@ -239,6 +239,44 @@ def test_planner_plans_moving_ues_from_ue_state_and_check_replans_them_bit_exact
     assert np.array_equal(np.frombuffer(bytes(first.data), "<f8").reshape(-1, 4)[:, :2], moving.ue_xy)
 
 
+def test_a_layout_equal_to_the_one_held_does_not_replan(probe, tmp_path):
+    """A publisher that repeats its layouts (or a relay) gave a new plan per message: a new mission start,
+    in flight a rewrite of the mission. Only a change replans: the same positions from the other UE topic,
+    or a ue_state with another stamp or other velocities."""
+    graph = PlannerGraph(probe)
+    state_pub = probe.node.create_publisher(PointCloud2, UE_STATE_TOPIC, LATCHED_QOS)
+    moving = moving_layout(13)
+    command = [executable("planner"), "--ros-args", "--params-file", str(PARAMS_FILE),
+               "-p", f"mission_start_time:={START_S}", "-p", "coalesce_delay:=0.0",
+               "-p", f"mcap_path:={tmp_path / 'run.mcap'}"]
+
+    def plans_after(publish, count: int) -> None:
+        publish()
+        if count > len(graph.paths):
+            graph.wait_paths(count)
+        probe.spin_for(1.0)  # and no other plan comes
+        assert len(graph.paths) == count, f"{len(graph.paths)} plans, expected {count}"
+
+    with NodeProcess(command, tmp_path) as planner:
+        static = Layout(mbs_xy=moving.mbs_xy, ue_xy=moving.ue_xy)
+        plans_after(lambda: graph.publish(static), 1)
+        plans_after(lambda: graph.publish(static), 1)  # both layouts again, bit for bit: no plan
+        cloud = ue_state_cloud(moving.ue_xy, moving.ue_velocity, "map", START_NS)
+        plans_after(lambda: state_pub.publish(cloud), 2)  # the same positions, now moving
+        plans_after(lambda: state_pub.publish(cloud), 2)
+        later = ue_state_cloud(moving.ue_xy, moving.ue_velocity, "map", START_NS + 8_000_000_000)
+        plans_after(lambda: state_pub.publish(later), 3)  # another stamp: the positions hold 8 s later
+        faster = ue_state_cloud(moving.ue_xy, 2.0 * moving.ue_velocity, "map", START_NS + 8_000_000_000)
+        plans_after(lambda: state_pub.publish(faster), 4)
+        plans_after(lambda: graph.ue_pub.publish(conv.xy_to_pose_array(moving.ue_xy, 2.0, "map", 0)), 5)  # static
+        np.testing.assert_array_equal(conv.path_xy(graph.paths[4]), conv.path_xy(graph.paths[0]))
+        moved = moving.mbs_xy.copy()
+        moved[0, 0] += 1e-3
+        plans_after(lambda: graph.mbs_pub.publish(conv.xy_to_pose_array(moved, 30.0, "map", 0)), 6)
+        assert "unchanged" not in planner.output()  # a debug line, not an info one
+        assert planner.stop() == 0
+
+
 def check_deserialize(msg):
     from uav_cell_planner.log.check import deserialize
     return deserialize(msg)

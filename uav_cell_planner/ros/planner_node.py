@@ -424,12 +424,31 @@ class PlannerNode(LifecycleNode):
         except ScenarioError as err:
             self._fail(f"layout rejected, keeping the last good one: {err}")
             return
+        motion = (state.velocity, state.stamp_ns) if topic == UE_STATE_TOPIC else None
+        if self._holds(topic, xy, motion):  # a republished layout (a periodic publisher, a relay): no new plan
+            self.get_logger().debug(f"{topic}: {xy.shape[0]} positions, unchanged: not replanning")
+            return
         if topic == UE_STATE_TOPIC:  # the UE layout, with its velocities
             self._layouts[UE_LAYOUT_TOPIC], self._ue_motion = xy, (xy, state.velocity, state.stamp_ns)
         else:
             self._layouts[topic] = xy
         self.get_logger().info(f"{topic}: {xy.shape[0]} positions")
         self._schedule_replan()
+
+    def _holds(self, topic: str, xy: np.ndarray, motion: tuple[np.ndarray, int] | None) -> bool:
+        """True if the layout of ``topic`` is the one held, bit for bit: the positions, and for the UEs
+        where they came from (``ue_layout``: static; ``ue_state``: the same velocities and stamp)."""
+        held = self._layouts[UE_LAYOUT_TOPIC if topic == UE_STATE_TOPIC else topic]
+        if held is None or held.shape != xy.shape or not np.array_equal(held, xy):
+            return False
+        if topic == MBS_LAYOUT_TOPIC:
+            return True
+        from_state = self._ue_motion is not None and self._ue_motion[0] is held
+        if motion is None or not from_state:
+            return motion is None and not from_state
+        assert self._ue_motion is not None
+        _, velocity, stamp_ns = self._ue_motion
+        return stamp_ns == motion[1] and velocity.shape == motion[0].shape and np.array_equal(velocity, motion[0])
 
     def _on_parameters(self, settings: PlannerSettings, changed: list[str]) -> None:
         self.get_logger().info(f"parameters changed: {', '.join(changed)}")
