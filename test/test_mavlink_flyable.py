@@ -186,3 +186,36 @@ def test_continue_mission_keeps_the_flown_items_and_fits_the_padded_mission(plan
     with pytest.raises(ValueError, match="room for"):  # an unpadded mission has no room for a longer rest
         continue_mission(flyable_for(plan, DEFAULT_ORIGIN, LIMITS, holds=False), reference_of(rest), DEFAULT_ORIGIN,
                          keep_until_s=8.0, smooth=True)
+
+
+def test_continue_mission_with_holds_gives_the_kept_waypoint_the_rests_hold() -> None:
+    """Open loop (holds): the last kept waypoint kept the old plan's hold, which hovered past the switch
+    where the rest leaves (94 s there, leaving at 134 s for a rest that leaves at 96 s: 38 s late). It
+    now holds until the rest leaves, and the partial write starts at it."""
+    from uav_cell_planner.mavlink.flyable import changed_through, continue_mission, pad_mission
+    from uav_cell_planner.mavlink.vehicle_mission import flyable_for, reference_of
+
+    mission = Mission()
+    plan = Planner(mission, random_layout(1, 4, 100, mission.area)).plan("pf", smoothing="none")
+    step = 12  # inside the plan's hover (steps 5 to 21)
+    assert (plan.cells[5] == plan.cells[21]).all() and (plan.cells[5:22] == plan.cells[5]).all()
+    flying = pad_mission(flyable_for(plan, DEFAULT_ORIGIN, LIMITS, holds=True), 2 * 40)
+    rest = Planner(mission, random_layout(9, 4, 100, mission.area)).plan_remainder(
+        "pf", from_step=step, from_cell=plan.cell_at(step), smoothing="none")
+    assert not (rest.cells[1] == rest.cells[0]).all(), "the rest leaves at once"
+    cm = continue_mission(flying, reference_of(rest), DEFAULT_ORIGIN, keep_until_s=rest.start_time_s,
+                          smooth=False, holds=True)
+    b, kept = cm.built, cm.built.meta["continues_at_seq"]
+    w = int(np.searchsorted(b.nav_seq, kept))
+    old_hold = flying.items[kept].param1
+    assert b.arrival_s[w] + old_hold > rest.start_time_s + 30  # the stale hold would leave 38 s late
+    new_hold = cm.items[kept].param1
+    assert new_hold == round(new_hold) and abs(b.arrival_s[w] + new_hold - rest.start_time_s) <= 1.0
+    assert b.hold_s[w] == pytest.approx(new_hold, abs=1.0)
+    assert cm.items[:kept] == flying.items[:kept]  # the items before it, unchanged
+    assert b.meta["changed_from_seq"] == kept
+    assert b.meta["changed_through_seq"] == changed_through(flying.items, cm.items, kept)
+    # Without holds (the closed loop) every kept item stays the vehicle's own, and the write starts after them.
+    loop = continue_mission(pad_mission(flyable_for(plan, DEFAULT_ORIGIN, LIMITS, holds=False), 2 * 40),
+                            reference_of(rest), DEFAULT_ORIGIN, keep_until_s=rest.start_time_s, smooth=False)
+    assert loop.built.meta["changed_from_seq"] == loop.built.meta["continues_at_seq"] + 1

@@ -379,6 +379,9 @@ def continue_mission(flying: FlyableMission, rest: Trajectory, origin: GeoOrigin
     has already prepared to blend into (it does restart a changed current item, from rest). After
     them come the items of the spliced reference (``flying``'s plan until ``rest`` begins, then
     ``rest``) from that item's time on, built as :func:`build_flyable_mission` builds (no run-up).
+    With ``holds``, the last kept waypoint takes the hold of the spliced reference too: ``flying``'s
+    hold there belongs to the old plan, which may hover past the switch where the rest leaves
+    (meta ``changed_from_seq``: the first item that differs from ``flying``'s, where a write starts).
 
     :param flying: the mission on the vehicle.
     :param rest: the replanned rest, mission clock from its switch time to T, map frame.
@@ -406,6 +409,11 @@ def continue_mission(flying: FlyableMission, rest: Trajectory, origin: GeoOrigin
                                  home_item=built.home_item, legs=legs, holds=holds, run_up=False)
     prefix = list(built.items[:int(built.nav_seq[w]) + 1])
     tb = tail.built
+    hold_s = np.concatenate([built.hold_s[:w + 1], tb.hold_s[1:]])
+    changed_from = int(built.nav_seq[w]) + 1
+    if holds and tail.items[int(tb.nav_seq[0])].param1 != prefix[-1].param1:
+        prefix[-1] = replace(prefix[-1], param1=tail.items[int(tb.nav_seq[0])].param1)
+        hold_s[w], changed_from = tb.hold_s[0], int(built.nav_seq[w])
     rest_items = tb.items[int(tb.nav_seq[0]) + 1:]  # after the tail's first waypoint (the kept one)
     shift = len(prefix) - (int(tb.nav_seq[0]) + 1)
     items = prefix + [replace(it, seq=it.seq + shift, current=0) for it in rest_items]
@@ -418,10 +426,10 @@ def continue_mission(flying: FlyableMission, rest: Trajectory, origin: GeoOrigin
         tb, items=padded, nav_seq=nav_seq,
         nav_xy_m=np.vstack([built.nav_xy_m[:w + 1], tb.nav_xy_m[1:]]),
         arrival_s=np.concatenate([built.arrival_s[:w + 1], tb.arrival_s[1:]]),
-        hold_s=np.concatenate([built.hold_s[:w + 1], tb.hold_s[1:]]),
+        hold_s=hold_s,
         leg_speed_mps=np.concatenate([built.leg_speed_mps[:w], tb.leg_speed_mps]),
         meta={**tb.meta, "continues_at_seq": int(built.nav_seq[w]), "continues_at_s": t_from,
-              "changed_through_seq": changed_through(built.items, padded, int(built.nav_seq[w]) + 1)})
+              "changed_from_seq": changed_from, "changed_through_seq": changed_through(built.items, padded, changed_from)})
     # The plan flown then continued; for a raw path also as the vehicle flies it (the tail timed for it).
     flown = splice(flying.reference, tail.reference) if tail.timed_for_vehicle else reference
     return replace(tail, built=combined, reference=flown, plan_reference=reference,

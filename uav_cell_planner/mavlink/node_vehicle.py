@@ -549,9 +549,10 @@ class NodeVehicle:
         uploader = self._uploader_for(config, link)
         with self._lock:
             rest = mission.built.meta if isinstance(mission, FlyableMission) and event.plan.first_step > 0 else None
-            # A rest written over the tail in flight: the items after the kept ones, up to the last changed.
+            # A rest written over the tail in flight: from the first changed item (after the kept ones, or the
+            # last kept waypoint when its hold changed) up to the last changed.
             job_id = uploader.submit(built.items, clear_first=event.plan.first_step == 0,
-                                     partial_from=int(rest["continues_at_seq"]) + 1 if rest else None,
+                                     partial_from=int(rest["changed_from_seq"]) if rest else None,
                                      partial_to=int(rest["changed_through_seq"]) if rest else None)
             self._jobs[job_id] = job
             self._built[job_id] = (job, mission)
