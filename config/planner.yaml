@@ -19,6 +19,8 @@
     replan_margin: 4.0
     # moving UEs (ue_state): decision steps per snapshot of the UE positions in the time-varying rewards, count (1 to 1000000); 1 = a snapshot every step (exact); r > 1 computes about 1/r of the rewards, an approximation (doc/model.md, Reward schedules); a static layout ignores it
     ue_snapshot_steps: 1
+    # moving UEs (ue_state): grid cells between the knots each UE snapshot's rewards are computed at, count (1 to 1000000); 1 = every cell (exact); c > 1 computes about 1/c^2 of them and interpolates the others bilinearly, an approximation (doc/model.md, Reward schedules); a static layout ignores it
+    ue_cell_stride: 1
     # mission area [x_min, y_min, x_max, y_max], m, map frame (ENU: x east, y north)
     area: [0.0, 0.0, 1000.0, 1000.0]
     # spacing of the decision grid, m (> 0)

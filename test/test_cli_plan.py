@@ -126,16 +126,18 @@ def test_ue_snapshot_steps_plans_moving_ues_on_coarser_snapshots(tmp_path, capsy
                    "velocities": (np.random.default_rng(5).normal(size=(60, 2)) * 6.0).tolist()}}
     path = _write(tmp_path, doc)
     scenario = scenario_from_dict(doc)
-    plans = {r: Planner(scenario.mission, scenario.layout).plan("pf", period_steps=r) for r in (1, 10)}
-    assert not np.array_equal(plans[1].waypoints_xy, plans[10].waypoints_xy), "choose UEs whose snapshots matter"
-    for r, args in ((1, []), (10, ["--ue-snapshot-steps", "10"])):
+    plans = {(r, c): Planner(scenario.mission, scenario.layout).plan("pf", period_steps=r, cell_stride=c)
+             for r, c in ((1, 1), (10, 1), (10, 3))}
+    assert not np.array_equal(plans[1, 1].waypoints_xy, plans[10, 1].waypoints_xy), "choose UEs whose snapshots matter"
+    assert not np.array_equal(plans[10, 1].waypoints_xy, plans[10, 3].waypoints_xy)
+    for (r, c), args in (((1, 1), []), ((10, 1), ["--ue-snapshot-steps", "10"]),
+                         ((10, 3), ["--ue-snapshot-steps", "10", "--ue-cell-stride", "3"])):
         assert main([path, "--json", *args]) == 0
         out = json.loads(capsys.readouterr().out)
-        np.testing.assert_array_equal(out["waypoints"], plans[r].waypoints_xy)
-        assert out["ue_snapshot_steps"] == r
-    for bad in ("0", "1.5"):
+        np.testing.assert_array_equal(out["waypoints"], plans[r, c].waypoints_xy)
+        assert (out["ue_snapshot_steps"], out["ue_cell_stride"]) == (r, c)
+    for option, bad in (("--ue-snapshot-steps", "0"), ("--ue-snapshot-steps", "1.5"), ("--ue-cell-stride", "-2")):
         with pytest.raises(SystemExit) as exit_info:
-            main([path, "--ue-snapshot-steps", bad])
+            main([path, option, bad])
         assert exit_info.value.code == 2
-        assert f"--ue-snapshot-steps: must be an integer >= 1 (decision steps per UE snapshot), got '{bad}'" \
-            in capsys.readouterr().err
+        assert f"{option}: must be an integer >= 1, got '{bad}'" in capsys.readouterr().err

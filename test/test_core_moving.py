@@ -294,3 +294,40 @@ def test_a_plan_says_which_ue_snapshots_its_rewards_had():
     assert static.plan("pf", period_steps=5).period_steps == 1
     with pytest.raises(ScenarioError, match="period_steps"):
         moving.plan("pf", period_steps=0)
+
+
+def test_schedule_with_a_cell_stride_interpolates_its_knots_bilinearly():
+    """cell_stride c: each snapshot is computed at every c-th column and row (and the last) only; the
+    other cells are the bilinear interpolation of their four knots (an independent np.interp here)."""
+    mission = Mission(duration=160, grid_step=50.0)  # 21 x 21 cells: knots 0, 3, ..., 18, 20
+    planner = Planner(mission, _moving())
+    table = planner.reward_schedule("pf", period_steps=4, cell_stride=3)
+    snapshots = planner.reward_schedule("pf", period_steps=4)
+    knots = np.r_[np.arange(0, 21, 3), 20]
+    np.testing.assert_array_equal(table[:, knots[:, None], knots[None, :]], snapshots[:, knots[:, None], knots[None, :]])
+    cells = np.arange(21)
+    for j in (0, 9, 20):
+        rows = np.array([np.interp(cells, knots, snapshots[j, k, knots]) for k in knots])  # along x, knot rows
+        expected = np.array([np.interp(cells, knots, rows[:, i]) for i in cells]).T  # then along y
+        np.testing.assert_allclose(table[j], expected, rtol=1e-12, atol=0)
+    sched = planner.schedule(period_steps=4, cell_stride=3)
+    assert sched.computed_pairs == sched.n_snapshots * knots.size ** 2  # only the knots were computed
+    assert not np.array_equal(table[9], snapshots[9])
+    with pytest.raises(ScenarioError, match=r"cell_stride .* must be an integer >= 1, got 0"):
+        planner.schedule(cell_stride=0)
+
+
+def test_plan_on_a_cell_stride_is_optimal_for_the_interpolated_rewards_and_says_so():
+    mission = _small_mission(5, 4, 6)
+    planner = Planner(mission, _moving(seed=8, mission=mission))
+    for smoothing in ("none", "bezier"):
+        plan = planner.plan("sum_rate", smoothing=smoothing, period_steps=2, cell_stride=2)
+        table = planner.reward_schedule("sum_rate", period_steps=2, cell_stride=2)
+        best, _ = _brute_force_schedule(table, (0, 0), (4, 3), available_actions(mission))
+        assert plan.objective_value == pytest.approx(best, rel=1e-12)
+        assert (plan.period_steps, plan.cell_stride) == (2, 2)
+    rest = planner.plan_remainder("pf", from_step=2, from_cell=(1, 1), smoothing="none", cell_stride=2)
+    assert (rest.period_steps, rest.cell_stride) == (1, 2)
+    exact = planner.plan("pf", smoothing="none")
+    assert (exact.period_steps, exact.cell_stride) == (1, 1)
+    assert Planner(mission, planner.layout.frozen()).plan("pf", cell_stride=2).cell_stride == 1  # static: exact

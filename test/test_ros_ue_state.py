@@ -49,10 +49,10 @@ def moving_layout(seed: int, speed_mps: float = 3.0) -> Layout:
     return Layout(mbs_xy=lay.mbs_xy, ue_xy=lay.ue_xy, ue_velocity=random_ue_velocities(seed, 100, speed_mps))
 
 
-def core_flown(layout: Layout, period_steps: int = 1) -> np.ndarray:
-    """(S, 2) positions of the core's plan of ``layout`` (pf, bezier; UE snapshots every ``period_steps``)
-    at the node's output times."""
-    plan = Planner(MISSION, layout).plan("pf", "bezier", period_steps=period_steps)
+def core_flown(layout: Layout, period_steps: int = 1, cell_stride: int = 1) -> np.ndarray:
+    """(S, 2) positions of the core's plan of ``layout`` (pf, bezier; UE snapshots every ``period_steps``,
+    knots every ``cell_stride`` cells) at the node's output times."""
+    plan = Planner(MISSION, layout).plan("pf", "bezier", period_steps=period_steps, cell_stride=cell_stride)
     return plan.trajectory(sample_times(MISSION.duration, 1.0)).xy_m
 
 
@@ -177,18 +177,20 @@ def test_planner_plans_moving_ues_from_ue_state_and_check_replans_them_bit_exact
         graph.wait_paths(2)
         np.testing.assert_array_equal(conv.path_xy(graph.paths[1]), core_flown(later))
 
-        # 2b. ue_snapshot_steps: the core's plan on UE snapshots every 5 steps (not the exact one), recorded
+        # 2b. ue_snapshot_steps and ue_cell_stride: the core's plan on UE snapshots every 5 steps with knots
+        # every 2 cells (not the exact one), recorded
         params = AsyncParameterClient(probe.node, PLANNER_NODE)
         assert params.wait_for_services(TIMEOUT)
-        refused = probe.result(params.set_parameters([Parameter("ue_snapshot_steps", value=0)]), TIMEOUT).results[0]
-        assert not refused.successful and "ue_snapshot_steps" in refused.reason, refused.reason
-        assert probe.result(params.set_parameters([Parameter("ue_snapshot_steps", value=5)]),
-                            TIMEOUT).results[0].successful
+        for name in ("ue_snapshot_steps", "ue_cell_stride"):
+            refused = probe.result(params.set_parameters([Parameter(name, value=0)]), TIMEOUT).results[0]
+            assert not refused.successful and name in refused.reason, refused.reason
+        assert probe.result(params.set_parameters_atomically(
+            [Parameter("ue_snapshot_steps", value=5), Parameter("ue_cell_stride", value=2)]), TIMEOUT).result.successful
         graph.wait_paths(3)
-        np.testing.assert_array_equal(conv.path_xy(graph.paths[2]), core_flown(later, period_steps=5))
+        np.testing.assert_array_equal(conv.path_xy(graph.paths[2]), core_flown(later, period_steps=5, cell_stride=2))
         assert not np.array_equal(conv.path_xy(graph.paths[2]), conv.path_xy(graph.paths[1]))
-        assert probe.result(params.set_parameters([Parameter("ue_snapshot_steps", value=1)]),
-                            TIMEOUT).results[0].successful
+        assert probe.result(params.set_parameters_atomically(
+            [Parameter("ue_snapshot_steps", value=1), Parameter("ue_cell_stride", value=1)]), TIMEOUT).result.successful
         graph.wait_paths(4)
         np.testing.assert_array_equal(conv.path_xy(graph.paths[3]), core_flown(later))
 
@@ -218,7 +220,8 @@ def test_planner_plans_moving_ues_from_ue_state_and_check_replans_them_bit_exact
     sha = [hashlib.sha256(m.data).hexdigest() for m in recorded[:2]]
     assert [(v["ue_layout_sha256"], v.get("ue_state_sha256")) for v in inputs[:4]] == [
         ("", sha[0]), ("", sha[1]), ("", sha[1]), ("", sha[1])]
-    assert [v.get("ue_snapshot_steps") for v in inputs] == [None, None, 5, None, None]  # recorded where not exact
+    assert [(v.get("ue_snapshot_steps"), v.get("ue_cell_stride")) for v in inputs] == [
+        (None, None), (None, None), (5, 2), (None, None), (None, None)]  # recorded where not exact
     assert "ue_state_sha256" not in inputs[4] and inputs[4]["ue_layout_sha256"]
     report = check_log(contents)
     assert report.ok and len(report.plans) == 5, [p.describe() for p in report.plans] + report.problems

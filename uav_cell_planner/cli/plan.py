@@ -16,30 +16,35 @@ def build_parser() -> argparse.ArgumentParser:
         "(doc/model.md), smooth it, and report capacity and outage.",
     )
     add_scenario_arguments(parser)
-    parser.add_argument("--ue-snapshot-steps", type=_snapshot_steps, default=1, metavar="R",
+    parser.add_argument("--ue-snapshot-steps", type=_at_least_one, default=1, metavar="R",
                         help="moving UEs: decision steps per snapshot of the UE positions in the rewards "
                         "(default 1: every step, exact; R > 1 computes about 1/R of them, an approximation)")
+    parser.add_argument("--ue-cell-stride", type=_at_least_one, default=1, metavar="C",
+                        help="moving UEs: grid cells between the knots each UE snapshot's rewards are computed at, "
+                        "the others interpolated (default 1: every cell, exact; C > 1 computes about 1/C^2 of them)")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
     parser.add_argument("--plot", metavar="OUT.png", help="draw the raw and smoothed paths over the SIR heat map")
     return parser
 
 
-def _snapshot_steps(text: str) -> int:
-    """``--ue-snapshot-steps``: an integer >= 1 (argparse names the option when it is not)."""
+def _at_least_one(text: str) -> int:
+    """``--ue-snapshot-steps``, ``--ue-cell-stride``: an integer >= 1 (argparse names the option when it is not)."""
     try:
         value = int(text)
     except ValueError:
         value = 0
     if value < 1:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1 (decision steps per UE snapshot), got {text!r}")
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
     return value
 
 
-def report(planner: Planner, objective: str, smoothing: str, period_steps: int = 1) -> tuple[dict, Plan]:
+def report(planner: Planner, objective: str, smoothing: str, period_steps: int = 1,
+           cell_stride: int = 1) -> tuple[dict, Plan]:
     """Plan ``objective`` and evaluate the raw and smoothed paths; the JSON document of the CLI.
 
-    :param period_steps: moving UEs: steps per UE-position snapshot of the rewards (1: exact)."""
-    plan = planner.plan(objective, smoothing=smoothing, period_steps=period_steps)
+    :param period_steps: moving UEs: steps per UE-position snapshot of the rewards (1: exact).
+    :param cell_stride: moving UEs: grid cells between the knots of each snapshot (1: exact)."""
+    plan = planner.plan(objective, smoothing=smoothing, period_steps=period_steps, cell_stride=cell_stride)
     waypoints = plan.waypoint_trajectory()
     raw = planner.evaluate(waypoints)
     smooth = planner.evaluate(plan.trajectory())
@@ -60,6 +65,7 @@ def report(planner: Planner, objective: str, smoothing: str, period_steps: int =
         "smooth_outage": smooth.outage,
         "plan_seconds": plan.plan_seconds,
         "ue_snapshot_steps": plan.period_steps,
+        "ue_cell_stride": plan.cell_stride,
         "grid_points": planner.grid.size,
         "ues": int(planner.layout.ue_xy.shape[0]),
         "mbs": int(planner.layout.mbs_xy.shape[0]),
@@ -73,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
     def body() -> int:
         scenario = scenario_from_args(args)
         planner = Planner(scenario.mission, scenario.layout)
-        doc, plan = report(planner, args.objective, args.smoothing, args.ue_snapshot_steps)
+        doc, plan = report(planner, args.objective, args.smoothing, args.ue_snapshot_steps, args.ue_cell_stride)
         if args.plot:
             from ..study.plots import plot_paths
 

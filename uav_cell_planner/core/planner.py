@@ -24,7 +24,7 @@ from .layout import Layout
 from .mission import PER_PLAN_FIELDS, Mission
 from .objectives import check_objective, reward_table
 from .radio import RadioModel
-from .schedule import RewardSchedule, check_period, reachable
+from .schedule import RewardSchedule, check_period, check_stride, reachable
 from .trajectory import Trajectory, bezier_trajectory, waypoint_trajectory
 
 #: Smoothing choices: the paper's global Bezier curve, or the raw DP legs.
@@ -45,6 +45,7 @@ class Plan:
     :param period_steps: steps per UE-position snapshot of the rewards planned with: r > 1 for a moving
         layout planned on the approximate schedule of :class:`~.schedule.RewardSchedule`, else 1 (exact
         rewards: a static layout, given rewards, or a snapshot per step).
+    :param cell_stride: grid cells between the knots of that schedule (1: every cell; the same rule).
     """
 
     mission: Mission
@@ -58,6 +59,7 @@ class Plan:
     #: The flown trajectory sampled at ``i * delta`` (computed while planning; see :meth:`trajectory`).
     flown_at_steps: Trajectory
     period_steps: int = field(default=1, kw_only=True)
+    cell_stride: int = field(default=1, kw_only=True)
 
     def waypoint_trajectory(self) -> Trajectory:
         """The raw DP path: waypoint i at ``i * delta``."""
@@ -282,12 +284,13 @@ class Planner:
 
     def plan(
         self, objective: str = "pf", smoothing: str = "bezier", mission: Mission | None = None, *,
-        period_steps: int = 1,
+        period_steps: int = 1, cell_stride: int = 1,
     ) -> Plan:
         """Optimal path for ``objective``; ``mission`` may differ from the Planner's in ``PER_PLAN_FIELDS``.
 
         :param period_steps: for a moving layout, steps per UE-position snapshot of the reward schedule
             (1: every step, exact; doc/model.md "Moving UEs"); a static layout ignores it.
+        :param cell_stride: for a moving layout, grid cells between the schedule's knots (1: every cell, exact).
         :raises ScenarioError: unknown objective or smoothing, or a mission that differs in any other
             field (grid, radio, outage threshold): it needs a new Planner.
         """
@@ -298,7 +301,7 @@ class Planner:
         mission = mission or self.mission
         self._check_same_rewards(mission)
         if self.layout.is_moving:
-            return self._plan_moving(objective, smoothing, mission, began, period_steps)
+            return self._plan_moving(objective, smoothing, mission, began, (period_steps, cell_stride))
         reward = self.reward_grid(objective)
         grid = self.grid
         solution = dp.solve(
@@ -336,21 +339,23 @@ class Planner:
 
     # --- moving UEs -------------------------------------------------------------------------------
 
-    def schedule(self, mission: Mission | None = None, period_steps: int = 1) -> RewardSchedule:
+    def schedule(self, mission: Mission | None = None, period_steps: int = 1, cell_stride: int = 1) -> RewardSchedule:
         """The (cached) reward schedule of this layout's predicted motion for ``mission``'s step timing.
 
         :param period_steps: r, steps per snapshot of the UE positions (1: every step, exact).
+        :param cell_stride: c, grid cells between the knots each snapshot is computed at (1: every cell, exact).
         """
         mission = mission or self.mission
         self._check_same_rewards(mission)
-        key = (mission.delta, mission.n_steps, check_period(period_steps))
+        key = (mission.delta, mission.n_steps, check_period(period_steps), check_stride(cell_stride))
         found = self._schedules.get(key)
         if found is None:
-            found = self._schedules[key] = RewardSchedule(mission, self.layout, period_steps)
+            found = self._schedules[key] = RewardSchedule(mission, self.layout, period_steps, cell_stride)
         return found
 
     def reward_schedule(
-        self, objective: str, mission: Mission | None = None, first_step: int = 0, period_steps: int = 1
+        self, objective: str, mission: Mission | None = None, first_step: int = 0, period_steps: int = 1,
+        cell_stride: int = 1,
     ) -> np.ndarray:
         """(N+1-first_step, ny, nx) time-varying reward ``C_j`` of every cell for steps first_step..N.
 
@@ -365,10 +370,11 @@ class Planner:
             self._check_same_rewards(mission)
             table = self.reward_grid(objective)
             return np.broadcast_to(table, (n1,) + table.shape)
-        return self.schedule(mission, period_steps).full(objective, int(first_step))
+        return self.schedule(mission, period_steps, cell_stride).full(objective, int(first_step))
 
     def precompute_schedule(
-        self, objectives: Iterable[str], mission: Mission | None = None, period_steps: int = 1
+        self, objectives: Iterable[str], mission: Mission | None = None, period_steps: int = 1,
+        cell_stride: int = 1,
     ) -> None:
         """Fill the schedule rows a whole mission from L_s can visit, for all ``objectives`` at once."""
         mission = mission or self.mission
@@ -378,24 +384,25 @@ class Planner:
         grid = self.grid
         start, goal = grid.cell_of(mission.start, "start"), grid.cell_of(mission.goal, "goal")
         alive = reachable(available_actions(mission), grid, start, goal, mission.n_steps)
-        self.schedule(mission, period_steps).fill(list(objectives), alive, 0)
+        self.schedule(mission, period_steps, cell_stride).fill(list(objectives), alive, 0)
 
     def _schedule_rewards(
-        self, objective: str, mission: Mission, first_step: int, start: tuple[int, int], period_steps: int
+        self, objective: str, mission: Mission, first_step: int, start: tuple[int, int], sampling: tuple[int, int]
     ) -> np.ndarray:
         """(n+1, ny, nx) ``C_j`` of steps first_step..N, filled where a path from ``start`` can go, else -inf."""
         grid = self.grid
         goal = grid.cell_of(mission.goal, "goal")
         alive = reachable(available_actions(mission), grid, start, goal, mission.n_steps - first_step)
-        sched = self.schedule(mission, period_steps)
+        sched = self.schedule(mission, *sampling)
         sched.fill([objective], alive, first_step)
         return sched.steps(objective, first_step, alive)
 
-    def _plan_moving(self, objective: str, smoothing: str, mission: Mission, began: float, period_steps: int) -> Plan:
+    def _plan_moving(self, objective: str, smoothing: str, mission: Mission, began: float,
+                     sampling: tuple[int, int]) -> Plan:
         """:meth:`plan` on the time-varying rewards of the predicted motion (whole mission from L_s)."""
         grid = self.grid
         start, goal = grid.cell_of(mission.start, "start"), grid.cell_of(mission.goal, "goal")
-        rewards = self._schedule_rewards(objective, mission, 0, start, period_steps)
+        rewards = self._schedule_rewards(objective, mission, 0, start, sampling)
         solution = dp.solve_schedule(rewards, start, goal, available_actions(mission))
         steps = np.arange(mission.n_steps + 1)
         value = float(rewards[steps, solution.cells[:, 1], solution.cells[:, 0]].sum())
@@ -404,7 +411,8 @@ class Planner:
         return Plan(
             mission=mission, objective=objective, cells=solution.cells, waypoints_xy=waypoints_xy,
             objective_value=value, optimal_value=solution.optimal_value, smoothing=smoothing,
-            plan_seconds=time.perf_counter() - began, flown_at_steps=flown, period_steps=check_period(period_steps),
+            plan_seconds=time.perf_counter() - began, flown_at_steps=flown, period_steps=check_period(sampling[0]),
+            cell_stride=check_stride(sampling[1]),
         )
 
     # --- the remainder of a mission ---------------------------------------------------------------
@@ -421,6 +429,7 @@ class Planner:
         mission: Mission | None = None,
         rewards: np.ndarray | None = None,
         period_steps: int = 1,
+        cell_stride: int = 1,
     ) -> RemainderPlan:
         """Plan the rest of the mission from the committed state (doc/model.md, "Replanning the remainder").
 
@@ -441,6 +450,7 @@ class Planner:
         :param rewards: None (this planner's rewards: its table, or its layout's predicted schedule), a
             (ny, nx) table, or a (N+1, ny, nx) or (N-i+1, ny, nx) schedule ``C_j``; reward units of the objective.
         :param period_steps: steps per UE-position snapshot of a moving layout's schedule (1: exact).
+        :param cell_stride: grid cells between the knots of a moving layout's schedule (1: exact).
         :raises InfeasibleRemainderError: too few steps left, or no path from the vehicle's state (the
             caller keeps its previous plan).
         :raises ScenarioError: a bad argument, named.
@@ -501,7 +511,7 @@ class Planner:
             points = self._points
             reach = (mission.v_max + TOLERANCE) * lead
             allowed = {2: (np.hypot(points[:, 0] - q1[0], points[:, 1] - q1[1]) <= reach).reshape(grid.ny, grid.nx)}
-        table = self._remainder_rewards(objective, mission, i, cell, rewards, period_steps)
+        table = self._remainder_rewards(objective, mission, i, cell, rewards, (period_steps, cell_stride))
         try:
             solution = dp.solve_schedule(table, cell, goal, actions, allowed)
         except InfeasibleMissionError:
@@ -525,6 +535,7 @@ class Planner:
             flown_at_steps=None,  # type: ignore[arg-type]  # set below, from the plan itself
             from_step=i, start_xy=p0, start_velocity_mps=v0, control_xy=control,
             period_steps=check_period(period_steps) if rewards is None and self.layout.is_moving else 1,
+            cell_stride=check_stride(cell_stride) if rewards is None and self.layout.is_moving else 1,
         )
         bound = plan.max_speed_bound_mps()
         if bound > mission.v_max + 1e-6:  # the construction guarantees it; a failure is refused, never flown
@@ -545,6 +556,7 @@ class Planner:
         mission: Mission | None = None,
         rewards: np.ndarray | None = None,
         period_steps: int = 1,
+        cell_stride: int = 1,
     ) -> RemainderPlan:
         """Replan in flight: commit to the first step boundary ``t_i = i delta >= now_s + margin_s``.
 
@@ -582,12 +594,12 @@ class Planner:
         return self.plan_remainder(
             objective or previous.objective, from_step=i, from_cell=cell, start_velocity=velocity,
             start_xy=position if previous.smoothing == "bezier" else None, smoothing=previous.smoothing,
-            mission=mission, rewards=rewards, period_steps=period_steps,
+            mission=mission, rewards=rewards, period_steps=period_steps, cell_stride=cell_stride,
         )
 
     def _remainder_rewards(
         self, objective: str, mission: Mission, i: int, cell: tuple[int, int], rewards: np.ndarray | None,
-        period_steps: int,
+        sampling: tuple[int, int],
     ) -> np.ndarray:
         """(n+1, ny, nx) rewards of steps i..N for the remainder DP (a view where possible)."""
         grid = self.grid
@@ -595,7 +607,7 @@ class Planner:
         shape = (grid.ny, grid.nx)
         if rewards is None:
             if self.layout.is_moving:
-                return self._schedule_rewards(objective, mission, i, cell, period_steps)
+                return self._schedule_rewards(objective, mission, i, cell, sampling)
             return np.broadcast_to(self.reward_grid(objective), (n1,) + shape)
         table = np.asarray(rewards, dtype=np.float64)
         if table.shape == shape:

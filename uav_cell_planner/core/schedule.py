@@ -7,6 +7,11 @@ steps it serves), so ``r = 1`` is exact: ``tau_j = j delta``. Rows are filled la
 cells a DP can visit (:func:`reachable`), each snapshot in cache-sized blocks of positions, all the
 objectives of a block sharing one rate computation; the memory is ``O(snapshots x cells)`` floats,
 never ``snapshots x cells x UEs``.
+
+With a cell stride ``c > 1`` a snapshot is computed only at the *knot* cells, every c-th column and row
+(and the last), and a cell between knots gets the bilinear interpolation of its four knots (the
+rewards of one UE layout vary smoothly over the UAV's position at its height); ``c = 1`` computes
+every cell, exactly as before.
 """
 from __future__ import annotations
 
@@ -57,12 +62,14 @@ class RewardSchedule:
     :param mission: the mission (grid, radio, ``delta``, ``n_steps``).
     :param layout: the moving layout (positions at ``layout.time_s``, velocities).
     :param period_steps: r, steps per snapshot (1: a snapshot per step, exact).
+    :param cell_stride: c, grid cells between the knots a snapshot is computed at (1: every cell, exact).
     """
 
-    def __init__(self, mission: Mission, layout: Layout, period_steps: int = 1) -> None:
+    def __init__(self, mission: Mission, layout: Layout, period_steps: int = 1, cell_stride: int = 1) -> None:
         self.mission = mission
         self.layout = layout
         self.period_steps = check_period(period_steps)
+        self.cell_stride = check_stride(cell_stride)
         self.grid = mission.grid
         r = self.period_steps
         self.n_snapshots = math.ceil((mission.n_steps + 1) / r)
@@ -70,7 +77,11 @@ class RewardSchedule:
         self.times_s = (np.arange(self.n_snapshots) * r + (r - 1) / 2.0) * mission.delta
         #: (N+1,) snapshot index of every step.
         self.snapshot_of_step = np.arange(mission.n_steps + 1) // r
-        self._points = self.grid.points()
+        self._x_axis = _Knots(self.grid.nx, self.cell_stride)
+        self._y_axis = _Knots(self.grid.ny, self.cell_stride)
+        #: (Q, 2) positions of the knot cells (every cell with c = 1), m, row-major as the grid's.
+        self._points = self.grid.points().reshape(self.grid.ny, self.grid.nx, 2)[
+            np.ix_(self._y_axis.knots, self._x_axis.knots)].reshape(-1, 2)
         self._tables: dict[str, np.ndarray] = {}
         self._done: dict[str, np.ndarray] = {}
         #: Snapshot-cell pairs whose rates were computed (for the benchmarks).
@@ -87,12 +98,12 @@ class RewardSchedule:
         Cells already computed for every one of ``objectives`` are skipped.
         """
         names = [check_objective(o) for o in objectives]
-        n_cells = self.grid.size
+        n_cells = self._points.shape[0]
         for name in names:
             if name not in self._tables:
                 self._tables[name] = np.full((self.n_snapshots, n_cells), np.nan)
                 self._done[name] = np.zeros((self.n_snapshots, n_cells), dtype=bool)
-        needed_steps = needed_steps.reshape(needed_steps.shape[0], n_cells)
+        needed_steps = self._knots_needed(needed_steps.reshape(needed_steps.shape[0], self.grid.ny, self.grid.nx))
         snapshots = self.snapshot_of_step[first_step:first_step + needed_steps.shape[0]]
         needed = np.zeros((self.n_snapshots, n_cells), dtype=bool)
         for k in range(self.period_steps):  # a snapshot serves the union of its steps' cells
@@ -116,11 +127,32 @@ class RewardSchedule:
         """
         n1 = alive.shape[0]
         rows = self._tables[objective][self.snapshot_of_step[first_step:first_step + n1]]
+        if self.cell_stride > 1:
+            rows = self._interpolated(rows)
         flat_alive = alive.reshape(n1, -1)
         out = np.where(flat_alive, rows, -np.inf)
         if np.isnan(out).any():  # a programming error, never user input
             raise RuntimeError("reward schedule used before it was filled")
         return out.reshape(alive.shape)
+
+    def _knots_needed(self, cells: np.ndarray) -> np.ndarray:
+        """(n, Q) knots the interpolation of the (n, ny, nx) marked cells reads (the cells themselves if c = 1)."""
+        if self.cell_stride == 1:
+            return cells.reshape(cells.shape[0], -1)
+        x, y = self._x_axis, self._y_axis
+        n, n_knots = cells.shape[0], y.knots.size * x.knots.size
+        step, iy, ix = np.nonzero(cells)
+        read = [step * n_knots + ky[iy] * x.knots.size + kx[ix] for ky in (y.below, y.above) for kx in (x.below, x.above)]
+        counts: np.ndarray = np.bincount(np.concatenate(read), minlength=n * n_knots)
+        return (counts > 0).reshape(n, n_knots)
+
+    def _interpolated(self, rows: np.ndarray) -> np.ndarray:
+        """(n, ny * nx) bilinear interpolation of (n, Q) knot rows (NaN where a knot read is unfilled)."""
+        x, y = self._x_axis, self._y_axis
+        knots = rows.reshape(rows.shape[0], y.knots.size, x.knots.size)
+        along_x = knots[:, :, x.below] * (1.0 - x.weight) + knots[:, :, x.above] * x.weight
+        both: np.ndarray = along_x[:, y.below, :] * (1.0 - y.weight)[:, None] + along_x[:, y.above, :] * y.weight[:, None]
+        return both.reshape(rows.shape[0], -1)
 
     def full(self, objective: str, first_step: int = 0) -> np.ndarray:
         """(N+1-first_step, ny, nx) ``C_j`` at every cell (fills what is missing)."""
@@ -128,6 +160,32 @@ class RewardSchedule:
         everything = np.ones((n1, self.grid.ny, self.grid.nx), dtype=bool)
         self.fill([objective], everything, first_step)
         return self.steps(objective, first_step, everything)
+
+
+class _Knots:
+    """The knots of one grid axis of ``n`` cells every ``stride`` cells (and the last one), and for each
+    cell the knots below and above it with the weight of the one above (linear interpolation)."""
+
+    def __init__(self, n: int, stride: int) -> None:
+        #: (K,) cell indices of the knots.
+        self.knots = np.unique(np.r_[np.arange(0, n, stride), n - 1])
+        cell = np.arange(n)
+        #: (n,) index (into knots) of the knot at or below each cell, and of the one above.
+        self.below = np.clip(np.searchsorted(self.knots, cell, side="right") - 1, 0, max(0, self.knots.size - 2))
+        self.above = np.minimum(self.below + 1, self.knots.size - 1)
+        span = self.knots[self.above] - self.knots[self.below]
+        #: (n,) weight of the knot above: 0 at a knot, so a knot cell is its own value exactly.
+        self.weight = np.where(span > 0, (cell - self.knots[self.below]) / np.maximum(span, 1), 0.0)
+
+
+def check_stride(cell_stride: object) -> int:
+    """``cell_stride`` as an int >= 1, or :class:`ScenarioError` naming it."""
+    from .errors import ScenarioError
+
+    if isinstance(cell_stride, bool) or not isinstance(cell_stride, (int, np.integer)) or cell_stride < 1:
+        raise ScenarioError(f"cell_stride (grid cells between the reward knots) must be an integer >= 1, "
+                            f"got {cell_stride!r}")
+    return int(cell_stride)
 
 
 def check_period(period_steps: object) -> int:

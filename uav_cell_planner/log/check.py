@@ -233,10 +233,10 @@ def _check_one(check: PlanCheck, paths: dict[str, RecordedMessage], layouts: dic
                                           start_xy=np.array(inputs.start_xy),
                                           start_velocity=np.array(inputs.start_velocity),
                                           smoothing=inputs.smoothing, mission=mission,
-                                          period_steps=inputs.ue_snapshot_steps)
+                                          period_steps=inputs.ue_snapshot_steps, cell_stride=inputs.ue_cell_stride)
         else:
             plan = planner.plan(inputs.objective, smoothing=inputs.smoothing, mission=mission,
-                                period_steps=inputs.ue_snapshot_steps)
+                                period_steps=inputs.ue_snapshot_steps, cell_stride=inputs.ue_cell_stride)
     except (ScenarioError, ValueError) as err:
         check.differences.append(f"re-planning failed: {err}")
         return

@@ -93,6 +93,8 @@ class PlanInputs:
     ue_state_sha256: str = ""
     #: Steps per UE-position snapshot of the moving UEs' rewards (:attr:`~..core.Plan.period_steps`).
     ue_snapshot_steps: int = 1
+    #: Grid cells between the knots of those rewards (:attr:`~..core.Plan.cell_stride`).
+    ue_cell_stride: int = 1
 
     def to_values(self) -> dict[str, Any]:
         """Flat parameter values of the record."""
@@ -110,6 +112,8 @@ class PlanInputs:
             values["ue_state_sha256"] = self.ue_state_sha256
         if self.ue_snapshot_steps != 1:  # only for approximate moving-UE rewards: other records are unchanged
             values["ue_snapshot_steps"] = int(self.ue_snapshot_steps)
+        if self.ue_cell_stride != 1:
+            values["ue_cell_stride"] = int(self.ue_cell_stride)
         for key in ("objective_value", "capacity", "outage", "plan_seconds"):
             value = float(getattr(self, key))
             if np.isfinite(value):
@@ -146,6 +150,7 @@ class PlanInputs:
             start_velocity=tuple(float(v) for v in values.get("remainder.start_velocity", ())),
             ue_state_sha256=str(values.get("ue_state_sha256", "")),
             ue_snapshot_steps=int(values.get("ue_snapshot_steps", 1)),
+            ue_cell_stride=int(values.get("ue_cell_stride", 1)),
         )
 
 
@@ -272,6 +277,7 @@ class PlannerLog:
             ue_state_sha256="" if ue_state is None else layout_digest(ue_state),
             objective_value=float(plan.objective_value), capacity=capacity, outage=outage,
             plan_seconds=float(plan.plan_seconds), ue_snapshot_steps=int(plan.period_steps),
+            ue_cell_stride=int(plan.cell_stride),
             **_remainder_fields(plan, continues),
         )
         self._write(T.PLAN_INPUTS, T.snapshot_event(inputs.to_values(), self.node_name, log_time_ns), log_time_ns)

@@ -233,6 +233,11 @@ NODE_PARAMS: tuple[ParamSpec, ...] = (
               "computes about 1/r of the rewards, an approximation (doc/model.md, Reward schedules); a static "
               "layout ignores it",
               "integer", unit="count", minimum=1, maximum=1_000_000),
+    ParamSpec("ue_cell_stride", 1, "moving UEs (ue_state): grid cells between the knots each UE snapshot's "
+              "rewards are computed at, count (1 to 1000000); 1 = every cell (exact); c > 1 computes about "
+              "1/c^2 of them and interpolates the others bilinearly, an approximation (doc/model.md, Reward "
+              "schedules); a static layout ignores it",
+              "integer", unit="count", minimum=1, maximum=1_000_000),
 )
 
 PLANNER_PARAMS: tuple[ParamSpec, ...] = NODE_PARAMS + MISSION_PARAMS
@@ -249,6 +254,7 @@ class PlannerSettings:
     :param coalesce_delay: delay of a replan after the last change, s.
     :param replan_margin: in flight, the least time between the mission time of a replan and its switch, s.
     :param ue_snapshot_steps: moving UEs: decision steps per UE-position snapshot of the rewards (1: exact).
+    :param ue_cell_stride: moving UEs: grid cells between the knots of each snapshot (1: exact).
     """
 
     mission: Mission
@@ -260,6 +266,7 @@ class PlannerSettings:
     coalesce_delay: float
     replan_margin: float = 4.0
     ue_snapshot_steps: int = 1
+    ue_cell_stride: int = 1
 
     @property
     def mission_start_ns(self) -> int | None:

@@ -518,7 +518,7 @@ class PlannerNode(LifecycleNode):
                 plan, chain = self._plan_remainder(planner, settings, *flight)
             else:
                 plan = planner.plan(settings.objective, settings.smoothing, mission=mission,
-                                    period_steps=settings.ue_snapshot_steps)
+                                    period_steps=settings.ue_snapshot_steps, cell_stride=settings.ue_cell_stride)
         except ScenarioError as err:
             message = f"cannot plan, keeping the last plan: {err}"
             self._fail(message)
@@ -599,7 +599,8 @@ class PlannerNode(LifecycleNode):
         xy, velocity = flown.state_at(step * mission.delta)
         plan = planner.plan_remainder(settings.objective, from_step=step, from_cell=flown.cell_at(step),
                                       start_xy=xy, start_velocity=velocity, smoothing=settings.smoothing,
-                                      mission=mission, period_steps=settings.ue_snapshot_steps)
+                                      mission=mission, period_steps=settings.ue_snapshot_steps,
+                                      cell_stride=settings.ue_cell_stride)
         return plan, chain
 
     def _ue_layout(self, mbs: np.ndarray, ue: np.ndarray, start_ns: int) -> Layout:
