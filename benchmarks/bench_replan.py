@@ -10,8 +10,9 @@ Run: ``.venv/bin/python benchmarks/bench_replan.py [--quick]``. It prints
    ``plan("pf")`` (reward table included), which also turned the vehicle back. Median of many warm runs.
 2. **Moving UEs, large case**, in a fresh process each (peak RSS honest): the plan against the predicted
    motion (time-varying reward schedule, exact: one UE snapshot per step) from L_s: schedule build, DP and
-   smoothing, peak RSS of the process; the same with coarser UE snapshots (``period_steps`` r) and
-   the loss of each plan's J on the exact schedule; and the remainder replan on the cached schedule.
+   smoothing, peak RSS of the process; the same with coarser UE snapshots (``period_steps`` r), and
+   with the snapshots computed at every c-th cell only and interpolated (``cell_stride`` c), and the
+   loss of each plan's J on the exact schedule; and the remainder replan on the cached schedule.
    *Before* is today's static plan (UEs frozen at t = 0).
 3. **networkx on the same time-varying graph**: the DP on a moving layout's schedule, from L_s and for
    the remainder (Bezier rule included), against ``networkx.dag_longest_path`` on its pruned time-expanded graph (``nx_baseline.py``), paper and
@@ -108,19 +109,21 @@ def remainder_static(case: str, repeats: int) -> dict:
             "replan_min_s": replan_min, "whole_s": whole_s, "cached_whole_s": cached_s}
 
 
-def _plan_moving(mission: Mission, layout: Layout, period: int) -> tuple[Planner, object, float, float]:
+def _plan_moving(mission: Mission, layout: Layout, period: int, stride: int) -> tuple[Planner, object, float, float]:
     """A fresh Planner's plan against the predicted motion from L_s: (planner, plan, schedule s, DP + smoothing s)."""
     began = time.perf_counter()
     planner = Planner(mission, layout)
-    planner.precompute_schedule(["pf"], period_steps=period)
+    planner.precompute_schedule(["pf"], period_steps=period, cell_stride=stride)
     build_s = time.perf_counter() - began
     began = time.perf_counter()
-    rest = planner.plan_remainder("pf", from_step=0, from_cell=(0, 0), smoothing="none", period_steps=period)
+    rest = planner.plan_remainder("pf", from_step=0, from_cell=(0, 0), smoothing="none", period_steps=period,
+                                  cell_stride=stride)
     return planner, rest, build_s, time.perf_counter() - began
 
 
-def moving_child(case: str, period: int) -> dict:
-    """Section 2, in a fresh process: the plan against the predicted motion with snapshots every ``period`` steps.
+def moving_child(case: str, period: int, stride: int = 1) -> dict:
+    """Section 2, in a fresh process: the plan against the predicted motion with snapshots every ``period``
+    steps, computed at every ``stride``-th cell.
 
     The first (cold) plan gives the peak RSS of the process; with ``period > 1`` three more fresh plans give
     the median times (the exact schedule, ``period == 1``, is built once: it takes minutes).
@@ -128,19 +131,20 @@ def moving_child(case: str, period: int) -> dict:
     mission = _mission(case)
     layout = _moving(case)
     rss_before = _max_rss_bytes()
-    planner, rest, build_s, dp_s = _plan_moving(mission, layout, period)
+    planner, rest, build_s, dp_s = _plan_moving(mission, layout, period, stride)
     rss_peak = _max_rss_bytes()
     builds, dps = [build_s], [dp_s]
-    for _ in range(3 if period > 1 else 0):
-        _, _, b, d = _plan_moving(mission, layout, period)
+    exact = (period, stride) == (1, 1)
+    for _ in range(0 if exact else 3):
+        _, _, b, d = _plan_moving(mission, layout, period, stride)
         builds.append(b)
         dps.append(d)
-    sched = planner.schedule(period_steps=period)
-    out = {"case": case, "period": period, "build_s": statistics.median(builds), "dp_s": statistics.median(dps),
+    sched = planner.schedule(period_steps=period, cell_stride=stride)
+    out = {"case": case, "period": period, "stride": stride, "build_s": statistics.median(builds), "dp_s": statistics.median(dps),
            "total_s": statistics.median([b + d for b, d in zip(builds, dps)]), "pairs": sched.computed_pairs,
            "snapshots": sched.n_snapshots, "rss_before_bytes": rss_before, "rss_peak_bytes": rss_peak,
            "cells": rest.cells.tolist()}
-    if period == 1:
+    if exact:
         # The remainder replan on the cached exact schedule (the new moving layout is the same motion here).
         previous = planner.plan("pf")
         now = CASES[case][3]
@@ -216,10 +220,10 @@ def _ms(s: float) -> str:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="fewer repeats; no exact (r = 1) large moving-UE run")
-    parser.add_argument("--child", nargs=2, metavar=("CASE", "PERIOD"), help=argparse.SUPPRESS)
+    parser.add_argument("--child", nargs=3, metavar=("CASE", "PERIOD", "STRIDE"), help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
-        print(json.dumps(moving_child(args.child[0], int(args.child[1]))))
+        print(json.dumps(moving_child(args.child[0], int(args.child[1]), int(args.child[2]))))
         return 0
     print(f"python {sys.version.split()[0]}, numpy {np.__version__}; switch = first step boundary after now + "
           f"{MARGIN_S:g} s")
@@ -238,23 +242,26 @@ def main() -> int:
     checks.append(("remainder replan, paper < 0.5 ms warm", static["paper"]["replan_s"] < TARGET_REPLAN_PAPER_S))
 
     print(f"\n2. moving UEs (all {UE_SPEED_MPS:g} m/s), large case, plan against the predicted motion; fresh process each")
-    periods = [188, 94, 25] if args.quick else [1, 188, 94, 25]
-    runs = {p: run_child("large", str(p)) for p in periods}
-    exact = runs.get(1)
-    print(f"{'snapshots every':>16} {'snapshots':>9} {'cells x snaps':>13} {'schedule':>9} {'DP+smooth':>10} "
-          f"{'total':>9} {'peak RSS':>9} {'J loss vs exact':>16}")
+    samplings = [(188, 1), (94, 1), (25, 1), (94, 4), (31, 4), (15, 4), (15, 3)]
+    runs = {rc: run_child("large", str(rc[0]), str(rc[1])) for rc in ([] if args.quick else [(1, 1)]) + samplings}
+    exact = runs.get((1, 1))
+    print(f"{'snapshots every':>16} {'knots every':>11} {'snapshots':>9} {'knots x snaps':>13} {'schedule':>9} "
+          f"{'DP+smooth':>10} {'total':>9} {'peak RSS':>9} {'J loss vs exact':>16}")
     schedule = np.load(_exact_path("large")) if exact else None
     steps = np.arange(_mission("large").n_steps + 1)
-    for p, r in runs.items():
+    losses = {}
+    for (p, c), r in runs.items():
         loss = ""
         if schedule is not None:
             cells = np.array(r["cells"])
             value = schedule[steps, cells[:, 1], cells[:, 0]].sum()
             best = schedule[steps, np.array(exact["cells"])[:, 1], np.array(exact["cells"])[:, 0]].sum()
-            loss = f"{(best - value) / abs(best):.2e}"
+            losses[p, c] = (best - value) / abs(best)
+            loss = f"{losses[p, c]:.2e}"
         label = "every step" if p == 1 else f"{p} steps"
-        print(f"{label:>16} {r['snapshots']:9d} {r['pairs']:13,d} {_ms(r['build_s']):>9} {_ms(r['dp_s']):>10} "
-              f"{_ms(r['total_s']):>9} {_mib(r['rss_peak_bytes']):>9} {loss:>16}")
+        knots = "every cell" if c == 1 else f"{c} cells"
+        print(f"{label:>16} {knots:>11} {r['snapshots']:9d} {r['pairs']:13,d} {_ms(r['build_s']):>9} "
+              f"{_ms(r['dp_s']):>10} {_ms(r['total_s']):>9} {_mib(r['rss_peak_bytes']):>9} {loss:>16}")
     if exact:
         frozen = exact["exact_values"]["static"]
         best = schedule[steps, np.array(exact["cells"])[:, 1], np.array(exact["cells"])[:, 0]].sum()
@@ -267,8 +274,14 @@ def main() -> int:
         checks.append(("moving UEs, large: remainder replan on the cached schedule < 1 s",
                        exact["replan_s"] < TARGET_MOVING_LARGE_S))
     fastest = min(runs.values(), key=lambda r: r["total_s"])
-    checks.append((f"moving UEs, large, snapshots every {fastest['period']} steps: plan < 1 s",
-                   fastest["total_s"] < TARGET_MOVING_LARGE_S))
+    checks.append((f"moving UEs, large, snapshots every {fastest['period']} steps, knots every {fastest['stride']} "
+                   f"cells: plan < 1 s", fastest["total_s"] < TARGET_MOVING_LARGE_S))
+    if exact:
+        lost_frozen = (best - frozen) / abs(best)
+        good = [rc for rc, r in runs.items() if rc != (1, 1) and r["total_s"] < TARGET_MOVING_LARGE_S
+                and losses[rc] <= 0.1 * lost_frozen]
+        checks.append(("moving UEs, large: an approximate schedule plans in < 1 s and recovers 90 % of what the "
+                       f"frozen plan loses ({', '.join(f'r = {p}, c = {c}' for p, c in good) or 'none'})", bool(good)))
 
     print("\n3. DP on a time-varying schedule (moving UEs) vs networkx's longest path on the same graph")
     print(f"{'case':7} {'plan':10} {'nodes':>8} {'edges':>9} {'DP':>9} {'networkx':>10} {'nx build':>9} {'ratio':>7} "
