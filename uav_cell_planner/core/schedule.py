@@ -103,11 +103,12 @@ class RewardSchedule:
             if name not in self._tables:
                 self._tables[name] = np.full((self.n_snapshots, n_cells), np.nan)
                 self._done[name] = np.zeros((self.n_snapshots, n_cells), dtype=bool)
-        needed_steps = self._knots_needed(needed_steps.reshape(needed_steps.shape[0], self.grid.ny, self.grid.nx))
+        needed_steps = needed_steps.reshape(needed_steps.shape[0], self.grid.size)
         snapshots = self.snapshot_of_step[first_step:first_step + needed_steps.shape[0]]
-        needed = np.zeros((self.n_snapshots, n_cells), dtype=bool)
+        needed_cells = np.zeros((self.n_snapshots, self.grid.size), dtype=bool)
         for k in range(self.period_steps):  # a snapshot serves the union of its steps' cells
-            needed[snapshots[k::self.period_steps]] |= needed_steps[k::self.period_steps]
+            needed_cells[snapshots[k::self.period_steps]] |= needed_steps[k::self.period_steps]
+        needed = self._knots_needed(needed_cells.reshape(self.n_snapshots, self.grid.ny, self.grid.nx))
         done = self._done[names[0]].copy()
         for name in names[1:]:
             done &= self._done[name]
@@ -126,9 +127,12 @@ class RewardSchedule:
         The rows at ``alive`` must have been filled (:meth:`fill`).
         """
         n1 = alive.shape[0]
-        rows = self._tables[objective][self.snapshot_of_step[first_step:first_step + n1]]
-        if self.cell_stride > 1:
-            rows = self._interpolated(rows)
+        snapshots = self.snapshot_of_step[first_step:first_step + n1]
+        if self.cell_stride > 1:  # interpolate each snapshot once, then give every step its snapshot's
+            used, of_step = np.unique(snapshots, return_inverse=True)
+            rows = self._interpolated(self._tables[objective][used])[of_step]
+        else:
+            rows = self._tables[objective][snapshots]
         flat_alive = alive.reshape(n1, -1)
         out = np.where(flat_alive, rows, -np.inf)
         if np.isnan(out).any():  # a programming error, never user input
