@@ -184,18 +184,17 @@ class _Knots:
 
 def check_stride(cell_stride: object) -> int:
     """``cell_stride`` as an int >= 1, or :class:`ScenarioError` naming it."""
-    from .errors import ScenarioError
-
-    if isinstance(cell_stride, bool) or not isinstance(cell_stride, (int, np.integer)) or cell_stride < 1:
-        raise ScenarioError(f"cell_stride (grid cells between the reward knots) must be an integer >= 1, "
-                            f"got {cell_stride!r}")
-    return int(cell_stride)
+    return _at_least_one(cell_stride, "cell_stride (grid cells between the reward knots)")
 
 
 def check_period(period_steps: object) -> int:
     """``period_steps`` as an int >= 1, or :class:`ScenarioError` naming it."""
+    return _at_least_one(period_steps, "period_steps (steps per reward snapshot)")
+
+
+def _at_least_one(value: object, what: str) -> int:
     from .errors import ScenarioError
 
-    if isinstance(period_steps, bool) or not isinstance(period_steps, (int, np.integer)) or period_steps < 1:
-        raise ScenarioError(f"period_steps (steps per reward snapshot) must be an integer >= 1, got {period_steps!r}")
-    return int(period_steps)
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ScenarioError(f"{what} must be an integer >= 1, got {value!r}")
+    return int(value)
