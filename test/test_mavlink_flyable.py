@@ -191,7 +191,9 @@ def test_continue_mission_keeps_the_flown_items_and_fits_the_padded_mission(plan
 def test_continue_mission_with_holds_gives_the_kept_waypoint_the_rests_hold() -> None:
     """Open loop (holds): the last kept waypoint kept the old plan's hold, which hovered past the switch
     where the rest leaves (94 s there, leaving at 134 s for a rest that leaves at 96 s: 38 s late). It
-    now holds until the rest leaves, and the partial write starts at it."""
+    now holds until the rest leaves, and the partial write starts at it. (The rest here is the raw DP
+    path flown as splines, ``smooth``, a reference that hovers; the raw path as straight legs with holds
+    is refused in flight: :func:`test_raw_rest_with_holds_is_refused_naming_the_closed_loop`.)"""
     from uav_cell_planner.mavlink.flyable import changed_through, continue_mission, pad_mission
     from uav_cell_planner.mavlink.vehicle_mission import flyable_for, reference_of
 
@@ -204,7 +206,7 @@ def test_continue_mission_with_holds_gives_the_kept_waypoint_the_rests_hold() ->
         "pf", from_step=step, from_cell=plan.cell_at(step), smoothing="none")
     assert not (rest.cells[1] == rest.cells[0]).all(), "the rest leaves at once"
     cm = continue_mission(flying, reference_of(rest), DEFAULT_ORIGIN, keep_until_s=rest.start_time_s,
-                          smooth=False, holds=True)
+                          smooth=True, holds=True)
     b, kept = cm.built, cm.built.meta["continues_at_seq"]
     w = int(np.searchsorted(b.nav_seq, kept))
     old_hold = flying.items[kept].param1
@@ -219,3 +221,22 @@ def test_continue_mission_with_holds_gives_the_kept_waypoint_the_rests_hold() ->
     loop = continue_mission(pad_mission(flyable_for(plan, DEFAULT_ORIGIN, LIMITS, holds=False), 2 * 40),
                             reference_of(rest), DEFAULT_ORIGIN, keep_until_s=rest.start_time_s, smooth=False)
     assert loop.built.meta["changed_from_seq"] == loop.built.meta["continues_at_seq"] + 1
+
+
+def test_raw_rest_with_holds_is_refused_naming_the_closed_loop() -> None:
+    """Flown on ArduCopter SITL through the node (paper mission, raw DP path, loop off, layout replaced at
+    t = 30 s) the rewritten mission reached L_f 38 s late (+16 %; the same mission not rewritten +3.9 %);
+    with the loop +1.3 %. So that combination is refused by name, and the node keeps flying the mission
+    it has."""
+    from uav_cell_planner.mavlink.flyable import continue_mission, pad_mission
+    from uav_cell_planner.mavlink.vehicle_mission import flyable_for, reference_of
+
+    mission = Mission()
+    plan = Planner(mission, random_layout(1, 4, 100, mission.area)).plan("pf", smoothing="none")
+    flying = pad_mission(flyable_for(plan, DEFAULT_ORIGIN, LIMITS, holds=True), 2 * 40)
+    rest = Planner(mission, random_layout(9, 4, 100, mission.area)).plan_remainder(
+        "pf", from_step=6, from_cell=plan.cell_at(6), smoothing="none")
+    with pytest.raises(MissionRefused, match=r"closed loop \(mavlink_closed_loop: true\).*38 s \(16 %\) late") as refused:
+        continue_mission(flying, reference_of(rest), DEFAULT_ORIGIN, keep_until_s=rest.start_time_s,
+                         smooth=False, holds=True)
+    assert refused.value.limit == "mavlink_closed_loop"

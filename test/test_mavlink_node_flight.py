@@ -30,9 +30,10 @@ DURATION_S = 120.0
 
 
 def _fly_through_the_node(ros_context, tmp_path: Path, replace_at_s: float | None = None,
-                          duration_s: float = DURATION_S) -> dict:
+                          duration_s: float = DURATION_S, params: tuple[str, ...] = ()) -> dict:
     """Start a planner on a fresh SITL, publish the paper layout, ~/start_mission, wait for the end;
-    with ``replace_at_s``, publish another UE layout when the mission clock passes it."""
+    with ``replace_at_s``, publish another UE layout when the mission clock passes it; ``params``:
+    more ``name:=value`` parameters of the node."""
     probe = Probe(ros_context, "flight_probe")
     node = probe.node
     flight: list[dict[str, str]] = []
@@ -52,7 +53,8 @@ def _fly_through_the_node(ros_context, tmp_path: Path, replace_at_s: float | Non
     try:
         with running_sitl(tmp_path) as url, NodeProcess(
                 [executable("planner"), "--ros-args", "-p", f"mavlink_url:={url}", "-p", "mavlink_mission:=vehicle",
-                 "-p", f"duration:={duration_s}", "-p", f"mcap_path:={mcap}"], tmp_path) as planner:
+                 "-p", f"duration:={duration_s}", "-p", f"mcap_path:={mcap}",
+                 *[a for p in params for a in ("-p", p)]], tmp_path) as planner:
             assert start.wait_for_service(20.0), planner.output()
             # Before the upload is verified the start is refused by name.
             began = time.monotonic()
@@ -137,3 +139,21 @@ def test_node_replans_in_flight_without_stopping(ros_context, tmp_path: Path, ca
     assert replay_main([str(run["mcap"]), "--check"]) == 0  # the rest re-planned offline from its record
     out = capsys.readouterr().out
     assert "2 of 2 plans reproduced exactly" in out, out
+
+
+def test_open_loop_flies_by_the_missions_holds_and_refuses_a_raw_rest_in_flight(ros_context, tmp_path: Path) -> None:
+    """mavlink_closed_loop:=false built the mission with holds but flew it with the closed loop, whose
+    pause and continue at a hover made ArduCopter hold twice: the raw paper mission reached L_f 91 s
+    (+38 %) late. Now it is flown by its holds and speed items alone (+3.9 % measured). A replanned rest
+    of a raw path is refused in flight without the loop (it was 38 s late), by name, and the mission
+    flown stays."""
+    sitl_or_skip()
+    run = _fly_through_the_node(ros_context, tmp_path, replace_at_s=30.0, duration_s=240.0,
+                                params=("smoothing:=none", "mavlink_closed_loop:=false"))
+    assert run["replaced"], run["output"]
+    final = [f for f in run["flight"] if f["status"] in ("finished", "failed")][-1]
+    assert final["status"] == "finished", (final, run["output"])
+    assert abs(float(final["arrival_error_pct"])) <= 6.0, final  # open loop, raw corners: +3.9 %
+    assert final["switches"] == "0" and final["speed_commands"] == "0" and final["pauses"] == "0", final
+    assert "refused: a replanned rest of the raw DP path (smoothing none) is flown in flight only with the " \
+           "closed loop (mavlink_closed_loop: true)" in run["output"], run["output"]

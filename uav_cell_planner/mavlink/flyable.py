@@ -387,11 +387,18 @@ def continue_mission(flying: FlyableMission, rest: Trajectory, origin: GeoOrigin
     :param rest: the replanned rest, mission clock from its switch time to T, map frame.
     :param keep_until_s: mission time up to which the vehicle keeps the items it has, s (at
         least two NAV items beyond the one it flies to, and no later than ``rest`` begins).
-    :raises MissionRefused: the rest is too fast for the vehicle (names the limit).
+    :raises MissionRefused: the rest is too fast for the vehicle (names the limit), or it is a raw DP path
+        (not ``smooth``) to be flown with ``holds`` (no closed loop), which ArduCopter does not fly on time.
     :raises ValueError: no item of ``flying`` to continue from before ``keep_until_s``, or nothing left.
     """
     from .schedule import splice
 
+    if holds and not smooth:
+        raise MissionRefused(
+            "a replanned rest of the raw DP path (smoothing none) is flown in flight only with the closed loop "
+            "(mavlink_closed_loop: true): with holds and no loop, measured on ArduCopter SITL, the paper mission "
+            "replanned at t = 30 s reached L_f 38 s (16 %) late, where the closed loop was 1.3 % late; the "
+            "flying mission stays", "mavlink_closed_loop")
     built = flying.built
     kept = np.flatnonzero(built.arrival_s <= keep_until_s + 1e-9)
     if kept.size == 0 or kept[-1] >= built.nav_seq.size - 2:

@@ -67,12 +67,12 @@ class NodeFlight:
     """Flights of the node (see the module docstring); owned by :class:`~.node_vehicle.NodeVehicle`.
 
     :param node: the planner node.
-    :param link_for_flight: returns ``(VehicleLink, FlyableMission, plan sequence, origin, v_max)``
-        of the verified vehicle-timed mission to fly, or raises FlightError saying why there is none.
-    :param options: flight options.
+    :param link_for_flight: returns ``(VehicleLink, FlyableMission, plan sequence, origin, v_max,
+        FlightOptions)`` of the verified vehicle-timed mission to fly and how to fly it, or raises
+        FlightError saying why there is none.
     """
 
-    def __init__(self, node: Any, link_for_flight: Callable[[], tuple], options: FlightOptions = FlightOptions()) -> None:
+    def __init__(self, node: Any, link_for_flight: Callable[[], tuple]) -> None:
         from diagnostic_msgs.msg import DiagnosticStatus  # noqa: F401  (fail early without ROS)
         from geometry_msgs.msg import PoseStamped
         from rclpy.callback_groups import ReentrantCallbackGroup
@@ -81,7 +81,6 @@ class NodeFlight:
         from std_srvs.srv import Trigger
 
         self.node = node
-        self.options = options
         self._link_for_flight = link_for_flight
         self._lock = threading.Lock()
         self._state, self._message = "idle", "no flight yet"
@@ -189,7 +188,7 @@ class NodeFlight:
             if self._state in ("preparing", "flying"):
                 return f"a flight is already {self._state}"
             try:
-                link, mission, sequence, origin, v_max = self._link_for_flight()
+                link, mission, sequence, origin, v_max, options = self._link_for_flight()
             except FlightError as err:
                 return str(err)
             self._link, self._sequence, self._clock, self._swap = link, sequence, None, None
@@ -198,17 +197,18 @@ class NodeFlight:
             self._state, self._message = "preparing", f"preparing plan {sequence}"
             self._values, self._pending_reply = {"plan": sequence}, reply
             self._last_progress_vt = -math.inf
-            self._thread = threading.Thread(target=self._fly, args=(link, mission, sequence, origin, v_max, start_at_ns),
+            self._thread = threading.Thread(target=self._fly, args=(link, mission, sequence, origin, v_max, options,
+                                                                    start_at_ns),
                                             name="vehicle-flight", daemon=True)
             self._thread.start()
         self._kick()
         return ""
 
     def _fly(self, link: VehicleLink, mission: FlyableMission, sequence: int, origin: GeoOrigin, v_max: float,
-             start_at_ns: int | None) -> None:
+             options: FlightOptions, start_at_ns: int | None) -> None:
         log = self.node.get_logger()
         try:
-            prepare_flight(link, mission, origin, self.options, log=lambda s: log.info(f"flight: {s}"))
+            prepare_flight(link, mission, origin, options, log=lambda s: log.info(f"flight: {s}"))
             if start_at_ns is not None:
                 auto_at = start_at_ns - int(mission.runup_s * 1e9)
                 while self.node.get_clock().now().nanoseconds < auto_at:
@@ -218,7 +218,7 @@ class NodeFlight:
             with self._lock:
                 self._state, self._message = "flying", f"flying plan {sequence}"
             self._answer(True, f"plan {sequence}: flying (AUTO), mission clock starts at L_s")
-            report = fly_on_schedule(link, mission, origin, v_max, self.options,
+            report = fly_on_schedule(link, mission, origin, v_max, options,
                                      on_progress=lambda p, t, xy: self._on_progress(p, t, xy, mission, origin),
                                      log=lambda s: log.info(f"flight: {s}"), swaps=self._take_swap)
             summary = report.summary()

@@ -320,7 +320,7 @@ class NodeVehicle:
         group = ReentrantCallbackGroup()
         self._service = node.create_service(Trigger, UPLOAD_SERVICE, self._on_service, callback_group=group,
                                             qos_profile=SERVICE_QOS)
-        self.flight = NodeFlight(node, self._flight_request, FlightOptions())
+        self.flight = NodeFlight(node, self._flight_request)
         node.create_timer(POSE_PERIOD_S, lambda: self.flight.publish_pose(self._vlink, self.config.origin))
         self._thread = threading.Thread(target=self._work, name="mavlink-mission", daemon=True)
         self._thread.start()
@@ -621,7 +621,10 @@ class NodeVehicle:
         if verified is None or link is None or link.closed:
             raise FlightError("NO_MISSION", "no verified vehicle-timed mission on the vehicle yet")
         mission, sequence, origin, v_max = verified
-        return link, mission, sequence, origin, v_max
+        # Flown as it was built: with the closed loop, or (mavlink_closed_loop false) by its own holds and
+        # speed items alone; a loop that pauses a held mission makes ArduCopter hold twice.
+        options = FlightOptions(closed_loop=not mission.built.meta.get("holds", False))
+        return link, mission, sequence, origin, v_max, options
 
     def _not_uploaded(self, job: _Job, why: str, status: UploadStatus = UploadStatus.INVALID_MISSION) -> None:
         """``job``'s mission could not be built or sent (shown if nothing newer waits)."""
