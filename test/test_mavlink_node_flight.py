@@ -6,10 +6,13 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseArray, PoseStamped
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
@@ -30,10 +33,12 @@ DURATION_S = 120.0
 
 
 def _fly_through_the_node(ros_context, tmp_path: Path, replace_at_s: float | None = None,
-                          duration_s: float = DURATION_S, params: tuple[str, ...] = ()) -> dict:
+                          duration_s: float = DURATION_S, params: tuple[str, ...] = (),
+                          during: Any = None) -> dict:
     """Start a planner on a fresh SITL, publish the paper layout, ~/start_mission, wait for the end;
     with ``replace_at_s``, publish another UE layout when the mission clock passes it; ``params``:
-    more ``name:=value`` parameters of the node."""
+    more ``name:=value`` parameters of the node; ``during(probe)`` is called once at t = 10 s of the
+    flight, its result in ``run["during"]``."""
     probe = Probe(ros_context, "flight_probe")
     node = probe.node
     flight: list[dict[str, str]] = []
@@ -50,6 +55,7 @@ def _fly_through_the_node(ros_context, tmp_path: Path, replace_at_s: float | Non
     start = node.create_client(Trigger, f"/{PLANNER_NODE}/start_mission")
     mcap = tmp_path / "flight.mcap"
     replaced: list[float] = []
+    done_during: list[Any] = []
     try:
         with running_sitl(tmp_path) as url, NodeProcess(
                 [executable("planner"), "--ros-args", "-p", f"mavlink_url:={url}", "-p", "mavlink_mission:=vehicle",
@@ -70,6 +76,8 @@ def _fly_through_the_node(ros_context, tmp_path: Path, replace_at_s: float | Non
                     other = random_layout(9, 4, 100, DEFAULT_MISSION.area)
                     pubs[UE_LAYOUT_TOPIC].publish(conv.xy_to_pose_array(other.ue_xy, 2.0, "map", 0))
                     replaced.append(progress[-1].data[0])
+                if during is not None and not done_during and progress and progress[-1].data[0] >= 10.0:
+                    done_during.append(during(probe))
                 return any(f["status"] in ("finished", "failed") for f in flight)
 
             assert probe.spin_until(done, 60.0 + duration_s), (flight[-1:], planner.output())
@@ -78,7 +86,7 @@ def _fly_through_the_node(ros_context, tmp_path: Path, replace_at_s: float | Non
     finally:
         probe.close()
     return {"flight": flight, "poses": poses, "planned": planned, "progress": progress, "mcap": mcap,
-            "replaced": replaced, "output": output}
+            "replaced": replaced, "output": output, "during": done_during[0] if done_during else None}
 
 
 def _published_and_logged(run: dict, capsys) -> None:
@@ -148,8 +156,18 @@ def test_open_loop_flies_by_the_missions_holds_and_refuses_a_raw_rest_in_flight(
     of a raw path is refused in flight without the loop (it was 38 s late), by name, and the mission
     flown stays."""
     sitl_or_skip()
+
+    def new_url(probe: Probe) -> Any:  # the link the flight flies on cannot change under it
+        params = AsyncParameterClient(probe.node, f"/{PLANNER_NODE}")
+        assert params.wait_for_services(10.0)
+        return probe.result(params.set_parameters([Parameter("mavlink_url", value="udpout:127.0.0.1:9")]),
+                            10.0).results[0]
+
     run = _fly_through_the_node(ros_context, tmp_path, replace_at_s=30.0, duration_s=240.0,
-                                params=("smoothing:=none", "mavlink_closed_loop:=false"))
+                                params=("smoothing:=none", "mavlink_closed_loop:=false"), during=new_url)
+    refused = run["during"]
+    assert refused is not None and not refused.successful, run["output"]
+    assert "the MAVLink link cannot change during a flight" in refused.reason, refused.reason
     assert run["replaced"], run["output"]
     final = [f for f in run["flight"] if f["status"] in ("finished", "failed")][-1]
     assert final["status"] == "finished", (final, run["output"])

@@ -289,3 +289,34 @@ def test_deactivate_during_a_flight_commands_loiter_and_ends_the_flight(probe, t
         assert proc.stop() == 0, proc.output()
     log = proc.output()
     assert "Traceback" not in log and "LOITER commanded" in log, log
+
+
+def test_a_new_mavlink_url_while_active_switches_the_link_at_once(probe, tmp_path):
+    """mavlink_url changed while active: the old link stayed open, and the new vehicle heard nothing,
+    until the next upload. Now the link switches at once (an empty URL closes it), with no upload."""
+    first, second = ArduPilotStyleResponder(heartbeat_hz=5.0), ArduPilotStyleResponder(heartbeat_hz=5.0)
+    vehicle = Vehicle(probe)
+    params = AsyncParameterClient(probe.node, NODE)
+    try:
+        with NodeProcess([executable("planner"), "--ros-args", "-p", f"mavlink_url:={first.url}",
+                          "-p", "mavlink_upload:=on_service", "-p", "mcap_path:=\"\"", *FAST], tmp_path) as proc:
+            vehicle.wait(link="open")
+            assert "HEARTBEAT" in heard_during(first, probe, 1.5), proc.output()
+            assert params.wait_for_services(TIMEOUT)
+            mark = len(vehicle.values)
+            assert probe.result(params.set_parameters([Parameter("mavlink_url", value=second.url)]),
+                                TIMEOUT).results[0].successful
+            vehicle.wait(mark, link="open")
+            assert "HEARTBEAT" in heard_during(second, probe, 1.5), proc.output()
+            assert heard_during(first, probe, SILENT_S) == [], "the old link is still open"
+            assert first.uploads_completed == second.uploads_completed == 0  # no upload was needed for it
+            mark = len(vehicle.values)
+            assert probe.result(params.set_parameters([Parameter("mavlink_url", value="")]),
+                                TIMEOUT).results[0].successful
+            vehicle.wait(mark, status="disabled")
+            probe.spin_for(0.5)
+            assert heard_during(second, probe, SILENT_S) == [], "an empty mavlink_url must close the link"
+            assert proc.stop() == 0
+    finally:
+        first.close()
+        second.close()

@@ -354,7 +354,11 @@ class NodeVehicle:
                     changed[p.name] = p.value
                 else:
                     changed[p.name] = _SPECS[p.name].coerce(p)
-            config_from_values(self._values(changed))
+            config = config_from_values(self._values(changed))
+            if config.link_key != self.config.link_key and self.flight.flying:
+                raise ScenarioError(f"parameter {', '.join(p.name for p in mine)}: the MAVLink link cannot change "
+                                    "during a flight (it flies on this link); wait for the flight to end or "
+                                    "deactivate the node first")
         except (ScenarioError, ValueError) as err:
             return SetParametersResult(successful=False, reason=str(err))
         return SetParametersResult(successful=True)
@@ -365,9 +369,12 @@ class NodeVehicle:
         config = config_from_values(self._values())
         with self._lock:
             old, self.config = self.config, config
-            if old.link_key != config.link_key and self._uploader is not None:
-                self._uploader.cancel()  # non-blocking; the worker closes it and its link
-                self._retire = True
+            if old.link_key != config.link_key:
+                if self._uploader is not None:
+                    self._uploader.cancel()  # non-blocking; the worker closes it and its link
+                    self._retire = True
+                if self._active:  # the worker opens the new link now (or closes the old one: mavlink_url empty)
+                    self._link_request += 1
                 self._cv.notify_all()
             if not config.enabled:
                 self._state, self._message = "disabled", "disabled (mavlink_url is empty)"
@@ -502,8 +509,8 @@ class NodeVehicle:
             if (retire or not active) and self._uploader is not None:
                 uploader, self._uploader = self._uploader, None
                 uploader.close()  # reports what it still had as CANCELLED
-            if request != self._link_done:  # a lifecycle transition: open or close the link
-                if not active and self._vlink is not None:
+            if request != self._link_done:  # a lifecycle transition or a new link: open or close the link
+                if (not active or not config.enabled) and self._vlink is not None:
                     self._vlink.close()
                     self._vlink, self._limits = None, None
                 elif active and config.enabled:
