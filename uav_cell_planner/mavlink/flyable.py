@@ -418,8 +418,9 @@ def continue_mission(flying: FlyableMission, rest: Trajectory, origin: GeoOrigin
     tb = tail.built
     hold_s = np.concatenate([built.hold_s[:w + 1], tb.hold_s[1:]])
     changed_from = int(built.nav_seq[w]) + 1
-    if holds and tail.items[int(tb.nav_seq[0])].param1 != prefix[-1].param1:
-        prefix[-1] = replace(prefix[-1], param1=tail.items[int(tb.nav_seq[0])].param1)
+    tail_hold = tail.items[int(tb.nav_seq[0])].param1  # of the tail's first waypoint, the kept one
+    if holds and tail_hold != prefix[-1].param1:
+        prefix[-1] = replace(prefix[-1], param1=tail_hold)
         hold_s[w], changed_from = tb.hold_s[0], int(built.nav_seq[w])
     rest_items = tb.items[int(tb.nav_seq[0]) + 1:]  # after the tail's first waypoint (the kept one)
     shift = len(prefix) - (int(tb.nav_seq[0]) + 1)

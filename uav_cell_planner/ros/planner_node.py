@@ -439,7 +439,7 @@ class PlannerNode(LifecycleNode):
         """True if the layout of ``topic`` is the one held, bit for bit: the positions, and for the UEs
         where they came from (``ue_layout``: static; ``ue_state``: the same velocities and stamp)."""
         held = self._layouts[UE_LAYOUT_TOPIC if topic == UE_STATE_TOPIC else topic]
-        if held is None or held.shape != xy.shape or not np.array_equal(held, xy):
+        if held is None or not np.array_equal(held, xy):  # (np.array_equal compares the shapes too)
             return False
         if topic == MBS_LAYOUT_TOPIC:
             return True
@@ -448,7 +448,7 @@ class PlannerNode(LifecycleNode):
             return motion is None and not from_state
         assert self._ue_motion is not None
         _, velocity, stamp_ns = self._ue_motion
-        return stamp_ns == motion[1] and velocity.shape == motion[0].shape and np.array_equal(velocity, motion[0])
+        return stamp_ns == motion[1] and np.array_equal(velocity, motion[0])
 
     def _on_parameters(self, settings: PlannerSettings, changed: list[str]) -> None:
         self.get_logger().info(f"parameters changed: {', '.join(changed)}")
