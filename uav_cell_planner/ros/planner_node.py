@@ -541,8 +541,6 @@ class PlannerNode(LifecycleNode):
         path = conv.trajectory_to_path_cdr(flown, mission.uav_height, settings.frame_id, start_ns)
         waypoint_path = conv.trajectory_to_path_cdr(plan.waypoint_trajectory(), mission.uav_height,
                                                     settings.frame_id, start_ns)
-        self.publish(self._path_pub, path, LATCHED_QOS)
-        self.publish(self._waypoint_pub, waypoint_path, LATCHED_QOS)
         node_seconds = time.perf_counter() - began
         if chain:  # the whole mission as flown: the earlier plans until each switch, then this one
             steps = sample_times(mission.duration, mission.delta)
@@ -572,6 +570,10 @@ class PlannerNode(LifecycleNode):
                 listener(event)
             except Exception as err:  # an adapter's bug must not stop planning
                 self.get_logger().error(f"plan listener {listener!r} failed: {err!r}")
+        # Published after the listeners have the plan: a subscriber never sees a path that the log (a
+        # listener) did not get first, even when a stop signal follows at once.
+        self.publish(self._path_pub, path, LATCHED_QOS)
+        self.publish(self._waypoint_pub, waypoint_path, LATCHED_QOS)
         return True, message
 
     def _flight_clock(self) -> tuple[float, int, float] | None:
