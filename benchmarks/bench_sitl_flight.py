@@ -5,7 +5,7 @@ without the closed loop; print arrival vs T, position error vs the timed plan at
     .venv/bin/python benchmarks/bench_sitl_flight.py [--parallel 2] [--speedup 10] [--only paper-240]
 
 Each case is ``uav-cell-mission --fly --json`` against a fresh SITL (``$ARDUPILOT_SITL`` or
-``../shared/ardupilot-sitl/arducopter``); flights are timed by the vehicle's ``time_boot_ms``.
+``/opt/sitl/arducopter``); flights are timed by the vehicle's ``time_boot_ms``.
 """
 from __future__ import annotations
 
