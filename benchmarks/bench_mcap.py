@@ -19,9 +19,9 @@ sys.path.insert(0, str(TEST_DIR))
 from mcap_support import layout_msg, path_msg  # noqa: E402
 from uav_cell_planner.core import Mission, Planner, random_layout, sample_times  # noqa: E402
 from uav_cell_planner.log import topics as T  # noqa: E402
-from uav_cell_planner.log.cdr import serialize_exact  # noqa: E402
-from uav_cell_planner.log.check import check_log  # noqa: E402
-from uav_cell_planner.log.planner_log import PlannerLog  # noqa: E402
+from uav_cell_planner.ros.cdr import serialize_exact  # noqa: E402
+from uav_cell_planner.ros.flight_log.check import check_log  # noqa: E402
+from uav_cell_planner.ros.flight_log.planner_log import PlannerLog  # noqa: E402
 from uav_cell_planner.log.reader import read_log  # noqa: E402
 
 SCENARIOS = [

@@ -9,7 +9,7 @@ import sys
 import time
 
 from uav_cell_planner.core import Mission, Planner, random_layout
-from uav_cell_planner.log.planner_log import PlannerLog
+from uav_cell_planner.ros.flight_log.planner_log import PlannerLog
 
 from mcap_support import path_msg
 

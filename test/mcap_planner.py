@@ -4,7 +4,7 @@ Usage: mcap_planner.py --ros-args -p mcap_path:=OUT.mcap [...]; same behaviour a
 """
 import sys
 
-from uav_cell_planner.ros.planner_node import main
+from uav_cell_planner.ros.planner_main import main
 
 if __name__ == "__main__":
     sys.exit(main(sys.argv))

@@ -8,7 +8,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
-from uav_cell_planner.log.planner_log import PlannerLog
+from uav_cell_planner.ros.flight_log.planner_log import PlannerLog
 
 
 def main() -> None:

@@ -14,8 +14,8 @@ from rclpy.serialization import serialize_message
 
 from uav_cell_planner.core import Mission, Planner, random_layout, sample_times
 from uav_cell_planner.core import mission_stamps_ns
-from uav_cell_planner.log.planner_log import PlannerLog
-from uav_cell_planner.log.topics import to_time
+from uav_cell_planner.ros.flight_log.planner_log import PlannerLog
+from uav_cell_planner.ros.conversions import time_msg as to_time
 
 
 def layout_msg(xy: np.ndarray, frame_id: str = "map", stamp_ns: int = 0) -> PoseArray:

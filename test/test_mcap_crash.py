@@ -12,7 +12,8 @@ from rosbags.highlevel import AnyReader
 
 from mcap_support import record_core_plans
 from uav_cell_planner.log import topics as T
-from uav_cell_planner.log.check import deserialize
+from uav_cell_planner.ros.flight_log.codec import deserialize
+from uav_cell_planner.ros.flight_log import codec
 from uav_cell_planner.log.reader import LogReadError, read_log
 from uav_cell_planner.log.recorder import McapRecorder, RecorderError, recover
 
@@ -63,7 +64,7 @@ def complete_log(tmp_path_factory):
 
     for i in range(1, 201):
         status = DiagnosticStatus(name="n", values=[KeyValue(key="seq", value=str(i))])
-        rec.write_message(T.DIAGNOSTICS, DiagnosticArray(status=[status]), 1_000 + i)
+        codec.write_message(rec, T.DIAGNOSTICS, DiagnosticArray(status=[status]), 1_000 + i)
     rec.close()
     return path
 

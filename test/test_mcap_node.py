@@ -20,9 +20,10 @@ from rosbags.highlevel import AnyReader
 from ros_helpers import NodeProcess, Probe, executable
 from uav_cell_planner.core import DEFAULT_MISSION, random_layout
 from uav_cell_planner.log import topics as T
-from uav_cell_planner.log.check import check_log
+from uav_cell_planner.ros.flight_log.check import check_log
+from uav_cell_planner.ros.flight_log import parameter_events
 from uav_cell_planner.log.reader import read_log
-from uav_cell_planner.log.replay import summary_lines
+from uav_cell_planner.ros.flight_log.summary import summary_lines
 from uav_cell_planner.ros import conversions as conv
 from uav_cell_planner.ros.interfaces import DIAGNOSTICS_QOS, LATCHED_QOS
 
@@ -122,7 +123,7 @@ def test_node_log_passes_check_and_holds_the_published_paths(recorded_run):
         return conv.path_stamps_ns(path).tobytes() + conv.path_xy(path).tobytes()
     assert {key(p) for p in paths} <= {key(p) for p in recorded}  # every path a subscriber got is in the log
     assert key(paths[-1]) == key(recorded[-1])
-    params = [T.event_values(deserialize_message(m.data, ParameterEvent)) for m in contents.on(T.PARAMETERS)]
+    params = [parameter_events.event_values(deserialize_message(m.data, ParameterEvent)) for m in contents.on(T.PARAMETERS)]
     assert params and params[0]["mission_start_time"] == START_S and params[0]["mcap_path"] == str(out)
     plan_lines = [line for line in summary_lines(contents) if line.strip().startswith("plan ")]
     assert len(plan_lines) == len(report.plans) and all("; diagnostics: J=" in line for line in plan_lines)
@@ -134,7 +135,7 @@ def test_plans_are_numbered_in_the_log_as_the_node_numbers_them(recorded_run):
     import re
 
     logged = [int(n) for n in re.findall(r"\] \[uav_cell_planner\]: plan (\d+): ", output)]
-    recorded = [int(T.event_values(deserialize_message(m.data, ParameterEvent))["plan_index"])
+    recorded = [int(parameter_events.event_values(deserialize_message(m.data, ParameterEvent))["plan_index"])
                 for m in read_log(out).on(T.PLAN_INPUTS)]
     assert logged and recorded == logged == list(range(1, len(logged) + 1))
 
@@ -184,13 +185,13 @@ def test_sigkilled_node_keeps_everything_older_than_one_second(probe, tmp_path):
         assert node.stop(signal.SIGKILL) == -signal.SIGKILL
     contents = read_log(out)
     assert contents.truncated
-    recorded_stamps = {T.from_time(deserialize_message(m.data, DiagnosticArray).header.stamp)
+    recorded_stamps = {conv.time_ns(deserialize_message(m.data, DiagnosticArray).header.stamp)
                        for m in contents.on(T.DIAGNOSTICS)}
     # The recorder records while the node is active (doc/ros.md, lifecycle): what it published
     # before its activation (autostart) is not in the file, by design.
     active = [d for d in inputs.diagnostics if any(conv.diagnostic_values(s).get("lifecycle_state") == "active"
                                                    for s in d.status)]
-    seen_old = [T.from_time(d.header.stamp) for d in active if T.from_time(d.header.stamp) < killed_ns - 1_000_000_000]
+    seen_old = [conv.time_ns(d.header.stamp) for d in active if conv.time_ns(d.header.stamp) < killed_ns - 1_000_000_000]
     assert len(seen_old) >= 2
     assert set(seen_old) <= recorded_stamps
     assert len(contents.on(T.PLANNED_PATH)) == 1 and check_log(contents).ok

@@ -17,15 +17,15 @@ from rclpy.parameter import Parameter
 from ros_helpers import Probe
 from uav_cell_planner.core import DEFAULT_MISSION, random_layout
 from uav_cell_planner.log import topics as T
-from uav_cell_planner.log import visuals
-from uav_cell_planner.log.cdr import serialize_exact
-from uav_cell_planner.log.check import check_log
+from uav_cell_planner.ros.flight_log import visuals
+from uav_cell_planner.ros.cdr import serialize_exact
+from uav_cell_planner.ros.flight_log.check import check_log
 from uav_cell_planner.log.reader import read_log
 from uav_cell_planner.log.recorder import McapRecorder
 from uav_cell_planner.ros import conversions as conv
 from uav_cell_planner.ros.interfaces import LATCHED_QOS
 from uav_cell_planner.ros.planner_node import PlannerNode
-from uav_cell_planner.log.node_recorder import NodeRecorder as RECORDER
+from uav_cell_planner.ros.adapters.recorder import NodeRecorder as RECORDER
 
 pytestmark = pytest.mark.timeout(120)
 TIMEOUT = 20.0
@@ -136,7 +136,7 @@ def test_recorder_only_queues_on_the_executor_and_the_worker_writes_everything(r
 
 
 def test_visuals_wait_while_a_plan_is_pending_and_the_next_plan_replaces_them(ros_context, tmp_path, monkeypatch):
-    from uav_cell_planner.log.planner_log import PlannerLog
+    from uav_cell_planner.ros.flight_log.planner_log import PlannerLog
 
     built: list[int] = []  # log times of the visuals built
     real_visuals, real_record_plan = PlannerLog.record_visuals, PlannerLog.record_plan

@@ -17,7 +17,7 @@ from ros_helpers import Probe, executable
 from rclpy.serialization import serialize_message
 from uav_cell_planner.cli.replay import EXIT_NO_SUBSCRIBER
 from uav_cell_planner.log import topics as T
-from uav_cell_planner.log.planner_log import PlannerLog
+from uav_cell_planner.ros.flight_log.planner_log import PlannerLog
 from uav_cell_planner.log.reader import read_log
 
 BURST = 40  # messages per topic, recorded 10 us apart (the node's start-up snapshots came 11 ms apart)

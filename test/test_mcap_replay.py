@@ -8,11 +8,11 @@ from mcap_support import record_core_plans
 from uav_cell_planner.cli.replay import main
 from uav_cell_planner.core import Mission, Planner, random_layout
 from uav_cell_planner.log import topics as T
-from uav_cell_planner.log.cdr import serialize_exact
-from uav_cell_planner.log.check import deserialize
+from uav_cell_planner.ros.cdr import serialize_exact
+from uav_cell_planner.ros.flight_log.codec import deserialize
 from uav_cell_planner.log.reader import read_log
 from uav_cell_planner.log.recorder import McapRecorder
-from uav_cell_planner.log.replay import topic_qos
+from uav_cell_planner.log.topics import topic_qos
 
 
 @pytest.fixture(scope="module")

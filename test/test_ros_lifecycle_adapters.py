@@ -29,9 +29,10 @@ from ros_helpers import NodeProcess, PlannerGraph, Probe, executable
 from test_ros_lifecycle import Lifecycle
 from uav_cell_planner.core import DEFAULT_MISSION, Layout, random_layout
 from uav_cell_planner.log import topics as T
-from uav_cell_planner.log.check import check_log
+from uav_cell_planner.ros.flight_log.check import check_log
+from uav_cell_planner.ros.flight_log import parameter_events
 from uav_cell_planner.log.reader import read_log
-from uav_cell_planner.mavlink import node_vehicle
+from uav_cell_planner.ros.adapters import vehicle as node_vehicle
 from uav_cell_planner.ros import conversions as conv
 from uav_cell_planner.ros.interfaces import DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, PLANNER_NODE
 from uav_cell_planner.ros.parameters import PLANNER_PARAMS
@@ -99,7 +100,7 @@ def finalised(path: Path) -> dict[str, int]:
 
 
 def parameter_snapshots(path: Path) -> list[dict]:
-    return [T.event_values(deserialize_message(m.data, ParameterEvent)) for m in read_log(path).on(T.PARAMETERS)]
+    return [parameter_events.event_values(deserialize_message(m.data, ParameterEvent)) for m in read_log(path).on(T.PARAMETERS)]
 
 
 def all_parameter_names() -> set[str]:

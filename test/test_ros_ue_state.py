@@ -22,11 +22,12 @@ from uav_cell_planner.core import (DEFAULT_MISSION, Layout, Planner, Scenario, S
                                    random_layout, sample_times)
 from uav_cell_planner.core.layout import random_ue_velocities
 from uav_cell_planner.log import topics as T
-from uav_cell_planner.log.check import check_log
-from uav_cell_planner.log.node_recorder import NodeRecorder
+from uav_cell_planner.ros.flight_log.check import check_log
+from uav_cell_planner.ros.flight_log import parameter_events
+from uav_cell_planner.ros.adapters.recorder import NodeRecorder
 from uav_cell_planner.log.reader import read_log
 from uav_cell_planner.log.recorder import McapRecorder
-from uav_cell_planner.log.replay import topic_qos
+from uav_cell_planner.log.topics import topic_qos
 from uav_cell_planner.ros import conversions as conv
 from uav_cell_planner.ros.interfaces import LATCHED_QOS, PLANNER_NODE, UE_LAYOUT_TOPIC, UE_STATE_TOPIC
 from uav_cell_planner.ros.layout_publisher import LayoutPublisher
@@ -216,7 +217,7 @@ def test_planner_plans_moving_ues_from_ue_state_and_check_replans_them_bit_exact
     assert len(recorded) == 3  # every cloud received, the refused one too
     assert np.array_equal(ue_state_from_cdr(recorded[1].data, "map", "").xy, moving.ue_xy)
     assert ue_state_from_cdr(recorded[1].data, "map", "").stamp_ns == START_NS + 40_000_000_000
-    inputs = [T.event_values(check_deserialize(m)) for m in contents.on(T.PLAN_INPUTS)]
+    inputs = [parameter_events.event_values(check_deserialize(m)) for m in contents.on(T.PLAN_INPUTS)]
     sha = [hashlib.sha256(m.data).hexdigest() for m in recorded[:2]]
     assert [(v["ue_layout_sha256"], v.get("ue_state_sha256")) for v in inputs[:4]] == [
         ("", sha[0]), ("", sha[1]), ("", sha[1]), ("", sha[1])]
@@ -281,7 +282,7 @@ def test_a_layout_equal_to_the_one_held_does_not_replan(probe, tmp_path):
 
 
 def check_deserialize(msg):
-    from uav_cell_planner.log.check import deserialize
+    from uav_cell_planner.ros.flight_log.codec import deserialize
     return deserialize(msg)
 
 

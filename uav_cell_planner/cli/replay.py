@@ -21,11 +21,13 @@ from __future__ import annotations
 import argparse
 import signal
 import sys
-from typing import Any
+from typing import Any, TextIO
 
 from ..log.reader import LogContents, LogReadError, read_log
 from ..log.recorder import NothingRecoveredError, RecorderError, recover
-from ..log.replay import NoSubscriberError, PublishOptions, check_lines, publish, summary_lines, write_lines
+from ..ros.flight_log.check import check_lines
+from ..ros.flight_log.replay import NoSubscriberError, PublishOptions, publish
+from ..ros.flight_log.summary import summary_lines
 from .common import fail, print_error, run_cli
 
 EXIT_OK = 0
@@ -63,6 +65,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="--publish: keep the publishers S seconds after the last message (default 1)")
     p.add_argument("-v", "--verbose", action="store_true", help="--publish: print every message")
     return p
+
+
+def write_lines(lines: list[str], out: TextIO) -> None:
+    """Print each line to ``out``."""
+    for line in lines:
+        print(line, file=out)
 
 
 def _lost(contents: LogContents) -> str:

@@ -1,15 +1,15 @@
-"""MCAP flight log of the planner and its replay (see doc/mcap.md).
+"""MCAP flight log of the planner, file side: writing, reading and the rosbag2 details (see doc/mcap.md).
+
+Pure MCAP: bytes, schemas, channels and metadata; no ROS import (``make lint``'s contracts). The ROS
+side -- building and decoding the messages, the node's recorder, ``--check``, ``--summary`` and
+``--publish`` -- is :mod:`uav_cell_planner.ros.flight_log` and :mod:`uav_cell_planner.ros.adapters.recorder`.
 
 - :mod:`.recorder` -- :class:`McapRecorder` (ROS 2 profile, crash-safe chunks), :func:`recover`;
-- :mod:`.planner_log` -- :class:`PlannerLog`, what the node records and when (the contract);
-- :mod:`.node_recorder` -- the planner-node extension ``uav_cell_planner.log.node_recorder:attach``;
 - :mod:`.reader` -- :func:`read_log`, tolerant of a truncated tail;
-- :mod:`.check`, :mod:`.replay` -- ``uav-cell-replay --check / --summary / --publish``;
-- :mod:`.visuals` -- layout markers and the SIR heat map; :mod:`.topics` -- topics, types, QoS;
-- :mod:`.msgdefs`, :mod:`.rosbag2_format`, :mod:`.cdr` -- the rosbag2 file details.
+- :mod:`.topics` -- the log's topics, their types and QoS; :mod:`.plan_inputs` -- a plan's record;
+- :mod:`.msgdefs`, :mod:`.rosbag2_format` -- the rosbag2 file details (schemas, QoS and bag metadata).
 """
-from .planner_log import PlannerLog
 from .reader import LogReadError, read_log
 from .recorder import McapRecorder, RecorderError, recover
 
-__all__ = ["LogReadError", "McapRecorder", "PlannerLog", "RecorderError", "read_log", "recover"]
+__all__ = ["LogReadError", "McapRecorder", "RecorderError", "read_log", "recover"]

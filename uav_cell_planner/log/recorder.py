@@ -61,15 +61,6 @@ def normalize_topic(topic: str) -> str:
     return topic if topic.startswith("/") else "/" + topic
 
 
-def type_name_of(msg: Any) -> str:
-    """``pkg/msg/Type`` of an rclpy message object."""
-    cls = type(msg)
-    module = cls.__module__.split(".")
-    if len(module) < 2:
-        raise ValueError(f"{cls!r} is not a ROS message class")
-    return f"{module[0]}/{module[1]}/{cls.__name__}"
-
-
 class _BagWriter:
     """An :class:`mcap.writer.Writer` plus the bookkeeping rosbag2's metadata needs."""
 
@@ -269,7 +260,8 @@ class McapRecorder:
 
         :param topic: topic name (made absolute, ``/planned_path``).
         :param type_name: ``pkg/msg/Type``, e.g. ``nav_msgs/msg/Path``.
-        :param data: the CDR bytes exactly as received or as ``serialize_message`` gives them.
+        :param data: the CDR bytes exactly as received or as ``serialize_message`` gives them (an rclpy
+            message: :func:`uav_cell_planner.ros.flight_log.codec.write_message`).
         :param log_time_ns: receive (or record) time, ns since the Unix epoch (the node's clock).
         :param publish_time_ns: publication time, ns; default ``log_time_ns``.
         :param qos: the QoS the topic is offered with (first message of a topic fixes it):
@@ -304,13 +296,6 @@ class McapRecorder:
                 return False
             items = {str(k): str(v) for k, v in data.items()}
             return self._guard(lambda: bag.writer.add_metadata(name, items))
-
-    def write_message(self, topic: str, msg: Any, log_time_ns: int, publish_time_ns: int | None = None,
-                      qos: Any = None) -> bool:
-        """Serialize an rclpy message (the bytes a DDS publisher sends, :func:`.cdr.serialize_exact`) and record it."""
-        from .cdr import serialize_exact
-
-        return self.write(topic, type_name_of(msg), serialize_exact(msg), log_time_ns, publish_time_ns, qos)
 
     def flush(self, fsync: bool = True) -> bool:
         """Close the open chunk and hand everything to the OS (and the disk if ``fsync``)."""

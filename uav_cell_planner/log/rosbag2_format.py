@@ -24,7 +24,8 @@ INFINITE = {"sec": 9223372036, "nsec": 854775807}
 
 @dataclass(frozen=True)
 class Qos:
-    """A publisher's offered QoS, the subset that matters for replay.
+    """A publisher's offered QoS, the subset that matters for replay (the ``rclpy.qos.QoSProfile`` to
+    publish one with: :func:`uav_cell_planner.ros.flight_log.codec.qos_profile`).
 
     :param depth: history depth (keep_last).
     :param reliable: ``reliable`` (True) or ``best_effort``.
@@ -51,7 +52,7 @@ class Qos:
 
     @classmethod
     def from_rclpy(cls, profile: Any) -> "Qos":
-        """From an ``rclpy.qos.QoSProfile`` (history depth, reliability, durability)."""
+        """From an ``rclpy.qos.QoSProfile`` (history depth, reliability, durability; read by attribute: no rclpy import)."""
         return cls(
             depth=int(profile.depth),
             reliable=profile.reliability.name.lower() == "reliable",
@@ -66,17 +67,6 @@ class Qos:
             depth=int(data.get("depth", 10) or 10),
             reliable=rel in ("reliable", 1, "1"),
             transient_local=dur in ("transient_local", 1, "1"),
-        )
-
-    def to_rclpy(self) -> Any:
-        """The ``rclpy.qos.QoSProfile`` to publish with."""
-        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-        return QoSProfile(
-            history=HistoryPolicy.KEEP_LAST,
-            depth=max(1, self.depth),
-            reliability=ReliabilityPolicy.RELIABLE if self.reliable else ReliabilityPolicy.BEST_EFFORT,
-            durability=DurabilityPolicy.TRANSIENT_LOCAL if self.transient_local else DurabilityPolicy.VOLATILE,
         )
 
 

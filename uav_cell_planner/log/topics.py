@@ -33,14 +33,17 @@ layouts are ``/uav1/ue_layout``, the parameter records ``/uav1/uav_cell_planner/
 
 Parameter records are ``ParameterEvent`` snapshots (``node`` = the planner's node name, every
 value in ``new_parameters``) on private topics, not on ``/parameter_events``, so that replaying a
-log never injects parameter events into a live graph.
+log never injects parameter events into a live graph; they are built and read on the ROS side
+(:mod:`uav_cell_planner.ros.flight_log.parameter_events`): this module names topics, types and QoS only.
 """
 from __future__ import annotations
 
-import math
-from typing import Any, Callable, Mapping
+from typing import TYPE_CHECKING, Callable
 
-from .rosbag2_format import Qos
+from .rosbag2_format import Qos, parse_offered_qos_profiles
+
+if TYPE_CHECKING:
+    from .reader import LogContents
 
 UE_LAYOUT = "/ue_layout"
 MBS_LAYOUT = "/mbs_layout"
@@ -112,89 +115,10 @@ def resolved_topics(resolve: Callable[[str], str]) -> dict[str, str]:
     return {topic: resolve(RELATIVE[topic]) for topic in ALL_TOPICS}
 
 
-def to_time(stamp_ns: int) -> Any:
-    """``builtin_interfaces/Time`` of ``stamp_ns`` (ns since the epoch, >= 0)."""
-    from builtin_interfaces.msg import Time
-
-    sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
-    return Time(sec=sec, nanosec=nanosec)
-
-
-def from_time(stamp: Any) -> int:
-    """ns of a ``builtin_interfaces/Time``."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
-def _parameter_value(name: str, value: Any) -> Any:
-    """``rcl_interfaces/ParameterValue`` of a Python value (bool, int, float, str or list of one of them)."""
-    from rcl_interfaces.msg import ParameterType, ParameterValue
-
-    out = ParameterValue()
-    if isinstance(value, bool):
-        out.type, out.bool_value = ParameterType.PARAMETER_BOOL, value
-    elif isinstance(value, int):
-        out.type, out.integer_value = ParameterType.PARAMETER_INTEGER, value
-    elif isinstance(value, float):
-        out.type, out.double_value = ParameterType.PARAMETER_DOUBLE, value
-    elif isinstance(value, str):
-        out.type, out.string_value = ParameterType.PARAMETER_STRING, value
-    elif isinstance(value, (bytes, bytearray)):
-        out.type, out.byte_array_value = ParameterType.PARAMETER_BYTE_ARRAY, [bytes([b]) for b in value]
-    elif value is None:
-        out.type = ParameterType.PARAMETER_NOT_SET
-    else:
-        items = list(value)
-        if all(isinstance(v, bool) for v in items) and items:
-            out.type, out.bool_array_value = ParameterType.PARAMETER_BOOL_ARRAY, items
-        elif all(isinstance(v, int) and not isinstance(v, bool) for v in items) and items:
-            out.type, out.integer_array_value = ParameterType.PARAMETER_INTEGER_ARRAY, items
-        elif all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in items):
-            out.type, out.double_array_value = ParameterType.PARAMETER_DOUBLE_ARRAY, [float(v) for v in items]
-        elif all(isinstance(v, str) for v in items):
-            out.type, out.string_array_value = ParameterType.PARAMETER_STRING_ARRAY, items
-        else:
-            raise TypeError(f"parameter {name!r}: cannot record value {value!r}")
-    return out
-
-
-def _python_value(value: Any) -> Any:
-    """Python value of an ``rcl_interfaces/ParameterValue`` (lists for arrays)."""
-    from rcl_interfaces.msg import ParameterType as T
-
-    return {
-        T.PARAMETER_NOT_SET: lambda: None,
-        T.PARAMETER_BOOL: lambda: bool(value.bool_value),
-        T.PARAMETER_INTEGER: lambda: int(value.integer_value),
-        T.PARAMETER_DOUBLE: lambda: float(value.double_value),
-        T.PARAMETER_STRING: lambda: str(value.string_value),
-        T.PARAMETER_BYTE_ARRAY: lambda: b"".join(bytes(b) for b in value.byte_array_value),
-        T.PARAMETER_BOOL_ARRAY: lambda: [bool(v) for v in value.bool_array_value],
-        T.PARAMETER_INTEGER_ARRAY: lambda: [int(v) for v in value.integer_array_value],
-        T.PARAMETER_DOUBLE_ARRAY: lambda: [float(v) for v in value.double_array_value],
-        T.PARAMETER_STRING_ARRAY: lambda: [str(v) for v in value.string_array_value],
-    }[value.type]()
-
-
-def snapshot_event(values: Mapping[str, Any], node_name: str, stamp_ns: int) -> Any:
-    """A ``ParameterEvent`` whose ``new_parameters`` hold every entry of ``values`` (sorted by name).
-
-    Values may also be ``rclpy.parameter.Parameter`` objects (their ``.value`` is used).
-    """
-    from rcl_interfaces.msg import Parameter, ParameterEvent
-
-    event = ParameterEvent(node=node_name, stamp=to_time(stamp_ns))
-    for name in sorted(values):
-        value = values[name]
-        value = getattr(value, "value", value) if not isinstance(value, (str, bytes, list, tuple)) else value
-        if isinstance(value, float) and not math.isfinite(value):
-            raise ValueError(f"parameter {name!r}: non-finite value {value!r} cannot be replayed")
-        event.new_parameters.append(Parameter(name=name, value=_parameter_value(name, value)))
-    return event
-
-
-def event_values(event: Any) -> dict[str, Any]:
-    """The ``new_parameters`` and ``changed_parameters`` of a ``ParameterEvent`` as a dict."""
-    out: dict[str, Any] = {}
-    for param in list(event.new_parameters) + list(event.changed_parameters):
-        out[param.name] = _python_value(param.value)
+def topic_qos(contents: "LogContents") -> dict[str, Qos]:
+    """Topic -> the first offered QoS recorded for it in a log (default QoS if none)."""
+    out: dict[str, Qos] = {}
+    for channel in contents.channels.values():
+        profiles = parse_offered_qos_profiles(channel.metadata.get("offered_qos_profiles", ""))
+        out[channel.topic] = profiles[0] if profiles else Qos()
     return out

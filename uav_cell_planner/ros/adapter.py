@@ -1,9 +1,10 @@
 """The one interface between the planner node and its adapters (MCAP recorder, vehicle link).
 
 An adapter is constructed with the node, ``factory(node)``, in the order given to
-:class:`~.planner_node.PlannerNode` (``planner``'s ``main()`` passes :data:`DEFAULT_ADAPTERS`
-explicitly; there is no registry of module names). The node then calls it through
-:class:`PlannerAdapter`:
+:class:`~.planner_node.PlannerNode`. This module is the interface only and imports no
+implementation: the implementations live in :mod:`.adapters`, and the composition root,
+``planner``'s ``main()`` (:mod:`.planner_main`), builds them explicitly (there is no registry of
+module names). The node then calls an adapter through :class:`PlannerAdapter`:
 
 - ``on_plan(event)`` on the executor after each new plan is published (hand anything slow to a
   thread of your own);
@@ -26,9 +27,9 @@ construction (the recorder first, so that it records what the others do from the
 *activate*, before it plans, and ``on_deactivate()`` in reverse order (the recorder last, so that
 it records what the others do on their way out) during *deactivate*, after it stopped planning,
 and during *shutdown* or error processing from *active*. The MCAP recorder opens a new file on
-each activation and finalises it on deactivation (:mod:`~uav_cell_planner.log.node_recorder`); the
+each activation and finalises it on deactivation (:mod:`~uav_cell_planner.ros.adapters.recorder`); the
 vehicle adapter opens its MAVLink link on activation and closes it on deactivation, commanding
-LOITER first if a flight is running (:mod:`~uav_cell_planner.mavlink.node_vehicle`). An adapter
+LOITER first if a flight is running (:mod:`~uav_cell_planner.ros.adapters.vehicle`). An adapter
 that raises in ``on_activate`` fails the transition (the ones already activated are deactivated
 again). Adapters without these methods live in every state. Outside the state *active* the node
 does not plan, so ``on_plan`` is not called, and no layout is received while it is unconfigured;
@@ -101,14 +102,4 @@ class FlightClock(Protocol):
 AdapterFactory = Callable[["PlannerNode"], PlannerAdapter]
 
 
-def default_adapters() -> tuple[AdapterFactory, ...]:
-    """The adapters of ``planner``, in order: the MCAP recorder first (so that it sees what the
-    others publish from their start), then the vehicle link."""
-    from ..log.node_recorder import NodeRecorder
-    from ..mavlink.node_vehicle import NodeVehicle
-
-    return (NodeRecorder, NodeVehicle)
-
-
-__all__ = ["AdapterFactory", "FlightClock", "ManagedAdapter", "ParamSpec", "PlannerAdapter", "default_adapters",
-           "diagnostic_status"]
+__all__ = ["AdapterFactory", "FlightClock", "ManagedAdapter", "ParamSpec", "PlannerAdapter", "diagnostic_status"]

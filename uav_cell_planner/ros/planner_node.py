@@ -50,7 +50,6 @@ before it was a lifecycle node.
 from __future__ import annotations
 
 import math
-import sys
 import time
 from dataclasses import dataclass
 from functools import cached_property
@@ -75,12 +74,11 @@ from ..core.layout import check_positions_inside
 from . import conversions as conv
 from . import ue_state
 from ..paths import MCAP_PATH_PARAMETER, default_log_path, log_file_for
-from .adapter import AdapterFactory, FlightClock, ManagedAdapter, PlannerAdapter, default_adapters
+from .adapter import AdapterFactory, FlightClock, ManagedAdapter, PlannerAdapter
 from .interfaces import (DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, LATCHED_QOS, MBS_LAYOUT_TOPIC, PLANNED_PATH_TOPIC,
                          PLANNER_NODE, REPLAN_SERVICE, SERVICE_QOS, UE_LAYOUT_TOPIC, UE_STATE_TOPIC,
                          WAYPOINT_PATH_TOPIC)
 from .parameters import PLANNER_PARAMS, ParameterSet, PlannerSettings, settings_from_values
-from .runner import run_node
 
 #: Period of the /diagnostics heartbeat, s.
 DIAGNOSTICS_PERIOD_S = 1.0
@@ -179,8 +177,8 @@ def type_name(msg_type: type) -> str:
 class PlannerNode(LifecycleNode):
     """Plans the UAV's mission for the latest layouts and parameters and publishes it (a lifecycle node).
 
-    :param adapters: factories of the adapters to attach, in order (``planner`` passes
-        :func:`~.adapter.default_adapters`); none by default.
+    :param adapters: factories of the adapters to attach, in order (``planner`` passes the recorder
+        and the vehicle adapter, :mod:`.planner_main`); none by default.
     :param node_kwargs: passed to :class:`rclpy.node.Node` (e.g. ``context``, ``parameter_overrides``).
     :raises ScenarioError: the initial parameters make no valid mission.
     """
@@ -715,11 +713,3 @@ class PlannerNode(LifecycleNode):
             self._adapters = []
             super().destroy_node()
 
-
-def main(args: list[str] | None = None) -> int:
-    """Entry point of ``planner``: spin until SIGINT/SIGTERM (exit 0); bad parameters exit 2 with one line."""
-    return run_node(lambda: PlannerNode(adapters=default_adapters()), "planner", args)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -1,8 +1,8 @@
 """Figures of the study: paths over the SIR heat map, and capacity / outage against T.
 
-matplotlib is imported inside the functions (the core never pays for it) and
-only through :class:`matplotlib.figure.Figure` with the Agg canvas, so no
-pyplot state or display is involved.
+matplotlib is an optional extra (``requirements-plot.txt``), imported inside :func:`_new_figure`
+(the rest of the package never needs it) and only through :class:`matplotlib.figure.Figure` with
+the Agg canvas, so no pyplot state or display is involved.
 
 The heat map is the SIR, dB, of the best MBS link of a receiver at UE height
 at each raster point **without the UAV** (the network the UAV is to help); the
@@ -18,7 +18,8 @@ from typing import TYPE_CHECKING, Mapping, Sequence
 import numpy as np
 
 from ..core import Planner
-from ..core.radio import hata_suburban_db, received_power_mw
+from ..core.sir_map import mbs_sir_db
+from .sweep import METHOD_LABELS
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -44,25 +45,14 @@ def sir_map_db(planner: Planner, points: int = HEATMAP_POINTS) -> tuple[np.ndarr
     :returns: ``(xs_m (points,), ys_m (points,), sir_db (points, points))``, ``sir_db[iy, ix]``,
         receiver at the mission's UE height, clipped to +-``SIR_CLIP_DB``.
     """
-    mission = planner.mission
-    x_min, y_min, x_max, y_max = mission.area
+    x_min, y_min, x_max, y_max = planner.mission.area
     xs, ys = np.linspace(x_min, x_max, points), np.linspace(y_min, y_max, points)
-    gx, gy = np.meshgrid(xs, ys)
-    mbs = planner.layout.mbs_xy
-    horizontal_sq = (gx[..., None] - mbs[:, 0]) ** 2 + (gy[..., None] - mbs[:, 1]) ** 2
-    d_km = np.sqrt(horizontal_sq + (mission.mbs_height - mission.ue_height) ** 2) / 1000.0
-    power = received_power_mw(
-        mission.mbs_power_dbm, hata_suburban_db(d_km, mission.carrier_mhz, mission.mbs_height, mission.ue_height)
-    )
-    best = power.max(axis=-1)
-    interference = power.sum(axis=-1) - best
-    with np.errstate(divide="ignore"):
-        sir_db = 10.0 * np.log10(best / interference)
+    sir_db = mbs_sir_db(planner.mission, planner.layout.mbs_xy, xs, ys)
     return xs, ys, np.clip(sir_db, -SIR_CLIP_DB, SIR_CLIP_DB)
 
 
 def _new_figure() -> "Figure":
-    from matplotlib.figure import Figure
+    from matplotlib.figure import Figure  # lazy: matplotlib is the optional plot extra
 
     return Figure(figsize=FIGSIZE, dpi=DPI, layout="constrained")
 
@@ -104,8 +94,6 @@ def plot_paths(planner: Planner, paths: Mapping[str, np.ndarray], path_png: str 
     fig = _new_figure()
     ax = fig.add_subplot()
     draw_heatmap(ax, planner)
-    from .sweep import METHOD_LABELS
-
     by_label = {METHOD_LABELS[m]: c for m, c in _COLOURS.items()}  # same colours as the metric plots
     spare = ("tab:purple", "tab:pink", "tab:cyan", "tab:brown", "tab:olive", "tab:gray")
     for i, (label, xy) in enumerate(paths.items()):
@@ -132,8 +120,6 @@ def plot_metric(
     One colour per method, one line style per MBS count; a shaded band is the 95 % t confidence
     interval of the mean (none with one layout). Methods the sweep lacks are skipped.
     """
-    from .sweep import METHOD_LABELS
-
     mean, half = result.mean(metric), result.ci95(metric)
     fig = _new_figure()
     ax = fig.add_subplot()

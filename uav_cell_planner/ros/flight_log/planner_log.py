@@ -1,7 +1,7 @@
 """The planner node's flight log: what to record and when -- the contract with the node.
 
 The node owns one :class:`PlannerLog` (``PlannerLog.open(path, on_error=node.get_logger().error)``
-raises :class:`~.recorder.RecorderError` on an unwritable path: log it, and plan without a log).
+raises :class:`~uav_cell_planner.log.recorder.RecorderError` on an unwritable path: log it, and plan without a log).
 Times are the node clock in ns (``node.get_clock().now().nanoseconds``). The node calls:
 
 1. ``record_parameters(params, t)`` once at start and after every accepted parameter change,
@@ -20,7 +20,7 @@ Times are the node clock in ns (``node.get_clock().now().nanoseconds``). The nod
    The heat map is computed once per radio set-up and re-stamped per plan (:class:`~.visuals.SirMapCache`).
 4. ``record_diagnostics(msg, t)`` for every published ``DiagnosticArray``.
 5. ``record_published(topic, msg, t)`` for what the node or an adapter publishes on the other
-   recorded topics (:data:`.topics.RECORDED_AS_PUBLISHED`): ``/mavlink/mission`` (one
+   recorded topics (:data:`~uav_cell_planner.log.topics.RECORDED_AS_PUBLISHED`): ``/mavlink/mission`` (one
    ``DiagnosticStatus`` per MAVLink message, name ``mavlink/<direction>/<kind>``, values = fields),
    ``vehicle_pose``, ``planned_pose``, ``flight_progress``.
 6. ``close()`` on shutdown (SIGINT, SIGTERM); a SIGKILL loses at most the last 0.5 s.
@@ -33,125 +33,21 @@ recorded plan inputs and layouts and compares on exactly these terms.
 """
 from __future__ import annotations
 
-import hashlib
+import json
 import threading
-from dataclasses import dataclass
 from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from ..core import Layout, Mission, Plan, Planner
-from . import topics as T
-from .recorder import McapRecorder, RecorderError  # noqa: F401  (RecorderError re-exported)
+from ...core import Layout, Mission, Plan, Planner
+from ...log import topics as T
+from ...log.plan_inputs import PlanInputs, layout_digest, remainder_fields
+from ...log.recorder import McapRecorder, RecorderError  # noqa: F401  (RecorderError re-exported)
+from . import visuals
+from .codec import write_message
+from .parameter_events import snapshot_event
 
 PATH_TYPE = "nav_msgs/msg/Path"
-#: Prefix of the Mission fields in a plan-inputs record (``mission.duration`` ...).
-MISSION_PREFIX = "mission."
-
-
-def layout_digest(data: bytes) -> str:
-    """sha256 (hex) of a layout message's CDR bytes: how a plan names the layouts it used."""
-    return hashlib.sha256(bytes(data)).hexdigest()
-
-
-def _remainder_fields(plan: Plan, continues: int) -> dict[str, Any]:
-    """The PlanInputs fields of a rest replanned in flight (none for a plan from step 0)."""
-    step = int(getattr(plan, "from_step", 0))
-    if step <= 0:
-        return {}
-    return {"continues": int(continues), "from_step": step, "from_cell": tuple(int(v) for v in plan.cells[0]),
-            "start_xy": tuple(float(v) for v in plan.start_xy),  # type: ignore[attr-defined]  # a RemainderPlan
-            "start_velocity": tuple(float(v) for v in plan.start_velocity_mps)}  # type: ignore[attr-defined]
-
-
-@dataclass(frozen=True)
-class PlanInputs:
-    """Everything ``--check`` needs to re-plan one recorded plan."""
-
-    index: int
-    mission: Mission
-    objective: str
-    smoothing: str
-    output_period_s: float
-    frame_id: str
-    mission_start_ns: int
-    ue_layout_sha256: str
-    mbs_layout_sha256: str
-    objective_value: float = float("nan")
-    capacity: float = float("nan")
-    outage: float = float("nan")
-    plan_seconds: float = float("nan")
-    #: A rest replanned in flight (``from_step`` > 0): the number of the plan whose flight it
-    #: continues, and the committed state it starts from (cell ``(ix, iy)``, position m, velocity m/s).
-    continues: int = 0
-    from_step: int = 0
-    from_cell: tuple[int, ...] = ()
-    start_xy: tuple[float, ...] = ()
-    start_velocity: tuple[float, ...] = ()
-    #: The plan's UEs came from this ``/ue_state`` cloud (sha256 of its CDR bytes; then
-    #: ``ue_layout_sha256`` is empty); the positions hold at stamp - ``mission_start_ns``.
-    ue_state_sha256: str = ""
-    #: Steps per UE-position snapshot of the moving UEs' rewards (:attr:`~..core.Plan.period_steps`).
-    ue_snapshot_steps: int = 1
-    #: Grid cells between the knots of those rewards (:attr:`~..core.Plan.cell_stride`).
-    ue_cell_stride: int = 1
-
-    def to_values(self) -> dict[str, Any]:
-        """Flat parameter values of the record."""
-        values: dict[str, Any] = {
-            f"{MISSION_PREFIX}{k}": ([float(x) for x in v] if isinstance(v, list) else float(v))
-            for k, v in self.mission.to_dict().items()
-        }
-        values.update(
-            plan_index=int(self.index), objective=self.objective, smoothing=self.smoothing,
-            output_period_s=float(self.output_period_s), frame_id=self.frame_id,
-            mission_start_ns=int(self.mission_start_ns), ue_layout_sha256=self.ue_layout_sha256,
-            mbs_layout_sha256=self.mbs_layout_sha256,
-        )
-        if self.ue_state_sha256:  # only for plans from a ue_state cloud: other records are unchanged
-            values["ue_state_sha256"] = self.ue_state_sha256
-        if self.ue_snapshot_steps != 1:  # only for approximate moving-UE rewards: other records are unchanged
-            values["ue_snapshot_steps"] = int(self.ue_snapshot_steps)
-        if self.ue_cell_stride != 1:
-            values["ue_cell_stride"] = int(self.ue_cell_stride)
-        for key in ("objective_value", "capacity", "outage", "plan_seconds"):
-            value = float(getattr(self, key))
-            if np.isfinite(value):
-                values[f"result.{key}"] = value
-        if self.from_step > 0:  # only for rests replanned in flight: first plans' records are unchanged
-            values.update({"remainder.continues": int(self.continues), "remainder.from_step": int(self.from_step),
-                           "remainder.from_cell": [int(v) for v in self.from_cell],
-                           "remainder.start_xy": [float(v) for v in self.start_xy],
-                           "remainder.start_velocity": [float(v) for v in self.start_velocity]})
-        return values
-
-    @classmethod
-    def from_values(cls, values: Mapping[str, Any]) -> "PlanInputs":
-        """Rebuild from :meth:`to_values` output; raise ``KeyError``/``ScenarioError`` if incomplete/invalid."""
-        fields = {k[len(MISSION_PREFIX):]: v for k, v in values.items() if k.startswith(MISSION_PREFIX)}
-        for key in ("area", "start", "goal"):
-            if key in fields:
-                fields[key] = tuple(fields[key])
-        return cls(
-            index=int(values["plan_index"]),
-            mission=Mission(**fields),
-            objective=str(values["objective"]),
-            smoothing=str(values["smoothing"]),
-            output_period_s=float(values["output_period_s"]),
-            frame_id=str(values["frame_id"]),
-            mission_start_ns=int(values["mission_start_ns"]),
-            ue_layout_sha256=str(values["ue_layout_sha256"]),
-            mbs_layout_sha256=str(values["mbs_layout_sha256"]),
-            **{k: float(values.get(f"result.{k}", float("nan")))
-               for k in ("objective_value", "capacity", "outage", "plan_seconds")},
-            continues=int(values.get("remainder.continues", 0)), from_step=int(values.get("remainder.from_step", 0)),
-            from_cell=tuple(int(v) for v in values.get("remainder.from_cell", ())),
-            start_xy=tuple(float(v) for v in values.get("remainder.start_xy", ())),
-            start_velocity=tuple(float(v) for v in values.get("remainder.start_velocity", ())),
-            ue_state_sha256=str(values.get("ue_state_sha256", "")),
-            ue_snapshot_steps=int(values.get("ue_snapshot_steps", 1)),
-            ue_cell_stride=int(values.get("ue_cell_stride", 1)),
-        )
 
 
 class PlannerLog:
@@ -160,26 +56,22 @@ class PlannerLog:
     Thread safe: every call may come from any thread (the recorder is locked, plan indices are
     assigned under a lock); records appear in the file in the order the calls were made.
 
-    :param recorder: an open :class:`~.recorder.McapRecorder`.
+    :param recorder: an open :class:`~uav_cell_planner.log.recorder.McapRecorder`.
     :param node_name: fully qualified node name written into the parameter records.
-    :param topics: each topic of :data:`.topics.TOPICS` -> the name to record it under (the node's
-        resolved names, :func:`.topics.resolved_topics`); default: the names of :data:`.topics.TOPICS`.
-        The calls below always take the :data:`.topics.TOPICS` names.
+    :param topics: each topic of :data:`~uav_cell_planner.log.topics.TOPICS` -> the name to record it under (the node's
+        resolved names, :func:`~uav_cell_planner.log.topics.resolved_topics`); default: the names of :data:`~uav_cell_planner.log.topics.TOPICS`.
+        The calls below always take the :data:`~uav_cell_planner.log.topics.TOPICS` names.
     """
 
     def __init__(self, recorder: McapRecorder, node_name: str = "/uav_cell_planner",
                  topics: Mapping[str, str] | None = None) -> None:
-        import json
-
-        from .visuals import SirMapCache
-
         self.recorder = recorder
         self.node_name = node_name
-        #: Recorded (resolved) name of each topic of :data:`.topics.TOPICS`.
+        #: Recorded (resolved) name of each topic of :data:`~uav_cell_planner.log.topics.TOPICS`.
         self.topics: dict[str, str] = {t: (topics or {}).get(t, t) for t in T.ALL_TOPICS}
         self.plans = 0
         #: The SIR heat map of the newest radio set-up (computed once, re-stamped per plan).
-        self.sir_maps = SirMapCache()
+        self.sir_maps = visuals.SirMapCache()
         self._plan_lock = threading.Lock()  # plan index (any thread may record)
         self._sir_lock = threading.Lock()  # heat-map cache
         recorder.add_metadata(T.METADATA_NAME, {"node": node_name, "topics": json.dumps(self.topics)})
@@ -189,7 +81,7 @@ class PlannerLog:
     @classmethod
     def open(cls, path: Any, node_name: str = "/uav_cell_planner", on_error: Callable[[str], Any] | None = None,
              topics: Mapping[str, str] | None = None, **recorder_options: Any) -> "PlannerLog":
-        """Open ``path`` for recording; raise :class:`~.recorder.RecorderError` if it cannot be written."""
+        """Open ``path`` for recording; raise :class:`~uav_cell_planner.log.recorder.RecorderError` if it cannot be written."""
         return cls(McapRecorder(on_error=on_error, **recorder_options).open(path), node_name, topics)
 
     @property
@@ -200,7 +92,7 @@ class PlannerLog:
         self.recorder.close()
 
     def _write(self, topic: str, msg: Any, log_time_ns: int) -> bool:
-        return self.recorder.write_message(self.topics[topic], msg, log_time_ns, qos=T.TOPICS[topic][1])
+        return write_message(self.recorder, self.topics[topic], msg, log_time_ns, qos=T.TOPICS[topic][1])
 
     def record_layout(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None) -> bool:
         """A received layout, ``topic`` ``ue_layout``, ``mbs_layout`` or ``ue_state``, as the exact CDR bytes."""
@@ -212,10 +104,10 @@ class PlannerLog:
 
     def record_parameters(self, params: Mapping[str, Any], log_time_ns: int) -> bool:
         """Snapshot of every node parameter (at start and after each change)."""
-        return self._write(T.PARAMETERS, T.snapshot_event(params, self.node_name, log_time_ns), log_time_ns)
+        return self._write(T.PARAMETERS, snapshot_event(params, self.node_name, log_time_ns), log_time_ns)
 
     def record_published(self, topic: str, msg: Any, log_time_ns: int) -> bool:
-        """A message published on ``topic`` (one of :data:`.topics.RECORDED_AS_PUBLISHED`), as is."""
+        """A message published on ``topic`` (one of :data:`~uav_cell_planner.log.topics.RECORDED_AS_PUBLISHED`), as is."""
         if topic not in T.RECORDED_AS_PUBLISHED:
             raise ValueError(f"{topic!r} is not recorded as published")
         return self._write(topic, msg, log_time_ns)
@@ -278,9 +170,9 @@ class PlannerLog:
             objective_value=float(plan.objective_value), capacity=capacity, outage=outage,
             plan_seconds=float(plan.plan_seconds), ue_snapshot_steps=int(plan.period_steps),
             ue_cell_stride=int(plan.cell_stride),
-            **_remainder_fields(plan, continues),
+            **remainder_fields(plan, continues),
         )
-        self._write(T.PLAN_INPUTS, T.snapshot_event(inputs.to_values(), self.node_name, log_time_ns), log_time_ns)
+        self._write(T.PLAN_INPUTS, snapshot_event(inputs.to_values(), self.node_name, log_time_ns), log_time_ns)
         self._write_path(T.PLANNED_PATH, planned_path, log_time_ns)
         self._write_path(T.WAYPOINT_PATH, waypoint_path, log_time_ns)
         if visuals and planner is not None:
@@ -289,11 +181,9 @@ class PlannerLog:
 
     def record_visuals(self, mission: Mission, layout: Layout, log_time_ns: int, frame_id: str = "map") -> bool:
         """The layout markers and the SIR heat map of a plan's mission and layout, stamped ``log_time_ns``."""
-        from .visuals import layout_markers
-
         if not self.recorder.active:
             return False
-        ok = self._write(T.LAYOUT_MARKERS, layout_markers(mission, layout, log_time_ns, frame_id), log_time_ns)
+        ok = self._write(T.LAYOUT_MARKERS, visuals.layout_markers(mission, layout, log_time_ns, frame_id), log_time_ns)
         with self._sir_lock:
             data = self.sir_maps.cdr(mission, layout, log_time_ns, frame_id)
         type_name, qos = T.TOPICS[T.SIR_MAP]

@@ -9,20 +9,27 @@
   0 is SIR <= -10 dB (where the UAV is needed most), 100 is SIR >= +30 dB; linear in dB in
   between (0.4 dB per step). Cell (row r, column c) is centred at
   ``(x_min + (c + 0.5) res, y_min + (r + 0.5) res)``.
-- :class:`SirMapCache`: the heat map's CDR bytes computed once per radio set-up (mission radio
-  fields, area, grid step, MBS positions, frame) and re-stamped per plan (:func:`restamp_sir_map`),
-  since only the stamps change from one plan to the next.
+- :class:`SirMapCache`: the heat map computed once per radio set-up (mission radio fields, area,
+  grid step, MBS positions, frame) and re-stamped per plan, since only the stamps change from one
+  plan to the next; :func:`restamp_sir_map` does the same to a heat map's CDR bytes. Both
+  re-serialise (:func:`~uav_cell_planner.ros.cdr.serialize_exact`): no hand-patched offsets.
+
+The SIR itself is :func:`uav_cell_planner.core.sir_map.mbs_sir_db`, the study's figures' too.
 """
 from __future__ import annotations
 
-import struct
 from typing import Any
 
 import numpy as np
+from geometry_msgs.msg import Point
+from nav_msgs.msg import OccupancyGrid
+from std_msgs.msg import ColorRGBA
+from visualization_msgs.msg import Marker, MarkerArray
 
-from ..core import Layout, Mission
-from ..core.radio import hata_suburban_db
-from .topics import to_time
+from ...core import Layout, Mission
+from ...core.sir_map import mbs_sir_db
+from .. import cdr
+from ..conversions import time_msg
 
 SIR_MAP_MIN_DB = -10.0
 SIR_MAP_MAX_DB = 30.0
@@ -37,20 +44,7 @@ def sir_db_grid(mission: Mission, layout: Layout, resolution_m: float) -> np.nda
     rows = max(1, int(np.ceil((y_max - y_min) / resolution_m - 1e-9)))
     xs = x_min + (np.arange(cols) + 0.5) * resolution_m
     ys = y_min + (np.arange(rows) + 0.5) * resolution_m
-    gx, gy = np.meshgrid(xs, ys)  # (rows, cols)
-    best = np.zeros_like(gx)   # received power of the strongest MBS, mW
-    total = np.zeros_like(gx)  # of all MBSs, mW
-    # One MBS at a time (vectorised over the cells): memory stays O(cells), not O(cells * MBSs),
-    # since the recorder computes this beside a planning node.
-    for x, y in layout.mbs_xy:
-        d_km = np.sqrt((gx - x) ** 2 + (gy - y) ** 2 + (mission.mbs_height - mission.ue_height) ** 2) / 1000.0
-        loss_db = hata_suburban_db(d_km, mission.carrier_mhz, mission.mbs_height, mission.ue_height)
-        power_mw = np.power(10.0, (mission.mbs_power_dbm - loss_db) / 10.0)
-        np.maximum(best, power_mw, out=best)
-        total += power_mw
-    interference = total - best
-    with np.errstate(divide="ignore"):
-        return 10.0 * np.log10(best) - 10.0 * np.log10(interference)
+    return mbs_sir_db(mission, layout.mbs_xy, xs, ys)
 
 
 def sir_to_cells(sir_db: np.ndarray) -> np.ndarray:
@@ -69,14 +63,12 @@ def map_resolution(mission: Mission) -> float:
 def sir_map(mission: Mission, layout: Layout, stamp_ns: int, frame_id: str = "map",
             resolution_m: float | None = None) -> Any:
     """The ``nav_msgs/OccupancyGrid`` SIR heat map (values 0..100, see the module docstring)."""
-    from nav_msgs.msg import OccupancyGrid
-
     res = float(resolution_m or map_resolution(mission))
     cells = sir_to_cells(sir_db_grid(mission, layout, res))
     grid = OccupancyGrid()
     grid.header.frame_id = frame_id
-    grid.header.stamp = to_time(stamp_ns)
-    grid.info.map_load_time = to_time(stamp_ns)
+    grid.header.stamp = time_msg(stamp_ns)
+    grid.info.map_load_time = time_msg(stamp_ns)
     grid.info.resolution = res
     grid.info.height, grid.info.width = (int(n) for n in cells.shape)
     grid.info.origin.position.x = float(mission.area[0])
@@ -86,40 +78,41 @@ def sir_map(mission: Mission, layout: Layout, stamp_ns: int, frame_id: str = "ma
     return grid
 
 
+def _stamped(grid: OccupancyGrid, stamp_ns: int) -> OccupancyGrid:
+    """``grid`` with ``header.stamp`` and ``info.map_load_time`` set to ``stamp_ns`` (ns since the epoch).
+
+    :raises ValueError: the stamp is out of range of ``builtin_interfaces/Time``.
+    """
+    if not 0 <= int(stamp_ns) // 1_000_000_000 < 2**31:
+        raise ValueError(f"stamp must be 0 <= ns < 2**31 s (builtin_interfaces/Time), got {stamp_ns!r} ns")
+    grid.header.stamp = time_msg(stamp_ns)
+    grid.info.map_load_time = time_msg(stamp_ns)
+    return grid
+
+
 def restamp_sir_map(data: bytes, stamp_ns: int) -> bytes:
     """CDR bytes of a :func:`sir_map` message with ``header.stamp`` and ``info.map_load_time`` set to ``stamp_ns``.
 
-    Byte for byte what ``serialize_exact(sir_map(..., stamp_ns))`` gives: the 4-byte encapsulation
-    header, then ``header.stamp`` (int32 sec, uint32 nanosec at body offset 0), ``header.frame_id``
-    (uint32 length incl. NUL, chars) and, aligned to 4, ``info.map_load_time``.
+    Byte for byte what ``serialize_exact(sir_map(..., stamp_ns))`` gives (decoded, re-stamped, re-serialised).
     :raises ValueError: ``data`` is not little-endian CDR (encapsulation ``00 01``), or the stamp is
         out of range of ``builtin_interfaces/Time``.
     """
-    if bytes(data[:2]) != b"\x00\x01":
-        raise ValueError(f"expected little-endian CDR (00 01), got encapsulation {bytes(data[:4]).hex()!r}")
-    sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
-    if not 0 <= sec < 2**31:
-        raise ValueError(f"stamp must be 0 <= ns < 2**31 s (builtin_interfaces/Time), got {stamp_ns!r} ns")
-    out = bytearray(data)
-    struct.pack_into("<iI", out, 4, sec, nanosec)
-    (length,) = struct.unpack_from("<I", out, 12)
-    body = 12 + length
-    struct.pack_into("<iI", out, 4 + body + (-body) % 4, sec, nanosec)
-    return bytes(out)
+    return cdr.serialize_exact(_stamped(cdr.decode(data, OccupancyGrid), stamp_ns))
 
 
 class SirMapCache:
-    """The SIR heat map as CDR bytes, computed once per radio set-up and re-stamped per plan.
+    """The SIR heat map, computed once per radio set-up and serialised per plan with that plan's stamps.
 
     The map depends only on the mission's area, grid step and radio fields and on the MBS
     positions (not on the UEs, start, goal or deadline), so one computation serves every plan of a
     Planner (and of later Planners with the same MBSs). Holds one entry (the newest key) and no
     reference to the Planner, so the planner's reward tables are freed when the node drops it.
+    Not thread safe (it re-stamps the one message it holds): :class:`~.planner_log.PlannerLog` locks it.
     """
 
     def __init__(self) -> None:
         self._key: tuple | None = None
-        self._data = b""
+        self._grid: OccupancyGrid | None = None
         #: Number of heat maps computed (not re-stamped), for tests and figures.
         self.computed = 0
 
@@ -131,28 +124,21 @@ class SirMapCache:
 
     def cdr(self, mission: Mission, layout: Layout, stamp_ns: int, frame_id: str = "map") -> bytes:
         """CDR bytes of ``sir_map(mission, layout, stamp_ns, frame_id)`` (serialized exactly as DDS sends it)."""
-        from .cdr import serialize_exact
-
         key = self.key(mission, layout, frame_id)
-        if key != self._key:
-            self._data = serialize_exact(sir_map(mission, layout, 0, frame_id))
+        if self._grid is None or key != self._key:
+            self._grid = sir_map(mission, layout, 0, frame_id)
             self._key = key
             self.computed += 1
-        return restamp_sir_map(self._data, stamp_ns)
+        return cdr.serialize_exact(_stamped(self._grid, stamp_ns))
 
 
 def _color(r: float, g: float, b: float, a: float = 1.0) -> Any:
-    from std_msgs.msg import ColorRGBA
-
     return ColorRGBA(r=r, g=g, b=b, a=a)
 
 
 def layout_markers(mission: Mission, layout: Layout, stamp_ns: int, frame_id: str = "map") -> Any:
     """The ``visualization_msgs/MarkerArray`` of MBSs, UEs, start and goal (see the module docstring)."""
-    from geometry_msgs.msg import Point
-    from visualization_msgs.msg import Marker, MarkerArray
-
-    stamp = to_time(stamp_ns)
+    stamp = time_msg(stamp_ns)
 
     def marker(ns: str, ident: int, kind: int) -> Marker:
         m = Marker(ns=ns, id=ident, type=kind, action=Marker.ADD)

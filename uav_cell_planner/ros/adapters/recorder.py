@@ -1,7 +1,7 @@
 """Planner-node adapter that writes the MCAP flight log (:class:`NodeRecorder`, a
 :class:`~uav_cell_planner.ros.adapter.PlannerAdapter`; ``planner`` attaches it first).
 
-It follows the contract of :mod:`.planner_log` through the adapter interface:
+It follows the contract of :mod:`~uav_cell_planner.ros.flight_log.planner_log` through the adapter interface:
 
 - parameter ``mcap_path`` (read at start): the file to write; a directory (existing, or ending in
   ``/``) gets a timestamped ``uav_cell_planner_YYYYmmdd_HHMMSS.mcap`` inside; ``""`` disables.
@@ -20,7 +20,7 @@ It follows the contract of :mod:`.planner_log` through the adapter interface:
   for the next file.
 - ``on_message``: layouts (``ue_layout``, ``mbs_layout``, ``ue_state``) as the exact bytes received; ``/diagnostics``, ``/mavlink/mission``,
   ``vehicle_pose``, ``planned_pose`` and ``flight_progress`` as published (by the node or any
-  adapter: :data:`.topics.RECORDED_AS_PUBLISHED`);
+  adapter: :data:`~uav_cell_planner.log.topics.RECORDED_AS_PUBLISHED`);
 - ``on_plan``: per plan the plan inputs, both paths (the CDR bytes the node published,
   ``event.path_cdr`` / ``event.waypoint_path_cdr``: exactly what subscribers receive, recorded
   without deserializing), the layout markers and the SIR heat map;
@@ -49,7 +49,7 @@ lock. Nothing else is ever dropped: every plan record, both paths of every plan,
 diagnostics and parameter record is written; each is one small record per message the node
 handled, written much faster than the node can handle them, so the queue stays short. The heat
 map is computed once per radio set-up (a Planner) and re-stamped per plan
-(:class:`~.visuals.SirMapCache`). ``close()`` (and, as a fallback, interpreter exit) drains the
+(:class:`~uav_cell_planner.ros.flight_log.visuals.SirMapCache`). ``close()`` (and, as a fallback, interpreter exit) drains the
 queue and builds the newest plan's visuals before closing the file: nothing queued is lost.
 """
 from __future__ import annotations
@@ -63,11 +63,16 @@ from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import ParameterDescriptor
 
-from . import topics as T
-from .planner_log import PlannerLog
-from ..paths import MCAP_PATH_PARAMETER, log_file_for
-from .recorder import RecorderError
+from ...core import ScenarioError
+from ...log import topics as T
+from ...log.recorder import RecorderError
+from ...paths import MCAP_PATH_PARAMETER, log_file_for
+from ..cdr import CdrError, decode_pose_array
+from ..flight_log.planner_log import PlannerLog
+from ..ue_state import layout_time_s, ue_state_from_cdr
 
 PARAMETER = MCAP_PATH_PARAMETER
 DIAGNOSTIC_NAME = "uav_cell_planner: mcap"
@@ -103,8 +108,6 @@ class NodeRecorder:
     """The attached recorder; see the module docstring."""
 
     def __init__(self, node: Any) -> None:
-        from rcl_interfaces.msg import ParameterDescriptor
-
         self.node = node
         self.log: PlannerLog | None = None
         self.error = ""
@@ -138,7 +141,7 @@ class NodeRecorder:
         #: The first activation's file (later ones: :meth:`file_for`); None: recording disabled.
         self.path = log_file_for(str(value), node.default_log_path)
         self._topics = T.resolved_topics(node.resolve_topic_name)  # as the node names them: namespace, remaps
-        #: Recorded (resolved) topic name -> its name in :data:`.topics.TOPICS`.
+        #: Recorded (resolved) topic name -> its name in :data:`~uav_cell_planner.log.topics.TOPICS`.
         self._default_names = {resolved: default for default, resolved in self._topics.items()}
         if self.path is None:
             node.get_logger().info("MCAP recording disabled (mcap_path is empty)")
@@ -289,12 +292,7 @@ class NodeRecorder:
 
     def _remember_layout(self, topic: str, data: bytes, time_ns: int) -> None:
         """Remember a received layout's positions (worker while recording, else executor)."""
-        from ..ros.cdr import CdrError, decode_pose_array
-
         if topic == T.UE_STATE:
-            from ..core import ScenarioError
-            from ..ros.ue_state import ue_state_from_cdr
-
             try:
                 state = ue_state_from_cdr(data, None, topic)
             except ScenarioError:
@@ -323,8 +321,6 @@ class NodeRecorder:
 
     def _ue_state_bytes(self, layout: Any, mission_start_ns: int) -> bytes | None:
         """The bytes of the ue_state cloud a plan's UEs came from (they have velocities), else None."""
-        from ..ros.ue_state import layout_time_s
-
         if layout.ue_velocity is None:
             return None  # from a ue_layout PoseArray
         for data, xy, velocity, stamp_ns, _ in reversed(self._ue_states):
@@ -361,8 +357,6 @@ class NodeRecorder:
         return [self.diagnostic_status()]
 
     def diagnostic_status(self) -> Any:
-        from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
-
         log = self.log
         if log is not None and log.active and self._recording:
             level, message = DiagnosticStatus.OK, f"recording to {log.recorder.path}"

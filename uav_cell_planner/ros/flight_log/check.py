@@ -3,7 +3,7 @@
 For plan record i (``/uav_cell_planner/plan_inputs``) the layouts are the recorded
 ``/ue_layout`` (or ``/ue_state``, for a plan whose record names a ``ue_state_sha256``: the UEs with
 their velocities, positions holding at the cloud's stamp - mission start, decoded by the node's own
-:func:`uav_cell_planner.ros.ue_state.read_ue_state`) and ``/mbs_layout`` messages whose CDR bytes
+:func:`~uav_cell_planner.ros.ue_state.read_ue_state`) and ``/mbs_layout`` messages whose CDR bytes
 have the recorded sha256; the paths
 are the first ``/planned_path`` and ``/waypoint_path`` after the record. A plan is reproduced when
 both paths have the expected number of poses, every pose is within :data:`POSITION_TOL_M` of the
@@ -12,41 +12,21 @@ core's position (x, y; z = UAV height), every pose stamp equals
 """
 from __future__ import annotations
 
-import datetime as _dt
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from ..core import Layout, Plan, Planner, ScenarioError, joined_trajectory, mission_stamps_ns, sample_times
-from . import topics as T
-from .planner_log import PlanInputs, layout_digest
-from .reader import LogContents, RecordedMessage
+from ...core import Layout, Plan, Planner, ScenarioError, joined_trajectory, mission_stamps_ns, sample_times
+from ...log import topics as T
+from ...log.plan_inputs import PlanInputs, layout_digest
+from ...log.reader import LogContents, RecordedMessage
+from ..conversions import time_ns
+from ..ue_state import UeState, layout_time_s, read_ue_state
+from .codec import UndecodableMessage, deserialize, format_time
+from .parameter_events import event_values
 
 POSITION_TOL_M = 1e-9
-
-
-class UndecodableMessage(ValueError):
-    """A recorded message that is not a valid CDR message of its type (or whose type is not installed)."""
-
-
-def deserialize(msg: RecordedMessage) -> Any:
-    """The rclpy message object of a recorded message (its type must be installed).
-
-    :raises UndecodableMessage: naming the topic, log time and type (never rclpy's RMWError).
-    """
-    import importlib
-
-    from rclpy.serialization import deserialize_message
-
-    try:
-        package, namespace, name = msg.type_name.split("/")
-        cls = getattr(importlib.import_module(f"{package}.{namespace}"), name)
-        return deserialize_message(msg.data, cls)
-    except Exception as err:  # rclpy raises RMWError (not exported) for bytes that are not the type
-        reason = " ".join(str(err).split()) or type(err).__name__
-        raise UndecodableMessage(f"{msg.topic} message at {format_time(msg.log_time_ns)} is not a valid "
-                                 f"{msg.type_name or 'message of an unknown type'}: {reason[:200]}") from None
 
 
 def pose_array_xy(msg: Any) -> np.ndarray:
@@ -58,14 +38,8 @@ def path_arrays(msg: Any) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """(P, 3) positions, (P,) stamps in ns and frame ids of a ``nav_msgs/Path``'s poses."""
     xyz = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in msg.poses],
                    dtype=np.float64).reshape(-1, 3)
-    stamps = np.array([T.from_time(p.header.stamp) for p in msg.poses], dtype=np.int64)
+    stamps = np.array([time_ns(p.header.stamp) for p in msg.poses], dtype=np.int64)
     return xyz, stamps, [p.header.frame_id for p in msg.poses]
-
-
-def format_time(ns: int) -> str:
-    """ISO UTC time of ns since the epoch, with the ns value."""
-    when = _dt.datetime.fromtimestamp(ns / 1e9, tz=_dt.timezone.utc)
-    return f"{when.strftime('%Y-%m-%dT%H:%M:%S.%f')}Z ({ns} ns)"
 
 
 @dataclass
@@ -129,8 +103,6 @@ def _compare(name: str, msg: Any, xy: np.ndarray, z: float, stamps: np.ndarray, 
 
 def check_log(contents: LogContents) -> CheckReport:
     """Re-plan every plan record of ``contents`` and compare (see the module docstring)."""
-    from ..ros.ue_state import read_ue_state
-
     problems: list[str] = []
     layouts: dict[str, Any] = {}  # sha256 -> (P, 2) positions (PoseArray) or a UeState (ue_state)
     # recorded (resolved) name -> the topic's role (its name in topics.TOPICS)
@@ -155,7 +127,7 @@ def check_log(contents: LogContents) -> CheckReport:
     for kind, msg in relevant:
         if kind == T.PLAN_INPUTS:
             try:
-                inputs: PlanInputs | None = PlanInputs.from_values(T.event_values(deserialize(msg)))
+                inputs: PlanInputs | None = PlanInputs.from_values(event_values(deserialize(msg)))
             except (KeyError, ValueError, TypeError, ScenarioError) as err:  # UndecodableMessage too
                 inputs = None
                 problems.append(f"plan record at {format_time(msg.log_time_ns)} is unreadable: {err}")
@@ -182,8 +154,6 @@ def _planner(inputs: PlanInputs, ue: Any, mbs: np.ndarray, cache: dict[tuple, Pl
 
     ``ue``: positions of a PoseArray, or the UeState of a cloud (placed at mission time
     stamp - ``mission_start_ns``, as the node places it)."""
-    from ..ros.ue_state import UeState, layout_time_s
-
     if isinstance(ue, UeState):
         time_s = layout_time_s(ue.stamp_ns, inputs.mission_start_ns)
         layout = Layout(mbs_xy=mbs, ue_xy=ue.xy, ue_velocity=ue.velocity, time_s=time_s)
@@ -253,3 +223,15 @@ def _check_one(check: PlanCheck, paths: dict[str, RecordedMessage], layouts: dic
              mission_stamps_ns(inputs.mission_start_ns, flown.times_s), inputs.frame_id, check)
     _compare("waypoint_path", recorded[1], legs.xy_m, mission.uav_height,
              mission_stamps_ns(inputs.mission_start_ns, legs.times_s), inputs.frame_id, check)
+
+
+def check_lines(contents: LogContents) -> tuple[bool, list[str]]:
+    """Run :func:`check_log`; (all reproduced, report lines): ``uav-cell-replay --check``."""
+    report = check_log(contents)
+    lines = [p.describe() for p in report.plans] + [f"problem: {p}" for p in report.problems]
+    good = sum(p.ok for p in report.plans)
+    if not report.plans:
+        lines.append("no plan records in the log: nothing to check")
+    lines.append(f"check: {good} of {len(report.plans)} plans reproduced exactly"
+                 + ("" if report.ok else " -- FAILED"))
+    return report.ok, lines

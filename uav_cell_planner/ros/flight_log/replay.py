@@ -1,6 +1,6 @@
-"""Replay of a planner log: ``summary`` (text), ``check`` (see :mod:`.check`) and ``publish`` on ROS.
+"""``uav-cell-replay --publish``: a planner log's messages published on ROS again.
 
-``publish`` works like ``ros2 bag play``: every selected topic gets a publisher with the
+:func:`publish` works like ``ros2 bag play``: every selected topic gets a publisher with the
 reliability and durability recorded in its ``offered_qos_profiles`` (latched topics transient
 local) and a history deep enough for every message of the topic in one pass (a burst recorded
 with depth 1 is not overwritten before the subscribers take it); it waits (bounded) until
@@ -9,152 +9,19 @@ divided by ``rate``, and before it ends waits until the reliable subscribers ack
 """
 from __future__ import annotations
 
-import importlib
+import signal
 import time
 from dataclasses import dataclass, replace
-from typing import Any, Callable, Iterable, Mapping, Sequence, TextIO
+from typing import Any, Callable, Iterable, Mapping, Sequence
 
-from . import topics as T
-from .check import UndecodableMessage, check_log, deserialize, format_time
-from .planner_log import PlanInputs
-from .reader import LogContents, RecordedMessage
-from .rosbag2_format import Qos, parse_offered_qos_profiles
+import rclpy
+from rclpy.duration import Duration
+from rclpy.signals import SignalHandlerOptions
 
-
-def topic_qos(contents: LogContents) -> dict[str, Qos]:
-    """Topic -> the first offered QoS recorded for it (default QoS if none)."""
-    out: dict[str, Qos] = {}
-    for channel in contents.channels.values():
-        profiles = parse_offered_qos_profiles(channel.metadata.get("offered_qos_profiles", ""))
-        out[channel.topic] = profiles[0] if profiles else Qos()
-    return out
-
-
-#: Diagnostic keys shown with a plan (the node's names; matched case-insensitively).
-DIAGNOSTIC_KEYS = ("J", "capacity", "outage", "smooth_capacity", "smooth_outage")
-
-
-def _diagnostic_figures(msg: RecordedMessage) -> dict[str, str]:
-    """The :data:`DIAGNOSTIC_KEYS` values of the first status of a DiagnosticArray that has a ``J``."""
-    wanted = {k.lower(): k for k in DIAGNOSTIC_KEYS}
-    try:
-        statuses = deserialize(msg).status
-    except UndecodableMessage:
-        return {}
-    for status in statuses:
-        values = {kv.key.strip().lower(): kv.value for kv in status.values}
-        if "j" in values:
-            return {wanted[k]: values[k] for k in wanted if k in values}
-    return {}
-
-
-def _plan_diagnostics(inputs: PlanInputs, candidates: list[RecordedMessage]) -> dict[str, str]:
-    """Figures of the diagnostics that report this plan (same J), if any."""
-    for msg in candidates:
-        figures = _diagnostic_figures(msg)
-        try:
-            j = float(figures.get("J", "nan"))
-        except ValueError:
-            continue
-        if abs(j - inputs.objective_value) <= 1e-9 * max(1.0, abs(j)):
-            return figures
-    return {}
-
-
-#: What a finished (or failed) flight reports in ``--summary``, from its /diagnostics status.
-FLIGHT_FIGURES = ("arrival_s", "arrival_error_pct", "error_median_m", "error_p95_m", "error_max_m", "speed_max_mps",
-                  "speed_commands", "pauses", "runup_s")
-
-
-def flight_reports(diagnostics: list[RecordedMessage]) -> list[dict[str, str]]:
-    """The last ``finished`` / ``failed`` status of each flight (by plan) on /diagnostics, in order."""
-    from ..ros.interfaces import FLIGHT_DIAGNOSTIC
-
-    flights: dict[str, dict[str, str]] = {}
-    for record in diagnostics:
-        try:
-            msg = deserialize(record)
-        except Exception:
-            continue
-        for status in msg.status:
-            if status.name != FLIGHT_DIAGNOSTIC:
-                continue
-            values = {kv.key: kv.value for kv in status.values}
-            if values.get("status") in ("finished", "failed"):
-                flights[values.get("plan", "?")] = values | {"message": status.message}
-    return list(flights.values())
-
-
-def summary_lines(contents: LogContents, name: str = "") -> list[str]:
-    """The ``--summary`` text: file state (complete, truncated, damaged: each damaged part), time span,
-    topics with counts and QoS, the plans."""
-    lines = [f"file: {name}" if name else "file:"]
-    header = contents.header
-    state = contents.state() + ("" if contents.complete else "; use --recover")
-    lines.append(f"  state: {state}; profile {header.profile if header else '?'!r}, "
-                 f"library {header.library if header else '?'!r}")
-    lines.extend(f"  damaged: {d.describe()}" for d in contents.damage)
-    if contents.messages:
-        first = min(m.log_time_ns for m in contents.messages)
-        last = max(m.log_time_ns for m in contents.messages)
-        lines.append(f"  time span: {format_time(first)} .. {format_time(last)} ({(last - first) / 1e9:.3f} s)")
-    lines.append(f"  messages: {len(contents.messages)}")
-    lines.append("topics:")
-    qos = topic_qos(contents)
-    counts: dict[str, int] = {}
-    for msg in contents.messages:
-        counts[msg.topic] = counts.get(msg.topic, 0) + 1
-    for topic, type_name in contents.topics().items():
-        q = qos[topic]
-        lines.append(f"  {topic:34s} {type_name:38s} {counts.get(topic, 0):6d} msgs  "
-                     f"({'reliable' if q.reliable else 'best_effort'}, "
-                     f"{'transient_local' if q.transient_local else 'volatile'}, depth {q.depth})")
-    records = contents.on(T.PLAN_INPUTS)
-    diagnostics = contents.on(T.DIAGNOSTICS)
-    lines.append(f"plans: {len(records)}")
-    for i, record in enumerate(records):
-        try:
-            inputs = PlanInputs.from_values(T.event_values(deserialize(record)))
-        except Exception as err:  # a damaged record must not hide the others
-            lines.append(f"  plan ? at {format_time(record.log_time_ns)}: unreadable record ({err})")
-            continue
-        since = records[i - 1].log_time_ns if i > 0 else -1
-        until = records[i + 1].log_time_ns if i + 1 < len(records) else None
-        window = [d for d in diagnostics if d.log_time_ns > since and (until is None or d.log_time_ns < until)]
-        figures = _plan_diagnostics(inputs, window)
-        m = inputs.mission
-        lines.append(
-            f"  plan {inputs.index} at {format_time(record.log_time_ns)}: {inputs.objective}/{inputs.smoothing}, "
-            f"T={m.duration:g} s, J={inputs.objective_value:.6g}, flown capacity={inputs.capacity:.6g} bps/Hz, "
-            f"flown outage={inputs.outage:.4g}"
-            + ("; diagnostics: " + ", ".join(f"{k}={v}" for k, v in figures.items()) if figures else "")
-        )
-    flights = flight_reports(diagnostics)
-    lines.append(f"flights: {len(flights)} (vehicle_pose: {len(contents.on(T.VEHICLE_POSE))} msgs, "
-                 f"flight_progress: {len(contents.on(T.FLIGHT_PROGRESS))} msgs)")
-    for values in flights:
-        shown = ", ".join(f"{k}={values[k]}" for k in FLIGHT_FIGURES if k in values)
-        lines.append(f"  plan {values.get('plan', '?')}: {values['status']}: {values['message']}"
-                     + (f"; {shown}" if shown else ""))
-    return lines
-
-
-def check_lines(contents: LogContents) -> tuple[bool, list[str]]:
-    """Run :func:`~.check.check_log`; (all reproduced, report lines)."""
-    report = check_log(contents)
-    lines = [p.describe() for p in report.plans] + [f"problem: {p}" for p in report.problems]
-    good = sum(p.ok for p in report.plans)
-    if not report.plans:
-        lines.append("no plan records in the log: nothing to check")
-    lines.append(f"check: {good} of {len(report.plans)} plans reproduced exactly"
-                 + ("" if report.ok else " -- FAILED"))
-    return report.ok, lines
-
-
-def message_class(type_name: str) -> Any:
-    """The rclpy message class of ``pkg/msg/Type``."""
-    package, namespace, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{package}.{namespace}"), name)
+from ...log.reader import LogContents
+from ...log.rosbag2_format import Qos
+from ...log.topics import topic_qos
+from .codec import format_time, message_class, qos_profile
 
 
 @dataclass
@@ -239,17 +106,11 @@ def wait_for_subscribers(publishers: Mapping[str, Any], required: Sequence[str] 
 
 def publish(contents: LogContents, options: PublishOptions,
             echo: Callable[[str], Any] | None = None) -> int:
-    """Publish the recorded messages on ROS; returns how many were published (rclpy must be importable).
+    """Publish the recorded messages on ROS; returns how many were published.
 
     :raises ValueError: bad options or topics not in the log.
     :raises NoSubscriberError: nobody subscribed within ``options.wait_s`` (see :func:`wait_for_subscribers`).
     """
-    import signal
-
-    import rclpy
-    from rclpy.duration import Duration
-    from rclpy.signals import SignalHandlerOptions
-
     if not options.rate > 0:
         raise ValueError(f"--rate must be > 0, got {options.rate!r}")
     if options.start_offset_s < 0:
@@ -278,7 +139,7 @@ def publish(contents: LogContents, options: PublishOptions,
     published = 0
     try:
         node = rclpy.create_node("uav_cell_replay")
-        pubs = {t: node.create_publisher(message_class(known[t]), t, qos[t].to_rclpy()) for t in wanted}
+        pubs = {t: node.create_publisher(message_class(known[t]), t, qos_profile(qos[t])) for t in wanted}
         if options.wait_s > 0:
             matched = wait_for_subscribers(pubs, required, options.wait_s, options.settle_s)
             if echo:
@@ -314,8 +175,3 @@ def publish(contents: LogContents, options: PublishOptions,
 
 def _interrupt(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt
-
-
-def write_lines(lines: list[str], out: TextIO) -> None:
-    for line in lines:
-        print(line, file=out)
