@@ -19,10 +19,12 @@ $(STAMP): requirements.txt requirements-dev.txt requirements-runtime.txt require
 demo: $(STAMP)
 	$(PY) scripts/demo.py --out out
 
-## lint: mypy (strict on core/; setup.cfg [mypy]) and ruff (ruff.toml), in well under a minute
+## lint: mypy (strict on core/; setup.cfg [mypy]), ruff (ruff.toml) and the import contracts of the
+## architecture (lint-imports, setup.cfg [importlinter]: which package may import what), in well under a minute
 lint: $(STAMP)
 	$(PY) -m mypy uav_cell_planner
 	$(PY) -m ruff check .
+	$(VENV)/bin/lint-imports --no-cache
 
 ## test: the whole test suite (real rclpy/DDS, MAVSDK autopilot, MCAP readers, colcon build): everything but
 ## the SITL flights on 2 workers (pytest-xdist, a test module per worker), then the flights alone (they keep
