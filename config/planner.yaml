@@ -87,7 +87,7 @@
     # --- lifecycle (uav_cell_planner.ros.planner_node) ---
     # configure and activate the lifecycle node at start (as nav2_lifecycle_manager's autostart); false: it waits unconfigured for ~/change_state (read-only)
     autostart: true
-    # --- MCAP flight log (uav_cell_planner.log.node_recorder) ---
+    # --- MCAP flight log (uav_cell_planner.ros.adapters.recorder) ---
     # file to write, or a directory (existing, or ending in /) that gets a timestamped file; "" disables.
     # Not set: a timestamped file in $ROS_LOG_DIR (or ~/.ros/log)/uav_cell_planner/.
     # mcap_path: "/var/log/uav_cell_planner/"
