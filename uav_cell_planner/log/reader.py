@@ -30,8 +30,10 @@ from io import BytesIO
 from pathlib import Path
 from typing import Any, Callable
 
+import yaml
 from mcap.data_stream import ReadDataStream
-from mcap.records import Channel, Header, Message, Metadata, Schema, Statistics
+from mcap.records import Channel, Chunk, Header, Message, Metadata, Schema, Statistics
+from mcap.stream_reader import get_chunk_data_stream
 
 from .topics import METADATA_NAME
 
@@ -469,9 +471,6 @@ class _Scanner:
             return data
         if compression not in ("zstd", "lz4"):
             raise _Bad(f"unknown compression {compression!r}")
-        from mcap.records import Chunk
-        from mcap.stream_reader import get_chunk_data_stream
-
         chunk = Chunk(compression=compression, data=data, message_start_time=0, message_end_time=0,
                       uncompressed_crc=0, uncompressed_size=size)
         try:
@@ -633,8 +632,6 @@ class _Scanner:
                 continue
             length = 9 + self.u64(offset + 1)
             try:
-                import yaml
-
                 info = yaml.safe_load(record.metadata.get("serialized_metadata", ""))
                 info = info.get("rosbag2_bagfile_information", info)  # (metadata.yaml has this wrapper)
                 said = int(info["message_count"])

@@ -13,7 +13,7 @@ optional as a pair: a cloud of ``x``, ``y`` alone is a layout of static UEs.
 (mission time 0), as in a scenario file. The node plans with the UEs at
 :func:`layout_time_s` = (stamp - mission start) s under the motion model of doc/model.md.
 
-This module is pure numpy over the message fields: the node, ``layout_publisher`` and
+:func:`read_ue_state` is numpy over the message fields: the node, ``layout_publisher`` and
 ``uav-cell-replay --check`` decode a cloud with the same function, so a plan is reproducible
 from the recorded bytes.
 """
@@ -25,6 +25,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import PointCloud2, PointField
 
 from ..core import ScenarioError
 
@@ -140,9 +142,6 @@ def _fields(fields: Sequence[Any], what: str) -> tuple[dict[str, tuple[int, str]
 
 def ue_state_from_cdr(data: bytes, frame_id: str | None, what: str) -> UeState:
     """:func:`read_ue_state` of a serialized ``PointCloud2`` (bytes that are not one: ScenarioError)."""
-    from rclpy.serialization import deserialize_message
-    from sensor_msgs.msg import PointCloud2
-
     try:
         msg = deserialize_message(bytes(data), PointCloud2)
     except Exception as err:  # noqa: BLE001 (rclpy's RMWError is not exported)
@@ -157,8 +156,6 @@ def ue_state_cloud(xy_m: np.ndarray, velocity_mps: np.ndarray, frame_id: str, st
     :param xy_m: (K, 2) positions, m, map frame. :param velocity_mps: (K, 2) velocities, m/s.
     :param stamp_ns: when the positions hold, ns of ROS time (0: at the mission start).
     """
-    from sensor_msgs.msg import PointCloud2, PointField
-
     xy = np.asarray(xy_m, dtype=np.float64).reshape(-1, 2)
     v = np.asarray(velocity_mps, dtype=np.float64).reshape(-1, 2)
     if v.shape != xy.shape:
