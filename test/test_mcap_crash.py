@@ -15,7 +15,8 @@ from uav_cell_planner.log import topics as T
 from uav_cell_planner.ros.flight_log.codec import deserialize
 from uav_cell_planner.ros.flight_log import codec
 from uav_cell_planner.log.reader import LogReadError, read_log
-from uav_cell_planner.log.recorder import McapRecorder, RecorderError, recover
+from uav_cell_planner.log.recorder import McapRecorder, RecorderError
+from uav_cell_planner.log.recover import recover
 
 SCRIPT = Path(__file__).with_name("mcap_record_forever.py")
 

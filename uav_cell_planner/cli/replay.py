@@ -24,7 +24,8 @@ import sys
 from typing import Any, TextIO
 
 from ..log.reader import LogContents, LogReadError, read_log
-from ..log.recorder import NothingRecoveredError, RecorderError, recover
+from ..log.recorder import RecorderError
+from ..log.recover import NothingRecoveredError, recover
 from ..ros.flight_log.check import check_lines
 from ..ros.flight_log.replay import NoSubscriberError, PublishOptions, publish
 from ..ros.flight_log.summary import summary_lines

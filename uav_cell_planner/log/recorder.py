@@ -13,7 +13,7 @@ data section (header, chunks, indexes, metadata), the footer that of the summary
 Crash safety: a chunk is closed and handed to the OS when it reaches ``chunk_size`` bytes, and a
 background thread closes the open chunk at least every ``flush_period_s`` (0.5 s) and fsyncs, so a
 SIGKILL loses at most the messages of the last ``flush_period_s``; everything before is complete
-records that :func:`recover` (or any MCAP reader in linear mode) reads back.
+records that :func:`~.recover.recover` (or any MCAP reader in linear mode) reads back.
 
 Failures: :meth:`McapRecorder.open` raises :class:`RecorderError` naming the path and the reason
 (unwritable directory, disk full, ...). Once open, an I/O error while writing (disk full, file too
@@ -25,25 +25,14 @@ from __future__ import annotations
 import atexit
 import logging
 import os
-import tempfile
 import threading
 from pathlib import Path
 from typing import Any, Callable
 
-from mcap.writer import CompressionType, Writer
-
 from ..paths import default_log_path  # noqa: F401  (re-exported: the rule lives in uav_cell_planner.paths)
-
-from .msgdefs import DefinitionNotFoundError, full_definition, type_hash
-from .reader import LogContents, read_log
-from .rosbag2_format import (
-    Qos, TopicStats, as_qos, offered_qos_profiles, parse_offered_qos_profiles, serialized_metadata,
-)
-
-#: Written into the MCAP header's library field.
-LIBRARY = "uav_cell_planner.log.recorder (python mcap)"
-#: Default chunk size, bytes: small so that a chunk is written long before it would hold a second.
-DEFAULT_CHUNK_SIZE = 64 * 1024
+from .bag_writer import DEFAULT_CHUNK_SIZE, BagWriter
+from .msgdefs import DefinitionNotFoundError
+from .rosbag2_format import as_qos
 #: Default upper bound on the age of a message that is not yet on disk, s.
 DEFAULT_FLUSH_PERIOD_S = 0.5
 
@@ -59,70 +48,6 @@ def normalize_topic(topic: str) -> str:
     if not topic or not isinstance(topic, str):
         raise ValueError(f"topic must be a non-empty string, got {topic!r}")
     return topic if topic.startswith("/") else "/" + topic
-
-
-class _BagWriter:
-    """An :class:`mcap.writer.Writer` plus the bookkeeping rosbag2's metadata needs."""
-
-    def __init__(self, stream: Any, chunk_size: int, file_name: str) -> None:
-        self.stream = stream
-        self.file_name = file_name
-        # Chunk CRCs (the default) protect the messages; the data-section CRC (in DataEnd) everything
-        # else a complete file holds before its summary: header, indexes, metadata.
-        self.writer = Writer(stream, chunk_size=chunk_size, compression=CompressionType.NONE,
-                             enable_data_crcs=True)
-        self.schema_ids: dict[str, int] = {}
-        self.channel_ids: dict[str, int] = {}
-        self.topics: dict[str, TopicStats] = {}
-        self.sequence: dict[str, int] = {}
-        self.start_ns: int | None = None
-        self.end_ns = 0
-        self.pending = False
-
-    def start(self) -> None:
-        self.writer.start(profile="ros2", library=LIBRARY)
-
-    def add_topic(self, topic: str, type_name: str, qos: Qos, schema_text: str | None = None,
-                  type_digest: str | None = None) -> None:
-        if topic in self.channel_ids:
-            return
-        if type_name not in self.schema_ids:
-            text = full_definition(type_name) if schema_text is None else schema_text
-            self.schema_ids[type_name] = self.writer.register_schema(
-                name=type_name, encoding="ros2msg", data=text.encode("utf-8")
-            )
-        digest = type_hash(type_name) if type_digest is None else type_digest
-        self.channel_ids[topic] = self.writer.register_channel(
-            topic=topic,
-            message_encoding="cdr",
-            schema_id=self.schema_ids[type_name],
-            metadata={"offered_qos_profiles": offered_qos_profiles(qos), "topic_type_hash": digest},
-        )
-        self.topics[topic] = TopicStats(topic, type_name, qos, digest)
-        self.sequence[topic] = 0
-
-    def add_message(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int,
-                    sequence: int | None = None) -> None:
-        self.sequence[topic] += 1
-        self.writer.add_message(
-            channel_id=self.channel_ids[topic],
-            log_time=log_time_ns,
-            data=data,
-            publish_time=publish_time_ns,
-            sequence=self.sequence[topic] if sequence is None else sequence,
-        )
-        self.topics[topic].count += 1
-        self.start_ns = log_time_ns if self.start_ns is None else min(self.start_ns, log_time_ns)
-        self.end_ns = max(self.end_ns, log_time_ns)
-        self.pending = True
-
-    def finish(self) -> None:
-        meta = serialized_metadata(
-            self.file_name, list(self.topics.values()), self.start_ns or 0, self.end_ns
-        )
-        self.writer.add_metadata("rosbag2", {"serialized_metadata": meta})
-        self.writer.finish()
-        self.stream.flush()
 
 
 class McapRecorder:
@@ -151,7 +76,7 @@ class McapRecorder:
         self.flush_period_s = float(flush_period_s)
         self._on_error = on_error or _LOG.error
         self._lock = threading.RLock()
-        self._bag: _BagWriter | None = None
+        self._bag: BagWriter | None = None
         self._file: Any = None
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -175,7 +100,7 @@ class McapRecorder:
                 stream = open(target, "wb")
             except OSError as err:
                 raise RecorderError(f"cannot create MCAP log {str(target)!r}: {err.strerror or err}") from err
-            bag = _BagWriter(stream, self.chunk_size, target.name)
+            bag = BagWriter(stream, self.chunk_size, target.name)
             try:
                 bag.start()
                 stream.flush()
@@ -358,61 +283,3 @@ class McapRecorder:
             self._on_error(message)
         except Exception:  # a broken logger must not break the planner either
             pass
-
-
-class NothingRecoveredError(RecorderError):
-    """:func:`recover` found no intact message in its input (cut inside the first chunk, only the magic, ...)."""
-
-
-def recover(in_path: str | os.PathLike, out_path: str | os.PathLike) -> LogContents:
-    """Rewrite a truncated or damaged log into a valid, indexed MCAP file at ``out_path``.
-
-    Every intact message is kept, with its channel metadata, schema text and times; what is damaged
-    (a chunk whose CRC does not match, unreadable bytes: see :mod:`.reader`) is dropped and listed
-    in the returned contents' ``damage`` (how many messages and bytes); the ``rosbag2`` metadata
-    record is rebuilt from what was kept. ``out_path`` appears only when complete (written to a
-    temporary file beside it, then renamed).
-
-    :raises ~.reader.LogReadError: ``in_path`` is not an MCAP file.
-    :raises NothingRecoveredError: ``in_path`` holds no intact message (``out_path`` is not written).
-    :raises RecorderError: ``out_path`` cannot be written, or is ``in_path``.
-    """
-    contents = read_log(in_path)
-    target = Path(out_path)
-    if target.resolve() == Path(in_path).resolve():
-        raise RecorderError(f"recover would overwrite its input {str(target)!r}; give another output path")
-    if not contents.messages:
-        raise NothingRecoveredError(f"nothing to recover from {str(in_path)!r}: no intact message "
-                                    f"({contents.state()})")
-    temporary: Path | None = None
-    try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile("wb", dir=target.parent, prefix=f".{target.name}.", suffix=".part",
-                                         delete=False) as stream:
-            temporary = Path(stream.name)
-            bag = _BagWriter(stream, DEFAULT_CHUNK_SIZE, target.name)
-            bag.start()
-            for channel in contents.channels.values():
-                schema = contents.schemas.get(channel.schema_id)
-                if schema is None:
-                    continue
-                profiles = parse_offered_qos_profiles(channel.metadata.get("offered_qos_profiles", ""))
-                bag.add_topic(channel.topic, schema.name, profiles[0] if profiles else Qos(),
-                              schema_text=schema.data.decode("utf-8", errors="replace"),
-                              type_digest=channel.metadata.get("topic_type_hash", ""))
-            for msg in contents.messages:
-                if msg.topic in bag.channel_ids:
-                    bag.add_message(msg.topic, msg.data, msg.log_time_ns, msg.publish_time_ns, msg.sequence)
-            for meta in contents.metadata:
-                if meta.name != "rosbag2":
-                    bag.writer.add_metadata(meta.name, dict(meta.metadata))
-            bag.finish()
-            os.fsync(stream.fileno())
-        os.replace(temporary, target)
-        temporary = None
-    except OSError as err:
-        raise RecorderError(f"cannot write recovered log {str(target)!r}: {err.strerror or err}") from err
-    finally:
-        if temporary is not None:
-            temporary.unlink(missing_ok=True)
-    return contents
