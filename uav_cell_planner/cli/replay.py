@@ -23,7 +23,8 @@ import signal
 import sys
 from typing import Any, TextIO
 
-from ..log.reader import LogContents, LogReadError, read_log
+from ..log.contents import LogContents
+from ..log.reader import LogReadError, read_log
 from ..log.recorder import RecorderError
 from ..log.recover import NothingRecoveredError, recover
 from ..ros.flight_log.check import check_lines

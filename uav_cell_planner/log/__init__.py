@@ -6,7 +6,7 @@ side -- building and decoding the messages, the node's recorder, ``--check``, ``
 
 - :mod:`.recorder` -- :class:`McapRecorder` (ROS 2 profile, crash-safe chunks), over :mod:`.bag_writer`;
 - :mod:`.recover` -- :func:`recover`, a damaged or truncated log rewritten with what is intact;
-- :mod:`.reader` -- :func:`read_log`, tolerant of a truncated tail;
+- :mod:`.reader` -- :func:`read_log`, tolerant of a truncated tail, strict about damage; what it gives: :mod:`.contents`;
 - :mod:`.topics` -- the log's topics, their types and QoS; :mod:`.plan_inputs` -- a plan's record;
 - :mod:`.msgdefs`, :mod:`.rosbag2_format` -- the rosbag2 file details (schemas, QoS and bag metadata).
 """

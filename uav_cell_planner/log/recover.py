@@ -7,7 +7,8 @@ import tempfile
 from pathlib import Path
 
 from .bag_writer import DEFAULT_CHUNK_SIZE, BagWriter
-from .reader import LogContents, read_log
+from .contents import LogContents
+from .reader import read_log
 from .recorder import RecorderError
 from .rosbag2_format import Qos, parse_offered_qos_profiles
 

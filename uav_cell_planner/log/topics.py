@@ -29,7 +29,7 @@ The names above are those of a node ``/uav_cell_planner`` in the root namespace:
 every topic as the node resolves it (namespace and remaps applied: under ``-r __ns:=/uav1`` the
 layouts are ``/uav1/ue_layout``, the parameter records ``/uav1/uav_cell_planner/parameters``;
 ``/diagnostics`` stays absolute), and names the mapping in a metadata record
-(:data:`METADATA_NAME`), by which readers find each topic (:meth:`~.reader.LogContents.topic`).
+(:data:`METADATA_NAME`), by which readers find each topic (:meth:`~.contents.LogContents.topic`).
 
 Parameter records are ``ParameterEvent`` snapshots (``node`` = the planner's node name, every
 value in ``new_parameters``) on private topics, not on ``/parameter_events``, so that replaying a
@@ -43,7 +43,7 @@ from typing import TYPE_CHECKING, Callable
 from .rosbag2_format import Qos, parse_offered_qos_profiles
 
 if TYPE_CHECKING:
-    from .reader import LogContents
+    from .contents import LogContents
 
 UE_LAYOUT = "/ue_layout"
 MBS_LAYOUT = "/mbs_layout"

@@ -20,7 +20,7 @@ import numpy as np
 from ...core import Layout, Plan, Planner, ScenarioError, joined_trajectory, mission_stamps_ns, sample_times
 from ...log import topics as T
 from ...log.plan_inputs import PlanInputs, layout_digest
-from ...log.reader import LogContents, RecordedMessage
+from ...log.contents import LogContents, RecordedMessage
 from ..conversions import time_ns
 from ..ue_state import UeState, layout_time_s, read_ue_state
 from .codec import UndecodableMessage, deserialize, format_time

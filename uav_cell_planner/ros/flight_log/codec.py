@@ -15,7 +15,7 @@ from typing import Any
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
-from ...log.reader import RecordedMessage
+from ...log.contents import RecordedMessage
 from ...log.recorder import McapRecorder
 from ...log.rosbag2_format import Qos
 from ..cdr import serialize_exact

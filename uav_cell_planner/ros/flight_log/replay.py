@@ -18,7 +18,7 @@ import rclpy
 from rclpy.duration import Duration
 from rclpy.signals import SignalHandlerOptions
 
-from ...log.reader import LogContents
+from ...log.contents import LogContents
 from ...log.rosbag2_format import Qos
 from ...log.topics import topic_qos
 from .codec import format_time, message_class, qos_profile

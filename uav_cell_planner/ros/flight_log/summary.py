@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from ...log import topics as T
 from ...log.plan_inputs import PlanInputs
-from ...log.reader import LogContents, RecordedMessage
+from ...log.contents import LogContents, RecordedMessage
 from ..interfaces import FLIGHT_DIAGNOSTIC
 from .codec import UndecodableMessage, deserialize, format_time
 from .parameter_events import event_values
