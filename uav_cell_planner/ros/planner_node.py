@@ -712,4 +712,3 @@ class PlannerNode(LifecycleNode):
         finally:
             self._adapters = []
             super().destroy_node()
-
