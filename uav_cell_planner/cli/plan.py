@@ -6,6 +6,7 @@ import json
 import sys
 
 from ..core import Plan, Planner, sample_times
+from ..study.plots import plot_paths
 from .common import add_scenario_arguments, run_cli, scenario_from_args
 
 
@@ -81,8 +82,6 @@ def main(argv: list[str] | None = None) -> int:
         planner = Planner(scenario.mission, scenario.layout)
         doc, plan = report(planner, args.objective, args.smoothing, args.ue_snapshot_steps, args.ue_cell_stride)
         if args.plot:
-            from ..study.plots import plot_paths
-
             paths = {"DP waypoints": plan.waypoints_xy}
             if args.smoothing == "bezier":
                 dense = plan.trajectory(times_s=sample_times(plan.mission.duration, plan.mission.duration / 400.0))

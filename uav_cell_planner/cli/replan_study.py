@@ -13,22 +13,20 @@ from pathlib import Path
 from typing import NoReturn, Sequence
 
 from ..core import ScenarioError
-from .common import run_cli
+from ..study.engine import ENGINES, make_engine
+from ..study.replan import ReplanStudyConfig, run_replan_study, summary_markdown, write_figures, write_rows
+from ..study.sweep import stderr_progress
+from .common import fail, run_cli
 
 
 class _Parser(argparse.ArgumentParser):
     """argparse with its errors as one stderr line (exit 2)."""
 
     def error(self, message: str) -> NoReturn:
-        from .common import fail
-
         fail(message)
 
 
 def _parser() -> argparse.ArgumentParser:
-    from ..study.engine import ENGINES
-    from ..study.replan import ReplanStudyConfig
-
     d = ReplanStudyConfig()
     parser = _Parser(
         prog="uav-cell-reproduce replan",
@@ -63,10 +61,6 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from ..study.engine import make_engine
-    from ..study.replan import ReplanStudyConfig, run_replan_study, summary_markdown, write_figures, write_rows
-    from ..study.sweep import stderr_progress
-
     if args.workers is not None and args.workers < 1:
         raise ScenarioError(f"--workers must be >= 1, got {args.workers}")
     config = ReplanStudyConfig(

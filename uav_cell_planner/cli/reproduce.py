@@ -22,7 +22,15 @@ from pathlib import Path
 from typing import Any, NoReturn, Sequence
 
 from ..core import DEFAULT_MISSION, ScenarioError
-from .common import run_cli
+from ..study.engine import ENGINES, make_engine
+from ..study.figures import write_figures
+from ..study.findings import check_findings
+from ..study.report import summary_markdown, write_results_csv
+from ..study.store import ResultStore
+from ..study.sweep import DESIGNS, METHODS, SweepConfig, run_sweep, stderr_progress
+from ..study.sweep_file import load_sweep_file
+from .common import fail, run_cli
+from .replan_study import main as replan_main
 
 #: Built-in values of the swept dimensions (the paper's study).
 DEFAULTS: dict[str, Any] = {
@@ -35,15 +43,10 @@ class _Parser(argparse.ArgumentParser):
     """argparse with its errors as one stderr line (exit 2) instead of usage + message."""
 
     def error(self, message: str) -> NoReturn:
-        from .common import fail
-
         fail(message)
 
 
 def _parser() -> argparse.ArgumentParser:
-    from ..study.engine import ENGINES
-    from ..study.sweep import DESIGNS, METHODS
-
     parser = _Parser(
         prog="uav-cell-reproduce",
         description="Reproduce the paper's study: capacity and outage against the mission duration T for "
@@ -85,16 +88,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     args = list(sys.argv[1:] if argv is None else argv)
     if args[:1] == ["replan"]:
-        from .replan_study import main as replan_main
-
         return replan_main(args[1:])
     return run_cli(lambda: _run(_parser().parse_args(args)))
 
 
 def _dimensions(args: argparse.Namespace) -> dict[str, Any]:
     """The swept dimensions: built-in defaults, then the sweep file, then explicit arguments."""
-    from ..study.sweep_file import load_sweep_file
-
     values = dict(DEFAULTS)
     if args.sweep:
         values.update(load_sweep_file(args.sweep))
@@ -109,8 +108,6 @@ def _dimensions(args: argparse.Namespace) -> dict[str, Any]:
 
 def _configs(values: dict[str, Any]) -> list[tuple[str, Any]]:
     """``(sub-directory, SweepConfig)`` per (UE count, grid step); ``""`` when there is only one."""
-    from ..study.sweep import METHODS, SweepConfig
-
     unknown = sorted(set(values["mission"]) - set(DEFAULT_MISSION.to_dict()))
     if unknown:
         raise ScenarioError(f"sweep file: unknown mission key(s) {', '.join(map(str, unknown))}")
@@ -132,8 +129,6 @@ def _configs(values: dict[str, Any]) -> list[tuple[str, Any]]:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from ..study.engine import make_engine
-
     if args.workers is not None and args.workers < 1:
         raise ScenarioError(f"--workers must be >= 1, got {args.workers}")
     if args.scheduler is not None and args.workers is not None:
@@ -164,12 +159,6 @@ def _run(args: argparse.Namespace) -> int:
 
 def _one_sweep(config: Any, out: Path, engine: Any, fresh: bool, figures: bool) -> list[Path]:
     """Run (or resume) one sweep into ``out``; returns the files written."""
-    from ..study.figures import write_figures
-    from ..study.findings import check_findings
-    from ..study.report import summary_markdown, write_results_csv
-    from ..study.store import ResultStore
-    from ..study.sweep import run_sweep, stderr_progress
-
     began = time.perf_counter()
     durations = config.durations()
     with ResultStore(out, config, fresh=fresh) as store:

@@ -98,7 +98,7 @@ class DaskEngine:
         if workers is not None and workers < 1:
             raise ScenarioError(f"workers must be >= 1, got {workers}")
         try:
-            from distributed import Client, LocalCluster
+            from distributed import Client, LocalCluster  # lazy: dask/distributed is the optional study extra
         except ImportError:
             raise ScenarioError(
                 "the Dask engine needs dask.distributed: pip install 'uav_cell_planner[study]' (requirements-study.txt)"
@@ -125,7 +125,7 @@ class DaskEngine:
         Results are collected on the client's event loop (``with_results``), not fetched one
         round trip at a time.
         """
-        from distributed import as_completed as dask_completed
+        from distributed import as_completed as dask_completed  # lazy: the optional study extra
 
         tasks = list(tasks)
         if not tasks:

@@ -39,7 +39,7 @@ class Progress:
         self._bar: Any = None
         if bar and sink is not None:
             try:
-                from tqdm import tqdm
+                from tqdm import tqdm  # lazy: tqdm is the optional study extra
             except ImportError:
                 tqdm = None
             if tqdm is not None:

@@ -303,7 +303,7 @@ def write_figures(config: ReplanStudyConfig, rows: list[dict[str, Any]], out: Pa
     from ``once`` (capacity gained, outage points saved), every curve with its 95 % CI band: the layouts
     differ much more from each other than the strategies do, so the paired panels are the readable ones.
     """
-    from matplotlib.figure import Figure
+    from matplotlib.figure import Figure  # lazy: matplotlib is the optional plot extra
 
     written = []
     for sweep, name, xlabel in (("speed", FIGURE_FILES[0], "UE speed [m/s]"),
@@ -354,7 +354,7 @@ def write_figures(config: ReplanStudyConfig, rows: list[dict[str, Any]], out: Pa
 def _paths_figure(config: ReplanStudyConfig, path: Path) -> Path:
     """The Bezier-smoothed paths of the three strategies on layout 0 with UE tracks, at the swept speed nearest
     5 m/s (faster UEs' tracks fill the whole area)."""
-    from matplotlib.figure import Figure
+    from matplotlib.figure import Figure  # lazy: matplotlib is the optional plot extra
 
     mission = config.mission
     speed = min(config.speeds_mps, key=lambda v: (abs(v - 5.0), -v))

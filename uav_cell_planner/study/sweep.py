@@ -37,6 +37,8 @@ import numpy as np
 from ..core import DEFAULT_MISSION, Layout, Mission, Planner, ScenarioError, minimum_steps, random_layout
 from ..core.constants import TOLERANCE
 from ..core.layout import nested_layout
+from .engine import PoolEngine
+from .progress import Progress
 from .stats import mean_ci
 
 if TYPE_CHECKING:
@@ -275,9 +277,6 @@ def run_sweep(
     :param store: results already computed are read from it and skipped, new ones appended as they arrive.
     :param bar: a tqdm progress bar on stderr instead of the lines (when tqdm is installed).
     """
-    from .engine import PoolEngine
-    from .progress import Progress
-
     durations = config.durations()
     shape = (len(config.mbs_counts), config.networks, durations.size, len(config.methods))
     capacity, outage = np.full(shape, np.nan), np.full(shape, np.nan)
