@@ -49,7 +49,7 @@
     ue_height: 2.0
     # a UE is in outage below this rate, bps/Hz (>= 0)
     outage_threshold: 0.05
-    # --- MAVLink link: upload and flight (uav_cell_planner.mavlink.node_vehicle) ---
+    # --- MAVLink link: upload and flight (uav_cell_planner.ros.adapters.vehicle) ---
     # pymavlink connection string of the autopilot (udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT); empty disables uploading
     mavlink_url: ""
     # when to upload: on_plan (every new plan) or on_service (only when ~/upload_mission is called)

@@ -25,7 +25,7 @@ from uav_cell_planner.core import DEFAULT_MISSION, Layout, Planner, random_layou
 from uav_cell_planner.log import topics as T
 from uav_cell_planner.mavlink.geodesy import DEFAULT_ORIGIN
 from uav_cell_planner.mavlink.mission import mission_from_plan
-from uav_cell_planner.mavlink.node_vehicle import (DIAGNOSTIC_NAME, MAVLINK_PARAMS, WPL_SUFFIX, config_from_values,
+from uav_cell_planner.ros.adapters.vehicle import (DIAGNOSTIC_NAME, MAVLINK_PARAMS, WPL_SUFFIX, config_from_values,
                                                     params_yaml_block)
 from uav_cell_planner.mavlink.upload import DEFAULT_HEARTBEAT_TIMEOUT_S, DEFAULT_RETRIES, DEFAULT_TIMEOUT_S
 from uav_cell_planner.mavlink.wpl import read_wpl
@@ -58,7 +58,7 @@ def test_defaults_come_from_the_library_and_config_holds_them():
     assert config.origin == DEFAULT_ORIGIN  # the CLI's default origin
     assert (config.timeout_s, config.retries, config.heartbeat_timeout_s) == (
         DEFAULT_TIMEOUT_S, DEFAULT_RETRIES, DEFAULT_HEARTBEAT_TIMEOUT_S)
-    assert params_yaml_block() in CONFIG.read_text(), "append: python -m uav_cell_planner.mavlink.node_vehicle"
+    assert params_yaml_block() in CONFIG.read_text(), "append: python -m uav_cell_planner.ros.adapters.vehicle"
     assert all(spec.description for spec in MAVLINK_PARAMS)
 
 

@@ -22,7 +22,7 @@ from uav_cell_planner.core import DEFAULT_MISSION, random_layout
 from uav_cell_planner.log import topics as T
 from uav_cell_planner.log.reader import read_log
 from uav_cell_planner.cli.replay import main as replay_main
-from uav_cell_planner.mavlink.node_flight import PROGRESS_FIELDS
+from uav_cell_planner.ros.adapters.flight import PROGRESS_FIELDS
 from uav_cell_planner.ros import conversions as conv
 from uav_cell_planner.ros.interfaces import (DIAGNOSTICS_QOS, FLIGHT_DIAGNOSTIC, LATCHED_QOS, MBS_LAYOUT_TOPIC,
                                              PLANNER_NODE, UE_LAYOUT_TOPIC)

@@ -24,7 +24,7 @@ from mavlink_peers import ArduPilotStyleResponder, same_items, zigzag_mission
 from ros_helpers import NodeProcess, PlannerGraph, Probe, executable
 from sitl_support import free_base_port, sitl_or_skip
 from uav_cell_planner.core import DEFAULT_MISSION, Scenario, random_layout
-from uav_cell_planner.mavlink.node_vehicle import DIAGNOSTIC_NAME
+from uav_cell_planner.ros.adapters.vehicle import DIAGNOSTIC_NAME
 from uav_cell_planner.mavlink.upload import (MissionUploader, UploadStatus, open_link, read_signing_key, signing_key,
                                              upload_mission)
 from uav_cell_planner.ros import conversions as conv
@@ -159,7 +159,7 @@ def test_vehicle_link_signs_every_transfer_and_names_a_wrong_key(items):
 
 
 def test_node_parameter_reads_the_key_file_and_never_shows_the_key(tmp_path):
-    from uav_cell_planner.mavlink.node_vehicle import config_from_values
+    from uav_cell_planner.ros.adapters.vehicle import config_from_values
 
     (tmp_path / "key").write_text(PASSPHRASE + "\n")
     config = config_from_values({"mavlink_signing_key_file": str(tmp_path / "key")})

@@ -31,7 +31,7 @@ from uav_cell_planner.core import DEFAULT_MISSION, Layout, random_layout
 from uav_cell_planner.log import topics as T
 from uav_cell_planner.log.check import check_log
 from uav_cell_planner.log.reader import read_log
-from uav_cell_planner.mavlink import node_vehicle
+from uav_cell_planner.ros.adapters import vehicle as node_vehicle
 from uav_cell_planner.ros import conversions as conv
 from uav_cell_planner.ros.interfaces import DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, PLANNER_NODE
 from uav_cell_planner.ros.parameters import PLANNER_PARAMS

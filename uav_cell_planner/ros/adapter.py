@@ -105,7 +105,7 @@ def default_adapters() -> tuple[AdapterFactory, ...]:
     """The adapters of ``planner``, in order: the MCAP recorder first (so that it sees what the
     others publish from their start), then the vehicle link."""
     from ..log.node_recorder import NodeRecorder
-    from ..mavlink.node_vehicle import NodeVehicle
+    from .adapters.vehicle import NodeVehicle
 
     return (NodeRecorder, NodeVehicle)
 

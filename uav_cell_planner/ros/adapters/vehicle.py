@@ -1,6 +1,6 @@
 """The planner node's vehicle adapter (:class:`NodeVehicle`, a
 :class:`~uav_cell_planner.ros.adapter.PlannerAdapter`): uploads each plan to the autopilot over
-one kept :class:`~.link.VehicleLink`, and flies it on schedule (:mod:`.node_flight`).
+one kept :class:`~.link.VehicleLink`, and flies it on schedule (:mod:`.flight`).
 
 - **Parameters** (:data:`MAVLINK_PARAMS` and the booleans of :data:`BOOL_PARAMS`, validated as a
   whole on every change, refused with the reason): ``mavlink_url`` (pymavlink connection string,
@@ -17,7 +17,7 @@ one kept :class:`~.link.VehicleLink`, and flies it on schedule (:mod:`.node_flig
   the items to a :class:`~.upload.MissionUploader` on the link. A newer plan cancels the upload in
   flight. While a flight is running, new plans are built and written but not uploaded.
 - **Services** ``~/upload_mission`` (std_srvs/Trigger): uploads the last plan, whatever the mode,
-  and answers when the upload has ended; ``~/start_mission`` (:mod:`.node_flight`).
+  and answers when the upload has ended; ``~/start_mission`` (:mod:`.flight`).
 - **Topics**, published through ``node.publish`` (the MCAP recorder writes what it sees there):
   ``mavlink/mission`` (diagnostic_msgs/DiagnosticArray: every mission item, count, clear and ACK
   sent, every ACK received, and each upload's result, one DiagnosticStatus per message, name
@@ -54,23 +54,31 @@ import time
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
-from ..core import ScenarioError
-from ..ros.adapter import ParamSpec, diagnostic_status
-from ..ros.interfaces import SERVICE_QOS
-from .flight import FlightError, FlightOptions
-from .flyable import (DEFAULT_FLY_TOLERANCE_M, LEG_KINDS, FlyableMission, MissionRefused, continue_mission,
-                      pad_mission)
-from .geodesy import DEFAULT_ORIGIN, GeoOrigin
-from .limits import VehicleLimits, read_limits
-from .link import LinkError, VehicleLink
-from .mission import DEFAULT_TOLERANCE_M, BuiltMission, mission_from_plan
-from .node_flight import POSE_PERIOD_S, NodeFlight
-from .qgc_plan import write_plan
-from .transfer import VehicleMission, read_signing_key
-from .upload import (DEFAULT_HEARTBEAT_TIMEOUT_S, DEFAULT_ITEM_TIMEOUT_S, DEFAULT_RETRIES, DEFAULT_TIMEOUT_S,
-                     MissionTransfer, MissionUploader, Phase, UploadResult, UploadStatus, check_url)
-from .vehicle_mission import flyable_for, reference_of
-from .wpl import write_wpl
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile
+from rclpy.task import Future
+from std_srvs.srv import Trigger
+
+from ...core import ScenarioError
+from ...mavlink.flight import FlightError, FlightOptions
+from ...mavlink.flyable import (DEFAULT_FLY_TOLERANCE_M, LEG_KINDS, FlyableMission, MissionRefused, continue_mission,
+                                pad_mission)
+from ...mavlink.geodesy import DEFAULT_ORIGIN, GeoOrigin
+from ...mavlink.limits import VehicleLimits, read_limits
+from ...mavlink.link import LinkError, VehicleLink
+from ...mavlink.mission import DEFAULT_TOLERANCE_M, BuiltMission, mission_from_plan
+from ...mavlink.qgc_plan import write_plan
+from ...mavlink.transfer import VehicleMission, read_signing_key
+from ...mavlink.upload import (DEFAULT_HEARTBEAT_TIMEOUT_S, DEFAULT_ITEM_TIMEOUT_S, DEFAULT_RETRIES, DEFAULT_TIMEOUT_S,
+                               MissionTransfer, MissionUploader, Phase, UploadResult, UploadStatus, check_url)
+from ...mavlink.vehicle_mission import flyable_for, reference_of
+from ...mavlink.wpl import write_wpl
+from ..adapter import ParamSpec, diagnostic_status
+from ..interfaces import SERVICE_QOS
+from .flight import POSE_PERIOD_S, NodeFlight
 
 DIAGNOSTIC_NAME = "uav_cell_planner: mavlink"
 UPLOAD_SERVICE = "~/upload_mission"
@@ -204,7 +212,7 @@ def config_from_values(values: Mapping[str, Any]) -> MavlinkConfig:
 
 def params_yaml_block() -> str:
     """This extension's lines of ``config/planner.yaml`` (under ``ros__parameters``), with the defaults."""
-    lines = ["    # --- MAVLink link: upload and flight (uav_cell_planner.mavlink.node_vehicle) ---"]
+    lines = ["    # --- MAVLink link: upload and flight (uav_cell_planner.ros.adapters.vehicle) ---"]
     for spec in MAVLINK_PARAMS:
         value = json.dumps(spec.default) if isinstance(spec.default, str) else repr(spec.default)
         lines += [f"    # {spec.description}", f"    {spec.name}: {value}"]
@@ -258,12 +266,6 @@ class NodeVehicle:
     """The vehicle adapter; see the module docstring."""
 
     def __init__(self, node: Any) -> None:
-        from diagnostic_msgs.msg import DiagnosticArray
-        from rcl_interfaces.msg import ParameterDescriptor, ParameterType
-        from rclpy.callback_groups import ReentrantCallbackGroup
-        from rclpy.qos import QoSProfile
-        from std_srvs.srv import Trigger
-
         self.node = node
         self._lock = threading.Lock()
         self._cv = threading.Condition(self._lock)
@@ -339,9 +341,6 @@ class NodeVehicle:
         return values | dict(changed or {})
 
     def _validate(self, params: list) -> Any:
-        from rcl_interfaces.msg import SetParametersResult
-        from rclpy.parameter import Parameter
-
         mine = [p for p in params if _mine(p.name)]
         if not mine:
             return SetParametersResult(successful=True)
@@ -449,8 +448,6 @@ class NodeVehicle:
 
     async def _on_service(self, request: Any, response: Any) -> Any:
         """``~/upload_mission``: upload the last plan now; answers when the upload has ended."""
-        from rclpy.task import Future
-
         config, event = self.config, self.node.last_plan
         if not self._active:
             response.success, response.message = False, "INACTIVE: the node is not active (MAVLink link closed)"
@@ -614,7 +611,7 @@ class NodeVehicle:
         return self._vlink
 
     def _flight_request(self) -> tuple:
-        """For :class:`~.node_flight.NodeFlight`: the verified vehicle-timed mission to fly."""
+        """For :class:`~.flight.NodeFlight`: the verified vehicle-timed mission to fly."""
         config = self.config
         if not self._active:
             raise FlightError("INACTIVE", "the node is not active (MAVLink link closed)")
@@ -680,8 +677,6 @@ class NodeVehicle:
 
     def _publish_record(self, direction: str, kind: str, values: Mapping[str, Any]) -> None:
         """One MAVLink message (or upload result) as a DiagnosticArray on /mavlink/mission (values as text)."""
-        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-
         status = DiagnosticStatus(level=DiagnosticStatus.OK, name=f"mavlink/{direction}/{kind}", message=kind,
                                   hardware_id="mavlink",
                                   values=[KeyValue(key=str(k), value=str(v)) for k, v in values.items()])

@@ -1,4 +1,4 @@
-"""The flight part of the planner node's vehicle adapter (:mod:`.node_vehicle`): starting a
+"""The flight part of the planner node's vehicle adapter (:mod:`.vehicle`): starting a
 verified vehicle-timed mission, flying it with the closed loop on a thread of its own, and what
 the node shows of it.
 
@@ -17,7 +17,7 @@ the node shows of it.
 - /diagnostics ``uav_cell_planner: flight``: ``idle`` / ``preparing`` / ``flying`` / ``finished``
   / ``failed`` / ``stopped``; while flying the schedule error (s, m), the predicted arrival and the current item
   (WARN with the predicted arrival when the deadline is at risk); when finished the flight's
-  figures (:meth:`~.flight.FlightReport.summary`), which ``uav-cell-replay --summary`` reports.
+  figures (:meth:`~uav_cell_planner.mavlink.flight.FlightReport.summary`), which ``uav-cell-replay --summary`` reports.
 """
 from __future__ import annotations
 
@@ -27,13 +27,19 @@ import time
 from typing import Any, Callable
 
 import numpy as np
+from geometry_msgs.msg import PoseStamped
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.qos import QoSProfile
+from rclpy.task import Future
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_srvs.srv import Trigger
 
-from ..ros.interfaces import FLIGHT_DIAGNOSTIC as DIAGNOSTIC_NAME, SERVICE_QOS
-from .flight import FlightError, FlightOptions, fly_on_schedule, hold_position, prepare_flight, vehicle_xy
-from .flyable import FlyableMission
-from .geodesy import GeoOrigin
-from .link import LinkError, Telemetry, VehicleLink
-from .schedule import Progress
+from ...mavlink.flight import FlightError, FlightOptions, fly_on_schedule, hold_position, prepare_flight, vehicle_xy
+from ...mavlink.flyable import FlyableMission
+from ...mavlink.geodesy import GeoOrigin
+from ...mavlink.link import LinkError, Telemetry, VehicleLink
+from ...mavlink.schedule import Progress
+from ..interfaces import FLIGHT_DIAGNOSTIC as DIAGNOSTIC_NAME, SERVICE_QOS
 
 START_SERVICE = "~/start_mission"
 VEHICLE_POSE_TOPIC = "vehicle_pose"
@@ -49,8 +55,6 @@ PROGRESS_FIELDS = ("t_s", "late_s", "behind_m", "error_m", "cross_m", "speed_cmd
 
 
 def _pose(stamp_ns: int, frame_id: str, xy: np.ndarray, z: float, heading_rad: float) -> Any:
-    from geometry_msgs.msg import PoseStamped
-
     msg = PoseStamped()
     msg.header.frame_id = frame_id
     msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
@@ -64,7 +68,7 @@ KEPT_WAYPOINTS = 2
 
 
 class NodeFlight:
-    """Flights of the node (see the module docstring); owned by :class:`~.node_vehicle.NodeVehicle`.
+    """Flights of the node (see the module docstring); owned by :class:`~.vehicle.NodeVehicle`.
 
     :param node: the planner node.
     :param link_for_flight: returns ``(VehicleLink, FlyableMission, plan sequence, origin, v_max,
@@ -73,13 +77,6 @@ class NodeFlight:
     """
 
     def __init__(self, node: Any, link_for_flight: Callable[[], tuple]) -> None:
-        from diagnostic_msgs.msg import DiagnosticStatus  # noqa: F401  (fail early without ROS)
-        from geometry_msgs.msg import PoseStamped
-        from rclpy.callback_groups import ReentrantCallbackGroup
-        from rclpy.qos import QoSProfile
-        from std_msgs.msg import Float64MultiArray
-        from std_srvs.srv import Trigger
-
         self.node = node
         self._link_for_flight = link_for_flight
         self._lock = threading.Lock()
@@ -171,8 +168,6 @@ class NodeFlight:
 
     async def _on_start(self, request: Any, response: Any) -> Any:
         """``~/start_mission``: answers when the vehicle is in AUTO, or why it is not."""
-        from rclpy.task import Future
-
         reply = Future()
         problem = self.start(reply)
         if problem:
@@ -302,8 +297,6 @@ class NodeFlight:
 
     def _on_progress(self, p: Progress, t: Telemetry, xy: np.ndarray, mission: FlyableMission,
                      origin: GeoOrigin) -> None:
-        from std_msgs.msg import Float64MultiArray, MultiArrayDimension
-
         values = {"t_s": p.t_s, "late_s": p.late_s, "behind_m": p.behind_m, "error_m": p.error_m,
                   "cross_m": p.cross_m, "speed_cmd_mps": p.speed_cmd_mps, "predicted_arrival_s": p.predicted_arrival_s,
                   "mission_seq": float(t.mission_seq), "ground_speed_mps": t.ground_speed_mps}
