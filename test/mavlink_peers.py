@@ -7,6 +7,9 @@
   reports GLOBAL_RELATIVE_ALT for _INT frames, truncates hold times to whole seconds, drops the
   params it does not store; scripted faults: NACK, duplicate / out-of-order requests, a corrupted
   read-back.
+  On request it is also ready to fly as far as a ground station sees before take-off: it reports
+  parameters (the waypoint limits), a position, a 3D fix and passing pre-arm checks, and answers
+  COMMAND_LONGs with scripted results.
 - :class:`LossyUdpRelay`: forwards UDP both ways, dropping, delaying (reordering) and duplicating a
   seeded fraction of the datagrams.
 """
@@ -303,6 +306,13 @@ class ArduPilotStyleResponder:
     :param readback_stall_at: the first read-back stops answering at this item until the next
         MISSION_REQUEST_LIST (a download server that gave up, as MAVSDK's does after 5 sends of one item).
     :param heartbeat_hz: heartbeat rate (ArduPilot's is 1 Hz; faster makes tests wait less for it).
+    :param params: parameters it reports (PARAM_REQUEST_READ -> PARAM_VALUE), e.g. ArduCopter's
+        WPNAV_* limits; None: it answers no parameter request.
+    :param position: (lat_e7, lon_e7, relative_alt_mm): with every heartbeat it also reports this
+        position (GLOBAL_POSITION_INT, vehicle time from its start), a 3D fix (GPS_RAW_INT) and
+        passing pre-arm checks (SYS_STATUS): a vehicle ready to fly; None: no telemetry.
+    :param command_results: MAV_RESULT it answers COMMAND_LONG with, by command (COMMAND_ACK);
+        commands not in it get no answer. Every COMMAND_LONG received is in :attr:`commands`.
     """
 
     def __init__(self, nack: int | None = None, nack_at_seq: int | None = None,
@@ -313,7 +323,9 @@ class ArduPilotStyleResponder:
                  initial: list[MissionItem] | None = None, drop_final_acks: int = 0,
                  late_clear_ack_at_item: int | None = None, readback: str = "int",
                  nack_phase: dict[str, int] | None = None, signing_key: bytes | None = None,
-                 readback_stall_at: int | None = None, heartbeat_hz: float = 1.0) -> None:
+                 readback_stall_at: int | None = None, heartbeat_hz: float = 1.0,
+                 params: dict[str, float] | None = None, position: tuple[int, int, int] | None = None,
+                 command_results: dict[int, int] | None = None) -> None:
         self.port = free_port()
         self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{self.port}", source_system=1, source_component=1,
                                                dialect="common")
@@ -334,6 +346,12 @@ class ArduPilotStyleResponder:
         self.nack_phase = dict(nack_phase or {})
         self.readback_stall_at = readback_stall_at
         self.heartbeat_period_s = 1.0 / heartbeat_hz
+        self.params = dict(params or {}) if params is not None else None
+        self.position = position
+        self.command_results = dict(command_results or {})
+        self.commands: list[tuple[int, tuple[float, ...]]] = []  # (command, params) of every COMMAND_LONG
+        self.param_requests: list[str] = []                      # names of every PARAM_REQUEST_READ
+        self._started = time.monotonic()
         self.heard: list[tuple[float, str]] = []  # (time.monotonic(), type) of every message received
         self.request_lists = 0                  # MISSION_REQUEST_LISTs received (read-backs started)
         self.acks_received: list[int] = []       # MISSION_ACK types the GCS sent us
@@ -377,6 +395,8 @@ class ArduPilotStyleResponder:
                 self.conn.mav.heartbeat_send(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 0,
                                              mavlink.MAV_STATE_STANDBY)
                 next_hb = now + self.heartbeat_period_s
+                if self.position is not None:
+                    self._send_telemetry(now)
             if self._incoming is not None and now >= self._request_deadline:
                 self._send_request()
             msg = self.conn.recv_match(blocking=True, timeout=0.02)
@@ -386,8 +406,31 @@ class ArduPilotStyleResponder:
                 continue
             self._handle(msg)
 
+    def _send_telemetry(self, now: float) -> None:
+        """A ready vehicle at rest: position, 3D fix, pre-arm checks passing."""
+        lat, lon, rel_mm = self.position
+        boot_ms = int((now - self._started) * 1000)
+        self.conn.mav.global_position_int_send(boot_ms, lat, lon, rel_mm, rel_mm, 0, 0, 0, 0)
+        self.conn.mav.gps_raw_int_send(boot_ms * 1000, 3, lat, lon, rel_mm, 100, 100, 0, 0, 10)
+        prearm = mavlink.MAV_SYS_STATUS_PREARM_CHECK
+        self.conn.mav.sys_status_send(prearm, prearm, prearm, 0, 12000, 0, 100, 0, 0, 0, 0, 0, 0)
+
     def _handle(self, msg) -> None:  # noqa: C901 - one branch per message kind
         kind = msg.get_type()
+        if kind == "PARAM_REQUEST_READ":
+            name = msg.param_id
+            self.param_requests.append(name)
+            if self.params is not None and name in self.params:
+                self.conn.mav.param_value_send(name.encode(), float(self.params[name]),
+                                               mavlink.MAV_PARAM_TYPE_REAL32, len(self.params),
+                                               sorted(self.params).index(name))
+            return
+        if kind == "COMMAND_LONG":
+            self.commands.append((msg.command, (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5,
+                                                msg.param6, msg.param7)))
+            if msg.command in self.command_results:
+                self.conn.mav.command_ack_send(msg.command, self.command_results[msg.command])
+            return
         if kind == "MISSION_ACK":
             self.acks_received.append(msg.type)
         elif kind == "MISSION_CLEAR_ALL":

@@ -15,7 +15,7 @@ from uav_cell_planner.mavlink.corners import (SPEED_MARGIN, blend_speed_mps, cor
 from uav_cell_planner.mavlink.flyable import MissionRefused
 from uav_cell_planner.mavlink.limits import VehicleLimits
 from uav_cell_planner.mavlink.schedule import ScheduleTracker
-from uav_cell_planner.mavlink.vehicle_mission import flyable_for, reference_of
+from uav_cell_planner.mavlink.build import flyable_for, reference_of
 
 #: ArduCopter's defaults (WPNAV_SPEED of the shared SITL's parameters: 20 m/s).
 COPTER = VehicleLimits(speed_mps=20.0, accel_mps2=2.5, jerk_mps3=1.0, wp_radius_m=2.0)

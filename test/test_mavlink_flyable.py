@@ -137,7 +137,7 @@ def test_closed_loop_mission_has_speed_items_only_for_its_run_up(plan) -> None:
     """The loop commands the speed from L_s on; each item written in flight costs speed, so a
     mission flown with the loop carries no per-leg speed items (about half the items)."""
     from uav_cell_planner.mavlink.mission import MAV_CMD_DO_CHANGE_SPEED
-    from uav_cell_planner.mavlink.vehicle_mission import flyable_for
+    from uav_cell_planner.mavlink.build import flyable_for
 
     loop = flyable_for(plan, DEFAULT_ORIGIN, LIMITS, holds=False)
     alone = flyable_for(plan, DEFAULT_ORIGIN, LIMITS, holds=True)
@@ -152,7 +152,7 @@ def test_closed_loop_mission_has_speed_items_only_for_its_run_up(plan) -> None:
 def test_continue_mission_keeps_the_flown_items_and_fits_the_padded_mission(plan) -> None:
     from uav_cell_planner.mavlink.flyable import changed_through, continue_mission, pad_mission
     from uav_cell_planner.mavlink.mission import MAV_CMD_DO_CHANGE_SPEED
-    from uav_cell_planner.mavlink.vehicle_mission import flyable_for, reference_of
+    from uav_cell_planner.mavlink.build import flyable_for, reference_of
 
     flying = pad_mission(flyable_for(plan, DEFAULT_ORIGIN, LIMITS, holds=False), 2 * 40)
     other = Planner(plan.mission, random_layout(seed=9, n_mbs=4, n_ues=100))
@@ -195,7 +195,7 @@ def test_continue_mission_with_holds_gives_the_kept_waypoint_the_rests_hold() ->
     path flown as splines, ``smooth``, a reference that hovers; the raw path as straight legs with holds
     is refused in flight: :func:`test_raw_rest_with_holds_is_refused_naming_the_closed_loop`.)"""
     from uav_cell_planner.mavlink.flyable import changed_through, continue_mission, pad_mission
-    from uav_cell_planner.mavlink.vehicle_mission import flyable_for, reference_of
+    from uav_cell_planner.mavlink.build import flyable_for, reference_of
 
     mission = Mission()
     plan = Planner(mission, random_layout(1, 4, 100, mission.area)).plan("pf", smoothing="none")
@@ -229,7 +229,7 @@ def test_raw_rest_with_holds_is_refused_naming_the_closed_loop() -> None:
     with the loop +1.3 %. So that combination is refused by name, and the node keeps flying the mission
     it has."""
     from uav_cell_planner.mavlink.flyable import continue_mission, pad_mission
-    from uav_cell_planner.mavlink.vehicle_mission import flyable_for, reference_of
+    from uav_cell_planner.mavlink.build import flyable_for, reference_of
 
     mission = Mission()
     plan = Planner(mission, random_layout(1, 4, 100, mission.area)).plan("pf", smoothing="none")

@@ -12,18 +12,23 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from dataclasses import dataclass
+from typing import Callable
 
-from ..core import Planner
+from ..core import Plan, Planner
+from ..mavlink.build import BuildOptions
 from ..mavlink.geodesy import DEFAULT_ORIGIN, GeoOrigin
 from ..mavlink.mission import DEFAULT_TOLERANCE_M, mission_from_plan
 from ..mavlink.qgc_plan import write_plan
 from ..mavlink.upload import (DEFAULT_HEARTBEAT_TIMEOUT_S, DEFAULT_ITEM_TIMEOUT_S, DEFAULT_RETRIES, DEFAULT_TIMEOUT_S,
                               check_url, read_signing_key, upload_mission)
-from ..mavlink.flight import FlightError, FlightOptions
-from ..mavlink.flyable import DEFAULT_FLY_TOLERANCE_M, LEG_KINDS, MissionRefused
+from ..mavlink.flight import FlightError, FlightOptions, FlightReport
+from ..mavlink.flyable import DEFAULT_FLY_TOLERANCE_M, LEG_KINDS, FlyableMission, MissionRefused
+from ..mavlink.limits import VehicleLimits
 from ..mavlink.link import LinkError
 from ..mavlink.predict import predict_flight
-from ..mavlink.vehicle_mission import VehicleRun, run_on_vehicle
+from ..mavlink.results import UploadResult
+from ..mavlink.session import VehicleSession
 from ..mavlink.wpl import write_wpl
 from .common import add_scenario_arguments, fail, run_cli, scenario_from_args
 
@@ -136,12 +141,50 @@ def main(argv: list[str] | None = None) -> int:
     return run_cli(body)
 
 
-def _on_vehicle(args: argparse.Namespace, plan, origin: GeoOrigin, key: bytes | None) -> int:
+@dataclass
+class VehicleRun:
+    """What ``--vehicle-timing`` / ``--fly`` did: ``limits`` read, ``mission`` built, ``upload`` result,
+    ``report`` of the flight (filled as it goes: an error still shows what was done)."""
+
+    limits: VehicleLimits | None = None
+    mission: FlyableMission | None = None
+    upload: UploadResult | None = None
+    report: FlightReport | None = None
+
+
+def run_on_vehicle(args: argparse.Namespace, plan: Plan, origin: GeoOrigin, key: bytes | None, run: VehicleRun,
+                   log: Callable[[str], None], on_built: Callable[[FlyableMission], None]) -> VehicleRun:
+    """The :class:`~uav_cell_planner.mavlink.session.VehicleSession` steps of ``--vehicle-timing``
+    (limits, build, upload verified) and ``--fly`` (then the flight), filling ``run``.
+
+    :raises LinkError: no link or no autopilot; :raises MissionRefused: the vehicle cannot fly it;
+    :raises FlightError: the flight could not start or go on (the session leaves the vehicle in LOITER).
+    """
+    options = FlightOptions(closed_loop=not args.open_loop, ready_timeout_s=args.ready_timeout)
+    build = BuildOptions(kind="vehicle", origin=origin, home_item=not args.no_home_item,
+                         fly_tolerance_m=args.fly_tolerance, legs=args.legs,
+                         holds=not (args.fly and options.closed_loop), arrival_tolerance=options.arrival_tolerance)
+    with VehicleSession(args.url, signing_key=key, heartbeat_timeout_s=args.heartbeat_timeout,
+                        upload_options=dict(timeout_s=args.timeout, item_timeout_s=args.item_timeout,
+                                            retries=args.retries), log=log) as session:
+        run.limits = session.limits()
+        mission = session.build(plan, build)
+        assert isinstance(mission, FlyableMission)
+        run.mission = mission
+        on_built(mission)
+        run.upload = session.upload(mission).result
+        log(f"upload: {run.upload.status.value}: {run.upload.message}")
+        if args.fly and run.upload.ok:
+            run.report = session.fly(mission, origin, plan.mission.v_max, options)
+    return run
+
+
+def _on_vehicle(args: argparse.Namespace, plan: Plan, origin: GeoOrigin, key: bytes | None) -> int:
     """``--fly`` / ``--vehicle-timing``: the mission built for the vehicle, uploaded, maybe flown."""
     if not (args.ready_timeout > 0 and args.fly_tolerance >= 0):
         fail("--ready-timeout must be > 0 s and --fly-tolerance >= 0 m")
 
-    def write_files(mission) -> None:
+    def write_files(mission: FlyableMission) -> None:
         for path, write in ((args.wpl, lambda p: write_wpl(p, mission.items)),
                             (args.plan_file, lambda p: write_plan(p, mission.built))):
             if path:
@@ -154,12 +197,7 @@ def _on_vehicle(args: argparse.Namespace, plan, origin: GeoOrigin, key: bytes | 
     run = VehicleRun()
     code = 0
     try:
-        run_on_vehicle(args.url, plan, origin, fly=args.fly, tolerance_m=args.fly_tolerance,
-                       home_item=not args.no_home_item, legs=args.legs, heartbeat_timeout_s=args.heartbeat_timeout,
-                       options=FlightOptions(closed_loop=not args.open_loop, ready_timeout_s=args.ready_timeout),
-                       upload_options=dict(timeout_s=args.timeout, item_timeout_s=args.item_timeout,
-                                           retries=args.retries),
-                       on_built=write_files, log=log, run=run, signing_key=key)
+        run_on_vehicle(args, plan, origin, key, run, log, write_files)
     except MissionRefused as err:
         fail(f"refused: {err} (nothing was uploaded)", EXIT_REFUSED)
     except LinkError as err:
@@ -191,7 +229,7 @@ def _on_vehicle(args: argparse.Namespace, plan, origin: GeoOrigin, key: bytes | 
     return 0
 
 
-def _predicted_arrival(run: VehicleRun, plan) -> float | None:
+def _predicted_arrival(run: VehicleRun, plan: Plan) -> float | None:
     """The closed-loop arrival :mod:`~uav_cell_planner.mavlink.predict` predicts for the mission built, s."""
     if run.mission is None or run.limits is None:
         return None

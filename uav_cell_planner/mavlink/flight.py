@@ -30,7 +30,8 @@ from .flyable import DEFAULT_ARRIVAL_TOLERANCE, FlyableMission
 from .geodesy import GeoOrigin, degrees_to_e7, geodetic_to_map_xy, map_to_geodetic
 from .link import COPTER_MODES, LinkError, Telemetry, VehicleLink, command_name, result_name
 from .schedule import Progress, ScheduleTracker, splice
-from .transfer import MissionTransfer, UploadStatus
+from .results import UploadStatus
+from .upload import run_transfer
 
 #: MAV_CMD_DO_PAUSE_CONTINUE: param1 0 = pause (hold on the track), 1 = continue.
 MAV_CMD_DO_PAUSE_CONTINUE = mavlink.MAV_CMD_DO_PAUSE_CONTINUE
@@ -216,10 +217,7 @@ def wait_ready(link: VehicleLink, timeout_s: float) -> Telemetry:
 
 def verify_on_vehicle(link: VehicleLink, mission: FlyableMission) -> None:
     """Read the vehicle's mission back; :class:`FlightError` ``MISSION_MISMATCH`` unless it is ``mission``."""
-    with link.channel() as channel:
-        result = MissionTransfer(channel, mission.items, home_item=mission.built.home_item, verify_only=True,
-                                 target_system=link.telemetry().target[0],
-                                 target_component=link.telemetry().target[1], target_heard=True).run()
+    result = run_transfer(link, mission.items, home_item=mission.built.home_item, verify_only=True)
     if result.status is not UploadStatus.SUCCESS:
         raise FlightError("MISSION_MISMATCH", f"the vehicle does not hold the verified mission: "
                           f"{result.status.value}: {result.message}")

@@ -22,7 +22,8 @@ from typing import Any, Callable
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from .transfer import GCS_COMPONENT_ID, GCS_SYSTEM_ID, open_link, signing_problem
+from .connection import GCS_COMPONENT_ID, GCS_SYSTEM_ID, open_link
+from .signing import signing_problem
 
 #: ArduCopter custom modes (``HEARTBEAT.custom_mode``) that this package uses.
 COPTER_MODES = {"STABILIZE": 0, "AUTO": 3, "GUIDED": 4, "LOITER": 5, "RTL": 6, "LAND": 9, "BRAKE": 17}
@@ -143,7 +144,7 @@ class VehicleLink:
     :param url: pymavlink connection string (``tcp:127.0.0.1:5760``, ``udpout:HOST:PORT``, ...).
     :param on_message: optional observer of every message received (on the reader thread; its
         errors are swallowed and counted in :attr:`observer_errors`).
-    :param signing_key: 32-byte MAVLink 2 signing key (:func:`~.transfer.signing_key`): everything
+    :param signing_key: 32-byte MAVLink 2 signing key (:func:`~.signing.signing_key`): everything
         sent on the link (telemetry requests, commands, parameters, mission transfers) is signed and
         only messages signed with it are accepted. None: unsigned.
     :raises LinkError: the connection cannot be opened.
@@ -282,7 +283,7 @@ class VehicleLink:
 
     def _unanswered(self, message: str) -> LinkError:
         """The error for a vehicle that did not answer: ``message``, and why where MAVLink 2 signing
-        explains it (:func:`~.transfer.signing_problem`: it signs and we have no key, ...)."""
+        explains it (:func:`~.signing.signing_problem`: it signs and we have no key, ...)."""
         why = signing_problem(self.connection)
         return LinkError(f"{message}: {why}" if why else message)
 

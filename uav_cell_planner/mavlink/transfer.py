@@ -2,7 +2,8 @@
 
 The transfer runs over any open link object with pymavlink's ``recv_match`` / ``mav`` interface
 (a pymavlink connection, or a :class:`~.link.VehicleLink` channel); opening links and running
-transfers off the caller's thread is :mod:`.upload`.
+transfers off the caller's thread is :mod:`.upload`. What a transfer reports is :mod:`.results`;
+the read-back's comparison :mod:`.compare`.
 
 One transfer (:class:`MissionTransfer`) runs these phases, each with its own timeout and retry
 budget (defaults from the MAVLink mission protocol: 1.5 s per operation, 250 ms per item on
@@ -43,28 +44,21 @@ from __future__ import annotations
 
 import collections
 import enum
-import hashlib
 import math
-import os
-import re
 import statistics
 import threading
 import time
-from dataclasses import dataclass, field, replace
-from pathlib import Path
+from dataclasses import replace
 from typing import Any, Callable, Sequence
 
-import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from .mission import MAV_FRAME_MISSION, MissionItem
+from .compare import compare_items, item_from_msg
+from .connection import GCS_SYSTEM_ID
+from .mission import MissionItem
+from .results import MessageObserver, Phase, UploadResult, UploadStatus, VehicleMission
+from .signing import signing_problem
 
-#: Equivalent frames: an autopilot may report the float-frame name for an _INT frame (ArduPilot does).
-_FRAME_CLASS = {
-    mavlink.MAV_FRAME_GLOBAL: 0, mavlink.MAV_FRAME_GLOBAL_INT: 0,
-    mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT: 3, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: 3,
-    mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT: 10, mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT: 10,
-}
 #: Messages of the mission protocol a vehicle sends us (others, e.g. MISSION_CURRENT, are telemetry).
 _PROTOCOL_KINDS = frozenset({"MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK", "MISSION_COUNT",
                              "MISSION_ITEM_INT", "MISSION_ITEM"})
@@ -75,17 +69,6 @@ _FINAL_RESULTS = frozenset({
     mavlink.MAV_MISSION_INVALID, mavlink.MAV_MISSION_INVALID_PARAM1, mavlink.MAV_MISSION_INVALID_PARAM2,
     mavlink.MAV_MISSION_INVALID_PARAM3, mavlink.MAV_MISSION_INVALID_PARAM4, mavlink.MAV_MISSION_INVALID_PARAM5_X,
     mavlink.MAV_MISSION_INVALID_PARAM6_Y, mavlink.MAV_MISSION_INVALID_PARAM7, mavlink.MAV_MISSION_DENIED})
-
-#: Our MAVLink identity: a ground station (sysid 255, MAV_COMP_ID_MISSIONPLANNER).
-GCS_SYSTEM_ID = 255
-GCS_COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER
-
-URL_PREFIXES = ("udpin:", "udpout:", "udp:", "udpbcast:", "tcp:", "tcpin:")
-#: MAVSDK-style URL schemes and the pymavlink connection they mean (MAVSDK's ``udp://`` listens).
-MAVSDK_SCHEMES = {"udp": "udpin", "udpin": "udpin", "udpout": "udpout", "tcp": "tcp", "tcpin": "tcpin"}
-#: How often an idle :class:`MissionUploader` with a kept link reads it, s.
-IDLE_POLL_S = 0.1
-
 #: Protocol defaults (MAVLink mission protocol): per-operation timeout, s; read-back per-item
 #: timeout, s; re-sends per awaited answer; how long to wait for an autopilot heartbeat, s.
 DEFAULT_TIMEOUT_S = 1.5
@@ -118,285 +101,6 @@ DRAIN_MIN_S = 3.0
 #: After this many timeout_s without an answer to CLEAR / COUNT / REQUEST_LIST, a vehicle that signs
 #: its messages while we do not is named (``SIGNING_REQUIRED``) instead of waiting for every retry.
 SIGNING_HINT_TIMEOUTS = 2
-#: Bytes of a MAVLink 2 signing key.
-SIGNING_KEY_BYTES = 32
-
-#: ``on_message(direction, fields)`` observer of a transfer: ``direction`` is ``"sent"`` or
-#: ``"received"``, ``fields`` the message as ``pymavlink`` ``to_dict()`` (``mavpackettype`` = kind).
-MessageObserver = Callable[[str, dict], None]
-
-
-class UploadStatus(str, enum.Enum):
-    """How an upload ended. Only ``SUCCESS`` means the vehicle holds exactly our mission."""
-
-    SUCCESS = "SUCCESS"
-    NO_HEARTBEAT = "NO_HEARTBEAT"            #: no autopilot heartbeat within heartbeat_timeout_s
-    TIMEOUT = "TIMEOUT"                      #: the vehicle stopped answering (retries or budget exhausted)
-    ERROR_ACK = "ERROR_ACK"                  #: the vehicle answered a MISSION_ACK other than ACCEPTED
-    PROTOCOL_ERROR = "PROTOCOL_ERROR"        #: the vehicle broke the protocol (kept asking for item >= count)
-    READBACK_MISMATCH = "READBACK_MISMATCH"  #: accepted, but what the vehicle holds differs from ours
-    CANCELLED = "CANCELLED"                  #: cancelled by the caller (e.g. a newer plan)
-    CONNECTION_ERROR = "CONNECTION_ERROR"    #: the link could not be opened or written
-    INVALID_MISSION = "INVALID_MISSION"      #: our items are not a valid mission (seq, count)
-    SIGNING_REQUIRED = "SIGNING_REQUIRED"    #: the vehicle signs (MAVLink 2) and ignores us: no key, or a wrong one
-
-
-class VehicleMission(str, enum.Enum):
-    """What the vehicle holds when a transfer ends, as far as a read-back showed it."""
-
-    OURS = "OURS"          #: read back: exactly our mission
-    EMPTY = "EMPTY"        #: read back: no mission (cleared after a failed upload; home only on ArduPilot)
-    OTHER = "OTHER"        #: read back: a mission that is not ours (``vehicle_items`` items)
-    UNKNOWN = "UNKNOWN"    #: not read back (no answer, cancelled, or nothing was tried)
-
-
-class Phase(str, enum.Enum):
-    """Where a transfer is (and, in a result, where it ended)."""
-
-    HEARTBEAT = "HEARTBEAT"
-    CLEAR = "CLEAR"
-    COUNT = "COUNT"
-    ITEMS = "ITEMS"
-    ACK = "ACK"
-    READBACK_COUNT = "READBACK_COUNT"
-    READBACK_ITEMS = "READBACK_ITEMS"
-    CLEANUP = "CLEANUP"
-    DONE = "DONE"
-
-
-@dataclass(frozen=True)
-class UploadResult:
-    """Outcome of one upload.
-
-    :param status: the named outcome.
-    :param message: one human-readable line saying why (and, after a failure, what the vehicle holds).
-    :param phase: the phase the transfer ended in (for a failure: where it failed, before any cleanup).
-    :param mav_result: MAV_MISSION_RESULT name for ``ERROR_ACK`` (e.g. ``MAV_MISSION_NO_SPACE``).
-    :param upload_s: wall time from the first MISSION_COUNT to the ACCEPTED ack, s (NaN if never).
-    :param readback_s: wall time of the last read-back, s (NaN if never).
-    :param total_s: wall time of the whole transfer including the heartbeat wait and cleanup, s.
-    :param retries: messages we re-sent after a timeout, all phases (restarts included).
-    :param item_count: items in the mission.
-    :param target: (sysid, compid) of the autopilot, (0, 0) if none was found.
-    :param readback: the items read back from the vehicle (empty if not read).
-    :param vehicle_holds: what the vehicle holds now, from a read-back (``UNKNOWN`` if none answered).
-    :param vehicle_items: how many items the vehicle reported on that read-back (-1 if unknown).
-    """
-
-    status: UploadStatus
-    message: str
-    phase: Phase
-    mav_result: str | None = None
-    upload_s: float = math.nan
-    readback_s: float = math.nan
-    total_s: float = math.nan
-    retries: int = 0
-    item_count: int = 0
-    target: tuple[int, int] = (0, 0)
-    readback: tuple[MissionItem, ...] = field(default=(), repr=False)
-    vehicle_holds: VehicleMission = VehicleMission.UNKNOWN
-    vehicle_items: int = -1
-
-    @property
-    def ok(self) -> bool:
-        """True only for a verified upload."""
-        return self.status is UploadStatus.SUCCESS
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-friendly summary (no items); times never reached are None."""
-        def sec(v: float) -> float | None:
-            return None if math.isnan(v) else v
-
-        return {"status": self.status.value, "message": self.message, "phase": self.phase.value,
-                "mav_result": self.mav_result, "upload_s": sec(self.upload_s), "readback_s": sec(self.readback_s),
-                "total_s": sec(self.total_s), "retries": self.retries, "item_count": self.item_count,
-                "target": list(self.target), "vehicle_holds": self.vehicle_holds.value,
-                "vehicle_items": self.vehicle_items}
-
-
-def check_url(url: str) -> str:
-    """The pymavlink connection string of ``url``, else ValueError naming it.
-
-    Accepted: pymavlink's ``udpout:HOST:PORT``, ``udpin:``, ``udp:``, ``udpbcast:``, ``tcp:``,
-    ``tcpin:``, and MAVSDK's ``udp://HOST:PORT`` (listen: ``udpin``; an empty host is 0.0.0.0),
-    ``udpin://``, ``udpout://``, ``tcp://``, ``tcpin://``.
-    """
-    if not isinstance(url, str):
-        raise ValueError(f"MAVLink URL must be a string, got {url!r}")
-    given = url
-    if "://" in url:
-        scheme, rest = url.split("://", 1)
-        if scheme not in MAVSDK_SCHEMES:
-            raise ValueError(f"MAVLink URL scheme {scheme}:// is not supported (use udp://, udpin://, udpout://, "
-                             f"tcp:// or tcpin://, or pymavlink's udpout:HOST:PORT), got {given!r}")
-        host = rest.rsplit(":", 1)[0] if ":" in rest else rest
-        if not host and MAVSDK_SCHEMES[scheme] == "udpin":
-            rest = "0.0.0.0" + rest
-        url = f"{MAVSDK_SCHEMES[scheme]}:{rest}"
-    if not url.startswith(URL_PREFIXES) or url.count(":") != 2:
-        raise ValueError(f"MAVLink URL must look like udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT, "
-                         f"tcpin:HOST:PORT or MAVSDK's udp://HOST:PORT, got {given!r}")
-    host, port = url.split(":")[1:]
-    if not host or "/" in host or not port.isdigit() or not 0 < int(port) < 65536:
-        raise ValueError(f"MAVLink URL needs a host and a port in 1..65535, got {given!r}")
-    return url
-
-
-def signing_key(value: str | bytes) -> bytes:
-    """The 32-byte MAVLink 2 signing key of ``value``.
-
-    ``value``: 32 raw bytes; 64 hex digits; or a passphrase, whose SHA-256 is the key (what
-    MAVProxy's ``signing setup PASSPHRASE`` and QGroundControl use). The key itself never
-    appears in an error message.
-
-    :raises ValueError: an empty value.
-    """
-    if isinstance(value, (bytes, bytearray)):
-        raw = bytes(value)
-        if len(raw) == SIGNING_KEY_BYTES:
-            return raw
-        try:
-            value = raw.decode("utf-8")
-        except UnicodeDecodeError:
-            raise ValueError(f"a binary signing key must be {SIGNING_KEY_BYTES} bytes, got {len(raw)}") from None
-    text = value.strip()
-    if not text:
-        raise ValueError("the signing key is empty")
-    if re.fullmatch(r"[0-9a-fA-F]{64}", text):
-        return bytes.fromhex(text)
-    return hashlib.sha256(text.encode("utf-8")).digest()
-
-
-def read_signing_key(path: str | os.PathLike[str]) -> bytes:
-    """The signing key in the file ``path`` (see :func:`signing_key`: 32 raw bytes, 64 hex digits or
-    a passphrase; surrounding white space ignored).
-
-    :raises ValueError: the file cannot be read or is empty (the message names the file, never the key).
-    """
-    try:
-        data = Path(path).read_bytes()
-    except OSError as err:
-        raise ValueError(f"cannot read the signing key file {os.fspath(path)}: {err.strerror or err}") from None
-    try:
-        return signing_key(data if len(data) == SIGNING_KEY_BYTES else data.strip())
-    except ValueError as err:
-        raise ValueError(f"signing key file {os.fspath(path)}: {err}") from None
-
-
-def _reject_unsigned(_mav: Any, _msg_id: int) -> bool:
-    """pymavlink ``allow_unsigned_callback``: with a key, unsigned or badly signed messages are refused
-    (counted in ``signing.reject_count``)."""
-    return False
-
-
-def open_link(url: str, source_system: int = GCS_SYSTEM_ID, source_component: int = GCS_COMPONENT_ID,
-              signing_key: bytes | None = None) -> Any:
-    """A pymavlink connection speaking MAVLink 2 (common dialect) on ``url`` (see :func:`check_url`).
-
-    :param signing_key: 32-byte MAVLink 2 signing key: sign everything we send and accept only
-        messages signed with it. None: unsigned (messages signed by the vehicle are still read).
-    :raises OSError: the link cannot be opened (e.g. TCP connection refused).
-    :raises ValueError: a malformed ``url`` or key.
-    """
-    from pymavlink import mavutil
-
-    url = check_url(url)
-    if signing_key is not None and (not isinstance(signing_key, bytes) or len(signing_key) != SIGNING_KEY_BYTES):
-        raise ValueError(f"signing_key must be {SIGNING_KEY_BYTES} bytes (see signing_key()), "
-                         f"got {type(signing_key).__name__} of length {len(signing_key)}")
-    # pymavlink picks the wire protocol from the environment when the dialect is loaded.
-    os.environ.setdefault("MAVLINK20", "1")
-    conn = mavutil.mavlink_connection(url, source_system=source_system, source_component=source_component,
-                                      dialect="common", autoreconnect=False, retries=0, reconnect_delay=0.1)
-    if signing_key is not None:
-        conn.setup_signing(signing_key, sign_outgoing=True, allow_unsigned_callback=_reject_unsigned)
-    return conn
-
-
-def signing_problem(link: Any) -> str | None:
-    """Why the vehicle on ``link`` may be ignoring us because of MAVLink 2 signing, or None.
-
-    From pymavlink's signing counters: the vehicle signs its messages and we have no key; or we
-    have one and the vehicle's signatures fail against it; or we have one and the vehicle does not sign.
-    """
-    signing = getattr(getattr(link, "mav", None), "signing", None)
-    if signing is None:
-        return None
-    if signing.secret_key is None:
-        if signing.sig_count > 0:
-            return ("the vehicle signs its messages (MAVLink 2 signing) and ignores our unsigned ones: "
-                    "give the vehicle's signing key")
-        return None
-    if signing.badsig_count > 0 and signing.goodsig_count == 0:
-        return (f"{signing.badsig_count} signed messages from the vehicle failed our signature check: "
-                f"the signing key is not the vehicle's")
-    if signing.reject_count > signing.badsig_count and signing.goodsig_count == 0:
-        return ("the vehicle's messages are unsigned and we sign ours and accept only signed ones: "
-                "the vehicle has no signing key (set one with SETUP_SIGNING) or we should not sign")
-    return None
-
-
-def _close(value: float, expected: float, abs_tol: float) -> bool:
-    if math.isnan(expected):
-        return True  # NaN = "autopilot default": any reported value is that default
-    return math.isclose(value, expected, rel_tol=1e-6, abs_tol=abs_tol)
-
-
-def _f32_step_e7(value_e7: int) -> int:
-    """One float32 step, in 1e-7 units, at ``value_e7 / 1e7`` (what a float MISSION_ITEM resolves)."""
-    deg = np.float32(value_e7 / 1e7)
-    return int(math.ceil(abs(float(np.spacing(deg))) * 1e7)) + 1
-
-
-def compare_items(sent: Sequence[MissionItem], read: Sequence[MissionItem], home_item: bool = True,
-                  float_xy: bool = False) -> str | None:
-    """None if ``read`` (reported by the vehicle) is the mission ``sent``, else the first difference.
-
-    Rules: same count; per item same seq, command and autocontinue; frame equal up to the
-    float/_INT naming (not compared for items without a position, frame MAV_FRAME_MISSION);
-    x, y equal; params and z equal to float32 precision (abs 1e-4, z 1e-3 m), a NaN param of ours
-    matching anything; ``current`` is the vehicle's own state and not compared. With
-    ``home_item`` only the command of item 0 is compared: the autopilot owns home.
-
-    :param float_xy: the vehicle reported positions in float MISSION_ITEMs (degrees as float32):
-        x, y then match within one float32 step of ours (<= 0.42 m at |latitude| 32-64 deg).
-    """
-    if len(read) != len(sent):
-        return f"vehicle holds {len(read)} items, we sent {len(sent)}"
-    for ours, theirs in zip(sent, read):
-        where = f"item {ours.seq}"
-        if theirs.seq != ours.seq or theirs.command != ours.command:
-            return f"{where}: vehicle has seq {theirs.seq} command {theirs.command}, we sent command {ours.command}"
-        if home_item and ours.seq == 0:
-            continue
-        if ours.frame != MAV_FRAME_MISSION and _FRAME_CLASS.get(theirs.frame, theirs.frame) != _FRAME_CLASS.get(
-                ours.frame, ours.frame):
-            return f"{where}: frame {theirs.frame} on the vehicle, we sent {ours.frame}"
-        if theirs.autocontinue != ours.autocontinue:
-            return f"{where}: autocontinue {theirs.autocontinue} on the vehicle, we sent {ours.autocontinue}"
-        if float_xy and ours.frame in _FRAME_CLASS:
-            same_xy = all(abs(t - o) <= _f32_step_e7(o) for t, o in ((theirs.x, ours.x), (theirs.y, ours.y)))
-        else:
-            same_xy = (theirs.x, theirs.y) == (ours.x, ours.y)
-        if not same_xy:
-            return f"{where}: x, y = {theirs.x}, {theirs.y} on the vehicle, we sent {ours.x}, {ours.y}"
-        for name in ("param1", "param2", "param3", "param4"):
-            if not _close(getattr(theirs, name), getattr(ours, name), 1e-4):
-                return f"{where}: {name} = {getattr(theirs, name)!r} on the vehicle, we sent {getattr(ours, name)!r}"
-        if not _close(theirs.z, ours.z, 1e-3):
-            return f"{where}: z = {theirs.z!r} on the vehicle, we sent {ours.z!r}"
-    return None
-
-
-def _item_from_msg(msg: Any) -> MissionItem:
-    """A MissionItem from a MISSION_ITEM_INT, or from a float MISSION_ITEM (degrees -> 1e-7 degrees)."""
-    x, y = msg.x, msg.y
-    if msg.get_type() == "MISSION_ITEM":
-        scale = 1e7 if msg.frame in _FRAME_CLASS else 1.0
-        x, y = int(round(x * scale)), int(round(y * scale))
-    return MissionItem(seq=msg.seq, frame=msg.frame, command=msg.command, current=msg.current,
-                       autocontinue=msg.autocontinue, param1=msg.param1, param2=msg.param2, param3=msg.param3,
-                       param4=msg.param4, x=x, y=y, z=msg.z, mission_type=getattr(msg, "mission_type", 0))
 
 
 class _Readback(str, enum.Enum):
@@ -1200,7 +904,7 @@ class MissionTransfer:
         self._rb_rewind = self._rb_cursor = None
         if msg.get_type() == "MISSION_ITEM":
             self._rb_float = True
-        self._read.append(_item_from_msg(msg))
+        self._read.append(item_from_msg(msg))
         if len(self._read) == self._read_count:
             self._send("mission_ack", *self.target, mavlink.MAV_MISSION_ACCEPTED, mavlink.MAV_MISSION_TYPE_MISSION)
             self._complete_readback()

@@ -1,29 +1,71 @@
-"""Running mission transfers: over a URL (:func:`upload_mission`) or on a worker thread that keeps
-its link (:class:`MissionUploader`, made for the ROS node). The protocol itself is :mod:`.transfer`.
+"""Running mission transfers: the one path (:func:`run_transfer`: a transfer on a channel of a
+:class:`~.link.VehicleLink`), over a URL (:func:`upload_mission`), or on a worker thread
+(:class:`MissionUploader`, made for the ROS node, on its own link or a shared one). The protocol
+itself is :mod:`.transfer`.
 """
 from __future__ import annotations
 
 import threading
 import time
+import traceback
 from typing import Any, Callable, Sequence
 
-from pymavlink.dialects.v20 import common as mavlink
-
+from .compare import compare_items
+from .connection import GCS_COMPONENT_ID, GCS_SYSTEM_ID, open_link
+from .link import LinkError, VehicleLink
 from .mission import MissionItem
+from .results import MessageObserver, Phase, UploadResult, UploadStatus, VehicleMission
+from .signing import read_signing_key, signing_key
 from .transfer import (DEFAULT_HEARTBEAT_TIMEOUT_S, DEFAULT_ITEM_TIMEOUT_S, DEFAULT_RETRIES, DEFAULT_TIMEOUT_S,
-                       GCS_COMPONENT_ID, GCS_SYSTEM_ID, IDLE_POLL_S, URL_PREFIXES, MessageObserver, MissionTransfer,
-                       Phase, UploadResult, UploadStatus, VehicleMission, check_url, compare_items, open_link,
-                       read_signing_key, signing_key)
+                       MissionTransfer)
+from .urls import URL_PREFIXES, check_url
 
 __all__ = ["DEFAULT_HEARTBEAT_TIMEOUT_S", "DEFAULT_ITEM_TIMEOUT_S", "DEFAULT_RETRIES", "DEFAULT_TIMEOUT_S",
-           "GCS_COMPONENT_ID", "GCS_SYSTEM_ID", "IDLE_POLL_S", "URL_PREFIXES", "MessageObserver", "MissionTransfer",
+           "GCS_COMPONENT_ID", "GCS_SYSTEM_ID", "URL_PREFIXES", "MessageObserver", "MissionTransfer",
            "MissionUploader", "Phase", "UploadResult", "UploadStatus", "VehicleMission", "check_url", "compare_items",
-           "open_link", "read_signing_key", "signing_key", "upload_mission"]
+           "open_link", "read_signing_key", "run_transfer", "signing_key", "upload_mission"]
+
+#: A link closed after a transfer ending so (the own link of a :class:`MissionUploader` is then
+#: reopened for the next job: e.g. a TCP peer that went away, or a vehicle that never answered).
+REOPEN_AFTER = frozenset({UploadStatus.NO_HEARTBEAT, UploadStatus.CONNECTION_ERROR, UploadStatus.TIMEOUT,
+                          UploadStatus.SIGNING_REQUIRED})
+
+
+def run_transfer(link: VehicleLink, items: Sequence[MissionItem], **options: Any) -> UploadResult:
+    """Run one :class:`~.transfer.MissionTransfer` of ``items`` on a channel of ``link`` (blocking):
+    the one way every upload and read-back of the package reaches a vehicle.
+
+    An autopilot whose heartbeat the link heard within ``heartbeat_timeout_s`` (and that matches
+    ``target_system`` / ``target_component`` if given) is the target at once (no heartbeat wait).
+
+    :param options: keyword arguments of :class:`MissionTransfer` (timeouts, retries, cancel, ...).
+    :returns: the result; ``CONNECTION_ERROR`` if the link is closed; never raises for link or
+        vehicle problems.
+    """
+    if link.closed:
+        return UploadResult(UploadStatus.CONNECTION_ERROR, link.lost or f"link to {link.url} closed",
+                            Phase.HEARTBEAT, total_s=0.0, item_count=len(items))
+    options = dict(options)
+    t = link.telemetry()
+    window = options.get("heartbeat_timeout_s", DEFAULT_HEARTBEAT_TIMEOUT_S)
+    want = (options.get("target_system", 0), options.get("target_component", 0))
+    if not options.get("target_heard") and t.target != (0, 0) and time.monotonic() - t.heartbeat_wall_s <= window \
+            and want[0] in (0, t.target[0]) and want[1] in (0, t.target[1]):
+        options.update(target_system=t.target[0], target_component=t.target[1], target_heard=True)
+    with link.channel() as channel:
+        return MissionTransfer(channel, items, **options).run()
+
+
+def _not_opened(url: str, err: Exception, began: float, items: Sequence[MissionItem]) -> UploadResult:
+    return UploadResult(UploadStatus.CONNECTION_ERROR, str(err) if isinstance(err, LinkError) else
+                        f"cannot open {url}: {err}", Phase.HEARTBEAT, total_s=time.monotonic() - began,
+                        item_count=len(items))
 
 
 def upload_mission(url: str, items: Sequence[MissionItem], *, signing_key: bytes | None = None,
                    **options: Any) -> UploadResult:
-    """Upload ``items`` to the autopilot at ``url`` and verify them by reading them back (blocking).
+    """Upload ``items`` to the autopilot at ``url`` and verify them by reading them back (blocking):
+    :func:`run_transfer` on a :class:`~.link.VehicleLink` opened for it and closed after.
 
     :param url: connection string, e.g. ``udpout:127.0.0.1:14550``, ``tcp:127.0.0.1:5760``,
         MAVSDK's ``udp://:14540`` (see :func:`check_url`).
@@ -38,14 +80,11 @@ def upload_mission(url: str, items: Sequence[MissionItem], *, signing_key: bytes
     MissionTransfer(None, items, **options)  # a bad option is a ValueError before any link is opened
     began = time.monotonic()
     try:
-        link = open_link(url, signing_key=signing_key)
-    except OSError as err:
-        return UploadResult(UploadStatus.CONNECTION_ERROR, f"cannot open {url}: {err}", Phase.HEARTBEAT,
-                            total_s=time.monotonic() - began, item_count=len(items))
-    try:
-        return MissionTransfer(link, items, **options).run()
-    finally:
-        link.close()
+        link = VehicleLink(url, signing_key=signing_key)
+    except LinkError as err:
+        return _not_opened(url, err, began, items)
+    with link:
+        return run_transfer(link, items, **options)
 
 
 class MissionUploader:
@@ -56,18 +95,19 @@ class MissionUploader:
     executor if it touches ROS state). A job superseded by a newer :meth:`submit` (running or
     still waiting) ends ``CANCELLED`` and is reported too, so every job id gets exactly one result.
 
-    With ``keep_link`` the link stays open between jobs, as a ground station's does: while idle
-    the worker reads it every :data:`IDLE_POLL_S` and sends our 1 Hz GCS heartbeat (so an
-    autopilot's GCS failsafe does not see the ground station come and go), and a job whose target
-    was heard within ``heartbeat_timeout_s`` skips the wait for its heartbeat (up to 1 s at 1 Hz).
-    The link is reopened after ``NO_HEARTBEAT``, ``CONNECTION_ERROR`` or ``TIMEOUT``.
+    Every job runs on a :class:`~.link.VehicleLink` by :func:`run_transfer` (the one upload path):
+    a shared one (``link``), or the uploader's own. With ``keep_link`` its own link stays open
+    between jobs, as a ground station's does: its reader thread keeps reading it and sends our
+    1 Hz GCS heartbeat (so an autopilot's GCS failsafe does not see the ground station come and
+    go), and a job whose target was heard within ``heartbeat_timeout_s`` skips the wait for its
+    heartbeat (up to 1 s at 1 Hz). The own link is reopened after ``NO_HEARTBEAT``,
+    ``CONNECTION_ERROR``, ``TIMEOUT`` or ``SIGNING_REQUIRED`` (:data:`REOPEN_AFTER`).
 
     :param url: pymavlink connection string (see :func:`upload_mission`).
     :param callback: called with ``(job_id, UploadResult)`` once per submitted job.
     :param keep_link: keep the link open between jobs (see above); default: one link per job.
-    :param link: run every job on this :class:`~.link.VehicleLink` instead (its own reader thread
-        hears the heartbeats and sends ours; it is not closed here; ``url`` only names it; its
-        signing is the link's own).
+    :param link: run every job on this :class:`~.link.VehicleLink` instead of an own link (it is
+        not closed here; ``url`` only names it; its signing is the link's own).
     :param signing_key: 32-byte MAVLink 2 signing key, or None (see :func:`upload_mission`).
     :param options: keyword arguments of :class:`MissionTransfer` (not ``cancel``, ``target_heard``).
     :raises ValueError: a malformed ``url``, key or option.
@@ -84,16 +124,14 @@ class MissionUploader:
                 raise ValueError(f"MissionUploader manages {name} itself; do not pass {name}=")
         MissionTransfer(None, (), **options)  # validates the options now, not in the worker
         self.keep_link = keep_link
-        self._shared = link
-        self._link: Any = None
-        self._heard: dict[tuple[int, int], float] = {}  # autopilot (sysid, compid) -> monotonic time heard
-        self._next_heartbeat = 0.0
+        self._shared: VehicleLink | None = link
+        self._own: VehicleLink | None = None  # the uploader's own link (worker thread)
         self.url = url
         self.callback = callback
         self.options = options
         self._cv = threading.Condition()
         self._pending: tuple[int, tuple[MissionItem, ...]] | None = None
-        self._clear_first: dict[int, tuple[bool, int | None, int | None]] = {}
+        self._clear_first: dict[int, tuple[bool, int | None, int | None, bool | None]] = {}
         self._reports: list[tuple[int, UploadResult]] = []
         self._running_cancel: threading.Event | None = None
         self._running_id: int | None = None
@@ -109,13 +147,14 @@ class MissionUploader:
             return self._pending is not None or self._running_id is not None
 
     def submit(self, items: Sequence[MissionItem], clear_first: bool = True, partial_from: int | None = None,
-               partial_to: int | None = None) -> int:
+               partial_to: int | None = None, home_item: bool | None = None) -> int:
         """Queue ``items`` for upload, cancelling any earlier job; returns the new job id.
 
         :param clear_first: send MISSION_CLEAR_ALL first; False for a mission replaced in flight
             (ArduPilot refuses to clear the mission it is flying in AUTO).
         :param partial_from: send only the items from this seq on (see :class:`~.transfer.MissionTransfer`),
             up to ``partial_to`` (default: the last).
+        :param home_item: item 0 is home (the read-back compares only its command); None: the uploader's option.
         """
         with self._cv:
             if self._closed:
@@ -124,7 +163,7 @@ class MissionUploader:
             self._next_id += 1
             self._drop_pending("superseded by a newer mission before it started")
             self._pending = (job_id, tuple(items))
-            self._clear_first[job_id] = (clear_first, partial_from, partial_to)
+            self._clear_first[job_id] = (clear_first, partial_from, partial_to, home_item)
             if self._running_cancel is not None:
                 self._running_cancel.set()
             self._cv.notify_all()
@@ -165,7 +204,7 @@ class MissionUploader:
         while True:
             with self._cv:
                 if self._pending is None and not self._reports and not self._closed:
-                    self._cv.wait(None if self._link is None else IDLE_POLL_S)
+                    self._cv.wait()
                 reports, self._reports = self._reports, []
                 job, self._pending = self._pending, None
                 if job is None and not reports and self._closed:
@@ -176,13 +215,12 @@ class MissionUploader:
             for job_id, result in reports:
                 self._report(job_id, result)
             if job is None:
-                self._idle()
                 continue
             job_id, items = job
             with self._cv:
-                clear_first, partial_from, partial_to = self._clear_first.pop(job_id, (True, None, None))
+                clear_first, partial_from, partial_to, home_item = self._clear_first.pop(job_id, (True, None, None, None))
             try:
-                result = self._upload(items, cancel, clear_first, partial_from, partial_to)
+                result = self._upload(items, cancel, clear_first, partial_from, partial_to, home_item)
             except Exception as err:  # a bug must not kill the worker silently
                 result = UploadResult(UploadStatus.CONNECTION_ERROR, f"uploader failed: {err!r}", Phase.HEARTBEAT,
                                       item_count=len(items))
@@ -191,98 +229,34 @@ class MissionUploader:
             self._report(job_id, result)
 
     def _upload(self, items: Sequence[MissionItem], cancel: threading.Event, clear_first: bool = True,
-                partial_from: int | None = None, partial_to: int | None = None) -> UploadResult:
-        if self._shared is not None:
-            return self._upload_on_shared(items, cancel, clear_first, partial_from, partial_to)
-        job = dict(self.options)
-        if not clear_first:
-            job["clear_first"] = False
-        if partial_from is not None:
-            job["partial_from"] = partial_from
-        if partial_to is not None:
-            job["partial_to"] = partial_to
-        if not self.keep_link:
-            return upload_mission(self.url, items, cancel=cancel, signing_key=self._signing_key, **job)
-        began = time.monotonic()
-        if self._link is None:
-            try:
-                self._link = open_link(self.url, signing_key=self._signing_key)
-            except OSError as err:
-                return UploadResult(UploadStatus.CONNECTION_ERROR, f"cannot open {self.url}: {err}", Phase.HEARTBEAT,
-                                    total_s=time.monotonic() - began, item_count=len(items))
-            self._heard.clear()
-        self._idle()  # drop what arrived since the last job, noting heartbeats
-        options = job
-        want = (options.get("target_system", 0), options.get("target_component", 0))
-        window = options.get("heartbeat_timeout_s", DEFAULT_HEARTBEAT_TIMEOUT_S)
-        heard = [(t, ids) for ids, t in self._heard.items() if began - t <= window
-                 and want[0] in (0, ids[0]) and want[1] in (0, ids[1])]
-        if heard:
-            ids = max(heard)[1]
-            options.update(target_system=ids[0], target_component=ids[1], target_heard=True)
-        result = MissionTransfer(self._link, items, cancel=cancel, **options).run()
-        if result.status in (UploadStatus.NO_HEARTBEAT, UploadStatus.CONNECTION_ERROR, UploadStatus.TIMEOUT,
-                             UploadStatus.SIGNING_REQUIRED):
-            self._close_link()  # a fresh link (and heartbeat) next time: e.g. a TCP peer that went away
-        elif result.status in (UploadStatus.SUCCESS, UploadStatus.ERROR_ACK, UploadStatus.READBACK_MISMATCH,
-                               UploadStatus.PROTOCOL_ERROR):  # the vehicle answered just now
-            self._heard[result.target] = time.monotonic()
-        return result
-
-    def _upload_on_shared(self, items: Sequence[MissionItem], cancel: threading.Event,
-                          clear_first: bool = True, partial_from: int | None = None,
-                          partial_to: int | None = None) -> UploadResult:
-        link = self._shared
+                partial_from: int | None = None, partial_to: int | None = None,
+                home_item: bool | None = None) -> UploadResult:
         options = dict(self.options) | {"clear_first": clear_first, "partial_from": partial_from,
                                         "partial_to": partial_to}
-        if link.closed:
-            return UploadResult(UploadStatus.CONNECTION_ERROR, link.lost or f"link to {self.url} closed",
-                                Phase.HEARTBEAT, total_s=0.0, item_count=len(items))
-        t = link.telemetry()
-        window = options.get("heartbeat_timeout_s", DEFAULT_HEARTBEAT_TIMEOUT_S)
-        want = (options.get("target_system", 0), options.get("target_component", 0))
-        if t.target != (0, 0) and time.monotonic() - t.heartbeat_wall_s <= window \
-                and want[0] in (0, t.target[0]) and want[1] in (0, t.target[1]):
-            options.update(target_system=t.target[0], target_component=t.target[1], target_heard=True)
-        with link.channel() as channel:
-            return MissionTransfer(channel, items, cancel=cancel, **options).run()
-
-    def _idle(self) -> None:
-        """Kept link: read what arrived (noting autopilot heartbeats) and send our 1 Hz heartbeat."""
-        if self._shared is not None:
-            return
-        link = self._link
+        if home_item is not None:
+            options["home_item"] = home_item
+        link = self._shared
         if link is None:
-            return
-        try:
-            for _ in range(10_000):
-                msg = link.recv_match(blocking=False)
-                if msg is None:
-                    break
-                if msg.get_type() == "HEARTBEAT" and msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID \
-                        and msg.type != mavlink.MAV_TYPE_GCS:
-                    self._heard[(msg.get_srcSystem(), msg.get_srcComponent())] = time.monotonic()
-            now = time.monotonic()
-            if now >= self._next_heartbeat:
-                link.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
-                                        mavlink.MAV_STATE_ACTIVE)
-                self._next_heartbeat = now + 1.0
-        except OSError:  # e.g. ICMP port unreachable on UDP: nobody there (yet); keep trying
-            pass
+            began = time.monotonic()
+            if self._own is None or self._own.closed:
+                self._close_link()
+                try:
+                    self._own = VehicleLink(self.url, signing_key=self._signing_key)
+                except LinkError as err:
+                    return _not_opened(self.url, err, began, items)
+            link = self._own
+        result = run_transfer(link, items, cancel=cancel, **options)
+        if link is self._own and (not self.keep_link or result.status in REOPEN_AFTER):
+            self._close_link()
+        return result
 
     def _close_link(self) -> None:
-        link, self._link = self._link, None
-        self._heard.clear()
+        link, self._own = self._own, None
         if link is not None:
-            try:
-                link.close()
-            except OSError:
-                pass
+            link.close()
 
     def _report(self, job_id: int, result: UploadResult) -> None:
         try:
             self.callback(job_id, result)
         except Exception:  # the caller's bug; keep the worker alive
-            import traceback
-
             traceback.print_exc()

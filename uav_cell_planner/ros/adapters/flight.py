@@ -1,6 +1,8 @@
 """The flight part of the planner node's vehicle adapter (:mod:`.vehicle`): starting a
-verified vehicle-timed mission, flying it with the closed loop on a thread of its own, and what
-the node shows of it.
+verified vehicle-timed mission, flying it by
+:meth:`~uav_cell_planner.mavlink.session.VehicleSession.fly` on a thread of its own (the session
+decides what is commanded: preparation, the closed loop, rests swapped in, the safe end), and
+what the node shows of it.
 
 - ``~/start_mission`` (std_srvs/Trigger): prepares the flight (ready, mission on the vehicle
   verified, GUIDED take-off, hover at the run-up point) and starts it; answers once the vehicle is
@@ -12,7 +14,7 @@ the node shows of it.
   ``planned_pose`` (where the plan puts the vehicle now, same conventions) and
   ``flight_progress`` (std_msgs/Float64MultiArray, the values of :data:`PROGRESS_FIELDS`, labelled
   in ``layout.dim[0].label``), at most every :data:`PROGRESS_PERIOD_S` of vehicle time.
-- :meth:`NodeFlight.stop` (the node's *deactivate*): LOITER (the vehicle holds its position), and
+- :meth:`NodeFlight.stop` (the node's *deactivate*): the session's stop, LOITER (the vehicle holds its position), and
   the flight ends ``stopped`` (WARN) when its link is closed.
 - /diagnostics ``uav_cell_planner: flight``: ``idle`` / ``preparing`` / ``flying`` / ``finished``
   / ``failed`` / ``stopped``; while flying the schedule error (s, m), the predicted arrival and the current item
@@ -34,11 +36,12 @@ from rclpy.task import Future
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
 
-from ...mavlink.flight import FlightError, FlightOptions, fly_on_schedule, hold_position, prepare_flight, vehicle_xy
+from ...mavlink.flight import FlightError, vehicle_xy
 from ...mavlink.flyable import FlyableMission
 from ...mavlink.geodesy import GeoOrigin
-from ...mavlink.link import LinkError, Telemetry, VehicleLink
+from ...mavlink.link import LinkError, Telemetry
 from ...mavlink.schedule import Progress
+from ...mavlink.session import FlightClockReading, VehicleSession
 from ..interfaces import FLIGHT_DIAGNOSTIC as DIAGNOSTIC_NAME, SERVICE_QOS
 
 START_SERVICE = "~/start_mission"
@@ -63,22 +66,18 @@ def _pose(stamp_ns: int, frame_id: str, xy: np.ndarray, z: float, heading_rad: f
     return msg
 
 
-#: Waypoints after the one flown to that a replanned rest leaves as they are (see flight_clock).
-KEPT_WAYPOINTS = 2
-
-
 class NodeFlight:
     """Flights of the node (see the module docstring); owned by :class:`~.vehicle.NodeVehicle`.
 
     :param node: the planner node.
-    :param link_for_flight: returns ``(VehicleLink, FlyableMission, plan sequence, origin, v_max,
-        FlightOptions)`` of the verified vehicle-timed mission to fly and how to fly it, or raises
-        FlightError saying why there is none.
+    :param session_for_flight: returns ``(VehicleSession, FlyableMission, plan sequence, origin,
+        v_max)`` of the verified vehicle-timed mission to fly, or raises FlightError saying why there
+        is none.
     """
 
-    def __init__(self, node: Any, link_for_flight: Callable[[], tuple]) -> None:
+    def __init__(self, node: Any, session_for_flight: Callable[[], tuple]) -> None:
         self.node = node
-        self._link_for_flight = link_for_flight
+        self._session_for_flight = session_for_flight
         self._lock = threading.Lock()
         self._state, self._message = "idle", "no flight yet"
         self._values: dict[str, object] = {}
@@ -94,21 +93,17 @@ class NodeFlight:
         self._wake = node.create_guard_condition(self._on_wake)
         node.create_service(Trigger, START_SERVICE, self._on_start, callback_group=ReentrantCallbackGroup(),
                             qos_profile=SERVICE_QOS)
-        self._link: VehicleLink | None = None
-        self._origin: GeoOrigin | None = None
+        self._session: VehicleSession | None = None  # the session of the flight (the last started)
         self._sequence = 0                 # plan flown now
-        self._clock: tuple[float, float] | None = None   # (vehicle time of the last position, mission time then)
-        self._swap: tuple[FlyableMission, int] | None = None  # a verified remainder waiting for the loop
-        self._mission: FlyableMission | None = None
         self._stop_reason = ""  # set by stop(): the flight thread ends as "stopped"
 
     # --- telemetry -> vehicle_pose (executor timer of the owner) ---------------------------------------
 
-    def publish_pose(self, link: VehicleLink | None, origin: GeoOrigin) -> None:
-        """Publish ``vehicle_pose`` from the link's latest position (if any)."""
-        if link is None or link.closed:
+    def publish_pose(self, session: VehicleSession | None, origin: GeoOrigin) -> None:
+        """Publish ``vehicle_pose`` from the session's latest position (if any)."""
+        if session is None or session.closed:
             return
-        t = link.telemetry()
+        t = session.telemetry()
         if not math.isfinite(t.lat_deg):
             return
         xy = vehicle_xy(t, origin)
@@ -121,48 +116,21 @@ class NodeFlight:
         with self._lock:
             return self._state in ("preparing", "flying")
 
-    def flight_clock(self) -> tuple[float, int, float] | None:
-        """(mission time now s, plan flown, earliest switch s) once the mission clock runs, else None.
-
-        The mission time is that of the last position plus the vehicle time since (the link's
-        clock), so it stays right between positions. The earliest switch is the planned arrival at
-        the third waypoint after the one the vehicle flies to, plus 1 s: it keeps those items and
-        the ones before. ArduCopter compares the current and the next two waypoints on a mission
-        change and restarts the current leg when one of them changed; the third is the margin for a
-        vehicle that reaches the next waypoint while the rest is being written (measured: with only
-        two, such a flight restarted its leg at every item written and came to a stop)."""
+    def flight_clock(self) -> FlightClockReading | None:
+        """(mission time now s, plan flown, earliest switch s) once the mission clock runs, else None
+        (:meth:`~uav_cell_planner.mavlink.session.VehicleSession.flight_clock`)."""
         with self._lock:
-            if self._state != "flying" or self._clock is None or self._link is None or self._mission is None:
+            if self._state != "flying" or self._session is None:
                 return None
-            (vt, t), sequence, link, mission = self._clock, self._sequence, self._link, self._mission
-        telemetry = link.telemetry()
-        built = mission.built
-        w = int(np.searchsorted(built.nav_seq, telemetry.mission_seq))  # the waypoint flown to
-        earliest = float(built.arrival_s[min(w + KEPT_WAYPOINTS, built.arrival_s.size - 1)]) + 1.0
-        return t + max(0.0, telemetry.vehicle_time_s - vt), sequence, earliest
+            session = self._session
+        return session.flight_clock()
 
-    def current_mission(self) -> FlyableMission | None:
-        """The mission the flight flies now (the last swapped in), if one flies."""
+    def _on_swapped(self, mission: FlyableMission, sequence: int) -> None:
+        """The flight took over the rest of plan ``sequence`` (flight thread)."""
         with self._lock:
-            return self._mission if self._state == "flying" else None
-
-    def swap(self, mission: FlyableMission, sequence: int) -> bool:
-        """Hand a verified remainder ``mission`` (plan ``sequence``) to the flight; False if none flies."""
-        with self._lock:
-            if self._state != "flying":
-                return False
-            self._swap = (mission, sequence)
-        return True
-
-    def _take_swap(self) -> FlyableMission | None:
-        with self._lock:
-            pending, self._swap = self._swap, None
-            if pending is None:
-                return None
-            self._sequence, self._mission = pending[1], pending[0]
-            self._values["plan"] = pending[1]
-            self._message = f"flying plan {pending[1]} (replanned in flight)"
-        return pending[0]
+            self._sequence = sequence
+            self._values["plan"] = sequence
+            self._message = f"flying plan {sequence} (replanned in flight)"
 
     # --- start ------------------------------------------------------------------------------------
 
@@ -176,34 +144,34 @@ class NodeFlight:
         response.success, response.message = await reply
         return response
 
-    def start(self, reply: Any = None, start_at_ns: int | None = None) -> str:  # noqa: C901
+    def start(self, reply: Any = None, start_at_ns: int | None = None) -> str:
         """Start a flight thread; returns '' or why not. ``reply`` (rclpy Future) gets (ok, message)
         once AUTO is on or the start failed; ``start_at_ns``: switch to AUTO at this ROS time."""
         with self._lock:
             if self._state in ("preparing", "flying"):
                 return f"a flight is already {self._state}"
             try:
-                link, mission, sequence, origin, v_max, options = self._link_for_flight()
+                session, mission, sequence, origin, v_max = self._session_for_flight()
             except FlightError as err:
                 return str(err)
-            self._link, self._sequence, self._clock, self._swap = link, sequence, None, None
+            self._session, self._sequence = session, sequence
             self._stop_reason = ""
-            self._mission = mission
             self._state, self._message = "preparing", f"preparing plan {sequence}"
             self._values, self._pending_reply = {"plan": sequence}, reply
             self._last_progress_vt = -math.inf
-            self._thread = threading.Thread(target=self._fly, args=(link, mission, sequence, origin, v_max, options,
+            self._thread = threading.Thread(target=self._fly, args=(session, mission, sequence, origin, v_max,
                                                                     start_at_ns),
                                             name="vehicle-flight", daemon=True)
             self._thread.start()
         self._kick()
         return ""
 
-    def _fly(self, link: VehicleLink, mission: FlyableMission, sequence: int, origin: GeoOrigin, v_max: float,
-             options: FlightOptions, start_at_ns: int | None) -> None:
+    def _fly(self, session: VehicleSession, mission: FlyableMission, sequence: int, origin: GeoOrigin, v_max: float,
+             start_at_ns: int | None) -> None:
         log = self.node.get_logger()
-        try:
-            prepare_flight(link, mission, origin, options, log=lambda s: log.info(f"flight: {s}"))
+
+        def before_auto() -> None:
+            """At the run-up point: wait for the start time (autostart), then the node shows the flight."""
             if start_at_ns is not None:
                 auto_at = start_at_ns - int(mission.runup_s * 1e9)
                 while self.node.get_clock().now().nanoseconds < auto_at:
@@ -213,12 +181,14 @@ class NodeFlight:
             with self._lock:
                 self._state, self._message = "flying", f"flying plan {sequence}"
             self._answer(True, f"plan {sequence}: flying (AUTO), mission clock starts at L_s")
-            report = fly_on_schedule(link, mission, origin, v_max, options,
-                                     on_progress=lambda p, t, xy: self._on_progress(p, t, xy, mission, origin),
-                                     log=lambda s: log.info(f"flight: {s}"), swaps=self._take_swap)
+
+        try:
+            report = session.fly(mission, origin, v_max, label=sequence, before_auto=before_auto,
+                                 on_progress=lambda p, t, xy: self._on_progress(p, t, xy, mission),
+                                 on_swapped=self._on_swapped, log=lambda s: log.info(f"flight: {s}"))
             summary = report.summary()
             with self._lock:
-                self._state, self._clock = "finished", None
+                self._state = "finished"
                 sequence = self._sequence
                 self._message = (f"plan {sequence}: goal passed at {report.arrival_s:.2f} s (T = {mission.duration_s:g} s, "
                                  f"{summary['arrival_error_pct']:+.2f} %), median error {summary['error_median_m']:.1f} m")
@@ -231,37 +201,28 @@ class NodeFlight:
                 log.warning(f"flight: {self._message}")
                 self._answer(False, self._message)
             else:
-                self._failed(link, sequence, err)
+                self._failed(sequence, err)
         self._kick()
 
-    def _failed(self, link: VehicleLink, sequence: int, err: Exception) -> None:
-        """The flight failed: leave the vehicle in LOITER (best effort) and say why."""
+    def _failed(self, sequence: int, err: Exception) -> None:
+        """The flight failed (the session left the vehicle holding its position): say why."""
         log = self.node.get_logger()
-        if isinstance(err, (FlightError, LinkError)):
-            if not link.closed and link.telemetry().armed:
-                hold_position(link)
-            with self._lock:
-                self._state, self._message = "failed", f"plan {sequence}: {err}"
-            log.error(f"flight failed: {err}")
-            self._answer(False, f"plan {sequence}: {err}")
-        else:  # a bug: never leave the vehicle in AUTO unattended
-            if not link.closed:
-                hold_position(link)
-            with self._lock:
-                self._state, self._message = "failed", f"plan {sequence}: internal error {err!r}"
-            log.error(f"flight failed: {err!r}")
-            self._answer(False, f"plan {sequence}: internal error {err!r}")
+        what = str(err) if isinstance(err, (FlightError, LinkError)) else f"internal error {err!r}"
+        with self._lock:
+            self._state, self._message = "failed", f"plan {sequence}: {what}"
+        log.error(f"flight failed: {err if isinstance(err, (FlightError, LinkError)) else repr(err)}")
+        self._answer(False, f"plan {sequence}: {what}")
 
     def stop(self, reason: str) -> bool:
-        """End a running flight: LOITER now (the vehicle holds its position); the flight thread ends
-        ``stopped`` once the caller closes the link. False if no flight runs."""
+        """End a running flight: the session holds the vehicle's position now (LOITER); the flight
+        thread ends ``stopped`` once the caller closes the link. False if no flight runs."""
         with self._lock:
-            thread, link = self._thread, self._link
+            thread, session = self._thread, self._session
             if thread is None or not thread.is_alive():
                 return False
             self._stop_reason = reason
-        if link is not None and not link.closed:
-            hold_position(link)
+        if session is not None:
+            session.stop()
         return True
 
     def wait_ended(self, timeout_s: float) -> bool:
@@ -295,14 +256,12 @@ class NodeFlight:
 
     # --- in flight (flight thread) ------------------------------------------------------------------
 
-    def _on_progress(self, p: Progress, t: Telemetry, xy: np.ndarray, mission: FlyableMission,
-                     origin: GeoOrigin) -> None:
+    def _on_progress(self, p: Progress, t: Telemetry, xy: np.ndarray, mission: FlyableMission) -> None:
         values = {"t_s": p.t_s, "late_s": p.late_s, "behind_m": p.behind_m, "error_m": p.error_m,
                   "cross_m": p.cross_m, "speed_cmd_mps": p.speed_cmd_mps, "predicted_arrival_s": p.predicted_arrival_s,
                   "mission_seq": float(t.mission_seq), "ground_speed_mps": t.ground_speed_mps}
         with self._lock:
             self._values.update(values, deadline_at_risk=p.deadline_at_risk)
-            self._clock = (t.vehicle_time_s, p.t_s)
         if t.vehicle_time_s - self._last_progress_vt < PROGRESS_PERIOD_S:
             return
         self._last_progress_vt = t.vehicle_time_s
@@ -333,7 +292,7 @@ class NodeFlight:
         return diagnostic_status(level, DIAGNOSTIC_NAME, message, self.node.get_fully_qualified_name(), values)
 
     def close(self) -> None:
-        """Leave the vehicle safe if a flight is running (LOITER), then stop."""
-        thread = self._thread
-        if thread is not None and thread.is_alive() and self._link is not None:
-            hold_position(self._link)
+        """Leave the vehicle safe if a flight is running (the session's stop: LOITER)."""
+        thread, session = self._thread, self._session
+        if thread is not None and thread.is_alive() and session is not None:
+            session.stop()

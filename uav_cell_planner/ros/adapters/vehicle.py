@@ -1,21 +1,24 @@
 """The planner node's vehicle adapter (:class:`NodeVehicle`, a
-:class:`~uav_cell_planner.ros.adapter.PlannerAdapter`): uploads each plan to the autopilot over
-one kept :class:`~.link.VehicleLink`, and flies it on schedule (:mod:`.flight`).
+:class:`~uav_cell_planner.ros.adapter.PlannerAdapter`): uploads each plan to the autopilot and
+flies it on schedule (:mod:`.flight`), through one kept
+:class:`~uav_cell_planner.mavlink.session.VehicleSession` (its link, limits, mission building,
+uploads, flight and swaps: every MAVLink decision is the session's; this adapter owns the
+threads, parameters, services, topics, files and /diagnostics).
 
-- **Parameters** (:data:`MAVLINK_PARAMS` and the booleans of :data:`BOOL_PARAMS`, validated as a
+- **Parameters** (:mod:`.vehicle_params`: :data:`MAVLINK_PARAMS` and the booleans of :data:`BOOL_PARAMS`, validated as a
   whole on every change, refused with the reason): ``mavlink_url`` (pymavlink connection string,
   empty disables the link), ``mavlink_upload`` (``on_plan``: every new plan; ``on_service``: only
   on ``~/upload_mission``), ``mavlink_mission`` (``point_mass``: the mission timed for a point
-  mass, :func:`~.mission.mission_from_plan`; ``vehicle``: built for the vehicle's limits read over
-  the link, :mod:`.flyable`, the one ``~/start_mission`` flies), ``origin_lat``/``origin_lon``/
+  mass; ``vehicle``: built for the vehicle's limits read over the link, the one ``~/start_mission``
+  flies; :mod:`uav_cell_planner.mavlink.build`), ``origin_lat``/``origin_lon``/
   ``origin_alt`` (geodetic anchor of the ``map`` frame), ``mavlink_home_item``,
   ``mavlink_tolerance``, ``mavlink_fly_tolerance``, ``mavlink_legs``, ``mavlink_closed_loop``,
   ``mavlink_autostart`` and the protocol's timeouts and retries. A change applies to the next
   upload; a change of the link (URL, timeouts, retries) cancels the one in flight.
 - **Plans** (``on_plan``, executor thread): only stored; this adapter's worker thread builds the
   mission, writes the ``.waypoints`` and ``.plan`` files (:meth:`PlannerNode.run_file`) and hands
-  the items to a :class:`~.upload.MissionUploader` on the link. A newer plan cancels the upload in
-  flight. While a flight is running, new plans are built and written but not uploaded.
+  it to the session's uploader (:meth:`~uav_cell_planner.mavlink.session.VehicleSession.submit`). A
+  newer plan cancels the upload in flight. While a flight is running, new plans are built and written but not uploaded.
 - **Services** ``~/upload_mission`` (std_srvs/Trigger): uploads the last plan, whatever the mode,
   and answers when the upload has ended; ``~/start_mission`` (:mod:`.flight`).
 - **Topics**, published through ``node.publish`` (the MCAP recorder writes what it sees there):
@@ -25,7 +28,7 @@ one kept :class:`~.link.VehicleLink`, and flies it on schedule (:mod:`.flight`).
 - **Lifecycle** (:class:`~uav_cell_planner.ros.adapter.ManagedAdapter`): the MAVLink link is open
   only while the node is *active*. ``on_activate`` has the worker open it (the GCS heartbeat
   starts; ``vehicle_pose`` follows the vehicle); ``on_deactivate`` cancels the upload in flight
-  (reported ``CANCELLED``) and a plan waiting for upload, closes the uploader and the link and
+  (reported ``CANCELLED``) and a plan waiting for upload, closes the session (uploader and link) and
   returns once they are closed: while inactive nothing is sent to the vehicle, and
   ``~/upload_mission`` and ``~/start_mission`` refuse (``INACTIVE``). A flight in progress is not a
   reason to refuse the transition (a lifecycle manager deactivates on shutdown and reset):
@@ -35,7 +38,7 @@ one kept :class:`~.link.VehicleLink`, and flies it on schedule (:mod:`.flight`).
 - **/diagnostics**: ``uav_cell_planner: mavlink`` and ``uav_cell_planner: flight``. Results arrive
   on other threads; they are stored under a lock and a guard condition wakes the executor, which
   publishes /diagnostics and answers the services. What the vehicle holds comes from the
-  transfers' read-back (:attr:`~.transfer.UploadResult.vehicle_holds`), never from what was sent:
+  transfers' read-back (:attr:`~uav_cell_planner.mavlink.results.UploadResult.vehicle_holds`), never from what was sent:
   key ``vehicle_holds`` (``OURS``, ``EMPTY``, ``OTHER``, ``UNKNOWN``), ``vehicle_holds_plan`` (the
   plan read back, 0 if none) and a ``vehicle holds: ...`` phrase in the message, e.g. after a
   failed upload that was cleaned up ``vehicle holds: nothing (cleared)``. ``verified_plan`` is
@@ -45,13 +48,12 @@ one kept :class:`~.link.VehicleLink`, and flies it on schedule (:mod:`.flight`).
 """
 from __future__ import annotations
 
-import json
 import math
 import os
 import sys
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Mapping
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -63,33 +65,30 @@ from rclpy.task import Future
 from std_srvs.srv import Trigger
 
 from ...core import ScenarioError
-from ...mavlink.flight import FlightError, FlightOptions
-from ...mavlink.flyable import (DEFAULT_FLY_TOLERANCE_M, LEG_KINDS, FlyableMission, MissionRefused, continue_mission,
-                                pad_mission)
-from ...mavlink.geodesy import DEFAULT_ORIGIN, GeoOrigin
-from ...mavlink.limits import VehicleLimits, read_limits
-from ...mavlink.link import LinkError, VehicleLink
-from ...mavlink.mission import DEFAULT_TOLERANCE_M, BuiltMission, mission_from_plan
+from ...mavlink.build import build_for_plan
+from ...mavlink.flight import FlightError
+from ...mavlink.flyable import FlyableMission, MissionRefused
+from ...mavlink.geodesy import GeoOrigin
+from ...mavlink.link import LinkError
+from ...mavlink.mission import BuiltMission
 from ...mavlink.qgc_plan import write_plan
-from ...mavlink.transfer import VehicleMission, read_signing_key
-from ...mavlink.upload import (DEFAULT_HEARTBEAT_TIMEOUT_S, DEFAULT_ITEM_TIMEOUT_S, DEFAULT_RETRIES, DEFAULT_TIMEOUT_S,
-                               MissionTransfer, MissionUploader, Phase, UploadResult, UploadStatus, check_url)
-from ...mavlink.vehicle_mission import flyable_for, reference_of
+from ...mavlink.results import Phase, UploadResult, UploadStatus, VehicleMission
+from ...mavlink.session import UploadReport, VehicleSession
 from ...mavlink.wpl import write_wpl
-from ..adapter import ParamSpec, diagnostic_status
+from ..adapter import diagnostic_status
 from ..interfaces import SERVICE_QOS
 from .flight import POSE_PERIOD_S, NodeFlight
+from .vehicle_params import (BOOL_PARAMS, MAVLINK_PARAMS, SPECS, MavlinkConfig, config_from_values, is_mine,
+                             params_yaml_block)
+
+__all__ = ["BOOL_PARAMS", "DIAGNOSTIC_NAME", "MAVLINK_PARAMS", "MavlinkConfig", "NodeVehicle", "PLAN_SUFFIX",
+           "WPL_SUFFIX", "config_from_values", "holds_phrase", "params_yaml_block", "reason_of"]
 
 DIAGNOSTIC_NAME = "uav_cell_planner: mavlink"
 UPLOAD_SERVICE = "~/upload_mission"
-MODES = ("on_plan", "on_service")
-MISSION_KINDS = ("point_mass", "vehicle")
 #: Suffixes of the mission files after the log's base name.
 WPL_SUFFIX = "_mission.waypoints"
 PLAN_SUFFIX = "_mission.plan"
-#: A vehicle-timed mission is uploaded with this many times its items (spare copies of its last
-#: waypoint), so that the rest replanned in flight fits over its tail.
-SPARE_ITEMS_FACTOR = 2
 #: The topic of the MAVLink records (relative: it follows the node's namespace, one vehicle each).
 MAVLINK_TOPIC = "mavlink/mission"
 #: Messages recorded in the MCAP log, by direction (the read-back's requests and items are not).
@@ -97,128 +96,6 @@ RECORDED = {"sent": frozenset({"MISSION_CLEAR_ALL", "MISSION_COUNT", "MISSION_IT
             "received": frozenset({"MISSION_ACK"})}
 #: Longest wait of ``on_deactivate`` for the worker to close the uploader and the link, s.
 DEACTIVATE_TIMEOUT_S = 10.0
-
-_HOME_ITEM = "mavlink_home_item"
-#: Boolean parameters (declared apart: ParamSpec has no bool): name -> (default, description).
-BOOL_PARAMS: dict[str, tuple[bool, str]] = {
-    _HOME_ITEM: (True, "item 0 is home (ArduPilot's convention); false for PX4"),
-    "mavlink_closed_loop": (True, "correct the speed in flight from the schedule error (~/start_mission)"),
-    "mavlink_autostart": (False, "start flying each verified vehicle-timed mission by itself, AUTO at the "
-                                 "mission start time minus the run-up"),
-}
-
-#: The adapter's parameters.
-MAVLINK_PARAMS: tuple[ParamSpec, ...] = (
-    ParamSpec("mavlink_url", "", "pymavlink connection string of the autopilot (udpout:HOST:PORT, udpin:HOST:PORT, "
-              "tcp:HOST:PORT, tcpin:HOST:PORT); empty disables uploading", "string"),
-    ParamSpec("mavlink_upload", MODES[0], "when to upload: on_plan (every new plan) or on_service (only when "
-              "~/upload_mission is called)", "string", choices=MODES),
-    ParamSpec("origin_lat", DEFAULT_ORIGIN.lat_deg, "latitude of the map frame origin, deg north (WGS-84)", "double",
-              minimum=-90.0, maximum=90.0),
-    ParamSpec("origin_lon", DEFAULT_ORIGIN.lon_deg, "longitude of the map frame origin, deg east (WGS-84)", "double",
-              minimum=-180.0, maximum=180.0),
-    ParamSpec("origin_alt", DEFAULT_ORIGIN.alt_m, "WGS-84 ellipsoidal height of the map frame origin (the ground), m",
-              "double", minimum=-1000.0, maximum=10000.0),
-    ParamSpec("mavlink_tolerance", DEFAULT_TOLERANCE_M, "largest distance of the mission from the plan at any "
-              "time when merging legs, m", "double", minimum=0.0, maximum=100.0),
-    ParamSpec("mavlink_timeout", DEFAULT_TIMEOUT_S, "mission protocol timeout per operation (clear, count, "
-              "request list, silence between requests), s", "double", minimum=0.0, maximum=60.0,
-              exclusive_minimum=True),
-    ParamSpec("mavlink_item_timeout", DEFAULT_ITEM_TIMEOUT_S, "per-item re-request timeout of the read-back, s",
-              "double", minimum=0.0, maximum=10.0, exclusive_minimum=True),
-    ParamSpec("mavlink_retries", DEFAULT_RETRIES, "re-sends per awaited answer before an upload fails", "integer",
-              minimum=0, maximum=100),
-    ParamSpec("mavlink_heartbeat_timeout", DEFAULT_HEARTBEAT_TIMEOUT_S, "how long to wait for the autopilot's "
-              "heartbeat before NO_HEARTBEAT, s", "double", minimum=0.0, maximum=60.0, exclusive_minimum=True),
-    ParamSpec("mavlink_mission", MISSION_KINDS[0], "the mission uploaded: point_mass (timed for instant speed "
-              "changes) or vehicle (built for the vehicle's waypoint limits, read over the link; what "
-              "~/start_mission flies)", "string", choices=MISSION_KINDS),
-    ParamSpec("mavlink_fly_tolerance", DEFAULT_FLY_TOLERANCE_M, "space-time simplification tolerance of a "
-              "vehicle-timed mission, m", "double", minimum=0.0, maximum=100.0),
-    ParamSpec("mavlink_legs", LEG_KINDS[0], "legs of a vehicle-timed mission: auto (splines for a smoothed "
-              "plan, straight legs for the raw DP path), spline or waypoint (straight)",
-              "string", choices=LEG_KINDS),
-    ParamSpec("mavlink_signing_key_file", "", "file holding the MAVLink 2 signing key of the vehicle (64 hex "
-              "digits, 32 raw bytes or a passphrase, as MAVProxy and QGroundControl take it): everything sent "
-              "on the link is signed and only messages signed with it are accepted; empty: unsigned. The key "
-              "itself is never logged, published or recorded", "string"),
-)
-_SPECS = {s.name: s for s in MAVLINK_PARAMS}
-_LINK_FIELDS = ("url", "timeout_s", "item_timeout_s", "retries", "heartbeat_timeout_s", "home_item", "signing_key")
-
-
-def _mine(name: str) -> bool:
-    return name in _SPECS or name in BOOL_PARAMS
-
-
-@dataclass(frozen=True)
-class MavlinkConfig:
-    """The validated parameters (see :data:`MAVLINK_PARAMS` for units)."""
-
-    url: str
-    mode: str
-    origin: GeoOrigin
-    home_item: bool
-    tolerance_m: float
-    timeout_s: float
-    item_timeout_s: float
-    retries: int
-    heartbeat_timeout_s: float
-    mission: str = "point_mass"
-    fly_tolerance_m: float = DEFAULT_FLY_TOLERANCE_M
-    legs: str = "auto"
-    closed_loop: bool = True
-    autostart: bool = False
-    #: The 32-byte signing key read from ``mavlink_signing_key_file``, or None (never in a repr).
-    signing_key: bytes | None = field(default=None, repr=False)
-
-    @property
-    def enabled(self) -> bool:
-        return bool(self.url)
-
-    @property
-    def link_key(self) -> tuple:
-        """What the uploader is made with: a change needs a new one."""
-        return tuple(getattr(self, f) for f in _LINK_FIELDS)
-
-    def uploader_options(self) -> dict[str, Any]:
-        return {"timeout_s": self.timeout_s, "item_timeout_s": self.item_timeout_s, "retries": self.retries,
-                "heartbeat_timeout_s": self.heartbeat_timeout_s, "home_item": self.home_item}
-
-
-def config_from_values(values: Mapping[str, Any]) -> MavlinkConfig:
-    """Validated config from coerced parameter values (missing names take their defaults).
-
-    :raises ValueError: a malformed URL or an invalid option, naming the value.
-    """
-    v = {s.name: s.default for s in MAVLINK_PARAMS} | {k: d for k, (d, _) in BOOL_PARAMS.items()} | dict(values)
-    url = str(v["mavlink_url"]).strip()
-    if url:
-        check_url(url)
-    key_file = str(v["mavlink_signing_key_file"]).strip()
-    key = read_signing_key(key_file) if key_file else None  # ValueError names the file, never the key
-    config = MavlinkConfig(
-        url=url, mode=v["mavlink_upload"],
-        origin=GeoOrigin(float(v["origin_lat"]), float(v["origin_lon"]), float(v["origin_alt"])),
-        home_item=bool(v[_HOME_ITEM]), tolerance_m=float(v["mavlink_tolerance"]),
-        timeout_s=float(v["mavlink_timeout"]), item_timeout_s=float(v["mavlink_item_timeout"]),
-        retries=int(v["mavlink_retries"]), heartbeat_timeout_s=float(v["mavlink_heartbeat_timeout"]),
-        mission=str(v["mavlink_mission"]), fly_tolerance_m=float(v["mavlink_fly_tolerance"]),
-        legs=str(v["mavlink_legs"]), closed_loop=bool(v["mavlink_closed_loop"]),
-        autostart=bool(v["mavlink_autostart"]), signing_key=key)
-    MissionTransfer(None, (), **config.uploader_options())  # raises ValueError for a bad option
-    return config
-
-
-def params_yaml_block() -> str:
-    """This extension's lines of ``config/planner.yaml`` (under ``ros__parameters``), with the defaults."""
-    lines = ["    # --- MAVLink link: upload and flight (uav_cell_planner.ros.adapters.vehicle) ---"]
-    for spec in MAVLINK_PARAMS:
-        value = json.dumps(spec.default) if isinstance(spec.default, str) else repr(spec.default)
-        lines += [f"    # {spec.description}", f"    {spec.name}: {value}"]
-    for name, (default, description) in BOOL_PARAMS.items():
-        lines += [f"    # {description}", f"    {name}: {str(default).lower()}"]
-    return "\n".join(lines) + "\n"
 
 
 def _json_safe(value: Any) -> Any:
@@ -285,12 +162,9 @@ class NodeVehicle:
         self.plan_path = node.run_file(PLAN_SUFFIX)
         self._record_qos = QoSProfile(depth=100)
         self._record_pub = node.create_publisher(DiagnosticArray, MAVLINK_TOPIC, self._record_qos)
-        self._vlink: VehicleLink | None = None       # the kept link (worker thread opens and closes it)
-        self._vlink_url = ""
-        self._vlink_key: bytes | None = None
+        self._session: VehicleSession | None = None  # the kept session (worker thread opens and closes it)
+        self._session_options: tuple | None = None    # the link_key its upload options were set from
         self._link_error = ""
-        self._limits: VehicleLimits | None = None    # read once per link
-        self._built: dict[int, tuple[Any, BuiltMission | FlyableMission]] = {}  # uploader job id -> (job, mission)
         self._verified: tuple[FlyableMission, int, GeoOrigin, float] | None = None  # flyable mission on the vehicle
         # State shown on /diagnostics (guarded by _lock).
         self._state = "inactive"
@@ -305,12 +179,10 @@ class NodeVehicle:
         self._counts = {"verified": 0, "failed": 0, "cancelled": 0}
         self._wpl_error = ""
         self._job: _Job | None = None             # waiting for the worker
-        self._jobs: dict[int, _Job] = {}          # uploader job id -> job
-        self._current_upload = 0                  # uploader job id whose result the status shows
+        self._jobs: dict[int, _Job] = {}          # session upload job id -> job
+        self._current_upload = 0                  # upload job id whose result the status shows
         self._done: list[tuple[_Job, UploadResult]] = []  # results to hand to the executor
-        self._uploader: MissionUploader | None = None
-        self._uploader_key: tuple | None = None
-        self._retire = False      # close the uploader (link parameters changed)
+        self._retire = False      # close the session's uploader (link parameters changed)
         self._closed = False
         # What the vehicle holds, from the last read-back (guarded by _lock): kind, plan, items.
         self._holds: tuple[VehicleMission, int, int] = (VehicleMission.UNKNOWN, 0, -1)
@@ -323,7 +195,7 @@ class NodeVehicle:
         self._service = node.create_service(Trigger, UPLOAD_SERVICE, self._on_service, callback_group=group,
                                             qos_profile=SERVICE_QOS)
         self.flight = NodeFlight(node, self._flight_request)
-        node.create_timer(POSE_PERIOD_S, lambda: self.flight.publish_pose(self._vlink, self.config.origin))
+        node.create_timer(POSE_PERIOD_S, lambda: self.flight.publish_pose(self._session, self.config.origin))
         self._thread = threading.Thread(target=self._work, name="mavlink-mission", daemon=True)
         self._thread.start()
         if self.config.enabled:
@@ -335,13 +207,13 @@ class NodeVehicle:
     # --- parameters ------------------------------------------------------------------------------
 
     def _values(self, changed: Mapping[str, Any] | None = None) -> dict[str, Any]:
-        values = {name: spec.coerce(self.node.get_parameter(name)) for name, spec in _SPECS.items()}
+        values = {name: spec.coerce(self.node.get_parameter(name)) for name, spec in SPECS.items()}
         for name in BOOL_PARAMS:
             values[name] = self.node.get_parameter(name).value
         return values | dict(changed or {})
 
     def _validate(self, params: list) -> Any:
-        mine = [p for p in params if _mine(p.name)]
+        mine = [p for p in params if is_mine(p.name)]
         if not mine:
             return SetParametersResult(successful=True)
         try:
@@ -352,7 +224,7 @@ class NodeVehicle:
                         raise ScenarioError(f"parameter {p.name} must be true or false, got {p.value!r}")
                     changed[p.name] = p.value
                 else:
-                    changed[p.name] = _SPECS[p.name].coerce(p)
+                    changed[p.name] = SPECS[p.name].coerce(p)
             config = config_from_values(self._values(changed))
             if config.link_key != self.config.link_key and self.flight.flying:
                 raise ScenarioError(f"parameter {', '.join(p.name for p in mine)}: the MAVLink link cannot change "
@@ -363,14 +235,14 @@ class NodeVehicle:
         return SetParametersResult(successful=True)
 
     def _applied(self, params: list) -> None:
-        if not any(_mine(p.name) for p in params):
+        if not any(is_mine(p.name) for p in params):
             return
         config = config_from_values(self._values())
         with self._lock:
             old, self.config = self.config, config
             if old.link_key != config.link_key:
-                if self._uploader is not None:
-                    self._uploader.cancel()  # non-blocking; the worker closes it and its link
+                if self._session is not None:
+                    self._session.cancel_uploads()  # non-blocking; the worker closes the uploader (or the link)
                     self._retire = True
                 if self._active:  # the worker opens the new link now (or closes the old one: mavlink_url empty)
                     self._link_request += 1
@@ -426,8 +298,8 @@ class NodeVehicle:
         with self._cv:
             self._active = False
             dropped, self._job = self._job, None
-            if self._uploader is not None:
-                self._uploader.cancel()  # non-blocking: the worker closes it and the link
+            if self._session is not None:
+                self._session.cancel_uploads()  # non-blocking: the worker closes it and the link
             self._link_request += 1
             request = self._link_request
             self._cv.notify_all()
@@ -503,15 +375,13 @@ class NodeVehicle:
                 job, self._job = self._job, None
                 retire, self._retire = self._retire, False
                 request, active, config = self._link_request, self._active, self.config
-            if (retire or not active) and self._uploader is not None:
-                uploader, self._uploader = self._uploader, None
-                uploader.close()  # reports what it still had as CANCELLED
+            if (retire or not active) and self._session is not None:
+                self._session.close_uploader()  # reports what it still had as CANCELLED
             if request != self._link_done:  # a lifecycle transition or a new link: open or close the link
-                if (not active or not config.enabled) and self._vlink is not None:
-                    self._vlink.close()
-                    self._vlink, self._limits = None, None
+                if (not active or not config.enabled) and self._session is not None:
+                    self._close_session()
                 elif active and config.enabled:
-                    self._link_for(config)  # an error is kept in _link_error; the next upload tries again
+                    self._session_for(config)  # an error is kept in _link_error; the next upload tries again
                 with self._cv:
                     self._link_done = request
                     self._cv.notify_all()
@@ -525,93 +395,86 @@ class NodeVehicle:
     def _run(self, job: _Job) -> None:
         config, event = job.config, job.event
         began = time.perf_counter()
-        link: VehicleLink | None = None
+        session: VehicleSession | None = None
         if config.enabled and (job.upload or config.mission == "vehicle"):
-            link = self._link_for(config)
-            if link is None:
+            session = self._session_for(config)
+            if session is None:
                 self._not_uploaded(job, f"cannot open {config.url}: {self._link_error}", UploadStatus.CONNECTION_ERROR)
                 return
         try:
-            if config.mission == "vehicle":
-                mission: BuiltMission | FlyableMission = self._flyable(job, link)
-                built = mission.built  # type: ignore[union-attr]  # _flyable gives a FlyableMission
-            else:
-                mission = built = mission_from_plan(event.plan, config.origin, tolerance_m=config.tolerance_m,
-                                                    home_item=config.home_item)
+            mission = self._build(job, session)
         except _NotBuilt as err:
             self._not_uploaded(job, str(err), err.status)
             return
-        except ValueError as err:
-            self._not_uploaded(job, f"mission not built: {err}")
-            return
+        built = mission.built if isinstance(mission, FlyableMission) else mission
         build_ms = (time.perf_counter() - began) * 1e3
         self._write_files(built)
         with self._lock:
             self._build_ms, self._items = build_ms, len(built.items)
-        if not job.upload or not self._active:  # deactivated meanwhile: nothing more goes to the vehicle
+        if not job.upload or not self._active or session is None:  # deactivated meanwhile: nothing more is sent
             return
-        uploader = self._uploader_for(config, link)
         with self._lock:
-            rest = mission.built.meta if isinstance(mission, FlyableMission) and event.plan.first_step > 0 else None
-            # A rest written over the tail in flight: from the first changed item (after the kept ones, or the
-            # last kept waypoint when its hold changed) up to the last changed.
-            job_id = uploader.submit(built.items, clear_first=event.plan.first_step == 0,
-                                     partial_from=int(rest["changed_from_seq"]) if rest else None,
-                                     partial_to=int(rest["changed_through_seq"]) if rest else None)
+            job_id = session.submit(mission, self._on_report, label=event.sequence)
             self._jobs[job_id] = job
-            self._built[job_id] = (job, mission)
             self._current_upload = job_id
             self._last_plan = event.sequence
 
-    def _flyable(self, job: _Job, link: VehicleLink | None) -> FlyableMission:
-        """The vehicle-timed mission of ``job``'s plan (limits read once per link)."""
-        config = job.config
-        if link is None:
-            raise _NotBuilt("a vehicle-timed mission needs the vehicle's limits: mavlink_url is empty")
-        if self._limits is None:
+    def _build(self, job: _Job, session: VehicleSession | None) -> BuiltMission | FlyableMission:
+        """The mission of ``job``'s plan, by the session (a vehicle-timed one: limits read once per link)."""
+        config, plan = job.config, job.event.plan
+        options = config.build_options()
+        try:
+            if config.mission != "vehicle":
+                return build_for_plan(plan, options)  # also without a link: the mission files
+            if session is None:
+                raise _NotBuilt("a vehicle-timed mission needs the vehicle's limits: mavlink_url is empty")
             try:
-                telemetry = link.wait_heartbeat(config.heartbeat_timeout_s)
-                self._limits = read_limits(link, telemetry.autopilot)
+                session.limits()
             except LinkError as err:
                 raise _NotBuilt(f"cannot read the vehicle's limits: {err}", UploadStatus.NO_HEARTBEAT) from None
             except ValueError as err:
                 raise _NotBuilt(f"cannot read the vehicle's limits: {err}") from None
-        plan = job.event.plan
-        try:
-            if plan.first_step > 0:
-                flying = self.flight.current_mission()
-                if flying is None:
-                    raise _NotBuilt("the rest of a mission, but no flight is running")
-                return continue_mission(flying, reference_of(plan), config.origin, keep_until_s=plan.start_time_s,
-                                        smooth=plan.smoothing != "none", tolerance_m=config.fly_tolerance_m,
-                                        legs=config.legs, holds=not config.closed_loop)
-            mission = flyable_for(plan, config.origin, self._limits, config.fly_tolerance_m, config.home_item,
-                                  config.legs, holds=not config.closed_loop)
-            # Room to write a replanned rest over the tail in flight (the vehicle keeps the items it flies).
-            return pad_mission(mission, SPARE_ITEMS_FACTOR * len(mission.items))
+            if plan.first_step > 0 and session.flying_mission() is None:
+                raise _NotBuilt("the rest of a mission, but no flight is running")
+            return session.build(plan, options)
         except MissionRefused as err:
+            if config.mission != "vehicle":
+                raise _NotBuilt(f"mission not built: {err}") from None
             raise _NotBuilt(f"refused: {err}") from None
+        except ValueError as err:
+            raise _NotBuilt(f"mission not built: {err}") from None
 
-    def _link_for(self, config: MavlinkConfig) -> VehicleLink | None:
-        """The kept link to ``config.url`` (opened, or reopened after it was lost or the URL changed)."""
-        if self._vlink is not None and (self._vlink.closed or self._vlink_url != config.url
-                                        or self._vlink_key != config.signing_key):
-            if self._uploader is not None:
-                self._uploader.close()
-                self._uploader = None
-            self._vlink.close()
-            self._vlink, self._limits = None, None
-        if self._vlink is None:
+    def _session_for(self, config: MavlinkConfig) -> VehicleSession | None:
+        """The kept session on ``config.url`` (opened, or reopened after its link was lost or the URL or
+        key changed; new upload options for a change of the others)."""
+        session = self._session
+        if session is not None and (session.closed or (session.url, session.signing_key) != config.session_key):
+            self._close_session()
+            session = None
+        if session is None:
             try:
-                self._vlink = VehicleLink(config.url, signing_key=config.signing_key)
-                self._vlink_url, self._vlink_key, self._link_error = config.url, config.signing_key, ""
+                session = VehicleSession(config.url, signing_key=config.signing_key,
+                                         heartbeat_timeout_s=config.heartbeat_timeout_s,
+                                         upload_options=config.upload_options(), on_message=self._record_message,
+                                         log=lambda s: self.node.get_logger().info(f"MAVLink: {s}"))
             except LinkError as err:
                 self._link_error = str(err)
                 return None
-        return self._vlink
+            with self._lock:
+                self._session, self._session_options, self._link_error = session, config.link_key, ""
+        elif self._session_options != config.link_key:
+            session.reconfigure(config.heartbeat_timeout_s, config.upload_options())  # cancels its uploads
+            self._session_options = config.link_key
+        return session
+
+    def _close_session(self) -> None:
+        with self._lock:
+            session, self._session = self._session, None
+        if session is not None:
+            session.close()  # reports its uploads CANCELLED
 
     def _flight_request(self) -> tuple:
-        """For :class:`~.flight.NodeFlight`: the verified vehicle-timed mission to fly."""
+        """For :class:`~.flight.NodeFlight`: the session and the verified vehicle-timed mission to fly."""
         config = self.config
         if not self._active:
             raise FlightError("INACTIVE", "the node is not active (MAVLink link closed)")
@@ -621,14 +484,11 @@ class NodeVehicle:
             raise FlightError("NOT_VEHICLE_TIMED", "the mission is timed for a point mass: set "
                               "mavlink_mission:=vehicle to fly on schedule")
         with self._lock:
-            verified, link = self._verified, self._vlink
-        if verified is None or link is None or link.closed:
+            verified, session = self._verified, self._session
+        if verified is None or session is None or session.closed:
             raise FlightError("NO_MISSION", "no verified vehicle-timed mission on the vehicle yet")
         mission, sequence, origin, v_max = verified
-        # Flown as it was built: with the closed loop, or (mavlink_closed_loop false) by its own holds and
-        # speed items alone; a loop that pauses a held mission makes ArduCopter hold twice.
-        options = FlightOptions(closed_loop=not mission.built.meta.get("holds", False))
-        return link, mission, sequence, origin, v_max, options
+        return session, mission, sequence, origin, v_max
 
     def _not_uploaded(self, job: _Job, why: str, status: UploadStatus = UploadStatus.INVALID_MISSION) -> None:
         """``job``'s mission could not be built or sent (shown if nothing newer waits)."""
@@ -638,16 +498,6 @@ class NodeVehicle:
                 self._state, self._message, self._last = "failed", f"plan {job.event.sequence}: {why}", result
                 self._counts["failed"] += 1
         self._finish_later(job, result)
-
-    def _uploader_for(self, config: MavlinkConfig, link: VehicleLink | None) -> MissionUploader:
-        if self._uploader is not None and self._uploader_key == config.link_key:
-            return self._uploader
-        if self._uploader is not None:
-            self._uploader.close()  # cancels and reports what it had (worker thread: may wait)
-        options = config.uploader_options() | {"on_message": self._record_message}
-        self._uploader = MissionUploader(config.url, self._on_result, link=link, **options)
-        self._uploader_key = config.link_key
-        return self._uploader
 
     def _write_files(self, built: BuiltMission) -> None:
         """The mission as QGC WPL 110 and as a QGC .plan next to the log, each replaced atomically."""
@@ -688,8 +538,9 @@ class NodeVehicle:
         except Exception:  # the node is being destroyed
             pass
 
-    def _on_result(self, job_id: int, result: UploadResult) -> None:
-        """MissionUploader callback (its worker thread)."""
+    def _on_report(self, job_id: int, report: UploadReport) -> None:
+        """The session's upload callback (its uploader thread)."""
+        result = report.result
         with self._lock:
             job = self._jobs.pop(job_id, None)
         if job is None:
@@ -697,17 +548,16 @@ class NodeVehicle:
         values = {k: _json_safe(v) for k, v in result.to_dict().items()} | {"plan": job.event.sequence}
         self._publish_record("received", "UPLOAD_RESULT", values)
         with self._lock:
-            built = self._built.pop(job_id, None)
-            reached = self._read_back(job, result)
-            if result.ok and built is not None and isinstance(built[1], FlyableMission):
-                self._verified = (built[1], job.event.sequence, job.config.origin, job.event.plan.mission.v_max)
-            elif result.ok or reached:
+            self._read_back(job, report)
+            if report.verified:
+                assert isinstance(report.mission, FlyableMission)
+                self._verified = (report.mission, job.event.sequence, job.config.origin, job.event.plan.mission.v_max)
+            elif result.ok or report.reached:
                 self._verified = None  # the vehicle now holds a point-mass mission, or not this one
-        if result.ok and built is not None and isinstance(built[1], FlyableMission) and job.event.plan.first_step > 0:
-            if self.flight.swap(built[1], job.event.sequence):
-                self.node.get_logger().info(f"MAVLink: plan {job.event.sequence} (the rest of the mission) is on "
-                                            f"the vehicle: swapping it in")
-        elif result.ok and built is not None and isinstance(built[1], FlyableMission) and job.config.autostart:
+        if report.swapped:
+            self.node.get_logger().info(f"MAVLink: plan {job.event.sequence} (the rest of the mission) is on "
+                                        f"the vehicle: swapping it in")
+        elif report.verified and job.event.plan.first_step == 0 and job.config.autostart:
             problem = self.flight.start(start_at_ns=job.event.mission_start_ns)
             if problem:
                 self.node.get_logger().warning(f"MAVLink: autostart of plan {job.event.sequence}: {problem}")
@@ -728,16 +578,14 @@ class NodeVehicle:
             self._counts[key] += 1
         self._finish_later(job, result)
 
-    def _read_back(self, job: _Job, result: UploadResult) -> bool:
-        """Take what the vehicle holds from ``result`` (under ``_lock``); True if the transfer reached
-        the vehicle (a transfer that ended waiting for the heartbeat sent it nothing)."""
-        holds = VehicleMission.OURS if result.ok else result.vehicle_holds
-        if holds is VehicleMission.UNKNOWN and result.phase is Phase.HEARTBEAT:
-            return False
+    def _read_back(self, job: _Job, report: UploadReport) -> None:
+        """Take what the vehicle holds from ``report`` (under ``_lock``), if the transfer reached it."""
+        if not report.reached:
+            return
+        holds = VehicleMission.OURS if report.result.ok else report.result.vehicle_holds
         plan = job.event.sequence if holds is VehicleMission.OURS else 0
-        self._holds = (holds, plan, result.vehicle_items)
+        self._holds = (holds, plan, report.result.vehicle_items)
         self._verified_plan = plan
-        return True
 
     def _finish_later(self, job: _Job, result: UploadResult) -> None:
         """Queue ``result`` for the executor (publish /diagnostics, answer a service call)."""
@@ -785,8 +633,8 @@ class NodeVehicle:
                 "uploads_verified": self._counts["verified"], "uploads_failed": self._counts["failed"],
                 "uploads_cancelled": self._counts["cancelled"], "plan_to_result_s": self._plan_to_result_s,
                 "vehicle_holds": self._holds[0].value, "vehicle_holds_plan": self._holds[1],
-                "vehicle_items": self._holds[2], "link": "open" if self._vlink is not None and not self._vlink.closed
-                else "closed",
+                "vehicle_items": self._holds[2],
+                "link": "open" if self._session is not None and not self._session.closed else "closed",
             }
             wpl_error = self._wpl_error
         if not config.enabled:
@@ -802,18 +650,14 @@ class NodeVehicle:
                                       values)
 
     def close(self) -> None:
-        """Stop the worker, cancel the upload in flight (reported CANCELLED) and stop the uploader."""
+        """Stop the worker, leave a flying vehicle holding its position, cancel the upload in flight
+        (reported CANCELLED) and close the session."""
         with self._cv:
             self._closed = True
             self._cv.notify_all()
-        self._thread.join(5.0)  # the worker owns the uploader until it has ended
-        uploader, self._uploader = self._uploader, None
-        if uploader is not None:
-            uploader.close()
+        self._thread.join(5.0)  # the worker owns the session until it has ended
         self.flight.close()
-        link, self._vlink = self._vlink, None
-        if link is not None:
-            link.close()
+        self._close_session()
 
 
 if __name__ == "__main__":

@@ -1,0 +1,113 @@
+"""Plan -> the mission uploaded for it: timed for a point mass, or built for a vehicle's limits.
+
+:func:`build_for_plan` is the one place that decides which mission a plan becomes (used by
+:class:`~.session.VehicleSession`, hence by ``uav-cell-mission`` and the planner node alike):
+
+- ``point_mass``: :func:`~.mission.mission_from_plan` (speeds change at once; no limits needed);
+- ``vehicle``: :func:`flyable_for` (:class:`~.flyable.FlyableMission`, refused by
+  :class:`~.flyable.MissionRefused` before anything is sent when the vehicle cannot fly it on
+  time), padded with spare items so that a rest replanned in flight fits over its tail; a
+  remainder plan (``first_step`` > 0) becomes :func:`~.flyable.continue_mission` of the mission
+  flying now.
+
+Map frame (ENU, m, origin at :class:`~.geodesy.GeoOrigin`), mission clock (s, 0 at L_s).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..core import Plan, sample_times
+from .flyable import (DEFAULT_ARRIVAL_TOLERANCE, DEFAULT_FLY_TOLERANCE_M, FlyableMission, build_flyable_mission,
+                      continue_mission, pad_mission)
+from .geodesy import DEFAULT_ORIGIN, GeoOrigin
+from .limits import VehicleLimits
+from .mission import DEFAULT_TOLERANCE_M, BuiltMission, mission_from_plan
+
+#: Sampling of the smoothed plan the mission is built from and the loop tracks, s.
+REFERENCE_PERIOD_S = 0.5
+#: The kinds of mission a plan is uploaded as.
+MISSION_KINDS = ("point_mass", "vehicle")
+
+
+def reference_of(plan: Plan):
+    """The timed trajectory a flight follows, from the plan's first step (0, or a remainder's switch
+    step) to T: the smoothed plan every 0.5 s, or the raw DP legs."""
+    t0 = plan.start_time_s
+    period = plan.mission.delta if plan.smoothing == "none" else REFERENCE_PERIOD_S
+    return plan.trajectory(t0 + sample_times(plan.mission.duration - t0, period))
+
+
+def flyable_for(plan: Plan, origin: GeoOrigin, limits: VehicleLimits, tolerance_m: float = DEFAULT_FLY_TOLERANCE_M,
+                home_item: bool = True, legs: str = "auto", holds: bool = True,
+                arrival_tolerance: float = DEFAULT_ARRIVAL_TOLERANCE) -> FlyableMission:
+    """The :class:`FlyableMission` of ``plan`` for a vehicle with ``limits`` (raises MissionRefused).
+
+    :param holds: hovers as holds (a mission that flies without the closed loop); the closed loop
+        flies it without holds and pauses the mission on the clock instead.
+
+    A remainder plan (``first_step`` > 0, uploaded in flight) has no run-up: its first item is
+    where the vehicle will be at the switch step.
+    """
+    return build_flyable_mission(reference_of(plan), origin, plan.mission.uav_height, limits,
+                                 smooth=plan.smoothing != "none", tolerance_m=tolerance_m, home_item=home_item,
+                                 legs=legs, holds=holds, run_up=plan.first_step == 0,
+                                 arrival_tolerance=arrival_tolerance)
+
+
+@dataclass(frozen=True)
+class BuildOptions:
+    """How plans become missions.
+
+    :param kind: ``point_mass`` or ``vehicle`` (:data:`MISSION_KINDS`).
+    :param origin: geodetic anchor of the map frame.
+    :param home_item: item 0 is home (ArduPilot's convention).
+    :param tolerance_m: point mass: largest distance of the mission from the plan when merging legs, m.
+    :param fly_tolerance_m: vehicle: space-time simplification tolerance, m.
+    :param legs: vehicle: ``auto``, ``spline`` or ``waypoint`` legs.
+    :param holds: vehicle: hovers as holds (flown without the closed loop) instead of paused by it.
+    :param spare_factor: vehicle: upload this many times the mission's items (spare copies of its
+        last waypoint), room for a rest written over the tail in flight; 1: none.
+    :param arrival_tolerance: vehicle: fraction of T the vehicle-timed arrival may be late.
+    """
+
+    kind: str = "vehicle"
+    origin: GeoOrigin = DEFAULT_ORIGIN
+    home_item: bool = True
+    tolerance_m: float = DEFAULT_TOLERANCE_M
+    fly_tolerance_m: float = DEFAULT_FLY_TOLERANCE_M
+    legs: str = "auto"
+    holds: bool = False
+    spare_factor: int = 1
+    arrival_tolerance: float = DEFAULT_ARRIVAL_TOLERANCE
+
+    def __post_init__(self) -> None:
+        if self.kind not in MISSION_KINDS:
+            raise ValueError(f"mission kind must be one of {', '.join(MISSION_KINDS)}, got {self.kind!r}")
+        if not (isinstance(self.spare_factor, int) and self.spare_factor >= 1):
+            raise ValueError(f"spare_factor must be an int >= 1, got {self.spare_factor!r}")
+
+
+def build_for_plan(plan: Plan, options: BuildOptions, limits: VehicleLimits | None = None,
+                   flying: FlyableMission | None = None) -> BuiltMission | FlyableMission:
+    """The mission of ``plan`` (see the module docstring).
+
+    :param limits: the vehicle's limits (needed for ``vehicle``).
+    :param flying: the mission flying now (needed for a remainder plan of ``vehicle``).
+    :raises MissionRefused: the vehicle cannot fly it on time (names the limit).
+    :raises ValueError: no limits, a remainder without a flight, or a plan that makes no mission.
+    """
+    if options.kind == "point_mass":
+        return mission_from_plan(plan, options.origin, tolerance_m=options.tolerance_m, home_item=options.home_item)
+    if limits is None:
+        raise ValueError("a vehicle-timed mission needs the vehicle's limits")
+    if plan.first_step > 0:
+        if flying is None:
+            raise ValueError("the rest of a mission, but no flight is running")
+        return continue_mission(flying, reference_of(plan), options.origin, keep_until_s=plan.start_time_s,
+                                smooth=plan.smoothing != "none", tolerance_m=options.fly_tolerance_m,
+                                legs=options.legs, holds=options.holds)
+    mission = flyable_for(plan, options.origin, limits, options.fly_tolerance_m, options.home_item, options.legs,
+                          holds=options.holds, arrival_tolerance=options.arrival_tolerance)
+    if options.spare_factor > 1:
+        mission = pad_mission(mission, options.spare_factor * len(mission.items))
+    return mission

@@ -1,0 +1,401 @@
+"""One vehicle over one MAVLink link: link -> limits -> build -> upload, verified -> fly -> swap the rest.
+
+:class:`VehicleSession` is the one sequence behind ``uav-cell-mission`` (and its ``--fly``) and
+the planner node's vehicle adapter (:mod:`uav_cell_planner.ros.adapters.vehicle`): everything
+they send to a vehicle is decided here, once. No ROS: callers bring their own threads (the CLI
+calls it in line; the node from its worker and flight threads) and show what it reports.
+
+1. :class:`~.link.VehicleLink` opened at construction (our GCS heartbeat at 1 Hz);
+2. :meth:`~VehicleSession.limits`: waits for the autopilot, reads its waypoint limits once;
+3. :meth:`~VehicleSession.build`: the mission of a plan (:func:`~.build.build_for_plan`: point
+   mass, vehicle-timed, or the rest of the mission flying now);
+4. :meth:`~VehicleSession.upload` (blocking) or :meth:`~VehicleSession.submit` (on the session's
+   :class:`~.upload.MissionUploader` thread, a newer job cancels the running one): the transfer,
+   verified by read-back, cleared first unless a flight runs or it is a rest (then written in
+   place, only the items that changed); its :class:`UploadReport` says whether the vehicle was
+   reached, whether it now holds this vehicle-timed mission, and whether a running flight took it;
+5. :meth:`~VehicleSession.fly`: :func:`~.flight.prepare_flight` (ready, read-back, GUIDED
+   take-off, run-up point), then :func:`~.flight.fly_on_schedule` as the mission was built (closed
+   loop, or its own holds), taking each verified rest at its next position
+   (:meth:`~VehicleSession.flight_clock` says from when one can be taken over);
+6. the safe end: a flight that fails leaves the vehicle holding its position (LOITER) whenever it
+   is armed (after an internal error whatever it reports); :meth:`~VehicleSession.stop` holds
+   it at once.
+
+Times: mission clock, s (0 when the vehicle passes L_s); vehicle time is the autopilot's
+``time_boot_ms``; wall-clock bounds only where the vehicle does not answer.
+"""
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass, replace
+from typing import Any, Callable, Mapping, NamedTuple
+
+import numpy as np
+
+from ..core import Plan
+from .build import BuildOptions, build_for_plan
+from .flight import FlightError, FlightOptions, FlightReport, fly_on_schedule, hold_position, prepare_flight
+from .flyable import FlyableMission
+from .geodesy import GeoOrigin
+from .limits import VehicleLimits, read_limits
+from .link import LinkError, Telemetry, VehicleLink
+from .mission import BuiltMission
+from .results import MessageObserver, Phase, UploadResult, VehicleMission
+from .schedule import Progress
+from .transfer import DEFAULT_HEARTBEAT_TIMEOUT_S, MissionTransfer
+from .upload import MissionUploader, run_transfer
+from .urls import check_url
+
+#: Waypoints after the one flown to that a replanned rest leaves as they are (see :meth:`VehicleSession.flight_clock`).
+KEPT_WAYPOINTS = 2
+#: What the session sets itself in every transfer (not in ``upload_options``).
+_SESSION_OPTIONS = ("cancel", "target_heard", "home_item", "clear_first", "partial_from", "partial_to",
+                    "on_message", "heartbeat_timeout_s", "verify_only")
+
+Mission = BuiltMission | FlyableMission
+
+
+def _quiet(_line: str) -> None:
+    pass
+
+
+def is_rest(mission: Mission) -> bool:
+    """True for the rest of a flying mission (:func:`~.flyable.continue_mission`), written in place in flight."""
+    return isinstance(mission, FlyableMission) and "continues_at_seq" in mission.built.meta
+
+
+def reached_vehicle(result: UploadResult) -> bool:
+    """True if the transfer reached the vehicle (one that ended waiting for the heartbeat sent it nothing)."""
+    return result.ok or not (result.vehicle_holds is VehicleMission.UNKNOWN and result.phase is Phase.HEARTBEAT)
+
+
+@dataclass(frozen=True)
+class UploadReport:
+    """What an upload of the session did.
+
+    :param result: the transfer's result.
+    :param mission: the mission uploaded.
+    :param label: the caller's label of it (the node: its plan number).
+    :param reached: the transfer reached the vehicle (:func:`reached_vehicle`): what it holds is
+        now ``result.vehicle_holds``, no longer what it held before.
+    :param verified: the vehicle holds exactly this vehicle-timed mission (it can be flown).
+    :param swapped: a verified rest handed to the flight running now (it flies it from its next position).
+    """
+
+    result: UploadResult
+    mission: Mission
+    label: int
+    reached: bool
+    verified: bool
+    swapped: bool
+
+
+class FlightClockReading(NamedTuple):
+    """The mission clock of a running flight (the node's :class:`~uav_cell_planner.ros.adapter.FlightClock` tuple).
+
+    :param t_s: mission time now, s.  :param label: label of the mission flown now (the last swapped in).
+    :param earliest_switch_s: earliest mission time at which a rest can take over, s.
+    """
+
+    t_s: float
+    label: int
+    earliest_switch_s: float
+
+
+@dataclass
+class _Flight:
+    mission: FlyableMission                               # flown now (the last swapped in)
+    label: int
+    in_auto: bool = False                                 # past prepare (and the caller's before_auto)
+    clock: tuple[float, float] | None = None              # (vehicle time of the last position, mission time then), s
+    swap: tuple[FlyableMission, int] | None = None        # a verified rest waiting for the loop
+    stopping: bool = False                                # stop() held the vehicle: the failure is expected
+    on_swapped: Callable[[FlyableMission, int], None] | None = None
+
+
+class VehicleSession:
+    """One vehicle on one link (see the module docstring); thread-safe.
+
+    :param url: pymavlink connection string (:func:`~.urls.check_url`).
+    :param signing_key: 32-byte MAVLink 2 signing key of the whole link, or None.
+    :param heartbeat_timeout_s: how long to wait for the autopilot's heartbeat (limits, transfers), s.
+    :param upload_options: keyword arguments of :class:`~.transfer.MissionTransfer` for every
+        transfer (timeouts, retries, budget...; not the ones the session sets, :data:`_SESSION_OPTIONS`).
+    :param on_message: observer of every mission-protocol message sent and received (transfer threads).
+    :param log: one line per step worth telling (limits read; the flight's own lines).
+    :raises LinkError: the link cannot be opened.  :raises ValueError: a malformed URL, key or option.
+    """
+
+    def __init__(self, url: str, *, signing_key: bytes | None = None,
+                 heartbeat_timeout_s: float = DEFAULT_HEARTBEAT_TIMEOUT_S,
+                 upload_options: Mapping[str, Any] | None = None, on_message: MessageObserver | None = None,
+                 log: Callable[[str], None] = _quiet) -> None:
+        check_url(url)
+        self._options = self._checked(heartbeat_timeout_s, upload_options)
+        self.url = url
+        self.signing_key = signing_key
+        self.on_message = on_message
+        self.log = log
+        self._lock = threading.RLock()
+        self._limits: VehicleLimits | None = None
+        self._uploader: MissionUploader | None = None
+        self._jobs: dict[int, tuple[Mission, int, Callable[[int, UploadReport], None]]] = {}
+        self._flight: _Flight | None = None
+        self.link = VehicleLink(url, signing_key=signing_key)
+
+    @staticmethod
+    def _checked(heartbeat_timeout_s: float, upload_options: Mapping[str, Any] | None) -> dict[str, Any]:
+        options = dict(upload_options or {})
+        for name in _SESSION_OPTIONS:
+            if name in options:
+                raise ValueError(f"VehicleSession sets {name} itself; do not pass it in upload_options")
+        options["heartbeat_timeout_s"] = heartbeat_timeout_s
+        MissionTransfer(None, (), **options)  # a bad option is a ValueError now
+        return options
+
+    # ----- the link ------------------------------------------------------------------------
+    @property
+    def closed(self) -> bool:
+        """The link is closed (by :meth:`close`, or lost: :attr:`lost` says why)."""
+        return self.link.closed
+
+    @property
+    def lost(self) -> str | None:
+        return self.link.lost
+
+    def telemetry(self) -> Telemetry:
+        """The latest vehicle state heard on the link."""
+        return self.link.telemetry()
+
+    def close(self) -> None:
+        """Cancel the uploads (each reported ``CANCELLED``) and close the link (idempotent)."""
+        self.close_uploader()
+        self.link.close()
+
+    def __enter__(self) -> "VehicleSession":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+    # ----- limits and build ----------------------------------------------------------------
+    def limits(self) -> VehicleLimits:
+        """The vehicle's waypoint limits, read once per session (waits for its heartbeat first).
+
+        :raises LinkError: no heartbeat or a parameter not reported.  :raises ValueError: an
+            autopilot without known limits, or a limit <= 0.
+        """
+        with self._lock:
+            if self._limits is not None:
+                return self._limits
+        telemetry = self.link.wait_heartbeat(self._options["heartbeat_timeout_s"])
+        limits = read_limits(self.link, telemetry.autopilot)
+        with self._lock:
+            self._limits = limits
+        self.log(f"vehicle limits ({limits.source}): speed {limits.speed_mps:g} m/s, accel "
+                 f"{limits.accel_mps2:g} m/s^2, jerk {limits.jerk_mps3:g} m/s^3")
+        return limits
+
+    def build(self, plan: Plan, options: BuildOptions) -> Mission:
+        """The mission of ``plan`` for this vehicle (:func:`~.build.build_for_plan`; a remainder plan
+        continues the mission flying now).
+
+        :raises LinkError, ValueError: from :meth:`limits` (vehicle-timed only);
+            :raises MissionRefused: the vehicle cannot fly it on time; :raises ValueError: no mission.
+        """
+        limits = self.limits() if options.kind == "vehicle" else None
+        return build_for_plan(plan, options, limits, self.flying_mission())
+
+    # ----- uploads -------------------------------------------------------------------------
+    def _write(self, mission: Mission) -> dict[str, Any]:
+        """How ``mission`` is written: cleared first, unless a flight runs on it (ArduPilot refuses to
+        clear the mission it flies in AUTO) or it is a rest, which is written in place from its first
+        changed item to its last (ArduCopter restarts its leg once per item written in AUTO)."""
+        built = mission.built if isinstance(mission, FlyableMission) else mission
+        write: dict[str, Any] = {"home_item": built.home_item, "clear_first": not (is_rest(mission) or self.flying)}
+        if is_rest(mission):
+            write.update(partial_from=int(built.meta["changed_from_seq"]),
+                         partial_to=int(built.meta["changed_through_seq"]))
+        return write
+
+    def upload(self, mission: Mission, label: int = 0, cancel: threading.Event | None = None) -> UploadReport:
+        """Upload ``mission`` and verify it by read-back, on the caller's thread (never raises for link
+        or vehicle problems: the result says)."""
+        result = run_transfer(self.link, mission.items, cancel=cancel, on_message=self.on_message,
+                              **self._options, **self._write(mission))
+        return self._ended(mission, label, result)
+
+    def submit(self, mission: Mission, callback: Callable[[int, UploadReport], None], label: int = 0) -> int:
+        """Upload ``mission`` on the session's uploader thread (a newer job cancels this one); returns
+        the job id. ``callback(job_id, report)`` is called once per job, on that thread. Never blocks."""
+        with self._lock:
+            if self._uploader is None:
+                self._uploader = MissionUploader(self.url, self._on_result, link=self.link,
+                                                 on_message=self.on_message, **self._options)
+            write = self._write(mission)
+            job_id = self._uploader.submit(mission.items, clear_first=write["clear_first"],
+                                           partial_from=write.get("partial_from"),
+                                           partial_to=write.get("partial_to"), home_item=write["home_item"])
+            self._jobs[job_id] = (mission, label, callback)
+        return job_id
+
+    def cancel_uploads(self) -> None:
+        """Cancel the running and the waiting upload (reported ``CANCELLED``); never blocks."""
+        with self._lock:
+            uploader = self._uploader
+        if uploader is not None:
+            uploader.cancel()
+
+    def close_uploader(self) -> None:
+        """Cancel the uploads and stop the uploader thread (waits for it; its jobs are reported)."""
+        with self._lock:
+            uploader, self._uploader = self._uploader, None
+        if uploader is not None:
+            uploader.close()
+
+    def reconfigure(self, heartbeat_timeout_s: float, upload_options: Mapping[str, Any] | None = None) -> None:
+        """New transfer options for the next uploads, on the same link (the running ones are cancelled)."""
+        options = self._checked(heartbeat_timeout_s, upload_options)
+        self.close_uploader()
+        with self._lock:
+            self._options = options
+
+    def _on_result(self, job_id: int, result: UploadResult) -> None:
+        with self._lock:
+            job = self._jobs.pop(job_id, None)
+        if job is None:
+            return
+        mission, label, callback = job
+        callback(job_id, self._ended(mission, label, result))
+
+    def _ended(self, mission: Mission, label: int, result: UploadResult) -> UploadReport:
+        """The upload's report; a verified rest goes to the running flight."""
+        verified = result.ok and isinstance(mission, FlyableMission)
+        swapped = False
+        if verified and is_rest(mission):
+            assert isinstance(mission, FlyableMission)
+            with self._lock:
+                flight = self._flight
+                if flight is not None and flight.in_auto:
+                    flight.swap, swapped = (mission, label), True
+        return UploadReport(result, mission, label, reached_vehicle(result), verified, swapped)
+
+    # ----- flight --------------------------------------------------------------------------
+    @property
+    def flying(self) -> bool:
+        """A flight runs (preparing or on its mission)."""
+        with self._lock:
+            return self._flight is not None
+
+    def flying_mission(self) -> FlyableMission | None:
+        """The mission flown now (the last swapped in), once the flight is past its preparation."""
+        with self._lock:
+            flight = self._flight
+            return flight.mission if flight is not None and flight.in_auto else None
+
+    def flight_clock(self) -> FlightClockReading | None:
+        """The mission clock of the flight once it runs, else None.
+
+        The mission time is that of the last position plus the vehicle time since (the link's
+        clock), so it stays right between positions. The earliest switch is the planned arrival at
+        the third waypoint after the one the vehicle flies to, plus 1 s: a rest keeps those items and
+        the ones before. ArduCopter compares the current and the next two waypoints on a mission
+        change and restarts the current leg when one of them changed; the third is the margin for a
+        vehicle that reaches the next waypoint while the rest is being written (measured: with only
+        two, such a flight restarted its leg at every item written and came to a stop)."""
+        with self._lock:
+            flight = self._flight
+            if flight is None or flight.clock is None:
+                return None
+            (vt, t), label, built = flight.clock, flight.label, flight.mission.built
+        telemetry = self.link.telemetry()
+        w = int(np.searchsorted(built.nav_seq, telemetry.mission_seq))  # the waypoint flown to
+        earliest = float(built.arrival_s[min(w + KEPT_WAYPOINTS, built.arrival_s.size - 1)]) + 1.0
+        return FlightClockReading(t + max(0.0, telemetry.vehicle_time_s - vt), label, earliest)
+
+    def fly(self, mission: FlyableMission, origin: GeoOrigin, v_max_mps: float,
+            options: FlightOptions = FlightOptions(), *, label: int = 0,
+            before_auto: Callable[[], None] | None = None,
+            on_progress: Callable[[Progress, Telemetry, np.ndarray], None] | None = None,
+            on_swapped: Callable[[FlyableMission, int], None] | None = None,
+            log: Callable[[str], None] | None = None) -> FlightReport:
+        """Fly the verified ``mission`` on schedule to its end (blocking; ends in LOITER).
+
+        Flown as it was built: with the closed loop, or (built with holds) by its own holds and
+        speed items alone (a loop that pauses a held mission makes ArduCopter hold twice), whatever
+        ``options.closed_loop`` says. A failure leaves the vehicle holding its position (see the
+        module docstring) and is raised.
+
+        :param origin: geodetic anchor of the map frame.  :param v_max_mps: the plan's speed limit, m/s.
+        :param before_auto: called once the vehicle hovers at the run-up point, before AUTO (e.g. to
+            wait for a start time); what it raises ends the flight.
+        :param on_progress: each position on the mission clock (the flight's thread).
+        :param on_swapped: ``(mission, label)`` of each rest the flight took over.
+        :param log: the flight's lines (default: the session's ``log``).
+        :raises FlightError: ``BUSY`` (a flight runs), or why it could not start or go on; :raises LinkError.
+        """
+        options = replace(options, closed_loop=not mission.built.meta.get("holds", False))
+        say = log or self.log
+        flight = _Flight(mission, label, on_swapped=on_swapped)
+        with self._lock:
+            if self._flight is not None:
+                raise FlightError("BUSY", "a flight is already running on this vehicle")
+            self._flight = flight
+
+        def progress(p: Progress, t: Telemetry, xy: np.ndarray) -> None:
+            with self._lock:
+                flight.clock = (t.vehicle_time_s, p.t_s)
+            if on_progress is not None:
+                on_progress(p, t, xy)
+
+        try:
+            prepare_flight(self.link, mission, origin, options, log=say)
+            if before_auto is not None:
+                before_auto()
+            with self._lock:
+                flight.in_auto = True
+            return fly_on_schedule(self.link, mission, origin, v_max_mps, options, on_progress=progress,
+                                   log=say, swaps=lambda: self._take_swap(flight))
+        except BaseException as err:
+            self._safe_end(flight, err)
+            raise
+        finally:
+            with self._lock:
+                self._flight = None
+
+    def _take_swap(self, flight: _Flight) -> FlyableMission | None:
+        with self._lock:
+            pending, flight.swap = flight.swap, None
+            if pending is None:
+                return None
+            flight.mission, flight.label = pending
+        if flight.on_swapped is not None:
+            flight.on_swapped(*pending)
+        return pending[0]
+
+    def _safe_end(self, flight: _Flight, err: BaseException) -> None:
+        """After a failed flight: hold position if the vehicle is armed, or after an internal error
+        (a bug) whatever it reports; not when :meth:`stop` held it already or the link is gone."""
+        with self._lock:
+            stopping = flight.stopping
+        if stopping or self.link.closed:
+            return
+        expected = isinstance(err, (FlightError, LinkError, KeyboardInterrupt))
+        if not expected or self.link.telemetry().armed:
+            hold_position(self.link)  # never leave the vehicle in AUTO or GUIDED unattended
+
+    def stop(self) -> bool:
+        """End a running flight: LOITER now (the vehicle holds its position; a pilot can take over);
+        the flight ends with an error once it notices (or the link is closed). True if one ran."""
+        with self._lock:
+            flight = self._flight
+            if flight is None:
+                return False
+            flight.stopping = True
+        if not self.link.closed:
+            hold_position(self.link)
+        return True
+
+
+__all__ = ["KEPT_WAYPOINTS", "FlightClockReading", "UploadReport", "VehicleSession", "is_rest", "reached_vehicle"]
