@@ -558,3 +558,18 @@ class ArduPilotStyleResponder:
         self._stop = True
         self._thread.join(2)
         self.conn.close()
+
+
+#: ArduCopter's waypoint parameters as :func:`ready_copter` reports them (cm/s, cm/s^2, m/s^3, cdeg, cm).
+COPTER_PARAMS = {"WPNAV_SPEED": 2000.0, "WPNAV_ACCEL": 250.0, "WPNAV_JERK": 1.0, "ANGLE_MAX": 3000.0,
+                 "WPNAV_RADIUS": 200.0}
+#: Where :func:`ready_copter` says it is: ArduPilot SITL's home (lat, lon 1e-7 deg), on the ground (mm).
+COPTER_HOME = (-353630000, 1491650000, 0)
+
+
+def ready_copter(**kwargs) -> ArduPilotStyleResponder:
+    """An ArduCopter-style vehicle ready to fly (limits, position, 3D fix, pre-arm checks) that refuses
+    every mode change: a flight gets as far as reading the mission back and commanding GUIDED."""
+    options = dict(heartbeat_hz=10.0, params=COPTER_PARAMS, position=COPTER_HOME,
+                   command_results={mavlink.MAV_CMD_DO_SET_MODE: mavlink.MAV_RESULT_DENIED}) | kwargs
+    return ArduPilotStyleResponder(**options)

@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from mavlink_peers import MavsdkAutopilot, free_port, same_items
+from mavlink_peers import MavsdkAutopilot, free_port, ready_copter, same_items
 from uav_cell_planner.core import DEFAULT_MISSION, Scenario, random_layout
 from uav_cell_planner.mavlink.wpl import read_wpl
 from uav_cell_planner.scenario_file import save_scenario
@@ -64,3 +64,46 @@ def test_user_errors_exit_2_with_one_line(scenario_file, tmp_path, args, word):
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and word.lower() in lines[0].lower() and "Traceback" not in proc.stderr
+
+
+def spy_on_session(monkeypatch, names=("limits", "build", "upload", "submit", "fly")) -> list[tuple[str, type]]:
+    """Record every call of these :class:`VehicleSession` methods (name, class of the instance); each
+    still runs the real method (no mock: the peer sees what the session sends)."""
+    from uav_cell_planner.mavlink.session import VehicleSession
+
+    calls: list[tuple[str, type]] = []
+    for name in names:
+        real = getattr(VehicleSession, name)
+
+        def spy(self, *args, _real=real, _name=name, **kwargs):
+            calls.append((_name, type(self)))
+            return _real(self, *args, **kwargs)
+
+        monkeypatch.setattr(VehicleSession, name, spy)
+    return calls
+
+
+def test_fly_runs_the_vehicle_session(scenario_file, tmp_path, monkeypatch, capsys):
+    """uav-cell-mission --fly is a thin user of VehicleSession: limits, build, upload (verified: the
+    vehicle holds what the WPL file says) and fly, which reads the mission back again before the
+    vehicle refuses GUIDED (exit 4, named). The node runs the same code (test_mavlink_node.py)."""
+    from uav_cell_planner.cli.mission import EXIT_FLIGHT_FAILED, main
+    from uav_cell_planner.mavlink.session import VehicleSession
+
+    calls = spy_on_session(monkeypatch)
+    peer = ready_copter()
+    try:
+        wpl = tmp_path / "m.waypoints"
+        code = main([str(scenario_file), "--url", peer.url, "--fly", "--json", "--wpl", str(wpl), "--timeout", "0.3",
+                     "--item-timeout", "0.1", "--ready-timeout", "10"])
+        out, err = capsys.readouterr()
+        assert code == EXIT_FLIGHT_FAILED, err
+        assert "MODE_DENIED" in err and "GUIDED" in err
+        assert {cls for _, cls in calls} == {VehicleSession}
+        assert [name for name, _ in calls if name != "limits"] == ["build", "upload", "fly"] and calls[0][0] == "limits"
+        doc = json.loads(out)
+        assert doc["upload"]["status"] == "SUCCESS" and doc["limits"]["source"] == "ArduPilot parameters"
+        assert same_items(peer.received, read_wpl(wpl))  # the mission uploaded is the one written
+        assert peer.request_lists == 2  # read back after the upload, and again by the flight
+    finally:
+        peer.close()

@@ -19,8 +19,9 @@ from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from std_srvs.srv import Trigger
 
-from mavlink_peers import ArduPilotStyleResponder, MavsdkAutopilot, free_port, same_items
-from ros_helpers import NodeProcess, Probe, executable
+from mavlink_peers import ArduPilotStyleResponder, MavsdkAutopilot, free_port, ready_copter, same_items
+from ros_helpers import NodeProcess, PlannerGraph, Probe, executable
+from test_mavlink_cli import spy_on_session
 from uav_cell_planner.core import DEFAULT_MISSION, Layout, Planner, random_layout
 from uav_cell_planner.log import topics as T
 from uav_cell_planner.mavlink.geodesy import DEFAULT_ORIGIN
@@ -298,3 +299,46 @@ def test_on_service_mode_then_no_autopilot(graph, peer, on_plan_run, tmp_path):
         response = graph.probe.result(graph.upload.call_async(Trigger.Request()), TIMEOUT)
         assert not response.success and "disabled" in response.message
         assert node.stop() == 0
+
+
+def test_the_node_flies_through_the_vehicle_session(ros_context, tmp_path, monkeypatch):
+    """The node's vehicle adapter is a thin user of the same VehicleSession as the CLI (test_mavlink_cli.py):
+    a planner in this process with only that adapter builds the vehicle-timed mission through the
+    session, submits it (verified: the vehicle holds it), and ~/start_mission flies it through
+    VehicleSession.fly, which reads it back again before the vehicle refuses GUIDED (named in the answer)."""
+    from uav_cell_planner.mavlink.session import VehicleSession
+    from uav_cell_planner.ros.adapters.vehicle import NodeVehicle
+    from uav_cell_planner.ros.planner_node import PlannerNode
+
+    monkeypatch.setenv("ROS_LOG_DIR", str(tmp_path))  # the mission files go next to the default log
+    calls = spy_on_session(monkeypatch)
+    peer = ready_copter()
+    probe = Probe(ros_context, "session_probe")
+    node = PlannerNode(adapters=[NodeVehicle], context=probe.node.context, parameter_overrides=[
+        Parameter("mavlink_url", value=peer.url), Parameter("mavlink_mission", value="vehicle"),
+        Parameter("mavlink_timeout", value=0.3), Parameter("mavlink_item_timeout", value=0.1)])
+    try:
+        probe.executor.add_node(node)
+        graph = PlannerGraph(probe)
+        graph.publish(layout(1))
+        start = probe.node.create_client(Trigger, f"{node.get_fully_qualified_name()}/start_mission")
+        assert start.wait_for_service(TIMEOUT)
+        assert probe.spin_until(lambda: peer.uploads_completed >= 1, TIMEOUT), calls
+        deadline = time.monotonic() + TIMEOUT
+        while True:  # until the upload's read-back has verified it
+            answer = probe.result(start.call_async(Trigger.Request()), TIMEOUT)
+            if "NO_MISSION" not in answer.message or time.monotonic() > deadline:
+                break
+            probe.spin_for(0.2)
+        assert not answer.success and "MODE_DENIED" in answer.message and "GUIDED" in answer.message, answer.message
+        assert {cls for _, cls in calls} == {VehicleSession}
+        names = [name for name, _ in calls if name != "limits"]
+        assert names[:2] == ["build", "submit"] and names[-1] == "fly", names
+        assert peer.request_lists == 2  # read back after the upload, and again by the flight
+        wpl = list((tmp_path / "uav_cell_planner").glob("*" + WPL_SUFFIX))
+        assert len(wpl) == 1 and same_items(peer.received, read_wpl(wpl[0]))  # the vehicle holds the mission built
+    finally:
+        probe.executor.remove_node(node)
+        node.destroy_node()
+        probe.close()
+        peer.close()

@@ -10,7 +10,8 @@ import threading
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from mavlink_peers import ArduPilotStyleResponder, MavsdkAutopilot, free_port, same_items
+from mavlink_peers import COPTER_PARAMS as COPTER
+from mavlink_peers import ArduPilotStyleResponder, MavsdkAutopilot, free_port, ready_copter, same_items
 from uav_cell_planner.core import DEFAULT_MISSION, Planner, random_layout
 from uav_cell_planner.mavlink.build import BuildOptions
 from uav_cell_planner.mavlink.flight import FlightError
@@ -23,18 +24,7 @@ from uav_cell_planner.mavlink.session import UploadReport, VehicleSession, is_re
 
 pytestmark = pytest.mark.timeout(60)
 
-#: ArduCopter's waypoint parameters as the peer reports them (cm/s, cm/s^2, m/s^3, cdeg, cm).
-COPTER = {"WPNAV_SPEED": 2000.0, "WPNAV_ACCEL": 250.0, "WPNAV_JERK": 1.0, "ANGLE_MAX": 3000.0,
-          "WPNAV_RADIUS": 200.0}
-#: Where the peer says it is: ArduPilot SITL's home (lat, lon 1e-7 deg), on the ground.
-HOME = (-353630000, 1491650000, 0)
 FAST = {"timeout_s": 0.3, "item_timeout_s": 0.1, "retries": 2}
-
-
-def copter(**kwargs) -> ArduPilotStyleResponder:
-    """A ready ArduCopter-style vehicle that reports its limits and refuses every mode change."""
-    return ArduPilotStyleResponder(heartbeat_hz=10.0, params=COPTER, position=HOME,
-                                   command_results={mavlink.MAV_CMD_DO_SET_MODE: mavlink.MAV_RESULT_DENIED}, **kwargs)
 
 
 @pytest.fixture(scope="module")
@@ -43,7 +33,7 @@ def plan():
 
 
 def test_limits_build_upload_verified_and_read_back(plan):
-    peer = copter()
+    peer = ready_copter()
     try:
         lines: list[str] = []
         with VehicleSession(peer.url, upload_options=FAST, log=lines.append) as session:
@@ -98,7 +88,7 @@ def test_a_mission_too_fast_is_refused_before_anything_is_sent(plan):
 def test_fly_prepares_verifies_and_ends_safely_when_the_vehicle_refuses(plan):
     """fly: ready (fix, pre-arm, position) -> the mission read back -> GUIDED refused: MODE_DENIED; the
     vehicle was never armed, so nothing more is commanded; the session is free again."""
-    peer = copter()
+    peer = ready_copter()
     try:
         with VehicleSession(peer.url, upload_options=FAST) as session:
             mission = session.build(plan, BuildOptions(kind="vehicle"))
@@ -118,7 +108,7 @@ def test_fly_prepares_verifies_and_ends_safely_when_the_vehicle_refuses(plan):
 
 
 def test_submit_runs_on_the_uploader_thread_and_a_newer_job_cancels(plan):
-    peer = copter(request_timeout_s=0.05)
+    peer = ready_copter(request_timeout_s=0.05)
     reports: dict[int, UploadReport] = {}
     threads: set[str] = set()
     done = threading.Event()
@@ -149,7 +139,7 @@ def test_a_rest_is_written_in_place_only_where_it_changed(plan):
     from uav_cell_planner.mavlink.build import reference_of
     from uav_cell_planner.mavlink.flyable import continue_mission
 
-    peer = copter(store_in_place=True)
+    peer = ready_copter(store_in_place=True)
     try:
         with VehicleSession(peer.url, upload_options=FAST) as session:
             flying = session.build(plan, BuildOptions(kind="vehicle", spare_factor=2))
