@@ -171,3 +171,4 @@ def test_options_the_session_decides_are_refused():
         VehicleSession("serial0")
     with pytest.raises(ValueError, match="mission kind"):
         BuildOptions(kind="rocket")
+

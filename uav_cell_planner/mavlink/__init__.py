@@ -8,15 +8,18 @@ Typical use (see ``doc/mavlink.md``)::
     write_plan("mission.plan", built)                                # QGroundControl opens and edits it
     result = upload_mission("udpout:127.0.0.1:14550", built.items)   # result.ok only if verified
 
-In a node, ``MissionUploader(url, callback).submit(built.items)`` runs it off the executor; the
-planner node's extension doing that is :mod:`.node_uploader` (the one module here that imports ROS,
-so it is not imported by this package).
+One vehicle, start to end (limits, build, upload verified, fly, rests swapped in), is a
+:class:`~.session.VehicleSession`: the CLI's ``--fly`` and the planner node's vehicle adapter
+(:mod:`uav_cell_planner.ros.adapters.vehicle`, ROS; nothing here imports ROS) both run it. In a
+node, ``MissionUploader(url, callback).submit(built.items)`` runs an upload off the executor.
 """
+from .build import BuildOptions, build_for_plan
 from .geodesy import DEFAULT_ORIGIN, GeoOrigin, geodetic_to_map, geodetic_to_map_xy, map_to_geodetic
 from .mission import BuiltMission, FlownMission, MissionItem, arrival_times, build_mission, fly, mission_from_plan
 from .upload import (MissionTransfer, MissionUploader, Phase, UploadResult, UploadStatus, check_url,
                      compare_items, upload_mission)
 from .qgc_plan import QgcPlan, parse_plan, read_plan, write_plan
+from .session import UploadReport, VehicleSession
 from .wpl import parse_wpl, read_wpl, write_wpl
 
 __all__ = [
@@ -24,5 +27,6 @@ __all__ = [
     "FlownMission", "MissionItem", "arrival_times", "build_mission", "fly", "mission_from_plan",
     "MissionTransfer", "MissionUploader", "Phase", "UploadResult", "UploadStatus", "check_url", "compare_items",
     "upload_mission", "parse_wpl", "read_wpl", "write_wpl",
-    "QgcPlan", "parse_plan", "read_plan", "write_plan",
+    "QgcPlan", "parse_plan", "read_plan", "write_plan", "BuildOptions", "build_for_plan", "UploadReport",
+    "VehicleSession",
 ]

@@ -8,7 +8,7 @@
   :class:`~.flyable.MissionRefused` before anything is sent when the vehicle cannot fly it on
   time), padded with spare items so that a rest replanned in flight fits over its tail; a
   remainder plan (``first_step`` > 0) becomes :func:`~.flyable.continue_mission` of the mission
-  flying now.
+  flying now (a point-mass mission is of a whole plan only).
 
 Map frame (ENU, m, origin at :class:`~.geodesy.GeoOrigin`), mission clock (s, 0 at L_s).
 """

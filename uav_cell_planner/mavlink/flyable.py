@@ -43,6 +43,7 @@ from .corners import VehicleTiming, vehicle_timed
 from .limits import VehicleLimits
 from .mission import (MAV_CMD_DO_CHANGE_SPEED, MAV_CMD_NAV_SPLINE_WAYPOINT, MAV_FRAME_MISSION,
                       SPEED_TYPE_GROUND, BuiltMission, MissionItem, build_mission, leg_errors, simplify_timed_path)
+from .schedule import splice
 
 #: Leg kinds: ``spline`` (measured best for smoothed plans in SITL: doc/mavlink.md) or straight
 #: ``waypoint`` legs (best for the raw DP path); ``auto`` picks by the plan (:func:`legs_for`).
@@ -391,8 +392,6 @@ def continue_mission(flying: FlyableMission, rest: Trajectory, origin: GeoOrigin
         (not ``smooth``) to be flown with ``holds`` (no closed loop), which ArduCopter does not fly on time.
     :raises ValueError: no item of ``flying`` to continue from before ``keep_until_s``, or nothing left.
     """
-    from .schedule import splice
-
     if holds and not smooth:
         raise MissionRefused(
             "a replanned rest of the raw DP path (smoothing none) is flown in flight only with the closed loop "

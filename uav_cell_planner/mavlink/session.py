@@ -11,8 +11,8 @@ calls it in line; the node from its worker and flight threads) and show what it 
    mass, vehicle-timed, or the rest of the mission flying now);
 4. :meth:`~VehicleSession.upload` (blocking) or :meth:`~VehicleSession.submit` (on the session's
    :class:`~.upload.MissionUploader` thread, a newer job cancels the running one): the transfer,
-   verified by read-back, cleared first unless a flight runs or it is a rest (then written in
-   place, only the items that changed); its :class:`UploadReport` says whether the vehicle was
+   verified by read-back, cleared first unless it is a rest (then written in place over the
+   mission flying, only the items that changed); its :class:`UploadReport` says whether the vehicle was
    reached, whether it now holds this vehicle-timed mission, and whether a running flight took it;
 5. :meth:`~VehicleSession.fly`: :func:`~.flight.prepare_flight` (ready, read-back, GUIDED
    take-off, run-up point), then :func:`~.flight.fly_on_schedule` as the mission was built (closed
@@ -209,11 +209,11 @@ class VehicleSession:
 
     # ----- uploads -------------------------------------------------------------------------
     def _write(self, mission: Mission) -> dict[str, Any]:
-        """How ``mission`` is written: cleared first, unless a flight runs on it (ArduPilot refuses to
-        clear the mission it flies in AUTO) or it is a rest, which is written in place from its first
+        """How ``mission`` is written: cleared first, unless it is a rest, written over the mission the
+        vehicle flies (ArduPilot refuses to clear the mission it flies in AUTO) in place, from its first
         changed item to its last (ArduCopter restarts its leg once per item written in AUTO)."""
         built = mission.built if isinstance(mission, FlyableMission) else mission
-        write: dict[str, Any] = {"home_item": built.home_item, "clear_first": not (is_rest(mission) or self.flying)}
+        write: dict[str, Any] = {"home_item": built.home_item, "clear_first": not is_rest(mission)}
         if is_rest(mission):
             write.update(partial_from=int(built.meta["changed_from_seq"]),
                          partial_to=int(built.meta["changed_through_seq"]))

@@ -48,19 +48,15 @@ threads, parameters, services, topics, files and /diagnostics).
 """
 from __future__ import annotations
 
-import math
-import os
 import sys
 import threading
 import time
 from dataclasses import dataclass
 from typing import Any, Mapping
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile
 from rclpy.task import Future
 from std_srvs.srv import Trigger
 
@@ -71,53 +67,22 @@ from ...mavlink.flyable import FlyableMission, MissionRefused
 from ...mavlink.geodesy import GeoOrigin
 from ...mavlink.link import LinkError
 from ...mavlink.mission import BuiltMission
-from ...mavlink.qgc_plan import write_plan
 from ...mavlink.results import Phase, UploadResult, UploadStatus, VehicleMission
 from ...mavlink.session import UploadReport, VehicleSession
-from ...mavlink.wpl import write_wpl
 from ..adapter import diagnostic_status
 from ..interfaces import SERVICE_QOS
 from .flight import POSE_PERIOD_S, NodeFlight
+from .vehicle_outputs import PLAN_SUFFIX, WPL_SUFFIX, MissionOutputs
 from .vehicle_params import (BOOL_PARAMS, MAVLINK_PARAMS, SPECS, MavlinkConfig, config_from_values, is_mine,
                              params_yaml_block)
+from .vehicle_status import DIAGNOSTIC_NAME, UploadBoard, board_status, holds_phrase, json_safe, reason_of, summary
 
 __all__ = ["BOOL_PARAMS", "DIAGNOSTIC_NAME", "MAVLINK_PARAMS", "MavlinkConfig", "NodeVehicle", "PLAN_SUFFIX",
            "WPL_SUFFIX", "config_from_values", "holds_phrase", "params_yaml_block", "reason_of"]
 
-DIAGNOSTIC_NAME = "uav_cell_planner: mavlink"
 UPLOAD_SERVICE = "~/upload_mission"
-#: Suffixes of the mission files after the log's base name.
-WPL_SUFFIX = "_mission.waypoints"
-PLAN_SUFFIX = "_mission.plan"
-#: The topic of the MAVLink records (relative: it follows the node's namespace, one vehicle each).
-MAVLINK_TOPIC = "mavlink/mission"
-#: Messages recorded in the MCAP log, by direction (the read-back's requests and items are not).
-RECORDED = {"sent": frozenset({"MISSION_CLEAR_ALL", "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ACK"}),
-            "received": frozenset({"MISSION_ACK"})}
 #: Longest wait of ``on_deactivate`` for the worker to close the uploader and the link, s.
 DEACTIVATE_TIMEOUT_S = 10.0
-
-
-def _json_safe(value: Any) -> Any:
-    return None if isinstance(value, float) and math.isnan(value) else value
-
-
-def holds_phrase(holds: VehicleMission, plan: int, items: int) -> str:
-    """What the vehicle holds, from a read-back, as the /diagnostics message says it."""
-    if holds is VehicleMission.OURS:
-        return f"plan {plan} (read back)"
-    if holds is VehicleMission.EMPTY:
-        return "nothing (cleared)"
-    if holds is VehicleMission.OTHER:
-        return f"another mission ({items} items, read back)"
-    return "unknown (no read-back)"
-
-
-def reason_of(result: UploadResult) -> str:
-    """The named reason of a failed upload: ``NO_HEARTBEAT``, ``ERROR_ACK:MAV_MISSION_NO_SPACE``, ..."""
-    if result.status is UploadStatus.ERROR_ACK and result.mav_result:
-        return f"{result.status.value}:{result.mav_result}"
-    return result.status.value
 
 
 class _NotBuilt(Exception):
@@ -158,34 +123,19 @@ class NodeVehicle:
         node.add_on_set_parameters_callback(self._validate)
         node.add_post_set_parameters_callback(self._applied)
 
-        self.wpl_path = node.run_file(WPL_SUFFIX)
-        self.plan_path = node.run_file(PLAN_SUFFIX)
-        self._record_qos = QoSProfile(depth=100)
-        self._record_pub = node.create_publisher(DiagnosticArray, MAVLINK_TOPIC, self._record_qos)
+        self.outputs = MissionOutputs(node)
+        self.wpl_path, self.plan_path = self.outputs.wpl_path, self.outputs.plan_path
         self._session: VehicleSession | None = None  # the kept session (worker thread opens and closes it)
         self._session_options: tuple | None = None    # the link_key its upload options were set from
         self._link_error = ""
         self._verified: tuple[FlyableMission, int, GeoOrigin, float] | None = None  # flyable mission on the vehicle
-        # State shown on /diagnostics (guarded by _lock).
-        self._state = "inactive"
-        self._message = "inactive: MAVLink link closed"
-        self._last: UploadResult | None = None
-        self._last_plan = 0       # plan of the last upload started
-        self._latest_plan = 0     # newest plan seen
-        self._verified_plan = 0   # plan of the last verified upload
-        self._items = 0
-        self._build_ms = math.nan
-        self._plan_to_result_s = math.nan
-        self._counts = {"verified": 0, "failed": 0, "cancelled": 0}
-        self._wpl_error = ""
+        self._board = UploadBoard()  # what /diagnostics shows (guarded by _lock)
         self._job: _Job | None = None             # waiting for the worker
         self._jobs: dict[int, _Job] = {}          # session upload job id -> job
         self._current_upload = 0                  # upload job id whose result the status shows
         self._done: list[tuple[_Job, UploadResult]] = []  # results to hand to the executor
         self._retire = False      # close the session's uploader (link parameters changed)
         self._closed = False
-        # What the vehicle holds, from the last read-back (guarded by _lock): kind, plan, items.
-        self._holds: tuple[VehicleMission, int, int] = (VehicleMission.UNKNOWN, 0, -1)
         self._active = False      # lifecycle: the link may be open (on_activate .. on_deactivate)
         self._link_request = 0    # incremented by on_activate/on_deactivate (guarded by _lock)
         self._link_done = 0       # the last request the worker has carried out
@@ -248,11 +198,11 @@ class NodeVehicle:
                     self._link_request += 1
                 self._cv.notify_all()
             if not config.enabled:
-                self._state, self._message = "disabled", "disabled (mavlink_url is empty)"
-            elif self._state == "disabled" and not self._active:
-                self._state, self._message = "inactive", "inactive: MAVLink link closed"
-            elif self._state == "disabled":
-                self._state, self._message = "idle", "enabled: the next plan (or ~/upload_mission) is uploaded"
+                self._board.state, self._board.message = "disabled", "disabled (mavlink_url is empty)"
+            elif self._board.state == "disabled" and not self._active:
+                self._board.state, self._board.message = "inactive", "inactive: MAVLink link closed"
+            elif self._board.state == "disabled":
+                self._board.state, self._board.message = "idle", "enabled: the next plan (or ~/upload_mission) is uploaded"
         self.node.get_logger().info(f"MAVLink parameters changed: {', '.join(p.name for p in params)}")
         self.node.publish_diagnostics()
 
@@ -283,9 +233,9 @@ class NodeVehicle:
         with self._cv:
             self._active = True
             self._link_request += 1
-            if self._state == "inactive":
-                self._state = "idle"
-                self._message = "no plan yet" if not self._latest_plan else \
+            if self._board.state == "inactive":
+                self._board.state = "idle"
+                self._board.message = "no plan yet" if not self._board.latest_plan else \
                     "active again: the next plan (or ~/upload_mission) is uploaded"
             self._cv.notify_all()
 
@@ -304,7 +254,7 @@ class NodeVehicle:
             request = self._link_request
             self._cv.notify_all()
             done = self._cv.wait_for(lambda: self._link_done >= request or self._closed, DEACTIVATE_TIMEOUT_S)
-            self._state, self._message = "inactive", "inactive: MAVLink link closed"
+            self._board.state, self._board.message = "inactive", "inactive: MAVLink link closed"
         if flying and not self.flight.wait_ended(DEACTIVATE_TIMEOUT_S):
             self.node.get_logger().error("MAVLink: the flight thread did not end after the link closed")
         if dropped is not None and dropped.reply is not None:
@@ -334,7 +284,7 @@ class NodeVehicle:
         self._enqueue(_Job(event, config, upload=True, reply=reply, built_at=time.perf_counter()))
         sequence, result = await reply  # the plan uploaded: a newer one if it came before the upload began
         response.success = result.ok
-        response.message = f"plan {sequence}: {self._summary(result)}"
+        response.message = f"plan {sequence}: {summary(result)}"
         return response
 
     def _enqueue(self, job: _Job) -> None:
@@ -346,16 +296,16 @@ class NodeVehicle:
                 # a service call still waiting uploads the plan that is newest when it starts
                 job.upload, job.reply, job.config, superseded = True, superseded.reply, superseded.config, None
             if job.upload:
-                self._last_plan = job.event.sequence
-                self._state = "uploading"
-                self._message = f"uploading plan {job.event.sequence} to {job.config.url}"
+                self._board.last_plan = job.event.sequence
+                self._board.state = "uploading"
+                self._board.message = f"uploading plan {job.event.sequence} to {job.config.url}"
             elif not job.config.enabled:
-                self._state, self._message = "disabled", "disabled (mavlink_url is empty)"
+                self._board.state, self._board.message = "disabled", "disabled (mavlink_url is empty)"
             else:  # on_service: the vehicle keeps what it has
-                held = f"; vehicle holds: {holds_phrase(*self._holds)}"
-                self._state = "idle"
-                self._message = f"plan {job.event.sequence} not uploaded: waiting for ~/upload_mission{held}"
-            self._latest_plan = job.event.sequence
+                held = f"; vehicle holds: {holds_phrase(*self._board.holds)}"
+                self._board.state = "idle"
+                self._board.message = f"plan {job.event.sequence} not uploaded: waiting for ~/upload_mission{held}"
+            self._board.latest_plan = job.event.sequence
             self._cv.notify_all()
         if superseded is not None and superseded.reply is not None:
             self._finish_later(superseded, UploadResult(UploadStatus.CANCELLED, "superseded by a newer plan",
@@ -410,14 +360,14 @@ class NodeVehicle:
         build_ms = (time.perf_counter() - began) * 1e3
         self._write_files(built)
         with self._lock:
-            self._build_ms, self._items = build_ms, len(built.items)
+            self._board.build_ms, self._board.items = build_ms, len(built.items)
         if not job.upload or not self._active or session is None:  # deactivated meanwhile: nothing more is sent
             return
         with self._lock:
             job_id = session.submit(mission, self._on_report, label=event.sequence)
             self._jobs[job_id] = job
             self._current_upload = job_id
-            self._last_plan = event.sequence
+            self._board.last_plan = event.sequence
 
     def _build(self, job: _Job, session: VehicleSession | None) -> BuiltMission | FlyableMission:
         """The mission of ``job``'s plan, by the session (a vehicle-timed one: limits read once per link)."""
@@ -455,7 +405,7 @@ class NodeVehicle:
             try:
                 session = VehicleSession(config.url, signing_key=config.signing_key,
                                          heartbeat_timeout_s=config.heartbeat_timeout_s,
-                                         upload_options=config.upload_options(), on_message=self._record_message,
+                                         upload_options=config.upload_options(), on_message=self.outputs.record_message,
                                          log=lambda s: self.node.get_logger().info(f"MAVLink: {s}"))
             except LinkError as err:
                 self._link_error = str(err)
@@ -495,48 +445,19 @@ class NodeVehicle:
         result = UploadResult(status, why, Phase.HEARTBEAT, total_s=0.0)
         with self._lock:
             if self._job is None:
-                self._state, self._message, self._last = "failed", f"plan {job.event.sequence}: {why}", result
-                self._counts["failed"] += 1
+                self._board.state, self._board.message, self._board.last = "failed", f"plan {job.event.sequence}: {why}", result
+                self._board.counts["failed"] += 1
         self._finish_later(job, result)
 
     def _write_files(self, built: BuiltMission) -> None:
-        """The mission as QGC WPL 110 and as a QGC .plan next to the log, each replaced atomically."""
-        error = ""
-        for path, write in ((self.wpl_path, lambda p: write_wpl(p, built.items)),
-                            (self.plan_path, lambda p: write_plan(p, built))):
-            tmp = path.with_name(path.name + ".tmp")
-            try:
-                path.parent.mkdir(parents=True, exist_ok=True)
-                write(tmp)
-                os.replace(tmp, path)
-            except (OSError, ValueError) as err:
-                error = error or f"cannot write {path}: {getattr(err, 'strerror', None) or err}"
+        """The mission files next to the log (:class:`~.vehicle_outputs.MissionOutputs`); an error is logged once."""
+        error = self.outputs.write_files(built)
         with self._lock:
-            if error and error != self._wpl_error:
+            if error and error != self._board.wpl_error:
                 self.node.get_logger().error(error)
-            self._wpl_error = error
+            self._board.wpl_error = error
 
     # --- results (uploader thread -> executor) -------------------------------------------------------
-
-    def _record_message(self, direction: str, fields: dict) -> None:
-        """``on_message`` observer of the transfers (uploader thread): published on /mavlink/mission."""
-        kind = str(fields.get("mavpackettype", ""))
-        if kind not in RECORDED[direction]:
-            return
-        self._publish_record(direction, kind, {k: v for k, v in fields.items() if k != "mavpackettype"})
-
-    def _publish_record(self, direction: str, kind: str, values: Mapping[str, Any]) -> None:
-        """One MAVLink message (or upload result) as a DiagnosticArray on /mavlink/mission (values as text)."""
-        status = DiagnosticStatus(level=DiagnosticStatus.OK, name=f"mavlink/{direction}/{kind}", message=kind,
-                                  hardware_id="mavlink",
-                                  values=[KeyValue(key=str(k), value=str(v)) for k, v in values.items()])
-        msg = DiagnosticArray(status=[status])
-        now = self.node.get_clock().now().nanoseconds
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(now, 1_000_000_000)
-        try:
-            self.node.publish(self._record_pub, msg, self._record_qos)
-        except Exception:  # the node is being destroyed
-            pass
 
     def _on_report(self, job_id: int, report: UploadReport) -> None:
         """The session's upload callback (its uploader thread)."""
@@ -545,8 +466,8 @@ class NodeVehicle:
             job = self._jobs.pop(job_id, None)
         if job is None:
             return
-        values = {k: _json_safe(v) for k, v in result.to_dict().items()} | {"plan": job.event.sequence}
-        self._publish_record("received", "UPLOAD_RESULT", values)
+        values = {k: json_safe(v) for k, v in result.to_dict().items()} | {"plan": job.event.sequence}
+        self.outputs.publish_record("received", "UPLOAD_RESULT", values)
         with self._lock:
             self._read_back(job, report)
             if report.verified:
@@ -563,19 +484,19 @@ class NodeVehicle:
                 self.node.get_logger().warning(f"MAVLink: autostart of plan {job.event.sequence}: {problem}")
         with self._lock:
             if job_id == self._current_upload:
-                self._last = result
-                self._plan_to_result_s = time.perf_counter() - job.built_at
-                message = f"plan {job.event.sequence}: {self._summary(result)}"
+                self._board.last = result
+                self._board.plan_to_result_s = time.perf_counter() - job.built_at
+                message = f"plan {job.event.sequence}: {summary(result)}"
                 if not result.ok:
-                    message += f"; vehicle holds: {holds_phrase(*self._holds)}"
+                    message += f"; vehicle holds: {holds_phrase(*self._board.holds)}"
                 if result.ok:
-                    self._state, self._message = "verified", message
+                    self._board.state, self._board.message = "verified", message
                 elif result.status is not UploadStatus.CANCELLED:
-                    self._state, self._message = "failed", message
+                    self._board.state, self._board.message = "failed", message
                 elif self._job is None:  # cancelled and nothing newer waiting (e.g. the link changed)
-                    self._state, self._message = "cancelled", message
+                    self._board.state, self._board.message = "cancelled", message
             key = "verified" if result.ok else "cancelled" if result.status is UploadStatus.CANCELLED else "failed"
-            self._counts[key] += 1
+            self._board.counts[key] += 1
         self._finish_later(job, result)
 
     def _read_back(self, job: _Job, report: UploadReport) -> None:
@@ -584,8 +505,8 @@ class NodeVehicle:
             return
         holds = VehicleMission.OURS if report.result.ok else report.result.vehicle_holds
         plan = job.event.sequence if holds is VehicleMission.OURS else 0
-        self._holds = (holds, plan, report.result.vehicle_items)
-        self._verified_plan = plan
+        self._board.holds = (holds, plan, report.result.vehicle_items)
+        self._board.verified_plan = plan
 
     def _finish_later(self, job: _Job, result: UploadResult) -> None:
         """Queue ``result`` for the executor (publish /diagnostics, answer a service call)."""
@@ -604,7 +525,7 @@ class NodeVehicle:
             if result.status is UploadStatus.CANCELLED:
                 self.node.get_logger().info(f"MAVLink upload of plan {job.event.sequence} cancelled: {result.message}")
             elif result.ok:
-                self.node.get_logger().info(f"MAVLink: plan {job.event.sequence}: {self._summary(result)}")
+                self.node.get_logger().info(f"MAVLink: plan {job.event.sequence}: {summary(result)}")
             else:
                 self.node.get_logger().error(f"MAVLink upload of plan {job.event.sequence} failed: "
                                              f"{reason_of(result)}: {result.message}")
@@ -613,41 +534,15 @@ class NodeVehicle:
         if done:
             self.node.publish_diagnostics()
 
-    @staticmethod
-    def _summary(result: UploadResult) -> str:
-        if result.ok:
-            return (f"{result.item_count} items uploaded and verified (upload {result.upload_s:.3f} s, "
-                    f"read-back {result.readback_s:.3f} s, {result.retries} retries)")
-        return f"{reason_of(result)}: {result.message}"
-
     # --- outputs ----------------------------------------------------------------------------------
 
     def diagnostic_status(self) -> Any:
-        """``uav_cell_planner: mavlink``: OK verified / uploading / idle / disabled, ERROR with the reason."""
+        """``uav_cell_planner: mavlink`` (:func:`~.vehicle_status.board_status`)."""
         with self._lock:
-            config, state, message, last = self.config, self._state, self._message, self._last
-            values: dict[str, object] = {
-                "status": state, "url": config.url, "mode": config.mode, "plan": self._last_plan,
-                "latest_plan": self._latest_plan, "verified_plan": self._verified_plan,
-                "items": self._items, "build_ms": self._build_ms, "wpl": str(self.wpl_path),
-                "uploads_verified": self._counts["verified"], "uploads_failed": self._counts["failed"],
-                "uploads_cancelled": self._counts["cancelled"], "plan_to_result_s": self._plan_to_result_s,
-                "vehicle_holds": self._holds[0].value, "vehicle_holds_plan": self._holds[1],
-                "vehicle_items": self._holds[2],
-                "link": "open" if self._session is not None and not self._session.closed else "closed",
-            }
-            wpl_error = self._wpl_error
-        if not config.enabled:
-            state, message = "disabled", "disabled (mavlink_url is empty)"
-            values["status"] = state
-        if last is not None:
-            values |= {"reason": "" if last.ok else reason_of(last), "result": last.status.value,
-                       "upload_s": last.upload_s, "readback_s": last.readback_s, "total_s": last.total_s,
-                       "retries": last.retries, "target": f"{last.target[0]}/{last.target[1]}"}
-        values["wpl_error"] = wpl_error
-        level = "ERROR" if state == "failed" else "WARN" if wpl_error or state == "cancelled" else "OK"
-        return diagnostic_status(level, DIAGNOSTIC_NAME, message or state, self.node.get_fully_qualified_name(),
-                                      values)
+            board, config, session = self._board, self.config, self._session
+            values = board.values(config, session is not None and not session.closed, str(self.wpl_path))
+            state, message, last, wpl_error = board.state, board.message, board.last, board.wpl_error
+        return board_status(config, state, message, last, values, wpl_error, self.node.get_fully_qualified_name())
 
     def close(self) -> None:
         """Stop the worker, leave a flying vehicle holding its position, cancel the upload in flight
