@@ -1,5 +1,7 @@
 """``uav-cell-mission``: plan a scenario, build its timed MAVLink mission and upload it, verified;
-with ``--fly``, fly it on schedule with the closed loop.
+with ``--fly``, fly it on schedule with the closed loop. A thin user of
+:class:`~uav_cell_planner.mavlink.session.VehicleSession` (the planner node's vehicle adapter runs
+the same).
 
 Exit codes: 0 only when the autopilot accepted the mission and the read-back matched (and, with
 ``--fly``, the flight ended at the goal); 1 a named upload failure; 2 a user error (bad scenario,
@@ -12,22 +14,23 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 from dataclasses import dataclass
 from typing import Callable
 
 from ..core import Plan, Planner
-from ..mavlink.build import BuildOptions
+from ..mavlink.build import BuildOptions, build_for_plan
 from ..mavlink.geodesy import DEFAULT_ORIGIN, GeoOrigin
-from ..mavlink.mission import DEFAULT_TOLERANCE_M, mission_from_plan
+from ..mavlink.mission import DEFAULT_TOLERANCE_M, BuiltMission
 from ..mavlink.qgc_plan import write_plan
 from ..mavlink.upload import (DEFAULT_HEARTBEAT_TIMEOUT_S, DEFAULT_ITEM_TIMEOUT_S, DEFAULT_RETRIES, DEFAULT_TIMEOUT_S,
-                              check_url, read_signing_key, upload_mission)
+                              check_url, read_signing_key)
 from ..mavlink.flight import FlightError, FlightOptions, FlightReport
 from ..mavlink.flyable import DEFAULT_FLY_TOLERANCE_M, LEG_KINDS, FlyableMission, MissionRefused
 from ..mavlink.limits import VehicleLimits
 from ..mavlink.link import LinkError
 from ..mavlink.predict import predict_flight
-from ..mavlink.results import UploadResult
+from ..mavlink.results import Phase, UploadResult, UploadStatus
 from ..mavlink.session import VehicleSession
 from ..mavlink.wpl import write_wpl
 from .common import add_scenario_arguments, fail, run_cli, scenario_from_args
@@ -104,9 +107,11 @@ def main(argv: list[str] | None = None) -> int:
         if args.fly or args.vehicle_timing:
             return _on_vehicle(args, plan, origin, key)
         try:
-            built = mission_from_plan(plan, origin, tolerance_m=args.tolerance, home_item=not args.no_home_item)
+            built = build_for_plan(plan, BuildOptions(kind="point_mass", origin=origin, home_item=not args.no_home_item,
+                                                      tolerance_m=args.tolerance))
         except ValueError as err:
             fail(str(err))
+        assert isinstance(built, BuiltMission)
         if args.wpl:
             try:
                 write_wpl(args.wpl, built.items)
@@ -118,9 +123,7 @@ def main(argv: list[str] | None = None) -> int:
             except OSError as err:
                 fail(f"cannot write {args.plan_file}: {err.strerror or err}")
         try:
-            result = upload_mission(args.url, built.items, timeout_s=args.timeout, item_timeout_s=args.item_timeout,
-                                    retries=args.retries, heartbeat_timeout_s=args.heartbeat_timeout,
-                                    home_item=not args.no_home_item, signing_key=key)
+            result = _upload(args, built, key)
         except ValueError as err:
             fail(str(err))
         doc = {"objective": plan.objective, "objective_value": plan.objective_value, "smoothing": plan.smoothing,
@@ -164,9 +167,7 @@ def run_on_vehicle(args: argparse.Namespace, plan: Plan, origin: GeoOrigin, key:
     build = BuildOptions(kind="vehicle", origin=origin, home_item=not args.no_home_item,
                          fly_tolerance_m=args.fly_tolerance, legs=args.legs,
                          holds=not (args.fly and options.closed_loop), arrival_tolerance=options.arrival_tolerance)
-    with VehicleSession(args.url, signing_key=key, heartbeat_timeout_s=args.heartbeat_timeout,
-                        upload_options=dict(timeout_s=args.timeout, item_timeout_s=args.item_timeout,
-                                            retries=args.retries), log=log) as session:
+    with _session(args, key, log) as session:
         run.limits = session.limits()
         mission = session.build(plan, build)
         assert isinstance(mission, FlyableMission)
@@ -177,6 +178,26 @@ def run_on_vehicle(args: argparse.Namespace, plan: Plan, origin: GeoOrigin, key:
         if args.fly and run.upload.ok:
             run.report = session.fly(mission, origin, plan.mission.v_max, options)
     return run
+
+
+def _session(args: argparse.Namespace, key: bytes | None, log: Callable[[str], None] = lambda s: None) -> VehicleSession:
+    """The one :class:`~uav_cell_planner.mavlink.session.VehicleSession` of this run (raises LinkError)."""
+    return VehicleSession(args.url, signing_key=key, heartbeat_timeout_s=args.heartbeat_timeout,
+                          upload_options=dict(timeout_s=args.timeout, item_timeout_s=args.item_timeout,
+                                              retries=args.retries), log=log)
+
+
+def _upload(args: argparse.Namespace, built: BuiltMission, key: bytes | None) -> UploadResult:
+    """The point-mass mission uploaded and verified by the session; a link that cannot be opened is
+    ``CONNECTION_ERROR`` (raises ValueError for a bad option)."""
+    began = time.monotonic()
+    try:
+        session = _session(args, key)
+    except LinkError as err:
+        return UploadResult(UploadStatus.CONNECTION_ERROR, str(err), Phase.HEARTBEAT,
+                            total_s=time.monotonic() - began, item_count=len(built.items))
+    with session:
+        return session.upload(built).result
 
 
 def _on_vehicle(args: argparse.Namespace, plan: Plan, origin: GeoOrigin, key: bytes | None) -> int:

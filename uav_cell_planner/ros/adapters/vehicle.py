@@ -52,11 +52,10 @@ import sys
 import threading
 import time
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.parameter import Parameter
 from rclpy.task import Future
 from std_srvs.srv import Trigger
 
@@ -73,8 +72,8 @@ from ..adapter import diagnostic_status
 from ..interfaces import SERVICE_QOS
 from .flight import POSE_PERIOD_S, NodeFlight
 from .vehicle_outputs import PLAN_SUFFIX, WPL_SUFFIX, MissionOutputs
-from .vehicle_params import (BOOL_PARAMS, MAVLINK_PARAMS, SPECS, MavlinkConfig, config_from_values, is_mine,
-                             params_yaml_block)
+from .vehicle_params import (BOOL_PARAMS, MAVLINK_PARAMS, MavlinkConfig, config_from_values, current_values,
+                             declare_parameters, is_mine, params_yaml_block, refusal)
 from .vehicle_status import DIAGNOSTIC_NAME, UploadBoard, board_status, holds_phrase, json_safe, reason_of, summary
 
 __all__ = ["BOOL_PARAMS", "DIAGNOSTIC_NAME", "MAVLINK_PARAMS", "MavlinkConfig", "NodeVehicle", "PLAN_SUFFIX",
@@ -111,13 +110,9 @@ class NodeVehicle:
         self.node = node
         self._lock = threading.Lock()
         self._cv = threading.Condition(self._lock)
-        for spec in MAVLINK_PARAMS:
-            node.declare_parameter(spec.name, spec.default, spec.descriptor())
-        for name, (default, description) in BOOL_PARAMS.items():
-            node.declare_parameter(name, default, ParameterDescriptor(
-                description=description, type=ParameterType.PARAMETER_BOOL))
+        declare_parameters(node)
         try:
-            self.config = config_from_values(self._values())
+            self.config = config_from_values(current_values(node))
         except ValueError as err:  # the planner's main() reports a ScenarioError in one line, exit 2
             raise ScenarioError(str(err)) from None
         node.add_on_set_parameters_callback(self._validate)
@@ -156,38 +151,15 @@ class NodeVehicle:
 
     # --- parameters ------------------------------------------------------------------------------
 
-    def _values(self, changed: Mapping[str, Any] | None = None) -> dict[str, Any]:
-        values = {name: spec.coerce(self.node.get_parameter(name)) for name, spec in SPECS.items()}
-        for name in BOOL_PARAMS:
-            values[name] = self.node.get_parameter(name).value
-        return values | dict(changed or {})
-
-    def _validate(self, params: list) -> Any:
-        mine = [p for p in params if is_mine(p.name)]
-        if not mine:
-            return SetParametersResult(successful=True)
-        try:
-            changed = {}
-            for p in mine:
-                if p.name in BOOL_PARAMS:
-                    if p.type_ != Parameter.Type.BOOL:
-                        raise ScenarioError(f"parameter {p.name} must be true or false, got {p.value!r}")
-                    changed[p.name] = p.value
-                else:
-                    changed[p.name] = SPECS[p.name].coerce(p)
-            config = config_from_values(self._values(changed))
-            if config.link_key != self.config.link_key and self.flight.flying:
-                raise ScenarioError(f"parameter {', '.join(p.name for p in mine)}: the MAVLink link cannot change "
-                                    "during a flight (it flies on this link); wait for the flight to end or "
-                                    "deactivate the node first")
-        except (ScenarioError, ValueError) as err:
-            return SetParametersResult(successful=False, reason=str(err))
-        return SetParametersResult(successful=True)
+    def _validate(self, params: list) -> SetParametersResult:
+        """The node's on-set-parameters callback: this adapter's parameters validated as a whole."""
+        reason = refusal(self.node, params, self.config, self.flight.flying)
+        return SetParametersResult(successful=not reason, reason=reason)
 
     def _applied(self, params: list) -> None:
         if not any(is_mine(p.name) for p in params):
             return
-        config = config_from_values(self._values())
+        config = config_from_values(current_values(self.node))
         with self._lock:
             old, self.config = self.config, config
             if old.link_key != config.link_key:

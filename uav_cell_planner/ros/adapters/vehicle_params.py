@@ -1,6 +1,7 @@
 """The vehicle adapter's parameters (:data:`MAVLINK_PARAMS` and the booleans of :data:`BOOL_PARAMS`),
-validated as a whole into one :class:`MavlinkConfig` (:func:`config_from_values`), and their block
-of ``config/planner.yaml`` (:func:`params_yaml_block`). Units and frames are in each description.
+validated as a whole into one :class:`MavlinkConfig` (:func:`config_from_values`; a change is
+refused with the reason, :func:`refusal`), and their block of ``config/planner.yaml``
+(:func:`params_yaml_block`). Units and frames are in each description.
 """
 from __future__ import annotations
 
@@ -8,6 +9,10 @@ import json
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rclpy.parameter import Parameter
+
+from ...core import ScenarioError
 from ...mavlink.build import MISSION_KINDS, BuildOptions
 from ...mavlink.flyable import DEFAULT_FLY_TOLERANCE_M, LEG_KINDS
 from ...mavlink.geodesy import DEFAULT_ORIGIN, GeoOrigin
@@ -159,3 +164,45 @@ def params_yaml_block() -> str:
     for name, (default, description) in BOOL_PARAMS.items():
         lines += [f"    # {description}", f"    {name}: {str(default).lower()}"]
     return "\n".join(lines) + "\n"
+
+
+def declare_parameters(node: Any) -> None:
+    """Declare this adapter's parameters on ``node`` (with their descriptions and ranges)."""
+    for spec in MAVLINK_PARAMS:
+        node.declare_parameter(spec.name, spec.default, spec.descriptor())
+    for name, (default, description) in BOOL_PARAMS.items():
+        node.declare_parameter(name, default, ParameterDescriptor(
+            description=description, type=ParameterType.PARAMETER_BOOL))
+
+
+def current_values(node: Any, changed: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The coerced values of this adapter's parameters on ``node``, with ``changed`` over them."""
+    values = {name: spec.coerce(node.get_parameter(name)) for name, spec in SPECS.items()}
+    for name in BOOL_PARAMS:
+        values[name] = node.get_parameter(name).value
+    return values | dict(changed or {})
+
+
+def refusal(node: Any, params: list, config: MavlinkConfig, flying: bool) -> str:
+    """Why the change ``params`` (rclpy Parameters) is refused, or '' (others' parameters pass): the
+    values as a whole must make a valid config, and the link may not change during a flight."""
+    mine = [p for p in params if is_mine(p.name)]
+    if not mine:
+        return ""
+    try:
+        changed = {}
+        for p in mine:
+            if p.name in BOOL_PARAMS:
+                if p.type_ != Parameter.Type.BOOL:
+                    raise ScenarioError(f"parameter {p.name} must be true or false, got {p.value!r}")
+                changed[p.name] = p.value
+            else:
+                changed[p.name] = SPECS[p.name].coerce(p)
+        new = config_from_values(current_values(node, changed))
+        if new.link_key != config.link_key and flying:
+            raise ScenarioError(f"parameter {', '.join(p.name for p in mine)}: the MAVLink link cannot change "
+                                "during a flight (it flies on this link); wait for the flight to end or "
+                                "deactivate the node first")
+    except (ScenarioError, ValueError) as err:
+        return str(err)
+    return ""
