@@ -9,7 +9,7 @@ Run: ``.venv/bin/python benchmarks/bench_plan.py [--quick]``. It prints, per cas
   (``ru_maxrss``, interpreter and numpy included) before and after one plan, and the
   tracemalloc peak of the plan alone (numpy reports its buffers to tracemalloc);
 - for the paper and the medium case: the DP alone (``core.dp.solve`` on the cached
-  reward table) against ``networkx.dag_longest_path`` on the pruned time-expanded
+  reward table, broadcast to every step) against ``networkx.dag_longest_path`` on the pruned time-expanded
   graph of ``nx_baseline.py`` (graph construction timed apart), the speed ratio, and
   the relative difference of the optimal values (must be <= 1e-9).
 
@@ -29,6 +29,8 @@ import sys
 import time
 import tracemalloc
 from pathlib import Path
+
+import numpy as np
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
@@ -99,10 +101,11 @@ def versus_networkx(case: str, repeats: int) -> dict:
     grid = mission.grid
     args = (reward, mission.n_steps, grid.cell_of(mission.start, "start"), grid.cell_of(mission.goal, "goal"),
             available_actions(mission))
+    every_step = np.broadcast_to(reward, (mission.n_steps + 1,) + reward.shape)  # a view: the one table per step
     dp_times = []
     for _ in range(max(50, 5 * repeats)):
         began = time.perf_counter()
-        solution = dp.solve(*args)
+        solution = dp.solve(every_step, *args[2:])
         dp_times.append(time.perf_counter() - began)
     began = time.perf_counter()
     teg = build_graph(*args)

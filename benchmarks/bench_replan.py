@@ -196,8 +196,8 @@ def versus_networkx(case: str, repeats: int, whole: bool) -> dict:
         allowed = {2: (np.hypot(pts[:, 0] - q1[0], pts[:, 1] - q1[1]) <= (mission.v_max + 1e-9) * lead)
                    .reshape(grid.ny, grid.nx)}
         args = (rewards, tuple(rest.cells[0]), goal, available_actions(mission), allowed)
-    dp_s, _ = _median(lambda: dp.solve_schedule(*args), max(50, 5 * repeats))
-    solution = dp.solve_schedule(*args)
+    dp_s, _ = _median(lambda: dp.solve(*args), max(50, 5 * repeats))
+    solution = dp.solve(*args)
     began = time.perf_counter()
     teg = build_graph_schedule(*args)
     build_s = time.perf_counter() - began

@@ -23,7 +23,7 @@ def test_longest_path_value_equals_dp_optimum(actions, seed):
     reward = rng.normal(-3.0, 2.0, size=(ny, nx))  # negative rewards too, as PF has
     start, goal = (0, 0), (int(nx) - 1, int(ny) - 1)
     n_steps = (nx - 1 + ny - 1) + int(rng.integers(0, 4))  # feasible for both action sets
-    solution = dp.solve(reward, n_steps, start, goal, actions)
+    solution = dp.solve(np.broadcast_to(reward, (n_steps + 1,) + reward.shape), start, goal, actions)
     cells = longest_path_cells(build_graph(reward, n_steps, start, goal, actions))
     assert len(cells) == n_steps + 1 and tuple(cells[0]) == start and tuple(cells[-1]) == goal
     assert set(map(tuple, np.diff(cells, axis=0).tolist())) <= set(actions)

@@ -62,12 +62,38 @@ def test_dp_optimum_equals_brute_force(objective, nx, ny, n_steps, v_max, start,
 def test_dp_on_random_rewards_with_ties_is_optimal_and_deterministic():
     rng = np.random.default_rng(0)
     reward = rng.integers(0, 3, size=(3, 4)).astype(float)  # many exact ties
-    first = solve(reward, 5, (0, 0), (3, 2), ALL_ACTIONS)
-    again = solve(reward, 5, (0, 0), (3, 2), ALL_ACTIONS)
+    steps = np.broadcast_to(reward, (6,) + reward.shape)  # one table for the 5 moves' 6 steps
+    first = solve(steps, (0, 0), (3, 2), ALL_ACTIONS)
+    again = solve(steps, (0, 0), (3, 2), ALL_ACTIONS)
     assert first.optimal_value == _brute_force(reward, 5, (0, 0), (3, 2), ALL_ACTIONS)
     np.testing.assert_array_equal(first.cells, again.cells)
     assert reward[first.cells[:, 1], first.cells[:, 0]].sum() == first.optimal_value
 
+
+
+@pytest.mark.parametrize("masked", [False, True])
+@pytest.mark.parametrize("seed", range(6))
+def test_one_table_broadcast_to_every_step_plans_as_its_copy_bit_for_bit(seed, masked):
+    """The one DP entry writes a broadcast table once (the old ``solve``) and a schedule per step (the old
+    ``solve_schedule``): both ways give the same path and value, to the bit, with and without a step mask."""
+    rng = np.random.default_rng(seed)
+    ny, nx = (int(v) for v in rng.integers(3, 7, 2))
+    n = nx + ny - 2 + int(rng.integers(0, 4))
+    reward = rng.normal(-3.0, 2.0, (ny, nx))
+    reward[rng.random((ny, nx)) < 0.2] = rng.integers(-2, 2)  # ties
+    actions = ALL_ACTIONS if seed % 2 else ALL_ACTIONS[:5]
+    allowed = {2: rng.random((ny, nx)) < 0.8, 3: np.ones((ny, nx), bool)} if masked else None
+    view = np.broadcast_to(reward, (n + 1, ny, nx))
+    assert view.strides[0] == 0
+    try:
+        copied = solve(np.array(view), (0, 0), (nx - 1, ny - 1), actions, allowed)
+    except InfeasibleMissionError:
+        with pytest.raises(InfeasibleMissionError, match="through the allowed cells"):
+            solve(view, (0, 0), (nx - 1, ny - 1), actions, allowed)
+        return
+    once = solve(view, (0, 0), (nx - 1, ny - 1), actions, allowed)
+    np.testing.assert_array_equal(once.cells, copied.cells)
+    assert once.optimal_value == copied.optimal_value
 
 @pytest.mark.parametrize("objective", ["pf", "sum_rate", "p5"])
 @pytest.mark.parametrize(("v_max", "max_speed"), [(17.7, 100 * 2**0.5 / 8), (12.5, 12.5)])

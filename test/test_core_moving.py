@@ -11,7 +11,7 @@ import pytest
 from uav_cell_planner.core import (Layout, Mission, Planner, ScenarioError, available_actions, evaluate,
                                    evaluate_moving, random_layout, random_ue_velocities, scenario_from_dict,
                                    scenario_to_dict)
-from uav_cell_planner.core.dp import solve_schedule
+from uav_cell_planner.core.dp import solve
 from uav_cell_planner.core.radio import RadioModel
 from uav_cell_planner.core.schedule import reachable
 
@@ -225,9 +225,9 @@ def test_dp_schedule_with_random_rewards_and_masks_equals_brute_force():
         best, _ = _brute_force_schedule(rewards, (0, 0), (nx - 1, ny - 1), actions, allowed)
         if not np.isfinite(best):
             with pytest.raises(Exception, match="not reachable"):
-                solve_schedule(rewards, (0, 0), (nx - 1, ny - 1), actions, allowed)
+                solve(rewards, (0, 0), (nx - 1, ny - 1), actions, allowed)
             continue
-        got = solve_schedule(rewards, (0, 0), (nx - 1, ny - 1), actions, allowed)
+        got = solve(rewards, (0, 0), (nx - 1, ny - 1), actions, allowed)
         assert got.optimal_value == best
         assert rewards[np.arange(n + 1), got.cells[:, 1], got.cells[:, 0]].sum() == best
 
@@ -244,7 +244,7 @@ def test_schedule_is_filled_only_where_a_path_can_go_and_stays_small():
     # The pruned plan equals the plan on the full schedule.
     full = planner.reward_schedule("pf")
     plan = planner.plan("pf", smoothing="none")
-    reference = solve_schedule(full, (0, 0), (10, 10), available_actions(mission))
+    reference = solve(full, (0, 0), (10, 10), available_actions(mission))
     np.testing.assert_array_equal(plan.cells, reference.cells)
 
 

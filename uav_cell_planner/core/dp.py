@@ -1,4 +1,4 @@
-"""The time-expanded dynamic programme of doc/model.md on a grid of per-state rewards."""
+"""The time-expanded dynamic programme of doc/model.md on a grid of per-step, per-state rewards: one entry, :func:`solve`."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -43,90 +43,37 @@ def _best_next(nxt: np.ndarray, width: int, lo: int, hi: int, offsets: list[int]
 
 
 def solve(
-    reward: np.ndarray,
-    n_steps: int,
-    start: tuple[int, int],
-    goal: tuple[int, int],
-    actions: tuple[tuple[int, int], ...],
-) -> DPSolution:
-    """Maximise the summed reward over paths of exactly ``n_steps`` moves from ``start`` to ``goal``.
-
-    Backward recursion ``V_N = C(L_f)`` (``-inf`` elsewhere),
-    ``V_i(s) = C(s) + max_a V_{i+1}(s + a)``, moves off the grid excluded by a
-    ``-inf`` border; the path is read forwards from ``start``. Ties go to the
-    first action of ``actions``, so a plan is deterministic.
-
-    Each V_i is stored flat on the grid padded by one ``-inf`` cell on every side
-    (row length ``W = nx + 2``), so that a move ``(dx, dy)`` is the constant offset
-    ``dy * W + dx`` and every step is a few contiguous 1-D ufunc calls; with all
-    9 actions the max over them is separable (over dx, then over dy).
-
-    :param reward: (ny, nx) reward C of each grid cell, indexed ``[iy, ix]``.
-    :param n_steps: N, number of moves.
-    :param start: ``(ix, iy)`` of L_s.
-    :param goal: ``(ix, iy)`` of L_f.
-    :param actions: ``(dx, dy)`` moves in cells, hover included.
-    """
-    reward = np.asarray(reward, dtype=np.float64)
-    ny, nx = reward.shape
-    width = nx + 2
-    size = (ny + 2) * width
-    padded_reward = np.full((ny + 2, width), -np.inf)
-    padded_reward[1:-1, 1:-1] = reward
-    padded_reward = padded_reward.ravel()
-    # Cells W+1 .. size-W-2 (first to last interior cell) are written each step; the border stays -inf
-    # (border cells inside that range get reward -inf + finite = -inf).
-    lo, hi = width + 1, size - width - 1
-    values = np.full((n_steps + 1, size), -np.inf)
-    values[n_steps, (goal[1] + 1) * width + goal[0] + 1] = reward[goal[1], goal[0]]
-    offsets = [dy * width + dx for dx, dy in actions]
-    separable = frozenset(actions) == _SQUARE
-    rows = np.empty(size - 2)
-    best = np.empty(hi - lo)
-    for i in range(n_steps - 1, -1, -1):
-        _best_next(values[i + 1], width, lo, hi, offsets, separable, rows, best)
-        np.add(padded_reward[lo:hi], best, out=values[i, lo:hi])
-    here = (start[1] + 1) * width + start[0] + 1
-    optimal_value = float(values[0, here])
-    if not np.isfinite(optimal_value):
-        raise InfeasibleMissionError(f"goal {list(goal)} is not reachable from start {list(start)} in exactly {n_steps} steps")
-    moves = np.asarray(actions, dtype=np.int64)
-    step_offsets = np.asarray(offsets, dtype=np.int64)
-    chosen = np.empty(n_steps, dtype=np.int64)
-    for i in range(n_steps):
-        a = int(values[i + 1].take(here + step_offsets).argmax())  # first best action, as in ``actions`` order
-        chosen[i] = a
-        here += offsets[a]
-    cells = np.empty((n_steps + 1, 2), dtype=np.int64)
-    cells[0] = start
-    np.cumsum(moves[chosen], axis=0, out=cells[1:])
-    cells[1:] += cells[0]
-    return DPSolution(cells=cells, optimal_value=optimal_value)
-
-
-def solve_schedule(
     rewards: np.ndarray,
     start: tuple[int, int],
     goal: tuple[int, int],
     actions: tuple[tuple[int, int], ...],
     allowed: dict[int, np.ndarray] | None = None,
 ) -> DPSolution:
-    """:func:`solve` with a reward per step: maximise ``sum_{j=0}^{n} C_j(s_j)`` over paths of n moves.
+    """Maximise the summed reward ``sum_{j=0}^{n} C_j(s_j)`` over paths of exactly n moves from ``start`` to ``goal``.
 
-    The same recursion, tie rule and padded layout as :func:`solve`, with ``C_j`` in place of ``C``:
-    ``V_n = C_n(goal)`` (``-inf`` elsewhere), ``V_j(s) = C_j(s) + max_a V_{j+1}(s + a)``. On
-    ``rewards = np.broadcast_to(C, (n + 1,) + C.shape)`` it performs the very operations of
-    ``solve(C, n, ...)`` and returns the same path and value, bit for bit.
+    Backward recursion ``V_n = C_n(L_f)`` (``-inf`` elsewhere),
+    ``V_j(s) = C_j(s) + max_a V_{j+1}(s + a)``, moves off the grid excluded by a
+    ``-inf`` border; the path is read forwards from ``start``. Ties go to the
+    first action of ``actions``, so a plan is deterministic.
+
+    Each V_j is stored flat on the grid padded by one ``-inf`` cell on every side
+    (row length ``W = nx + 2``), so that a move ``(dx, dy)`` is the constant offset
+    ``dy * W + dx`` and every step is a few contiguous 1-D ufunc calls; with all
+    9 actions the max over them is separable (over dx, then over dy).
+
+    A static reward table ``C`` is passed as ``np.broadcast_to(C, (n + 1,) + C.shape)`` (a view, no
+    copy): the padded table is then written once, not once per step (the same numbers either way).
 
     :param rewards: (n+1, ny, nx) reward ``C_j`` of each grid cell at relative step ``j``, indexed
         ``[j, iy, ix]``; ``-inf`` marks a cell that may not be visited at that step (no NaN, no ``+inf``).
-    :param start: ``(ix, iy)`` of s_0.
-    :param goal: ``(ix, iy)`` of s_n.
+    :param start: ``(ix, iy)`` of s_0 (L_s for a whole mission).
+    :param goal: ``(ix, iy)`` of s_n (L_f).
     :param actions: ``(dx, dy)`` moves in cells, hover included.
     :param allowed: optional ``{j: (ny, nx) bool}``: at relative step ``j`` only the True cells may be
         visited (a constraint of the smoothing, doc/model.md "Replanning the remainder").
     :raises InfeasibleMissionError: no path of n moves from ``start`` to ``goal`` through allowed cells.
     """
+    rewards = np.asarray(rewards, dtype=np.float64)
     n_steps = rewards.shape[0] - 1
     ny, nx = rewards.shape[1:]
     width = nx + 2
@@ -135,14 +82,23 @@ def solve_schedule(
     padded = np.full((ny + 2, width), -np.inf)
     inner = padded[1:-1, 1:-1]
     flat_reward = padded.ravel()
+    # A broadcast schedule holds one table for every step: the buffer holding it unmasked is kept.
+    one_table = rewards.strides[0] == 0
+    held_unmasked = False
 
     def load(j: int) -> None:
         """Write C_j (masked by ``allowed[j]``) into the interior of the padded row buffer."""
-        inner[...] = rewards[j]
+        nonlocal held_unmasked
         mask = allowed.get(j)
+        if one_table and held_unmasked and mask is None:
+            return
+        inner[...] = rewards[j]
         if mask is not None:
             inner[~mask] = -np.inf
+        held_unmasked = mask is None
 
+    # Cells W+1 .. size-W-2 (first to last interior cell) are written each step; the border stays -inf
+    # (border cells inside that range get reward -inf + finite = -inf).
     lo, hi = width + 1, size - width - 1
     values = np.full((n_steps + 1, size), -np.inf)
     load(n_steps)
@@ -167,7 +123,7 @@ def solve_schedule(
     step_offsets = np.asarray(offsets, dtype=np.int64)
     chosen = np.empty(n_steps, dtype=np.int64)
     for i in range(n_steps):
-        a = int(values[i + 1].take(here + step_offsets).argmax())
+        a = int(values[i + 1].take(here + step_offsets).argmax())  # first best action, as in ``actions`` order
         chosen[i] = a
         here += offsets[a]
     cells = np.empty((n_steps + 1, 2), dtype=np.int64)

@@ -305,8 +305,7 @@ class Planner:
         reward = self.reward_grid(objective)
         grid = self.grid
         solution = dp.solve(
-            reward,
-            mission.n_steps,
+            np.broadcast_to(reward, (mission.n_steps + 1,) + reward.shape),  # one table for every step
             grid.cell_of(mission.start, "start"),
             grid.cell_of(mission.goal, "goal"),
             available_actions(mission),
@@ -403,7 +402,7 @@ class Planner:
         grid = self.grid
         start, goal = grid.cell_of(mission.start, "start"), grid.cell_of(mission.goal, "goal")
         rewards = self._schedule_rewards(objective, mission, 0, start, sampling)
-        solution = dp.solve_schedule(rewards, start, goal, available_actions(mission))
+        solution = dp.solve(rewards, start, goal, available_actions(mission))
         steps = np.arange(mission.n_steps + 1)
         value = float(rewards[steps, solution.cells[:, 1], solution.cells[:, 0]].sum())
         waypoints_xy = grid.xy(solution.cells)
@@ -513,7 +512,7 @@ class Planner:
             allowed = {2: (np.hypot(points[:, 0] - q1[0], points[:, 1] - q1[1]) <= reach).reshape(grid.ny, grid.nx)}
         table = self._remainder_rewards(objective, mission, i, cell, rewards, (period_steps, cell_stride))
         try:
-            solution = dp.solve_schedule(table, cell, goal, actions, allowed)
+            solution = dp.solve(table, cell, goal, actions, allowed)
         except InfeasibleMissionError:
             raise InfeasibleRemainderError(
                 f"remainder infeasible {where}: from the vehicle's state (position {p0.tolist()} m, velocity "
