@@ -15,7 +15,9 @@ from .grid import Grid
 from .layout import Layout, random_layout, random_ue_velocities
 from .mission import DEFAULT_MISSION, PER_PLAN_FIELDS, Mission, minimum_steps
 from .objectives import OBJECTIVES, check_objective
-from .planner import SMOOTHING, Plan, Planner, RemainderPlan, joined_trajectory, plan
+from .joining import joined_trajectory
+from .planner import Planner, plan
+from .plans import SMOOTHING, Plan, RemainderPlan
 from .radio import RadioModel, hata_suburban_db
 from .scenario import Scenario, scenario_from_dict, scenario_to_dict
 from .trajectory import Trajectory, bezier_trajectory, mission_stamps_ns, sample_times, waypoint_trajectory

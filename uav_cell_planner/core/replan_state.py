@@ -1,0 +1,194 @@
+"""The in-flight replanning state: when a rest takes over, from which state, and the chains of plans flown.
+
+Times are mission times, s (0 at the start, T at the goal); positions m and velocities m/s, map frame;
+mission starts are integers of the caller's clock, ns (the node's ROS time of mission time 0). Doc:
+doc/model.md, "Replanning the remainder".
+
+The **switch rule** (:func:`switch_step`): a rest takes over at the first step boundary
+``t_i = i delta`` at or after ``max(now + margin, earliest)``, where ``earliest`` is the earliest time the
+vehicle can take a new rest over (0 when nothing else constrains it). From that step on the rest is
+planned from the flown plan's own state there (:func:`switch_at`: its waypoint cell, flown position and
+velocity at ``t_i``). :meth:`~.planner.Planner.replan` and the node (through :class:`ReplanState`) both
+use it; they differ in one documented point, how a switch before the flown plan's first step is met
+(``after_first_step``).
+
+The **chains** (:class:`ReplanState`): for every recent plan number, the plans flown from step 0 until
+that plan takes over (itself last) and its mission start, at most ``history`` plans back.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from .constants import TOLERANCE
+from .errors import InfeasibleRemainderError, ScenarioError
+from .mission import Mission
+from .plans import Plan
+
+#: Plans kept to continue in flight (the flown one may be a few plans back), count.
+PLAN_HISTORY = 8
+
+
+@dataclass(frozen=True, eq=False)
+class Switch:
+    """Where a rest takes over the flown plan: the flown plan's committed state at step i.
+
+    :param step: i, the switch step (a step of the flown plan, ``first_step <= i <= N``).
+    :param time_s: ``t_i = i delta``, mission time, s.
+    :param cell: ``(ix, iy)`` grid cell of the flown plan's waypoint s_i.
+    :param xy_m: (2,) flown position at ``t_i``, m, map frame.
+    :param velocity_mps: (2,) flown velocity at ``t_i``, m/s, map frame.
+    """
+
+    step: int
+    time_s: float
+    cell: tuple[int, int]
+    xy_m: np.ndarray
+    velocity_mps: np.ndarray
+
+
+def _check_seconds(**values: object) -> None:
+    """Refuse, by name, a value that is not a finite number (of seconds)."""
+    for name, value in values.items():
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) \
+                or not math.isfinite(value):
+            raise ScenarioError(f"{name} must be a finite number of seconds, got {value!r}")
+
+
+def switch_step(
+    flown: Plan, now_s: float, margin_s: float = 0.0, *, earliest_s: float = 0.0, mission: Mission | None = None,
+    after_first_step: bool = False,
+) -> int:
+    """The switch rule: the first step i with ``i delta >= max(now_s + margin_s, earliest_s)`` (to 1e-9 step).
+
+    :param flown: the plan being flown (a whole plan or a remainder).
+    :param now_s: mission time now, s.
+    :param margin_s: time the switch needs (planning, upload, ...), s, >= 0.
+    :param earliest_s: earliest mission time the vehicle can take a rest over, s (0: no constraint).
+    :param mission: the mission of the rest (default ``flown.mission``); its ``delta`` must be the flown one's.
+    :param after_first_step: a rest that continues a chain of plans flown (the node): it takes over after
+        the flown plan's first step, so an earlier switch becomes ``flown.first_step + 1`` (a rest at that
+        very step would replace the flown plan, not continue it). False (:meth:`~.planner.Planner.replan`):
+        a switch before ``flown.first_step`` is refused, at it a rest replaces the flown plan from its start.
+    :raises ScenarioError: a bad argument, another ``delta``, or (not ``after_first_step``) a switch before
+        the flown plan's first step.
+    :raises InfeasibleRemainderError: the switch is past the deadline T (the caller keeps the flown plan).
+    """
+    mission = mission or flown.mission
+    _check_seconds(now_s=now_s, margin_s=margin_s, earliest_s=earliest_s)
+    if margin_s < 0:
+        raise ScenarioError(f"margin_s must be >= 0 s, got {margin_s!r}")
+    if mission.delta != flown.mission.delta:
+        raise ScenarioError(f"delta {mission.delta:g} s differs from the flying plan's {flown.mission.delta:g} s: "
+                            f"the step times cannot change in flight")
+    delta = mission.delta
+    i = max(0, math.ceil(max(now_s + margin_s, earliest_s) / delta - TOLERANCE))
+    if after_first_step:
+        i = max(i, flown.first_step + 1)
+    elif i < flown.first_step:
+        raise ScenarioError(f"switch step {i} (t = {i * delta:g} s) is before the flying plan's first step "
+                            f"{flown.first_step}")
+    if i > min(mission.n_steps, flown.mission.n_steps):
+        held = f", not before {earliest_s:g} s" if earliest_s > now_s + margin_s else ""
+        raise InfeasibleRemainderError(
+            f"remainder infeasible: the switch at t = {i * delta:g} s (step {i}, now {now_s:g} s + margin "
+            f"{margin_s:g} s{held}) is past the deadline T = {mission.duration:g} s; keep the previous plan"
+        )
+    return i
+
+
+def switch_at(
+    flown: Plan, now_s: float, margin_s: float = 0.0, *, earliest_s: float = 0.0, mission: Mission | None = None,
+    after_first_step: bool = False,
+) -> Switch:
+    """The committed state of :func:`switch_step`'s step (same arguments and errors): the flown plan's
+    waypoint cell there and its flown position and velocity at ``t_i``."""
+    i = switch_step(flown, now_s, margin_s, earliest_s=earliest_s, mission=mission,
+                    after_first_step=after_first_step)
+    t_i = i * flown.mission.delta
+    xy, velocity = flown.state_at(t_i)
+    return Switch(step=i, time_s=t_i, cell=flown.cell_at(i), xy_m=xy, velocity_mps=velocity)
+
+
+class ReplanState:
+    """The in-flight replanning state of a planner that publishes numbered plans (the node).
+
+    For every recent plan number it keeps the **chain**: the plans flown from step 0 until that plan
+    takes over, itself last (a first plan: itself alone), and the chain's mission start. A rest planned
+    while plan k flies continues plan k's chain; it takes over at :meth:`switch`'s step, on plan k's
+    mission clock (:meth:`mission_start_ns`).
+
+    :param history: plans kept: after plan n is recorded, plans older than ``n - history`` are forgotten
+        (a flight of a forgotten plan is no longer continued).
+    """
+
+    def __init__(self, history: int = PLAN_HISTORY) -> None:
+        if isinstance(history, bool) or not isinstance(history, int) or history < 0:
+            raise ScenarioError(f"history must be a count of plans >= 0, got {history!r}")
+        self.history = history
+        self._chains: dict[int, tuple[Plan, ...]] = {}
+        self._start_ns: dict[int, int] = {}
+
+    def __contains__(self, sequence: object) -> bool:
+        """True if plan ``sequence``'s chain is held (its flight can be continued)."""
+        return sequence in self._chains
+
+    def __len__(self) -> int:
+        return len(self._chains)
+
+    @property
+    def sequences(self) -> tuple[int, ...]:
+        """The plan numbers held, oldest first."""
+        return tuple(sorted(self._chains))
+
+    def chain(self, sequence: int) -> tuple[Plan, ...]:
+        """The plans flown from step 0 until plan ``sequence`` takes over, itself last (increasing start times).
+
+        :raises KeyError: ``sequence`` is not held (never recorded, forgotten, or cleared).
+        """
+        return self._chains[sequence]
+
+    def mission_start_ns(self, sequence: int) -> int:
+        """Mission start of plan ``sequence``'s chain, ns (:raises KeyError: not held)."""
+        return self._start_ns[sequence]
+
+    def record(self, sequence: int, chain: Sequence[Plan], mission_start_ns: int) -> None:
+        """Hold plan ``sequence`` (the newest plan number) with its ``chain`` (itself last) and mission
+        start, ns; then forget the plans older than ``sequence - history``."""
+        plans = tuple(chain)
+        if not plans:
+            raise ScenarioError(f"plan {sequence}: a chain holds at least the plan itself")
+        starts = [p.start_time_s for p in plans]
+        if any(b <= a for a, b in zip(starts, starts[1:])):
+            raise ScenarioError(f"plan {sequence}: the plans of a chain take over at increasing times, got start "
+                                f"times {starts} s")
+        self._chains[sequence], self._start_ns[sequence] = plans, int(mission_start_ns)
+        for old in [k for k in self._chains if k < sequence - self.history]:
+            del self._chains[old], self._start_ns[old]
+
+    def clear(self) -> None:
+        """Forget every chain (the node's cleanup)."""
+        self._chains.clear()
+        self._start_ns.clear()
+
+    def switch(self, sequence: int, mission: Mission, now_s: float, margin_s: float = 0.0,
+               earliest_s: float = 0.0) -> Switch:
+        """Where a rest of ``mission`` continuing plan ``sequence``'s flight takes over, and from which state.
+
+        The flown plan is the chain's last; the rest keeps its mission clock, so ``delta`` and the
+        duration T cannot change; the step is :func:`switch_step`'s with ``after_first_step``.
+
+        :param now_s: the flight's mission time now, s; ``margin_s``: the time a switch needs, s, >= 0;
+            ``earliest_s``: the earliest mission time the vehicle can take a rest over, s.
+        :raises KeyError: ``sequence`` is not held.
+        :raises ScenarioError: another delta or T, or a bad argument; InfeasibleRemainderError: the
+            switch is past T (the caller keeps the flown plan).
+        """
+        flown = self._chains[sequence][-1]
+        if (mission.delta, mission.duration) != (flown.mission.delta, flown.mission.duration):
+            raise ScenarioError(f"delta and duration cannot change in flight (flying delta = {flown.mission.delta:g} s, "
+                                f"T = {flown.mission.duration:g} s)")
+        return switch_at(flown, now_s, margin_s, earliest_s=earliest_s, mission=mission, after_first_step=True)
