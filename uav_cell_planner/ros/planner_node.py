@@ -49,11 +49,8 @@ before it was a lifecycle node.
 """
 from __future__ import annotations
 
-import math
 import sys
 import time
-from dataclasses import dataclass
-from functools import cached_property
 import pathlib
 from typing import Any, Callable, Sequence
 
@@ -66,14 +63,15 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNode, LifecyclePublisher, LifecycleState, TransitionCallbackReturn
 from rclpy.qos import QoSProfile
-from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.serialization import serialize_message
 from std_srvs.srv import Trigger
 
-from ..core import (Evaluation, Layout, Mission, Plan, Planner, ScenarioError, Trajectory, joined_trajectory,
-                    sample_times)
+from ..core import Layout, Mission, Plan, Planner, ScenarioError, joined_trajectory, sample_times
 from ..core.layout import check_positions_inside
+from ..core.replan_state import ReplanState
 from . import conversions as conv
 from . import ue_state
+from .events import MessageRecord, PlanEvent
 from ..paths import MCAP_PATH_PARAMETER, default_log_path, log_file_for
 from .adapter import AdapterFactory, FlightClock, ManagedAdapter, PlannerAdapter, default_adapters
 from .interfaces import (DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, LATCHED_QOS, MBS_LAYOUT_TOPIC, PLANNED_PATH_TOPIC,
@@ -88,92 +86,12 @@ DIAGNOSTICS_PERIOD_S = 1.0
 CLOCK_TOPIC = "/clock"
 #: How often a plan waiting for the first ``/clock`` message looks again (steady time), s.
 CLOCK_POLL_PERIOD_S = 0.05
-#: Plans kept to continue in flight (the flown one may be a few plans back), count.
-PLAN_HISTORY = 8
 #: Name of the planner's DiagnosticStatus.
 DIAGNOSTIC_NAME = f"{PLANNER_NODE}: planner"
 #: Parameter: configure and activate at construction (bool, read-only).
 AUTOSTART_PARAMETER = "autostart"
 AUTOSTART_DESCRIPTION = ("configure and activate the lifecycle node at start (as nav2_lifecycle_manager's autostart); "
                          "false: it waits unconfigured for ~/change_state (read-only)")
-
-
-@dataclass(frozen=True, eq=False)
-class PlanEvent:
-    """A plan as published, for plan listeners.
-
-    :param plan: the core plan (mission, DP waypoints, J, planning time).
-    :param planner: the planner that made it (radio model, layout, reward tables).
-    :param trajectory: the flown trajectory at the published times (what ``planned_path`` holds).
-    :param mission_start_ns: ROS time of mission time 0, ns.
-    :param path_cdr: ``planned_path`` as published (serialized); ``path`` is the message.
-    :param waypoint_path_cdr: ``waypoint_path`` as published; ``waypoint_path`` is the message.
-    :param waypoints: capacity/outage of the DP waypoints; ``flown``: of the smoothed trajectory.
-    :param node_seconds: wall time in the node from the start of planning until both paths were published, s.
-    :param sequence: 1 for the node's first plan, then counting up (also across lifecycle cleanups).
-    """
-
-    plan: Plan
-    planner: Planner
-    trajectory: Trajectory
-    mission_start_ns: int
-    frame_id: str
-    path_cdr: bytes
-    waypoint_path_cdr: bytes
-    waypoints: Evaluation
-    flown: Evaluation
-    node_seconds: float
-    sequence: int
-    #: A rest replanned in flight: the number of the plan whose flight it continues (0: a first plan).
-    continues: int = 0
-
-    @cached_property
-    def path(self) -> Path:
-        """The published ``planned_path`` message (deserialized on first use)."""
-        return deserialize_message(self.path_cdr, Path)
-
-    @cached_property
-    def waypoint_path(self) -> Path:
-        """The published ``waypoint_path`` message (deserialized on first use)."""
-        return deserialize_message(self.waypoint_path_cdr, Path)
-
-    @property
-    def pose_count(self) -> int:
-        """Number of poses of ``planned_path``."""
-        return int(self.trajectory.times_s.shape[0])
-
-
-@dataclass(frozen=True, eq=False)
-class MessageRecord:
-    """A message the node received or published, for message hooks (e.g. a recorder).
-
-    :param topic: fully qualified topic name, e.g. ``/ue_layout``.
-    :param msg_type: the message class; ``type_name`` e.g. ``geometry_msgs/msg/PoseArray``.
-    :param serialized: CDR bytes: exactly as received for inputs, exactly as published for outputs.
-    :param inbound: True for a received message.
-    :param time_ns: node clock when it was handled, ns.
-    """
-
-    topic: str
-    msg_type: type
-    serialized: bytes
-    inbound: bool
-    time_ns: int
-    qos: QoSProfile
-
-    @property
-    def type_name(self) -> str:
-        return type_name(self.msg_type)
-
-    @cached_property
-    def message(self) -> Any:
-        """The message (deserialized on first use)."""
-        return deserialize_message(self.serialized, self.msg_type)
-
-
-def type_name(msg_type: type) -> str:
-    """``package/msg/Name`` of a ROS message class."""
-    return f"{msg_type.__module__.split('.')[0]}/msg/{msg_type.__name__}"
 
 
 class PlannerNode(LifecycleNode):
@@ -202,9 +120,8 @@ class PlannerNode(LifecycleNode):
         self._state = ("WARN", "waiting", f"waiting for {UE_LAYOUT_TOPIC} and {MBS_LAYOUT_TOPIC}")
         self._last_error = ""
         self._adapters: list[PlannerAdapter] = []
-        #: The plans flown since step 0 that each plan continues (a first plan: itself), by plan number.
-        self._chains: dict[int, tuple[Plan, ...]] = {}
-        self._start_ns: dict[int, int] = {}  # mission start of each plan, ns
+        #: In flight: the chain of plans flown that each recent plan continues, and its mission start (core).
+        self._flights = ReplanState()
         #: The default base of this run's files (flight log, mission files), fixed at start.
         self.default_log_path = default_log_path()
 
@@ -396,8 +313,7 @@ class PlannerNode(LifecycleNode):
         self._layouts = {UE_LAYOUT_TOPIC: None, MBS_LAYOUT_TOPIC: None}
         self._planner = None
         self.last_plan = None
-        self._chains.clear()
-        self._start_ns.clear()
+        self._flights.clear()
         self._last_error = ""
         self._state = ("WARN", "waiting", f"waiting for {UE_LAYOUT_TOPIC} and {MBS_LAYOUT_TOPIC}")
 
@@ -507,7 +423,7 @@ class PlannerNode(LifecycleNode):
         chain: tuple[Plan, ...] = ()
         # In flight: the same mission clock as the plan flown. Moving UEs are placed on the mission
         # clock, so a mission starting at the time of planning starts now; a static one when published.
-        start_ns = self._start_ns[flight[1]] if flight is not None else settings.mission_start_ns
+        start_ns = self._flights.mission_start_ns(flight[1]) if flight is not None else settings.mission_start_ns
         try:
             now_ns = self.get_clock().now().nanoseconds
             layout = self._ue_layout(mbs, ue, now_ns if start_ns is None else start_ns)
@@ -550,9 +466,7 @@ class PlannerNode(LifecycleNode):
             flown_eval = planner.evaluate(plan.trajectory())
         self._plan_count += 1
         sequence = self._plan_count
-        self._chains[sequence], self._start_ns[sequence] = plans, start_ns
-        for old in [k for k in self._chains if k < sequence - PLAN_HISTORY]:
-            del self._chains[old], self._start_ns[old]
+        self._flights.record(sequence, plans, start_ns)
         event = PlanEvent(plan=plan, planner=planner, trajectory=flown, mission_start_ns=start_ns,
                           frame_id=settings.frame_id, path_cdr=path, waypoint_path_cdr=waypoint_path,
                           waypoints=waypoints_eval, flown=flown_eval,
@@ -581,29 +495,23 @@ class PlannerNode(LifecycleNode):
         for adapter in self._adapters:
             if isinstance(adapter, FlightClock):
                 clock = adapter.flight_clock()
-                if clock is not None and clock[1] in self._chains:
+                if clock is not None and clock[1] in self._flights:
                     return clock
         return None
 
     def _plan_remainder(self, planner: Planner, settings: PlannerSettings, t_s: float, flown_sequence: int,
                         earliest_s: float) -> tuple[Plan, tuple[Plan, ...]]:
-        """The rest of the mission from the flown plan's state at the first step boundary at least
-        ``replan_margin`` after ``t_s`` and not before ``earliest_s`` (raises InfeasibleRemainderError
-        / ScenarioError: the old plan stays)."""
-        chain = self._chains[flown_sequence]
-        flown = chain[-1]
+        """The rest of the mission continuing plan ``flown_sequence``'s flight, and that flight's chain: from
+        the flown plan's state at the switch of :meth:`~uav_cell_planner.core.replan_state.ReplanState.switch`
+        (the first step boundary at least ``replan_margin`` after ``t_s`` and not before ``earliest_s``;
+        raises InfeasibleRemainderError / ScenarioError: the old plan stays)."""
         mission = settings.mission
-        if (mission.delta, mission.duration) != (flown.mission.delta, flown.mission.duration):
-            raise ScenarioError(f"delta and duration cannot change in flight (flying delta = {flown.mission.delta:g} s, "
-                                f"T = {flown.mission.duration:g} s)")
-        switch_s = max(t_s + settings.replan_margin, earliest_s)
-        step = max(flown.first_step + 1, math.ceil(switch_s / mission.delta - 1e-9))
-        xy, velocity = flown.state_at(step * mission.delta)
-        plan = planner.plan_remainder(settings.objective, from_step=step, from_cell=flown.cell_at(step),
-                                      start_xy=xy, start_velocity=velocity, smoothing=settings.smoothing,
-                                      mission=mission, period_steps=settings.ue_snapshot_steps,
-                                      cell_stride=settings.ue_cell_stride)
-        return plan, chain
+        switch = self._flights.switch(flown_sequence, mission, t_s, settings.replan_margin, earliest_s)
+        plan = planner.plan_remainder(settings.objective, from_step=switch.step, from_cell=switch.cell,
+                                      start_xy=switch.xy_m, start_velocity=switch.velocity_mps,
+                                      smoothing=settings.smoothing, mission=mission,
+                                      period_steps=settings.ue_snapshot_steps, cell_stride=settings.ue_cell_stride)
+        return plan, self._flights.chain(flown_sequence)
 
     def _ue_layout(self, mbs: np.ndarray, ue: np.ndarray, start_ns: int) -> Layout:
         """The layout to plan with: from a ``ue_state`` with its velocities, the positions holding at
