@@ -66,9 +66,8 @@ from rclpy.qos import QoSProfile
 from rclpy.serialization import serialize_message
 from std_srvs.srv import Trigger
 
-from ..core import Layout, Mission, Plan, Planner, ScenarioError, joined_trajectory, sample_times
+from ..core import ScenarioError
 from ..core.layout import check_positions_inside
-from ..core.replan_state import ReplanState
 from . import conversions as conv
 from . import ue_state
 from .events import MessageRecord, PlanEvent
@@ -78,6 +77,7 @@ from .interfaces import (DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, LATCHED_QOS, MBS_LA
                          PLANNER_NODE, REPLAN_SERVICE, SERVICE_QOS, UE_LAYOUT_TOPIC, UE_STATE_TOPIC,
                          WAYPOINT_PATH_TOPIC)
 from .parameters import PLANNER_PARAMS, ParameterSet, PlannerSettings, settings_from_values
+from .planning import FlightTime, NodePlanning
 from .runner import run_node
 
 #: Period of the /diagnostics heartbeat, s.
@@ -107,21 +107,19 @@ class PlannerNode(LifecycleNode):
         super().__init__(PLANNER_NODE, **node_kwargs)
         self._active = False  # planning and publishing (lifecycle state active)
         self._adapters_active = False  # the managed adapters' on_activate ran (and on_deactivate not yet)
-        self._plan_count = 0  # plans made since construction (plan numbers go on across cleanups)
         self.plan_listeners: list[Callable[[PlanEvent], None]] = []
         self.message_hooks: list[Callable[[MessageRecord], None]] = []
         self.diagnostic_providers: list[Callable[[], DiagnosticStatus | list[DiagnosticStatus]]] = []
         self.last_plan: PlanEvent | None = None
         self._layouts: dict[str, np.ndarray | None] = {UE_LAYOUT_TOPIC: None, MBS_LAYOUT_TOPIC: None}
-        self._planner: tuple[tuple, Planner] | None = None
         #: The UE velocities of the last accepted ``ue_state``: (its positions array, velocities, stamp ns);
         #: used while that array is the UE layout (a ``ue_layout`` PoseArray replaces it: static UEs).
         self._ue_motion: tuple[np.ndarray, np.ndarray, int] | None = None
         self._state = ("WARN", "waiting", f"waiting for {UE_LAYOUT_TOPIC} and {MBS_LAYOUT_TOPIC}")
         self._last_error = ""
         self._adapters: list[PlannerAdapter] = []
-        #: In flight: the chain of plans flown that each recent plan continues, and its mission start (core).
-        self._flights = ReplanState()
+        #: The Planner kept between plans, the in-flight chains and the plan numbers.
+        self._planning = NodePlanning()
         #: The default base of this run's files (flight log, mission files), fixed at start.
         self.default_log_path = default_log_path()
 
@@ -311,9 +309,8 @@ class PlannerNode(LifecycleNode):
                 self.destroy_lifecycle_publisher(pub)
         self._path_pub = self._waypoint_pub = None
         self._layouts = {UE_LAYOUT_TOPIC: None, MBS_LAYOUT_TOPIC: None}
-        self._planner = None
+        self._planning.forget()
         self.last_plan = None
-        self._flights.clear()
         self._last_error = ""
         self._state = ("WARN", "waiting", f"waiting for {UE_LAYOUT_TOPIC} and {MBS_LAYOUT_TOPIC}")
 
@@ -420,21 +417,9 @@ class PlannerNode(LifecycleNode):
         began = time.perf_counter()
         mission = settings.mission
         flight = self._flight_clock()
-        chain: tuple[Plan, ...] = ()
-        # In flight: the same mission clock as the plan flown. Moving UEs are placed on the mission
-        # clock, so a mission starting at the time of planning starts now; a static one when published.
-        start_ns = self._flights.mission_start_ns(flight[1]) if flight is not None else settings.mission_start_ns
         try:
-            now_ns = self.get_clock().now().nanoseconds
-            layout = self._ue_layout(mbs, ue, now_ns if start_ns is None else start_ns)
-            if start_ns is None and layout.is_moving:
-                start_ns = now_ns
-            planner = self._planner_for(mission, layout)
-            if flight is not None:
-                plan, chain = self._plan_remainder(planner, settings, *flight)
-            else:
-                plan = planner.plan(settings.objective, settings.smoothing, mission=mission,
-                                    period_steps=settings.ue_snapshot_steps, cell_stride=settings.ue_cell_stride)
+            planned = self._planning.plan(settings, mbs, ue, self._ue_motion, flight,
+                                          self.get_clock().now().nanoseconds)
         except ScenarioError as err:
             message = f"cannot plan, keeping the last plan: {err}"
             self._fail(message)
@@ -449,31 +434,12 @@ class PlannerNode(LifecycleNode):
             message = f"cannot plan, keeping the last plan: {type(err).__name__}: {err}"
             self._fail(message)
             return False, message
-        if start_ns is None:
-            start_ns = self.get_clock().now().nanoseconds
-        plans = (*chain, plan)
-        flown = joined_trajectory(plans, sample_times(mission.duration, settings.output_period)) if chain \
-            else plan.trajectory(sample_times(mission.duration, settings.output_period))
-        path = conv.trajectory_to_path_cdr(flown, mission.uav_height, settings.frame_id, start_ns)
-        waypoint_path = conv.trajectory_to_path_cdr(plan.waypoint_trajectory(), mission.uav_height,
-                                                    settings.frame_id, start_ns)
-        node_seconds = time.perf_counter() - began
-        if chain:  # the whole mission as flown: the earlier plans until each switch, then this one
-            steps = sample_times(mission.duration, mission.delta)
-            waypoints_eval = flown_eval = planner.evaluate(joined_trajectory(plans, steps))
-        else:
-            waypoints_eval = planner.evaluate(plan.waypoint_trajectory())
-            flown_eval = planner.evaluate(plan.trajectory())
-        self._plan_count += 1
-        sequence = self._plan_count
-        self._flights.record(sequence, plans, start_ns)
-        event = PlanEvent(plan=plan, planner=planner, trajectory=flown, mission_start_ns=start_ns,
-                          frame_id=settings.frame_id, path_cdr=path, waypoint_path_cdr=waypoint_path,
-                          waypoints=waypoints_eval, flown=flown_eval,
-                          node_seconds=node_seconds, sequence=sequence,
-                          continues=flight[1] if flight is not None else 0)
+        start_ns = planned.start_ns if planned.start_ns is not None else self.get_clock().now().nanoseconds
+        event = self._planning.event(planned, settings, start_ns, began)
+        plan, sequence, flown_eval = event.plan, event.sequence, event.flown
         self.last_plan = event
-        switch = f" (in flight: the rest from step {plan.first_step}, t = {plan.start_time_s:g} s)" if chain else ""
+        switch = (f" (in flight: the rest from step {plan.first_step}, t = {plan.start_time_s:g} s)"
+                  if planned.chain else "")
         message = (f"plan {sequence}{switch}: {plan.objective} J={plan.objective_value:.6g}, capacity "
                    f"{flown_eval.capacity:.4g} bps/Hz, outage {flown_eval.outage:.3g}, {event.pose_count} poses "
                    f"over {mission.duration:g} s, planned in {plan.plan_seconds * 1e3:.1f} ms")
@@ -486,51 +452,18 @@ class PlannerNode(LifecycleNode):
                 self.get_logger().error(f"plan listener {listener!r} failed: {err!r}")
         # Published after the listeners have the plan: a subscriber never sees a path that the log (a
         # listener) did not get first, even when a stop signal follows at once.
-        self.publish(self._path_pub, path, LATCHED_QOS)
-        self.publish(self._waypoint_pub, waypoint_path, LATCHED_QOS)
+        self.publish(self._path_pub, event.path_cdr, LATCHED_QOS)
+        self.publish(self._waypoint_pub, event.waypoint_path_cdr, LATCHED_QOS)
         return True, message
 
-    def _flight_clock(self) -> tuple[float, int, float] | None:
+    def _flight_clock(self) -> FlightTime | None:
         """(mission time s, plan number, earliest switch s) of the flight an adapter is flying, or None."""
         for adapter in self._adapters:
             if isinstance(adapter, FlightClock):
                 clock = adapter.flight_clock()
-                if clock is not None and clock[1] in self._flights:
+                if self._planning.flies(clock):
                     return clock
         return None
-
-    def _plan_remainder(self, planner: Planner, settings: PlannerSettings, t_s: float, flown_sequence: int,
-                        earliest_s: float) -> tuple[Plan, tuple[Plan, ...]]:
-        """The rest of the mission continuing plan ``flown_sequence``'s flight, and that flight's chain: from
-        the flown plan's state at the switch of :meth:`~uav_cell_planner.core.replan_state.ReplanState.switch`
-        (the first step boundary at least ``replan_margin`` after ``t_s`` and not before ``earliest_s``;
-        raises InfeasibleRemainderError / ScenarioError: the old plan stays)."""
-        mission = settings.mission
-        switch = self._flights.switch(flown_sequence, mission, t_s, settings.replan_margin, earliest_s)
-        plan = planner.plan_remainder(settings.objective, from_step=switch.step, from_cell=switch.cell,
-                                      start_xy=switch.xy_m, start_velocity=switch.velocity_mps,
-                                      smoothing=settings.smoothing, mission=mission,
-                                      period_steps=settings.ue_snapshot_steps, cell_stride=settings.ue_cell_stride)
-        return plan, self._flights.chain(flown_sequence)
-
-    def _ue_layout(self, mbs: np.ndarray, ue: np.ndarray, start_ns: int) -> Layout:
-        """The layout to plan with: from a ``ue_state`` with its velocities, the positions holding at
-        mission time :func:`.ue_state.layout_time_s` (stamp - mission start); from a PoseArray static."""
-        motion = self._ue_motion
-        if motion is None or motion[0] is not ue:
-            return Layout(mbs_xy=mbs, ue_xy=ue)
-        return Layout(mbs_xy=mbs, ue_xy=ue, ue_velocity=motion[1],
-                      time_s=ue_state.layout_time_s(motion[2], start_ns))
-
-    def _planner_for(self, mission: Mission, layout: Layout) -> Planner:
-        """The cached Planner when only :data:`~uav_cell_planner.core.PER_PLAN_FIELDS` changed, else a new one."""
-        velocity = layout.ue_velocity
-        key = (mission.planner_key(), layout.mbs_xy.tobytes(), layout.ue_xy.tobytes(), layout.mbs_xy.shape,
-               layout.ue_xy.shape, None if velocity is None else velocity.tobytes(), layout.time_s)
-        if self._planner is None or self._planner[0] != key:
-            self._planner = None  # release the old tables before building the new ones
-            self._planner = (key, Planner(mission, layout))
-        return self._planner[1]
 
     # --- outputs ---------------------------------------------------------------------------------
 
