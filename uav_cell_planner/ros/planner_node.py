@@ -54,7 +54,6 @@ import time
 import pathlib
 from typing import Any, Callable, Sequence
 
-import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Path
@@ -67,10 +66,9 @@ from rclpy.serialization import serialize_message
 from std_srvs.srv import Trigger
 
 from ..core import ScenarioError
-from ..core.layout import check_positions_inside
 from . import conversions as conv
-from . import ue_state
 from .events import MessageRecord, PlanEvent
+from .layout_inputs import LayoutInputs
 from ..paths import MCAP_PATH_PARAMETER, default_log_path, log_file_for
 from .adapter import AdapterFactory, FlightClock, ManagedAdapter, PlannerAdapter, default_adapters
 from .interfaces import (DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, LATCHED_QOS, MBS_LAYOUT_TOPIC, PLANNED_PATH_TOPIC,
@@ -111,10 +109,7 @@ class PlannerNode(LifecycleNode):
         self.message_hooks: list[Callable[[MessageRecord], None]] = []
         self.diagnostic_providers: list[Callable[[], DiagnosticStatus | list[DiagnosticStatus]]] = []
         self.last_plan: PlanEvent | None = None
-        self._layouts: dict[str, np.ndarray | None] = {UE_LAYOUT_TOPIC: None, MBS_LAYOUT_TOPIC: None}
-        #: The UE velocities of the last accepted ``ue_state``: (its positions array, velocities, stamp ns);
-        #: used while that array is the UE layout (a ``ue_layout`` PoseArray replaces it: static UEs).
-        self._ue_motion: tuple[np.ndarray, np.ndarray, int] | None = None
+        self._layouts = LayoutInputs()
         self._state = ("WARN", "waiting", f"waiting for {UE_LAYOUT_TOPIC} and {MBS_LAYOUT_TOPIC}")
         self._last_error = ""
         self._adapters: list[PlannerAdapter] = []
@@ -308,7 +303,7 @@ class PlannerNode(LifecycleNode):
             if pub is not None:
                 self.destroy_lifecycle_publisher(pub)
         self._path_pub = self._waypoint_pub = None
-        self._layouts = {UE_LAYOUT_TOPIC: None, MBS_LAYOUT_TOPIC: None}
+        self._layouts.clear()
         self._planning.forget()
         self.last_plan = None
         self._last_error = ""
@@ -328,40 +323,15 @@ class PlannerNode(LifecycleNode):
         self._emit(sub.topic_name, sub.msg_type, data, inbound=True, qos=LATCHED_QOS)
         settings = self.settings
         try:
-            if topic == UE_STATE_TOPIC:
-                state = ue_state.ue_state_from_cdr(data, settings.frame_id, topic)
-                xy = state.xy
-            else:
-                xy = conv.layout_xy_from_cdr(data, settings.frame_id, topic)
-            check_positions_inside(f"{topic}:", xy, settings.mission.area)
+            xy, changed = self._layouts.accept(topic, data, settings.frame_id, settings.mission.area)
         except ScenarioError as err:
             self._fail(f"layout rejected, keeping the last good one: {err}")
             return
-        motion = (state.velocity, state.stamp_ns) if topic == UE_STATE_TOPIC else None
-        if self._holds(topic, xy, motion):  # a republished layout (a periodic publisher, a relay): no new plan
+        if not changed:  # a republished layout (a periodic publisher, a relay): no new plan
             self.get_logger().debug(f"{topic}: {xy.shape[0]} positions, unchanged: not replanning")
             return
-        if topic == UE_STATE_TOPIC:  # the UE layout, with its velocities
-            self._layouts[UE_LAYOUT_TOPIC], self._ue_motion = xy, (xy, state.velocity, state.stamp_ns)
-        else:
-            self._layouts[topic] = xy
         self.get_logger().info(f"{topic}: {xy.shape[0]} positions")
         self._schedule_replan()
-
-    def _holds(self, topic: str, xy: np.ndarray, motion: tuple[np.ndarray, int] | None) -> bool:
-        """True if the layout of ``topic`` is the one held, bit for bit: the positions, and for the UEs
-        where they came from (``ue_layout``: static; ``ue_state``: the same velocities and stamp)."""
-        held = self._layouts[UE_LAYOUT_TOPIC if topic == UE_STATE_TOPIC else topic]
-        if held is None or not np.array_equal(held, xy):  # (np.array_equal compares the shapes too)
-            return False
-        if topic == MBS_LAYOUT_TOPIC:
-            return True
-        from_state = self._ue_motion is not None and self._ue_motion[0] is held
-        if motion is None or not from_state:
-            return motion is None and not from_state
-        assert self._ue_motion is not None
-        _, velocity, stamp_ns = self._ue_motion
-        return stamp_ns == motion[1] and np.array_equal(velocity, motion[0])
 
     def _on_parameters(self, settings: PlannerSettings, changed: list[str]) -> None:
         self.get_logger().info(f"parameters changed: {', '.join(changed)}")
@@ -399,9 +369,9 @@ class PlannerNode(LifecycleNode):
         self._replan_timer.cancel()
         if not self._active or self._path_pub is None or self._waypoint_pub is None:
             return False, f"not active (lifecycle state {self.lifecycle_state()}): not planning"
-        ue, mbs = self._layouts[UE_LAYOUT_TOPIC], self._layouts[MBS_LAYOUT_TOPIC]
+        ue, mbs = self._layouts.ue, self._layouts.mbs
         if ue is None or mbs is None:
-            missing = " and ".join(t for t, xy in ((UE_LAYOUT_TOPIC, ue), (MBS_LAYOUT_TOPIC, mbs)) if xy is None)
+            missing = " and ".join(self._layouts.missing())
             self._set_state("WARN", "waiting", f"waiting for {missing}")
             return False, f"waiting for {missing}"
         settings = self.settings
@@ -418,7 +388,7 @@ class PlannerNode(LifecycleNode):
         mission = settings.mission
         flight = self._flight_clock()
         try:
-            planned = self._planning.plan(settings, mbs, ue, self._ue_motion, flight,
+            planned = self._planning.plan(settings, mbs, ue, self._layouts.ue_motion, flight,
                                           self.get_clock().now().nanoseconds)
         except ScenarioError as err:
             message = f"cannot plan, keeping the last plan: {err}"
@@ -499,7 +469,7 @@ class PlannerNode(LifecycleNode):
             }
         else:
             values["plans"] = 0
-        for topic, xy in self._layouts.items():
+        for topic, xy in self._layouts.xy.items():
             values[f"{topic}_positions"] = 0 if xy is None else xy.shape[0]
         values["last_error"] = self._last_error
         return conv.diagnostic_status(level, DIAGNOSTIC_NAME, message, self.get_fully_qualified_name(), values)
