@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from uav_cell_planner.core import InfeasibleRemainderError, Mission, Planner, ScenarioError, random_layout
-from uav_cell_planner.core.replan_state import PLAN_HISTORY, ReplanState, switch_at, switch_step
+from uav_cell_planner.core.replan_state import (EARLIEST_SLACK_S, KEPT_WAYPOINTS, PLAN_HISTORY, ReplanState,
+                                                earliest_switch_s, switch_at, switch_step)
 
 MISSION = Mission()  # delta = 8 s, T = 240 s, N = 30
 
@@ -45,6 +46,18 @@ def test_the_switch_is_the_first_step_boundary_at_or_after_now_plus_margin_and_t
         target = max(now + margin, earliest)
         assert i == _target_step(delta, target)
         assert i * delta >= target - 1e-9 and (i == 0 or (i - 1) * delta < target)
+
+
+def test_the_earliest_switch_keeps_the_next_waypoints_of_the_vehicles_mission():
+    arrival = np.array([0.0, 20.0, 35.0, 80.0, 120.0, 240.0])  # mission times of the waypoints, s
+    assert KEPT_WAYPOINTS == 2 and EARLIEST_SLACK_S == 1.0
+    for flown_to in range(arrival.size + 2):  # past the end (a vehicle done with its items): the last
+        expected = arrival[min(flown_to + 2, arrival.size - 1)] + 1.0
+        assert earliest_switch_s(arrival, flown_to) == expected
+        assert earliest_switch_s(arrival, flown_to, kept=0) == arrival[min(flown_to, arrival.size - 1)] + 1.0
+    assert earliest_switch_s(arrival, 1) == 81.0  # flying to 20 s: keeps 35 s and 80 s
+    with pytest.raises(ScenarioError, match="arrival_s must hold the waypoints' arrival times, got shape \\(0,\\)"):
+        earliest_switch_s(np.array([]), 0)
 
 
 def test_the_earliest_switch_only_delays(flown):

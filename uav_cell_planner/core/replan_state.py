@@ -6,7 +6,8 @@ doc/model.md, "Replanning the remainder".
 
 The **switch rule** (:func:`switch_step`): a rest takes over at the first step boundary
 ``t_i = i delta`` at or after ``max(now + margin, earliest)``, where ``earliest`` is the earliest time the
-vehicle can take a new rest over (0 when nothing else constrains it). From that step on the rest is
+vehicle can take a new rest over (:func:`earliest_switch_s` for a vehicle flying a mission, 0 when
+nothing else constrains it). From that step on the rest is
 planned from the flown plan's own state there (:func:`switch_at`: its waypoint cell, flown position and
 velocity at ``t_i``). :meth:`~.planner.Planner.replan` and the node (through :class:`ReplanState`) both
 use it; they differ in one documented point, how a switch before the flown plan's first step is met
@@ -30,6 +31,10 @@ from .plans import Plan
 
 #: Plans kept to continue in flight (the flown one may be a few plans back), count.
 PLAN_HISTORY = 8
+#: Waypoints after the one a vehicle flies to that a rest leaves as they are (:func:`earliest_switch_s`).
+KEPT_WAYPOINTS = 2
+#: Time after the planned arrival at the last kept waypoint before a rest may take over, s.
+EARLIEST_SLACK_S = 1.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -56,6 +61,26 @@ def _check_seconds(**values: object) -> None:
         if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) \
                 or not math.isfinite(value):
             raise ScenarioError(f"{name} must be a finite number of seconds, got {value!r}")
+
+
+def earliest_switch_s(arrival_s: np.ndarray, flown_to: int, kept: int = KEPT_WAYPOINTS) -> float:
+    """The earliest mission time a vehicle flying a mission can take a rest over, s.
+
+    The planned arrival at the ``kept``-th waypoint after the one it flies to, plus :data:`EARLIEST_SLACK_S`:
+    the rest keeps those items and the ones before. ArduCopter compares the current and the next two
+    waypoints on a mission change and restarts the current leg when one of them changed; the third is the
+    margin for a vehicle that reaches the next waypoint while the rest is being written (measured: with
+    only two, such a flight restarted its leg at every item written and came to a stop). Not yet called by
+    the vehicle adapter (``mavlink/node_flight.py`` holds the same rule, for the merge).
+
+    :param arrival_s: (W,) planned arrival of the mission's waypoints, mission time s, increasing.
+    :param flown_to: index into ``arrival_s`` of the waypoint being flown to (past the end: the last).
+    :param kept: waypoints after it that stay as they are.
+    """
+    arrivals = np.asarray(arrival_s, dtype=np.float64)
+    if arrivals.ndim != 1 or arrivals.size == 0:
+        raise ScenarioError(f"arrival_s must hold the waypoints' arrival times, got shape {arrivals.shape}")
+    return float(arrivals[min(int(flown_to) + kept, arrivals.size - 1)]) + EARLIEST_SLACK_S
 
 
 def switch_step(
