@@ -22,7 +22,9 @@ for the paper scenario, 0.5 s for 1,000 UEs on a 101 x 101 grid); the core does 
 the paths are published as CDR bytes written with numpy (:mod:`uav_cell_planner.ros.cdr`), since
 building them as Python message objects would cost more than the planning.
 The Planner (radio model and reward tables) is kept while the layout and the grid/radio parameters
-stay the same, so a change of duration, delta, v_max, start, goal or objective only reruns the DP.
+stay the same, so a change of duration, delta, v_max, start, goal or objective only reruns the DP
+(:mod:`.planning`: also the rest of a flight, on the core's replanning state; the layouts held are
+:mod:`.layout_inputs`, the plan and message events handed to the adapters :mod:`.events`).
 
 Adapters (the MCAP recorder, the vehicle link) are given to the node as factories and called
 through one interface, :class:`~.adapter.PlannerAdapter` (see :mod:`.adapter`): each new plan,
