@@ -522,3 +522,45 @@ def test_under_a_namespace_the_params_file_applies_and_the_log_records_the_resol
             "/uav1/planned_pose", "/uav1/flight_progress"} == recorded
     assert contents.topic(T.PLANNED_PATH) == "/uav1/planned_path" and len(contents.on(T.PLANNED_PATH)) == 1
     assert replay([str(log), "--check"]) == 0
+
+
+def test_the_layouts_held_change_only_on_a_different_layout_or_origin():
+    """The node's layout inputs on their own (no node): a republished layout changes nothing; the same UE
+    positions from ``ue_state`` (moving) or after it from ``ue_layout`` (static) do; a bad one is refused."""
+    from rclpy.serialization import serialize_message
+
+    from uav_cell_planner.core import ScenarioError
+    from uav_cell_planner.ros.interfaces import MBS_LAYOUT_TOPIC, UE_STATE_TOPIC
+    from uav_cell_planner.ros.layout_inputs import LayoutInputs
+    from uav_cell_planner.ros.ue_state import ue_state_cloud
+
+    area = DEFAULT_MISSION.area
+    layout = random_layout(7, 3, 10, area)
+    poses = serialize_message(conv.xy_to_pose_array(layout.ue_xy, 30.0, "map", 0))
+    velocity = np.full((10, 2), 1.5)
+    state = serialize_message(ue_state_cloud(layout.ue_xy, velocity, "map", 5))
+    held = LayoutInputs()
+    assert held.missing() == [UE_LAYOUT_TOPIC, MBS_LAYOUT_TOPIC] and held.ue is None and held.mbs is None
+    for topic, data, changed in [(UE_LAYOUT_TOPIC, poses, True), (UE_LAYOUT_TOPIC, poses, False),
+                                 (UE_STATE_TOPIC, state, True), (UE_STATE_TOPIC, state, False),
+                                 (UE_LAYOUT_TOPIC, poses, True)]:
+        xy, did = held.accept(topic, data, "map", area)
+        assert did is changed
+        np.testing.assert_array_equal(held.ue, layout.ue_xy)
+        np.testing.assert_array_equal(xy, layout.ue_xy)
+        moving = topic == UE_STATE_TOPIC
+        assert (held.ue_motion is not None and held.ue_motion[0] is held.ue) is moving
+    later = serialize_message(ue_state_cloud(layout.ue_xy, velocity, "map", 6))  # another stamp: a change
+    assert held.accept(UE_STATE_TOPIC, later, "map", area)[1] and held.ue_motion[2] == 6
+    mbs = serialize_message(conv.xy_to_pose_array(layout.mbs_xy, 30.0, "map", 0))
+    assert held.accept(MBS_LAYOUT_TOPIC, mbs, "map", area)[1] and held.missing() == []
+    before = held.ue
+    with pytest.raises(ScenarioError):
+        held.accept(UE_LAYOUT_TOPIC, serialize_message(conv.xy_to_pose_array(layout.ue_xy, 30.0, "odom", 0)),
+                    "map", area)
+    outside = layout.ue_xy + [area[2] + 1.0, 0.0]
+    with pytest.raises(ScenarioError):
+        held.accept(UE_LAYOUT_TOPIC, serialize_message(conv.xy_to_pose_array(outside, 30.0, "map", 0)), "map", area)
+    assert held.ue is before
+    held.clear()
+    assert held.missing() == [UE_LAYOUT_TOPIC, MBS_LAYOUT_TOPIC] and held.ue_motion is None

@@ -12,10 +12,10 @@ from .actions import ALL_ACTIONS, available_actions
 from .errors import InfeasibleMissionError, InfeasibleRemainderError, ScenarioError
 from .evaluation import Evaluation, evaluate, evaluate_moving
 from .grid import Grid
+from .joining import joined_trajectory
 from .layout import Layout, random_layout, random_ue_velocities
 from .mission import DEFAULT_MISSION, PER_PLAN_FIELDS, Mission, minimum_steps
 from .objectives import OBJECTIVES, check_objective
-from .joining import joined_trajectory
 from .planner import Planner, plan
 from .plans import SMOOTHING, Plan, RemainderPlan
 from .radio import RadioModel, hata_suburban_db

@@ -82,8 +82,10 @@ def solve(
     padded = np.full((ny + 2, width), -np.inf)
     inner = padded[1:-1, 1:-1]
     flat_reward = padded.ravel()
-    # A broadcast schedule holds one table for every step: the buffer holding it unmasked is kept.
+    # A broadcast schedule holds one table for every step: the buffer holding it unmasked is kept
+    # (without masks it is written once, before the loop).
     one_table = rewards.strides[0] == 0
+    per_step = not one_table or bool(allowed)
     held_unmasked = False
 
     def load(j: int) -> None:
@@ -110,7 +112,8 @@ def solve(
     best = np.empty(hi - lo)
     for i in range(n_steps - 1, -1, -1):
         _best_next(values[i + 1], width, lo, hi, offsets, separable, rows, best)
-        load(i)
+        if per_step:
+            load(i)
         np.add(flat_reward[lo:hi], best, out=values[i, lo:hi])
     here = (start[1] + 1) * width + start[0] + 1
     optimal_value = float(values[0, here])
@@ -122,8 +125,9 @@ def solve(
     moves = np.asarray(actions, dtype=np.int64)
     step_offsets = np.asarray(offsets, dtype=np.int64)
     chosen = np.empty(n_steps, dtype=np.int64)
+    flat_values = values.ravel()  # V_{i+1}(here + offset) at flat index (i + 1) * size + here + offset
     for i in range(n_steps):
-        a = int(values[i + 1].take(here + step_offsets).argmax())  # first best action, as in ``actions`` order
+        a = int(flat_values.take(step_offsets + ((i + 1) * size + here)).argmax())  # first best, in ``actions`` order
         chosen[i] = a
         here += offsets[a]
     cells = np.empty((n_steps + 1, 2), dtype=np.int64)
