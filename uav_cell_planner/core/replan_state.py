@@ -7,14 +7,17 @@ doc/model.md, "Replanning the remainder".
 The **switch rule** (:func:`switch_step`): a rest takes over at the first step boundary
 ``t_i = i delta`` at or after ``max(now + margin, earliest)``, where ``earliest`` is the earliest time the
 vehicle can take a new rest over (:func:`earliest_switch_s` for a vehicle flying a mission, 0 when
-nothing else constrains it). From that step on the rest is
-planned from the flown plan's own state there (:func:`switch_at`: its waypoint cell, flown position and
-velocity at ``t_i``). :meth:`~.planner.Planner.replan` and the node (through :class:`ReplanState`) both
+nothing else constrains it). From that step on the rest is planned from the flown plan's own state there
+(:func:`switch_at`: its waypoint cell, flown position and velocity at ``t_i``). :meth:`~.planner.Planner.replan` and the node (through :class:`ReplanState`) both
 use it; they differ in one documented point, how a switch before the flown plan's first step is met
 (``after_first_step``).
 
 The **chains** (:class:`ReplanState`): for every recent plan number, the plans flown from step 0 until
 that plan takes over (itself last) and its mission start, at most ``history`` plans back.
+
+Changes to when a rest takes over belong here (issue 19): the latency bound (:func:`earliest_switch_s`,
+:func:`switch_step`), a replanning policy (a decision of :class:`ReplanState` before it plans), and the
+history limit's pruning of the plan being flown (:meth:`ReplanState.record`; a strict xfail test shows it).
 """
 from __future__ import annotations
 
