@@ -564,3 +564,71 @@ def test_the_layouts_held_change_only_on_a_different_layout_or_origin():
     assert held.ue is before
     held.clear()
     assert held.missing() == [UE_LAYOUT_TOPIC, MBS_LAYOUT_TOPIC] and held.ue_motion is None
+
+
+class SettableFlightClock:
+    """An adapter in the vehicle adapter's FlightClock role: ``clock`` is what ``flight_clock()`` says."""
+
+    def __init__(self, node):
+        self.clock = None
+
+    def flight_clock(self):
+        return self.clock
+
+    def on_plan(self, event):
+        pass
+
+    def on_message(self, record):
+        pass
+
+    def diagnostics(self):
+        return []
+
+    def close(self):
+        pass
+
+
+def test_in_flight_rests_chain_on_the_flown_plans_clock_through_the_core_replanning_state(probe, ros_context):
+    """Rests of rests: each continues the plan the flight says it flies, from the first step boundary after
+    now + replan_margin and the earliest switch, and after that plan's first step; planned_path joins them."""
+    from uav_cell_planner.core import joined_trajectory
+
+    clocks = []
+
+    def factory(node):
+        clocks.append(SettableFlightClock(node))
+        return clocks[-1]
+
+    node = PlannerNode(adapters=[factory], context=ros_context,
+                       parameter_overrides=[Parameter("mission_start_time", value=START_S)])
+    try:
+        probe.executor.add_node(node)
+        events = []
+        node.plan_listeners.append(events.append)
+        Graph(probe).publish(random_layout(41, 4, 40, DEFAULT_MISSION.area))
+        assert probe.spin_until(lambda: events, TIMEOUT)
+        margin, delta = node.settings.replan_margin, DEFAULT_MISSION.delta
+        first_rest = int(np.ceil((50.0 + margin) / delta - 1e-9))
+        for clock, continues, step in [
+            ((50.0, 1, 0.0), 1, first_rest),  # plan 2: a rest of plan 1
+            ((50.0, 2, 0.0), 2, first_rest + 1),  # plan 3: plan 2 swapped in early: after its first step
+            ((60.0, 2, 130.0), 2, 17),  # plan 4: the earliest switch (130 s) comes after now + margin
+        ]:
+            clocks[0].clock = clock
+            ok, message = node.replan()
+            assert ok, message
+            event = events[-1]
+            assert event.continues == continues and event.plan.first_step == step, message
+            assert event.mission_start_ns == START_NS and f"the rest from step {step}" in message
+        chain = (events[0].plan, events[1].plan, events[3].plan)  # plan 4 continues plan 2's chain
+        times = sample_times(DEFAULT_MISSION.duration, node.settings.output_period)
+        np.testing.assert_array_equal(events[3].trajectory.xy_m, joined_trajectory(chain, times).xy_m)
+        clocks[0].clock = (239.0, 2, 0.0)
+        ok, message = node.replan()
+        assert not ok and "past the deadline T = 240 s" in message and node.last_plan is events[3]
+        clocks[0].clock = (50.0, 99, 0.0)  # a plan the node does not hold: a whole new mission
+        ok, message = node.replan()
+        assert ok and events[-1].continues == 0 and events[-1].plan.first_step == 0, message
+    finally:
+        probe.executor.remove_node(node)
+        node.destroy_node()
