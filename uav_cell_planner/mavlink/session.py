@@ -34,6 +34,7 @@ from typing import Any, Callable, Mapping, NamedTuple
 import numpy as np
 
 from ..core import Plan
+from ..core.replan_state import earliest_switch_s
 from .build import BuildOptions, build_for_plan
 from .flight import FlightError, FlightOptions, FlightReport, fly_on_schedule, hold_position, prepare_flight
 from .flyable import FlyableMission
@@ -47,8 +48,6 @@ from .transfer import DEFAULT_HEARTBEAT_TIMEOUT_S, MissionTransfer
 from .upload import MissionUploader, run_transfer
 from .urls import check_url
 
-#: Waypoints after the one flown to that a replanned rest leaves as they are (see :meth:`VehicleSession.flight_clock`).
-KEPT_WAYPOINTS = 2
 #: What the session sets itself in every transfer (not in ``upload_options``).
 _SESSION_OPTIONS = ("cancel", "target_heard", "home_item", "clear_first", "partial_from", "partial_to",
                     "on_message", "heartbeat_timeout_s", "verify_only")
@@ -298,12 +297,9 @@ class VehicleSession:
         """The mission clock of the flight once it runs, else None.
 
         The mission time is that of the last position plus the vehicle time since (the link's
-        clock), so it stays right between positions. The earliest switch is the planned arrival at
-        the third waypoint after the one the vehicle flies to, plus 1 s: a rest keeps those items and
-        the ones before. ArduCopter compares the current and the next two waypoints on a mission
-        change and restarts the current leg when one of them changed; the third is the margin for a
-        vehicle that reaches the next waypoint while the rest is being written (measured: with only
-        two, such a flight restarted its leg at every item written and came to a stop)."""
+        clock), so it stays right between positions. The earliest switch is the core's rule
+        (:func:`~uav_cell_planner.core.replan_state.earliest_switch_s`, measured on ArduCopter) applied
+        to the waypoint the vehicle flies to."""
         with self._lock:
             flight = self._flight
             if flight is None or flight.clock is None:
@@ -311,7 +307,7 @@ class VehicleSession:
             (vt, t), label, built = flight.clock, flight.label, flight.mission.built
         telemetry = self.link.telemetry()
         w = int(np.searchsorted(built.nav_seq, telemetry.mission_seq))  # the waypoint flown to
-        earliest = float(built.arrival_s[min(w + KEPT_WAYPOINTS, built.arrival_s.size - 1)]) + 1.0
+        earliest = earliest_switch_s(built.arrival_s, w)
         return FlightClockReading(t + max(0.0, telemetry.vehicle_time_s - vt), label, earliest)
 
     def fly(self, mission: FlyableMission, origin: GeoOrigin, v_max_mps: float,
@@ -398,4 +394,4 @@ class VehicleSession:
         return True
 
 
-__all__ = ["KEPT_WAYPOINTS", "FlightClockReading", "UploadReport", "VehicleSession", "is_rest", "reached_vehicle"]
+__all__ = ["FlightClockReading", "UploadReport", "VehicleSession", "is_rest", "reached_vehicle"]

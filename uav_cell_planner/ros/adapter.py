@@ -51,7 +51,8 @@ from .parameters import ParamSpec
 if TYPE_CHECKING:
     from diagnostic_msgs.msg import DiagnosticStatus
 
-    from .planner_node import MessageRecord, PlanEvent, PlannerNode
+    from .events import MessageRecord, PlanEvent
+    from .planner_node import PlannerNode
 
 
 @runtime_checkable

@@ -22,7 +22,9 @@ for the paper scenario, 0.5 s for 1,000 UEs on a 101 x 101 grid); the core does 
 the paths are published as CDR bytes written with numpy (:mod:`uav_cell_planner.ros.cdr`), since
 building them as Python message objects would cost more than the planning.
 The Planner (radio model and reward tables) is kept while the layout and the grid/radio parameters
-stay the same, so a change of duration, delta, v_max, start, goal or objective only reruns the DP.
+stay the same, so a change of duration, delta, v_max, start, goal or objective only reruns the DP
+(:mod:`.planning`: also the rest of a flight, on the core's replanning state; the layouts held are
+:mod:`.layout_inputs`, the plan and message events handed to the adapters :mod:`.events`).
 
 Adapters (the MCAP recorder, the vehicle link) are given to the node as factories and called
 through one interface, :class:`~.adapter.PlannerAdapter` (see :mod:`.adapter`): each new plan,
@@ -49,14 +51,10 @@ before it was a lifecycle node.
 """
 from __future__ import annotations
 
-import math
 import time
-from dataclasses import dataclass
-from functools import cached_property
 import pathlib
 from typing import Any, Callable, Sequence
 
-import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Path
@@ -65,20 +63,20 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNode, LifecyclePublisher, LifecycleState, TransitionCallbackReturn
 from rclpy.qos import QoSProfile
-from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.serialization import serialize_message
 from std_srvs.srv import Trigger
 
-from ..core import (Evaluation, Layout, Mission, Plan, Planner, ScenarioError, Trajectory, joined_trajectory,
-                    sample_times)
-from ..core.layout import check_positions_inside
+from ..core import ScenarioError
 from . import conversions as conv
-from . import ue_state
+from .events import MessageRecord, PlanEvent
+from .layout_inputs import LayoutInputs
 from ..paths import MCAP_PATH_PARAMETER, default_log_path, log_file_for
 from .adapter import AdapterFactory, FlightClock, ManagedAdapter, PlannerAdapter
 from .interfaces import (DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, LATCHED_QOS, MBS_LAYOUT_TOPIC, PLANNED_PATH_TOPIC,
                          PLANNER_NODE, REPLAN_SERVICE, SERVICE_QOS, UE_LAYOUT_TOPIC, UE_STATE_TOPIC,
                          WAYPOINT_PATH_TOPIC)
 from .parameters import PLANNER_PARAMS, ParameterSet, PlannerSettings, settings_from_values
+from .planning import FlightTime, NodePlanning
 
 #: Period of the /diagnostics heartbeat, s.
 DIAGNOSTICS_PERIOD_S = 1.0
@@ -86,92 +84,12 @@ DIAGNOSTICS_PERIOD_S = 1.0
 CLOCK_TOPIC = "/clock"
 #: How often a plan waiting for the first ``/clock`` message looks again (steady time), s.
 CLOCK_POLL_PERIOD_S = 0.05
-#: Plans kept to continue in flight (the flown one may be a few plans back), count.
-PLAN_HISTORY = 8
 #: Name of the planner's DiagnosticStatus.
 DIAGNOSTIC_NAME = f"{PLANNER_NODE}: planner"
 #: Parameter: configure and activate at construction (bool, read-only).
 AUTOSTART_PARAMETER = "autostart"
 AUTOSTART_DESCRIPTION = ("configure and activate the lifecycle node at start (as nav2_lifecycle_manager's autostart); "
                          "false: it waits unconfigured for ~/change_state (read-only)")
-
-
-@dataclass(frozen=True, eq=False)
-class PlanEvent:
-    """A plan as published, for plan listeners.
-
-    :param plan: the core plan (mission, DP waypoints, J, planning time).
-    :param planner: the planner that made it (radio model, layout, reward tables).
-    :param trajectory: the flown trajectory at the published times (what ``planned_path`` holds).
-    :param mission_start_ns: ROS time of mission time 0, ns.
-    :param path_cdr: ``planned_path`` as published (serialized); ``path`` is the message.
-    :param waypoint_path_cdr: ``waypoint_path`` as published; ``waypoint_path`` is the message.
-    :param waypoints: capacity/outage of the DP waypoints; ``flown``: of the smoothed trajectory.
-    :param node_seconds: wall time in the node from the start of planning until both paths were published, s.
-    :param sequence: 1 for the node's first plan, then counting up (also across lifecycle cleanups).
-    """
-
-    plan: Plan
-    planner: Planner
-    trajectory: Trajectory
-    mission_start_ns: int
-    frame_id: str
-    path_cdr: bytes
-    waypoint_path_cdr: bytes
-    waypoints: Evaluation
-    flown: Evaluation
-    node_seconds: float
-    sequence: int
-    #: A rest replanned in flight: the number of the plan whose flight it continues (0: a first plan).
-    continues: int = 0
-
-    @cached_property
-    def path(self) -> Path:
-        """The published ``planned_path`` message (deserialized on first use)."""
-        return deserialize_message(self.path_cdr, Path)
-
-    @cached_property
-    def waypoint_path(self) -> Path:
-        """The published ``waypoint_path`` message (deserialized on first use)."""
-        return deserialize_message(self.waypoint_path_cdr, Path)
-
-    @property
-    def pose_count(self) -> int:
-        """Number of poses of ``planned_path``."""
-        return int(self.trajectory.times_s.shape[0])
-
-
-@dataclass(frozen=True, eq=False)
-class MessageRecord:
-    """A message the node received or published, for message hooks (e.g. a recorder).
-
-    :param topic: fully qualified topic name, e.g. ``/ue_layout``.
-    :param msg_type: the message class; ``type_name`` e.g. ``geometry_msgs/msg/PoseArray``.
-    :param serialized: CDR bytes: exactly as received for inputs, exactly as published for outputs.
-    :param inbound: True for a received message.
-    :param time_ns: node clock when it was handled, ns.
-    """
-
-    topic: str
-    msg_type: type
-    serialized: bytes
-    inbound: bool
-    time_ns: int
-    qos: QoSProfile
-
-    @property
-    def type_name(self) -> str:
-        return type_name(self.msg_type)
-
-    @cached_property
-    def message(self) -> Any:
-        """The message (deserialized on first use)."""
-        return deserialize_message(self.serialized, self.msg_type)
-
-
-def type_name(msg_type: type) -> str:
-    """``package/msg/Name`` of a ROS message class."""
-    return f"{msg_type.__module__.split('.')[0]}/msg/{msg_type.__name__}"
 
 
 class PlannerNode(LifecycleNode):
@@ -187,22 +105,16 @@ class PlannerNode(LifecycleNode):
         super().__init__(PLANNER_NODE, **node_kwargs)
         self._active = False  # planning and publishing (lifecycle state active)
         self._adapters_active = False  # the managed adapters' on_activate ran (and on_deactivate not yet)
-        self._plan_count = 0  # plans made since construction (plan numbers go on across cleanups)
         self.plan_listeners: list[Callable[[PlanEvent], None]] = []
         self.message_hooks: list[Callable[[MessageRecord], None]] = []
         self.diagnostic_providers: list[Callable[[], DiagnosticStatus | list[DiagnosticStatus]]] = []
         self.last_plan: PlanEvent | None = None
-        self._layouts: dict[str, np.ndarray | None] = {UE_LAYOUT_TOPIC: None, MBS_LAYOUT_TOPIC: None}
-        self._planner: tuple[tuple, Planner] | None = None
-        #: The UE velocities of the last accepted ``ue_state``: (its positions array, velocities, stamp ns);
-        #: used while that array is the UE layout (a ``ue_layout`` PoseArray replaces it: static UEs).
-        self._ue_motion: tuple[np.ndarray, np.ndarray, int] | None = None
+        self._layouts = LayoutInputs()
         self._state = ("WARN", "waiting", f"waiting for {UE_LAYOUT_TOPIC} and {MBS_LAYOUT_TOPIC}")
         self._last_error = ""
         self._adapters: list[PlannerAdapter] = []
-        #: The plans flown since step 0 that each plan continues (a first plan: itself), by plan number.
-        self._chains: dict[int, tuple[Plan, ...]] = {}
-        self._start_ns: dict[int, int] = {}  # mission start of each plan, ns
+        #: The Planner kept between plans, the in-flight chains and the plan numbers.
+        self._planning = NodePlanning()
         #: The default base of this run's files (flight log, mission files), fixed at start.
         self.default_log_path = default_log_path()
 
@@ -391,11 +303,9 @@ class PlannerNode(LifecycleNode):
             if pub is not None:
                 self.destroy_lifecycle_publisher(pub)
         self._path_pub = self._waypoint_pub = None
-        self._layouts = {UE_LAYOUT_TOPIC: None, MBS_LAYOUT_TOPIC: None}
-        self._planner = None
+        self._layouts.clear()
+        self._planning.forget()
         self.last_plan = None
-        self._chains.clear()
-        self._start_ns.clear()
         self._last_error = ""
         self._state = ("WARN", "waiting", f"waiting for {UE_LAYOUT_TOPIC} and {MBS_LAYOUT_TOPIC}")
 
@@ -413,40 +323,15 @@ class PlannerNode(LifecycleNode):
         self._emit(sub.topic_name, sub.msg_type, data, inbound=True, qos=LATCHED_QOS)
         settings = self.settings
         try:
-            if topic == UE_STATE_TOPIC:
-                state = ue_state.ue_state_from_cdr(data, settings.frame_id, topic)
-                xy = state.xy
-            else:
-                xy = conv.layout_xy_from_cdr(data, settings.frame_id, topic)
-            check_positions_inside(f"{topic}:", xy, settings.mission.area)
+            xy, changed = self._layouts.accept(topic, data, settings.frame_id, settings.mission.area)
         except ScenarioError as err:
             self._fail(f"layout rejected, keeping the last good one: {err}")
             return
-        motion = (state.velocity, state.stamp_ns) if topic == UE_STATE_TOPIC else None
-        if self._holds(topic, xy, motion):  # a republished layout (a periodic publisher, a relay): no new plan
+        if not changed:  # a republished layout (a periodic publisher, a relay): no new plan
             self.get_logger().debug(f"{topic}: {xy.shape[0]} positions, unchanged: not replanning")
             return
-        if topic == UE_STATE_TOPIC:  # the UE layout, with its velocities
-            self._layouts[UE_LAYOUT_TOPIC], self._ue_motion = xy, (xy, state.velocity, state.stamp_ns)
-        else:
-            self._layouts[topic] = xy
         self.get_logger().info(f"{topic}: {xy.shape[0]} positions")
         self._schedule_replan()
-
-    def _holds(self, topic: str, xy: np.ndarray, motion: tuple[np.ndarray, int] | None) -> bool:
-        """True if the layout of ``topic`` is the one held, bit for bit: the positions, and for the UEs
-        where they came from (``ue_layout``: static; ``ue_state``: the same velocities and stamp)."""
-        held = self._layouts[UE_LAYOUT_TOPIC if topic == UE_STATE_TOPIC else topic]
-        if held is None or not np.array_equal(held, xy):  # (np.array_equal compares the shapes too)
-            return False
-        if topic == MBS_LAYOUT_TOPIC:
-            return True
-        from_state = self._ue_motion is not None and self._ue_motion[0] is held
-        if motion is None or not from_state:
-            return motion is None and not from_state
-        assert self._ue_motion is not None
-        _, velocity, stamp_ns = self._ue_motion
-        return stamp_ns == motion[1] and np.array_equal(velocity, motion[0])
 
     def _on_parameters(self, settings: PlannerSettings, changed: list[str]) -> None:
         self.get_logger().info(f"parameters changed: {', '.join(changed)}")
@@ -484,9 +369,9 @@ class PlannerNode(LifecycleNode):
         self._replan_timer.cancel()
         if not self._active or self._path_pub is None or self._waypoint_pub is None:
             return False, f"not active (lifecycle state {self.lifecycle_state()}): not planning"
-        ue, mbs = self._layouts[UE_LAYOUT_TOPIC], self._layouts[MBS_LAYOUT_TOPIC]
+        ue, mbs = self._layouts.ue, self._layouts.mbs
         if ue is None or mbs is None:
-            missing = " and ".join(t for t, xy in ((UE_LAYOUT_TOPIC, ue), (MBS_LAYOUT_TOPIC, mbs)) if xy is None)
+            missing = " and ".join(self._layouts.missing())
             self._set_state("WARN", "waiting", f"waiting for {missing}")
             return False, f"waiting for {missing}"
         settings = self.settings
@@ -502,21 +387,9 @@ class PlannerNode(LifecycleNode):
         began = time.perf_counter()
         mission = settings.mission
         flight = self._flight_clock()
-        chain: tuple[Plan, ...] = ()
-        # In flight: the same mission clock as the plan flown. Moving UEs are placed on the mission
-        # clock, so a mission starting at the time of planning starts now; a static one when published.
-        start_ns = self._start_ns[flight[1]] if flight is not None else settings.mission_start_ns
         try:
-            now_ns = self.get_clock().now().nanoseconds
-            layout = self._ue_layout(mbs, ue, now_ns if start_ns is None else start_ns)
-            if start_ns is None and layout.is_moving:
-                start_ns = now_ns
-            planner = self._planner_for(mission, layout)
-            if flight is not None:
-                plan, chain = self._plan_remainder(planner, settings, *flight)
-            else:
-                plan = planner.plan(settings.objective, settings.smoothing, mission=mission,
-                                    period_steps=settings.ue_snapshot_steps, cell_stride=settings.ue_cell_stride)
+            planned = self._planning.plan(settings, mbs, ue, self._layouts.ue_motion, flight,
+                                          self.get_clock().now().nanoseconds)
         except ScenarioError as err:
             message = f"cannot plan, keeping the last plan: {err}"
             self._fail(message)
@@ -531,33 +404,12 @@ class PlannerNode(LifecycleNode):
             message = f"cannot plan, keeping the last plan: {type(err).__name__}: {err}"
             self._fail(message)
             return False, message
-        if start_ns is None:
-            start_ns = self.get_clock().now().nanoseconds
-        plans = (*chain, plan)
-        flown = joined_trajectory(plans, sample_times(mission.duration, settings.output_period)) if chain \
-            else plan.trajectory(sample_times(mission.duration, settings.output_period))
-        path = conv.trajectory_to_path_cdr(flown, mission.uav_height, settings.frame_id, start_ns)
-        waypoint_path = conv.trajectory_to_path_cdr(plan.waypoint_trajectory(), mission.uav_height,
-                                                    settings.frame_id, start_ns)
-        node_seconds = time.perf_counter() - began
-        if chain:  # the whole mission as flown: the earlier plans until each switch, then this one
-            steps = sample_times(mission.duration, mission.delta)
-            waypoints_eval = flown_eval = planner.evaluate(joined_trajectory(plans, steps))
-        else:
-            waypoints_eval = planner.evaluate(plan.waypoint_trajectory())
-            flown_eval = planner.evaluate(plan.trajectory())
-        self._plan_count += 1
-        sequence = self._plan_count
-        self._chains[sequence], self._start_ns[sequence] = plans, start_ns
-        for old in [k for k in self._chains if k < sequence - PLAN_HISTORY]:
-            del self._chains[old], self._start_ns[old]
-        event = PlanEvent(plan=plan, planner=planner, trajectory=flown, mission_start_ns=start_ns,
-                          frame_id=settings.frame_id, path_cdr=path, waypoint_path_cdr=waypoint_path,
-                          waypoints=waypoints_eval, flown=flown_eval,
-                          node_seconds=node_seconds, sequence=sequence,
-                          continues=flight[1] if flight is not None else 0)
+        start_ns = planned.start_ns if planned.start_ns is not None else self.get_clock().now().nanoseconds
+        event = self._planning.event(planned, settings, start_ns, began)
+        plan, sequence, flown_eval = event.plan, event.sequence, event.flown
         self.last_plan = event
-        switch = f" (in flight: the rest from step {plan.first_step}, t = {plan.start_time_s:g} s)" if chain else ""
+        switch = (f" (in flight: the rest from step {plan.first_step}, t = {plan.start_time_s:g} s)"
+                  if planned.chain else "")
         message = (f"plan {sequence}{switch}: {plan.objective} J={plan.objective_value:.6g}, capacity "
                    f"{flown_eval.capacity:.4g} bps/Hz, outage {flown_eval.outage:.3g}, {event.pose_count} poses "
                    f"over {mission.duration:g} s, planned in {plan.plan_seconds * 1e3:.1f} ms")
@@ -570,57 +422,18 @@ class PlannerNode(LifecycleNode):
                 self.get_logger().error(f"plan listener {listener!r} failed: {err!r}")
         # Published after the listeners have the plan: a subscriber never sees a path that the log (a
         # listener) did not get first, even when a stop signal follows at once.
-        self.publish(self._path_pub, path, LATCHED_QOS)
-        self.publish(self._waypoint_pub, waypoint_path, LATCHED_QOS)
+        self.publish(self._path_pub, event.path_cdr, LATCHED_QOS)
+        self.publish(self._waypoint_pub, event.waypoint_path_cdr, LATCHED_QOS)
         return True, message
 
-    def _flight_clock(self) -> tuple[float, int, float] | None:
+    def _flight_clock(self) -> FlightTime | None:
         """(mission time s, plan number, earliest switch s) of the flight an adapter is flying, or None."""
         for adapter in self._adapters:
             if isinstance(adapter, FlightClock):
                 clock = adapter.flight_clock()
-                if clock is not None and clock[1] in self._chains:
+                if self._planning.flies(clock):
                     return clock
         return None
-
-    def _plan_remainder(self, planner: Planner, settings: PlannerSettings, t_s: float, flown_sequence: int,
-                        earliest_s: float) -> tuple[Plan, tuple[Plan, ...]]:
-        """The rest of the mission from the flown plan's state at the first step boundary at least
-        ``replan_margin`` after ``t_s`` and not before ``earliest_s`` (raises InfeasibleRemainderError
-        / ScenarioError: the old plan stays)."""
-        chain = self._chains[flown_sequence]
-        flown = chain[-1]
-        mission = settings.mission
-        if (mission.delta, mission.duration) != (flown.mission.delta, flown.mission.duration):
-            raise ScenarioError(f"delta and duration cannot change in flight (flying delta = {flown.mission.delta:g} s, "
-                                f"T = {flown.mission.duration:g} s)")
-        switch_s = max(t_s + settings.replan_margin, earliest_s)
-        step = max(flown.first_step + 1, math.ceil(switch_s / mission.delta - 1e-9))
-        xy, velocity = flown.state_at(step * mission.delta)
-        plan = planner.plan_remainder(settings.objective, from_step=step, from_cell=flown.cell_at(step),
-                                      start_xy=xy, start_velocity=velocity, smoothing=settings.smoothing,
-                                      mission=mission, period_steps=settings.ue_snapshot_steps,
-                                      cell_stride=settings.ue_cell_stride)
-        return plan, chain
-
-    def _ue_layout(self, mbs: np.ndarray, ue: np.ndarray, start_ns: int) -> Layout:
-        """The layout to plan with: from a ``ue_state`` with its velocities, the positions holding at
-        mission time :func:`.ue_state.layout_time_s` (stamp - mission start); from a PoseArray static."""
-        motion = self._ue_motion
-        if motion is None or motion[0] is not ue:
-            return Layout(mbs_xy=mbs, ue_xy=ue)
-        return Layout(mbs_xy=mbs, ue_xy=ue, ue_velocity=motion[1],
-                      time_s=ue_state.layout_time_s(motion[2], start_ns))
-
-    def _planner_for(self, mission: Mission, layout: Layout) -> Planner:
-        """The cached Planner when only :data:`~uav_cell_planner.core.PER_PLAN_FIELDS` changed, else a new one."""
-        velocity = layout.ue_velocity
-        key = (mission.planner_key(), layout.mbs_xy.tobytes(), layout.ue_xy.tobytes(), layout.mbs_xy.shape,
-               layout.ue_xy.shape, None if velocity is None else velocity.tobytes(), layout.time_s)
-        if self._planner is None or self._planner[0] != key:
-            self._planner = None  # release the old tables before building the new ones
-            self._planner = (key, Planner(mission, layout))
-        return self._planner[1]
 
     # --- outputs ---------------------------------------------------------------------------------
 
@@ -656,7 +469,7 @@ class PlannerNode(LifecycleNode):
             }
         else:
             values["plans"] = 0
-        for topic, xy in self._layouts.items():
+        for topic, xy in self._layouts.xy.items():
             values[f"{topic}_positions"] = 0 if xy is None else xy.shape[0]
         values["last_error"] = self._last_error
         return conv.diagnostic_status(level, DIAGNOSTIC_NAME, message, self.get_fully_qualified_name(), values)
