@@ -17,6 +17,7 @@ from .constants import TOLERANCE
 from .errors import InfeasibleMissionError, ScenarioError
 from .actions import available_actions, min_steps
 from .grid import Grid
+from .radio import check_link_budget
 
 
 @dataclass(frozen=True)
@@ -159,8 +160,6 @@ def _validate(m: Mission) -> None:
             f"mission too large to plan: {_count(m.n_steps + 1)} steps (duration / delta + 1) x {_count(grid.nx)} x "
             f"{_count(grid.ny)} cells (area / grid_step) = {_count(size)} values, more than {MAX_DP_VALUES:.3g}; "
             "use a larger delta or grid_step, a shorter duration or a smaller area")
-    from .radio import check_link_budget  # radio imports this module
-
     check_link_budget(m)
 
 

@@ -20,6 +20,7 @@ from typing import Iterable
 
 import numpy as np
 
+from .errors import ScenarioError
 from .grid import Grid
 from .layout import Layout
 from .mission import Mission
@@ -193,8 +194,6 @@ def check_period(period_steps: object) -> int:
 
 
 def _at_least_one(value: object, what: str) -> int:
-    from .errors import ScenarioError
-
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
         raise ScenarioError(f"{what} must be an integer >= 1, got {value!r}")
     return int(value)
