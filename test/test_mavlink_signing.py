@@ -249,3 +249,23 @@ def test_arducopter_sitl_with_signing(items, tmp_path):
         unsigned = subprocess.run(cli, capture_output=True, text=True, timeout=60)
         assert unsigned.returncode != 0 and "sign" in unsigned.stderr, unsigned.stderr
         _no_key_in(signed.stdout + signed.stderr, unsigned.stdout + unsigned.stderr)
+
+
+def test_a_32_character_passphrase_without_a_newline_is_hashed_and_a_binary_key_is_raw(tmp_path):
+    """Issue 20 defect 6: a key file of exactly 32 bytes was taken as a raw key, so a 32-character
+    passphrase saved without a newline was never hashed. The rule: a file (or bytes) that is printable
+    text is a passphrase or 64 hex digits; only bytes that are not text are a raw 32-byte key."""
+    phrase = "thirty-two characters passphrase"
+    assert len(phrase) == 32
+    (tmp_path / "pass32").write_bytes(phrase.encode())
+    assert read_signing_key(tmp_path / "pass32") == hashlib.sha256(phrase.encode()).digest()
+    assert signing_key(phrase.encode()) == hashlib.sha256(phrase.encode()).digest()
+    binary = bytes(range(200, 232))  # not text: the raw key, surrounding bytes kept as they are
+    (tmp_path / "raw32").write_bytes(binary)
+    assert read_signing_key(tmp_path / "raw32") == binary == signing_key(binary)
+    white = b"\n" + bytes(range(1, 31)) + b" "  # binary with white space at both ends: still raw, unstripped
+    (tmp_path / "white").write_bytes(white)
+    assert read_signing_key(tmp_path / "white") == white
+    (tmp_path / "bad").write_bytes(bytes(range(200, 216)))
+    with pytest.raises(ValueError, match="32 bytes"):
+        read_signing_key(tmp_path / "bad")

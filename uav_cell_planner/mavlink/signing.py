@@ -13,23 +13,35 @@ from typing import Any
 SIGNING_KEY_BYTES = 32
 
 
+def _text_of(raw: bytes) -> str | None:
+    """``raw`` as text if it is printable text (UTF-8; control characters only as surrounding white
+    space), else None (binary)."""
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        return None
+    return text if text.strip().isprintable() else None
+
+
 def signing_key(value: str | bytes) -> bytes:
     """The 32-byte MAVLink 2 signing key of ``value``.
 
-    ``value``: 32 raw bytes; 64 hex digits; or a passphrase, whose SHA-256 is the key (what
-    MAVProxy's ``signing setup PASSPHRASE`` and QGroundControl use). The key itself never
-    appears in an error message.
+    ``value`` (text, or bytes that are printable UTF-8 text): 64 hex digits, or a passphrase whose
+    SHA-256 is the key (what MAVProxy's ``signing setup PASSPHRASE`` and QGroundControl use); surrounding
+    white space ignored. Bytes that are not printable text: the raw key, which must be 32 bytes. So a
+    32-character passphrase is hashed like any other (a random raw key is printable text with a
+    probability of about 1e-14). The key itself never appears in an error message.
 
-    :raises ValueError: an empty value.
+    :raises ValueError: an empty value, or binary bytes that are not 32.
     """
     if isinstance(value, (bytes, bytearray)):
         raw = bytes(value)
-        if len(raw) == SIGNING_KEY_BYTES:
-            return raw
-        try:
-            value = raw.decode("utf-8")
-        except UnicodeDecodeError:
-            raise ValueError(f"a binary signing key must be {SIGNING_KEY_BYTES} bytes, got {len(raw)}") from None
+        text = _text_of(raw)
+        if text is None:
+            if len(raw) == SIGNING_KEY_BYTES:
+                return raw
+            raise ValueError(f"a binary signing key must be {SIGNING_KEY_BYTES} bytes, got {len(raw)}")
+        value = text
     text = value.strip()
     if not text:
         raise ValueError("the signing key is empty")
@@ -39,8 +51,8 @@ def signing_key(value: str | bytes) -> bytes:
 
 
 def read_signing_key(path: str | os.PathLike[str]) -> bytes:
-    """The signing key in the file ``path`` (see :func:`signing_key`: 32 raw bytes, 64 hex digits or
-    a passphrase; surrounding white space ignored).
+    """The signing key in the file ``path`` (see :func:`signing_key`: printable text is 64 hex digits or a
+    passphrase, surrounding white space ignored; anything else is the raw key, 32 bytes).
 
     :raises ValueError: the file cannot be read or is empty (the message names the file, never the key).
     """
@@ -49,7 +61,7 @@ def read_signing_key(path: str | os.PathLike[str]) -> bytes:
     except OSError as err:
         raise ValueError(f"cannot read the signing key file {os.fspath(path)}: {err.strerror or err}") from None
     try:
-        return signing_key(data if len(data) == SIGNING_KEY_BYTES else data.strip())
+        return signing_key(data)
     except ValueError as err:
         raise ValueError(f"signing key file {os.fspath(path)}: {err}") from None
 
