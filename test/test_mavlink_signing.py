@@ -269,3 +269,31 @@ def test_a_32_character_passphrase_without_a_newline_is_hashed_and_a_binary_key_
     (tmp_path / "bad").write_bytes(bytes(range(200, 216)))
     with pytest.raises(ValueError, match="32 bytes"):
         read_signing_key(tmp_path / "bad")
+
+
+def test_a_signed_link_speaks_mavlink_2_without_setting_the_process_environment():
+    """Issue 20 defect 7: opening a link set ``os.environ["MAVLINK20"]`` for the whole process (pymavlink
+    reads it when a dialect is loaded). Now the connection is given MAVLink 2 itself: in a process
+    without MAVLINK20 a signed link to a signing vehicle reads a parameter, and the environment is untouched."""
+    vehicle = ArduPilotStyleResponder(signing_key=KEY, heartbeat_hz=10.0, params={"WPNAV_SPEED": 1234.0})
+    code = (
+        "import json, os, sys\n"
+        "from uav_cell_planner.mavlink.link import VehicleLink\n"
+        "before = dict(os.environ)\n"
+        "with VehicleLink(sys.argv[1], signing_key=bytes.fromhex(sys.argv[2])) as link:\n"
+        "    link.wait_heartbeat(5.0)\n"
+        "    value = link.read_param('WPNAV_SPEED')\n"
+        "    wire = link.connection.WIRE_PROTOCOL_VERSION\n"
+        "changed = sorted(k for k in set(before) | set(os.environ) if before.get(k) != os.environ.get(k))\n"
+        "print(json.dumps({'value': value, 'wire': wire, 'changed': changed, 'mavlink20': 'MAVLINK20' in os.environ}))\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "MAVLINK20"}
+    env["MAVLINK_DIALECT"] = "ardupilotmega"  # pymavlink's own default, set here so that its import changes nothing
+    try:
+        out = subprocess.run([sys.executable, "-c", code, vehicle.url, KEY.hex()], env=env, capture_output=True,
+                             text=True, timeout=30)
+    finally:
+        vehicle.close()
+    assert out.returncode == 0, out.stderr
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    assert got == {"value": 1234.0, "wire": "2.0", "changed": [], "mavlink20": False}, got
