@@ -313,6 +313,8 @@ class ArduPilotStyleResponder:
         passing pre-arm checks (SYS_STATUS): a vehicle ready to fly; None: no telemetry.
     :param command_results: MAV_RESULT it answers COMMAND_LONG with, by command (COMMAND_ACK);
         commands not in it get no answer. Every COMMAND_LONG received is in :attr:`commands`.
+    :param acks_together: COMMAND_ACKs are held until this many COMMAND_LONGs wait for one, then sent
+        back to back (two callers' ACKs arriving together).
     """
 
     def __init__(self, nack: int | None = None, nack_at_seq: int | None = None,
@@ -325,7 +327,7 @@ class ArduPilotStyleResponder:
                  nack_phase: dict[str, int] | None = None, signing_key: bytes | None = None,
                  readback_stall_at: int | None = None, heartbeat_hz: float = 1.0,
                  params: dict[str, float] | None = None, position: tuple[int, int, int] | None = None,
-                 command_results: dict[int, int] | None = None) -> None:
+                 command_results: dict[int, int] | None = None, acks_together: int = 1) -> None:
         self.port = free_port()
         self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{self.port}", source_system=1, source_component=1,
                                                dialect="common")
@@ -349,6 +351,8 @@ class ArduPilotStyleResponder:
         self.params = dict(params or {}) if params is not None else None
         self.position = position
         self.command_results = dict(command_results or {})
+        self.acks_together = acks_together
+        self._held_acks: list[int] = []  # commands whose ACK is held (acks_together)
         self.commands: list[tuple[int, tuple[float, ...]]] = []  # (command, params) of every COMMAND_LONG
         self.param_requests: list[str] = []                      # names of every PARAM_REQUEST_READ
         self._started = time.monotonic()
@@ -429,7 +433,11 @@ class ArduPilotStyleResponder:
             self.commands.append((msg.command, (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5,
                                                 msg.param6, msg.param7)))
             if msg.command in self.command_results:
-                self.conn.mav.command_ack_send(msg.command, self.command_results[msg.command])
+                self._held_acks.append(msg.command)
+                if len(self._held_acks) >= self.acks_together:
+                    held, self._held_acks = self._held_acks, []
+                    for command in held:
+                        self.conn.mav.command_ack_send(command, self.command_results[command])
             return
         if kind == "MISSION_ACK":
             self.acks_received.append(msg.type)

@@ -121,6 +121,16 @@ class _Channel:
         self.close()
 
 
+class _AckWaiter:
+    """One :meth:`VehicleLink.command_long` call waiting for its COMMAND_ACK (``ack`` once it came)."""
+
+    __slots__ = ("ack", "command")
+
+    def __init__(self, command: int) -> None:
+        self.command = command
+        self.ack: Any = None
+
+
 class _LockedMav:
     """pymavlink's ``mav`` object with ``send`` (and ``*_send``) serialised by the link's lock."""
 
@@ -168,7 +178,7 @@ class VehicleLink:
         self._state_lock = threading.Condition()
         self._telemetry = Telemetry()
         self._channels: list[_Channel] = []
-        self._acks: dict[int, Any] = {}
+        self._ack_waiters: list[_AckWaiter] = []  # command_long calls waiting, in the order they sent
         self._params: dict[str, float] = {}
         self._streams_requested = False
         self._next_heartbeat = 0.0
@@ -223,24 +233,47 @@ class VehicleLink:
                      retries: int = 2) -> int:
         """Send COMMAND_LONG ``command`` and wait for its COMMAND_ACK; returns the MAV_RESULT.
 
-        Re-sent (confirmation 1, 2, ...) after ``timeout_s`` without an answer.
+        Re-sent (confirmation 1, 2, ...) after ``timeout_s`` (s) without an answer. Each call has its
+        own waiter: callers of the same command on other threads (a stop on the executor, the flight
+        thread) each get one of the ACKs, in the order they sent (COMMAND_ACK names the command only).
 
         :raises LinkError: no ACK after ``retries + 1`` tries.
         """
         p = list(params) + [0.0] * (7 - len(params))
         sysid, compid = self.telemetry().target
-        for attempt in range(retries + 1):
+        waiter = _AckWaiter(command)
+        try:
+            for attempt in range(retries + 1):
+                msg = self.connection.mav.command_long_encode(sysid or 1, compid or 1, command, attempt, *p)
+                self._send_waiting(msg, waiter if attempt == 0 else None)
+                deadline = time.monotonic() + timeout_s
+                with self._state_lock:
+                    while waiter.ack is None and time.monotonic() < deadline and not self.closed:
+                        self._state_lock.wait(min(0.1, max(0.0, deadline - time.monotonic())))
+                    if waiter.ack is not None:
+                        return int(waiter.ack.result)
+        finally:
             with self._state_lock:
-                self._acks.pop(command, None)
-            self.send(self.connection.mav.command_long_encode(sysid or 1, compid or 1, command, attempt, *p))
-            deadline = time.monotonic() + timeout_s
-            with self._state_lock:
-                while command not in self._acks and time.monotonic() < deadline and not self.closed:
-                    self._state_lock.wait(min(0.1, max(0.0, deadline - time.monotonic())))
-                ack = self._acks.pop(command, None)
-            if ack is not None:
-                return int(ack.result)
+                if waiter in self._ack_waiters:
+                    self._ack_waiters.remove(waiter)
         raise self._unanswered(f"no COMMAND_ACK to {command_name(command)} after {retries + 1} tries")
+
+    def _send_waiting(self, msg: Any, waiter: _AckWaiter | None) -> None:
+        """Send ``msg``; with ``waiter``, register it in the same step (waiters queue in sending order)."""
+        if self.closed:
+            raise OSError("vehicle link closed")
+        with self._send_lock:
+            if waiter is not None:
+                with self._state_lock:
+                    self._ack_waiters.append(waiter)
+            self.connection.mav.send(msg)
+
+    def _deliver_ack(self, msg: Any) -> None:
+        """COMMAND_ACK ``msg`` to the first call of its command still without one (under ``_state_lock``)."""
+        for waiter in self._ack_waiters:
+            if waiter.command == msg.command and waiter.ack is None:
+                waiter.ack = msg
+                return
 
     def send_command(self, command: int, params: tuple[float, ...] = ()) -> None:
         """Send COMMAND_LONG ``command`` without waiting for its ACK (e.g. a speed change in flight)."""
@@ -341,7 +374,7 @@ class VehicleLink:
             if new is not t:
                 self._telemetry = new
             if kind == "COMMAND_ACK":
-                self._acks[msg.command] = msg
+                self._deliver_ack(msg)
             elif kind == "PARAM_VALUE":
                 self._params[msg.param_id] = float(msg.param_value)
             for ch in self._channels:
