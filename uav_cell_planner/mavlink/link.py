@@ -2,8 +2,8 @@
 
 A :class:`VehicleLink` owns a pymavlink connection and one reader thread. Everything the vehicle
 sends is read there, once: telemetry updates :class:`Telemetry` (under a lock; read it with
-:meth:`VehicleLink.telemetry`), command ACKs and parameter values wake their waiters, and every
-message is also handed to the open :meth:`channel` s, which is how a
+:meth:`VehicleLink.telemetry`), command ACKs and parameter values wake their waiters, and the
+heartbeats and MISSION_* messages are also handed to the open :meth:`channel` s (bounded), which is how a
 :class:`~.transfer.MissionTransfer` runs on the same link as the flight (it sees a link with
 pymavlink's ``recv_match`` / ``mav`` interface). Sending is serialised by a lock, so any thread
 may send. Our GCS heartbeat goes out at 1 Hz from the reader thread.
@@ -33,6 +33,8 @@ _RESULT_NAMES = {v: e.name for v, e in mavlink.enums["MAV_RESULT"].items()}
 POLL_S = 0.05
 #: Telemetry streams requested from the vehicle, Hz (ArduPilot's REQUEST_DATA_STREAM).
 STREAM_RATE_HZ = 10
+#: Most messages a transfer channel holds; the oldest are dropped past it (a transfer reads as they come).
+CHANNEL_QUEUE_MAX = 1000
 
 
 class LinkError(RuntimeError):
@@ -92,16 +94,31 @@ class Telemetry:
 
 class _Channel:
     """A link-like view for one :class:`~.transfer.MissionTransfer`: ``recv_match`` reads a copy of
-    every message the reader thread received while the channel is open; ``mav`` sends under the
-    link's lock."""
+    the messages a transfer reads (HEARTBEAT and MISSION_*; not the telemetry) that the reader thread
+    received while the channel is open, at most :data:`CHANNEL_QUEUE_MAX` (the oldest dropped, counted in
+    ``dropped``); ``mav`` sends under the link's lock."""
 
     def __init__(self, link: "VehicleLink") -> None:
         self._link = link
-        self._queue: queue.Queue[Any] = queue.Queue()
+        self._queue: queue.Queue[Any] = queue.Queue(CHANNEL_QUEUE_MAX)
+        self.dropped = 0
         self.mav = _LockedMav(link)
 
     def put(self, msg: Any) -> None:
-        self._queue.put(msg)
+        """Queue ``msg`` if a transfer reads its kind (the oldest goes when full)."""
+        kind = msg.get_type()
+        if kind != "HEARTBEAT" and not kind.startswith("MISSION_"):
+            return
+        while True:
+            try:
+                self._queue.put_nowait(msg)
+                return
+            except queue.Full:
+                try:
+                    self._queue.get_nowait()
+                    self.dropped += 1
+                except queue.Empty:
+                    pass
 
     def recv_match(self, blocking: bool = True, timeout: float | None = None) -> Any:
         if self._link.closed:
@@ -210,7 +227,7 @@ class VehicleLink:
         return got
 
     def channel(self) -> _Channel:
-        """A link-like view receiving every message from now on until closed (for a mission transfer)."""
+        """A link-like view receiving the mission protocol's messages from now on until closed (for a mission transfer)."""
         ch = _Channel(self)
         with self._state_lock:
             self._channels.append(ch)
