@@ -632,3 +632,15 @@ def test_in_flight_rests_chain_on_the_flown_plans_clock_through_the_core_replann
     finally:
         probe.executor.remove_node(node)
         node.destroy_node()
+
+
+def test_the_planner_diagnostic_name_of_the_interfaces_is_the_one_the_node_publishes(ros_context):
+    """Issue 20 defect 9: ``PLANNER_DIAGNOSTIC`` in ros/interfaces.py was unused and said
+    ``uav_cell_planner`` while the node published ``uav_cell_planner: planner``."""
+    from uav_cell_planner.ros.interfaces import PLANNER_DIAGNOSTIC
+
+    node = PlannerNode(adapters=(), context=ros_context)
+    try:
+        assert node.diagnostic_status().name == PLANNER_DIAGNOSTIC == "uav_cell_planner: planner"
+    finally:
+        node.destroy_node()

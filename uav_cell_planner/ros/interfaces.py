@@ -24,7 +24,7 @@ WAYPOINT_PATH_TOPIC = "waypoint_path"
 #: diagnostic_msgs/msg/DiagnosticArray.
 DIAGNOSTICS_TOPIC = "/diagnostics"
 #: Names of the planner's and its adapters' DiagnosticStatus entries on /diagnostics.
-PLANNER_DIAGNOSTIC = "uav_cell_planner"
+PLANNER_DIAGNOSTIC = f"{PLANNER_NODE}: planner"
 FLIGHT_DIAGNOSTIC = "uav_cell_planner: flight"
 #: std_srvs/srv/Trigger, private to the node (``/uav_cell_planner/replan``).
 REPLAN_SERVICE = "~/replan"

@@ -73,8 +73,8 @@ from .layout_inputs import LayoutInputs
 from ..paths import MCAP_PATH_PARAMETER, default_log_path, log_file_for
 from .adapter import AdapterFactory, FlightClock, ManagedAdapter, PlannerAdapter
 from .interfaces import (DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, LATCHED_QOS, MBS_LAYOUT_TOPIC, PLANNED_PATH_TOPIC,
-                         PLANNER_NODE, REPLAN_SERVICE, SERVICE_QOS, UE_LAYOUT_TOPIC, UE_STATE_TOPIC,
-                         WAYPOINT_PATH_TOPIC)
+                         PLANNER_DIAGNOSTIC, PLANNER_NODE, REPLAN_SERVICE, SERVICE_QOS, UE_LAYOUT_TOPIC,
+                         UE_STATE_TOPIC, WAYPOINT_PATH_TOPIC)
 from .parameters import PLANNER_PARAMS, ParameterSet, PlannerSettings, settings_from_values
 from .planning import FlightTime, NodePlanning
 
@@ -85,7 +85,7 @@ CLOCK_TOPIC = "/clock"
 #: How often a plan waiting for the first ``/clock`` message looks again (steady time), s.
 CLOCK_POLL_PERIOD_S = 0.05
 #: Name of the planner's DiagnosticStatus.
-DIAGNOSTIC_NAME = f"{PLANNER_NODE}: planner"
+DIAGNOSTIC_NAME = PLANNER_DIAGNOSTIC
 #: Parameter: configure and activate at construction (bool, read-only).
 AUTOSTART_PARAMETER = "autostart"
 AUTOSTART_DESCRIPTION = ("configure and activate the lifecycle node at start (as nav2_lifecycle_manager's autostart); "
