@@ -7,6 +7,7 @@ rule of :mod:`.replan_state`.
 """
 from __future__ import annotations
 
+import dataclasses
 import time
 from typing import Any, Iterable, Sequence
 
@@ -303,22 +304,21 @@ class Planner:
             control = waypoints_xy.copy()
             control[0] = p0
             control[1] = p0 + lead * v0
-        plan = RemainderPlan(
+        draft = RemainderPlan(  # the curve without its samples: they are computed from it, then the plan is made
             mission=mission, objective=objective, cells=solution.cells, waypoints_xy=waypoints_xy,
             objective_value=value, optimal_value=solution.optimal_value, smoothing=smoothing, plan_seconds=0.0,
-            flown_at_steps=None,  # type: ignore[arg-type]  # set below, from the plan itself
+            flown_at_steps=None,  # type: ignore[arg-type]  # never returned: replaced below
             from_step=i, start_xy=p0, start_velocity_mps=v0, control_xy=control,
             period_steps=check_period(period_steps) if rewards is None and self.layout.is_moving else 1,
             cell_stride=check_stride(cell_stride) if rewards is None and self.layout.is_moving else 1,
         )
-        bound = plan.max_speed_bound_mps()
+        bound = draft.max_speed_bound_mps()
         if bound > mission.v_max + 1e-6:  # the construction guarantees it; a failure is refused, never flown
             raise InfeasibleRemainderError(
                 f"remainder refused {where}: its curve's speed bound {bound:g} m/s exceeds v_max {mission.v_max:g} m/s"
             )
-        object.__setattr__(plan, "flown_at_steps", remainder_trajectory(plan, plan.step_times_s))
-        object.__setattr__(plan, "plan_seconds", time.perf_counter() - began)
-        return plan
+        flown = remainder_trajectory(draft, draft.step_times_s)
+        return dataclasses.replace(draft, flown_at_steps=flown, plan_seconds=time.perf_counter() - began)
 
     def replan(
         self,
