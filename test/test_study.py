@@ -148,3 +148,34 @@ def test_findings_report_what_does_not_hold(small_result):
     assert not holds["PF gives the lowest outage"]
     assert not holds["Bezier-smoothed PF is close to raw PF"]
     assert not holds["capacity rises with T and saturates"]
+
+
+def test_progress_on_a_terminal_that_reports_zero_columns_prints_plain_lines():
+    """Issue 20 defect 10: on a terminal that reports 0 columns (a fresh pty, some CI consoles) the
+    tqdm bar printed nothing at all. Now the bar needs a width to draw in; without one the plain lines
+    are printed, as without a terminal."""
+    import os
+    import pty
+
+    code = ("from uav_cell_planner.study.progress import Progress\n"
+            "from uav_cell_planner.study.sweep import stderr_progress\n"
+            "p = Progress(5, sink=stderr_progress, bar=True)\n"
+            "for i in range(5):\n"
+            "    p.update(f'#{i}')\n"
+            "p.close()\n")
+    master, slave = pty.openpty()  # a new pty: 0 rows, 0 columns
+    assert os.get_terminal_size(slave).columns == 0
+    proc = subprocess.Popen([sys.executable, "-c", code], stdin=slave, stdout=slave, stderr=slave)
+    os.close(slave)
+    out = b""
+    while True:
+        try:
+            data = os.read(master, 4096)
+        except OSError:  # EIO once the child closed its side
+            break
+        if not data:
+            break
+        out += data
+    os.close(master)
+    assert proc.wait(30) == 0, out
+    assert b"layout 5/5 done (#4)" in out, out

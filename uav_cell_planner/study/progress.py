@@ -2,17 +2,30 @@
 
 The bar shows layouts done (resumed ones included, as its initial count), the
 rate and the time left. Without a terminal (CI logs, a pipe) it prints at most
-about :data:`MAX_LINES` lines, plus the last one, each with the same figures.
+about :data:`MAX_LINES` lines, plus the last one, each with the same figures; so it does on a terminal narrower than
+:data:`MIN_BAR_COLUMNS` (some report 0 columns, where tqdm draws nothing).
 tqdm is imported only when a bar is asked for, and is optional.
 """
 from __future__ import annotations
 
+import os
 import sys
 import time
 from typing import Any, Callable
 
 #: Most progress lines printed without a terminal (plus the final one).
 MAX_LINES = 20
+#: Fewest terminal columns the bar is drawn in, characters (narrower: the plain lines).
+MIN_BAR_COLUMNS = 20
+
+
+def _too_narrow_for_a_bar() -> bool:
+    """stderr is a terminal narrower than :data:`MIN_BAR_COLUMNS` (e.g. one that reports 0 columns)."""
+    try:
+        fd = sys.stderr.fileno()
+        return os.isatty(fd) and os.get_terminal_size(fd).columns < MIN_BAR_COLUMNS
+    except (OSError, ValueError, AttributeError):  # no file descriptor (captured): tqdm draws unlimited
+        return False
 
 
 def _duration(seconds: float) -> str:
@@ -27,7 +40,8 @@ class Progress:
     :param total: layouts of the sweep.
     :param initial: layouts already done (resumed from the store).
     :param sink: where the plain lines go (None: nowhere).
-    :param bar: a tqdm bar on stderr instead of the lines (falls back to lines without tqdm).
+    :param bar: a tqdm bar on stderr instead of the lines (falls back to lines without tqdm, or on a
+        terminal narrower than :data:`MIN_BAR_COLUMNS`).
     """
 
     def __init__(self, total: int, initial: int = 0, sink: Callable[[str], None] | None = None,
@@ -37,7 +51,7 @@ class Progress:
         self._every = max(1, -(-(total - initial) // MAX_LINES))
         self._began = time.perf_counter()
         self._bar: Any = None
-        if bar and sink is not None:
+        if bar and sink is not None and not _too_narrow_for_a_bar():
             try:
                 from tqdm import tqdm  # lazy: tqdm is the optional study extra
             except ImportError:
