@@ -195,16 +195,27 @@ def test_the_node_and_planner_replan_commit_to_the_same_state(flown):
         np.testing.assert_array_equal(by_node.control_xy, by_replan.control_xy)
 
 
-@pytest.mark.xfail(strict=True, reason="issue 19: PLAN_HISTORY prunes the chain of the plan being flown")
 def test_the_flown_plans_chain_survives_many_plans_before_a_swap(flown):
-    """Issue 19 item 4: plans 2..10 are planned while plan 1 flies (none swapped in yet); the ninth record
-    forgets plan 1, and the node then plans a whole new mission from step 0 while the vehicle flies plan 1."""
+    """Issue 19 item 4: plans 2..12 are planned while plan 1 flies (none swapped in yet); the ninth record
+    forgot plan 1, and the node then planned a whole new mission from step 0 while the vehicle flew plan 1.
+    Now the plan being flown (the one :meth:`ReplanState.switch` continues, as the flight clock reports it)
+    is never forgotten; the others still are, past the history."""
     planner = Planner(MISSION, random_layout(4, 4, 30))
     state = ReplanState()
     state.record(1, [flown], 0)
-    for sequence in range(2, 2 + PLAN_HISTORY + 1):
+    last = 2 + PLAN_HISTORY + 2
+    for sequence in range(2, last + 1):
         switch = state.switch(1, MISSION, 50.0 + sequence, 2.0)
         rest = planner.plan_remainder("pf", from_step=switch.step, from_cell=switch.cell, start_xy=switch.xy_m,
                                       start_velocity=switch.velocity_mps)
         state.record(sequence, (*state.chain(1), rest), 0)
     assert 1 in state
+    assert state.chain(1) == (flown,) and state.chain(last)[0] is flown
+    assert state.sequences == (1, *range(last - PLAN_HISTORY, last + 1))  # the others beyond the history go
+    swapped = last  # the flight swaps the last rest in: plan 1 is no longer flown and goes with the others
+    for sequence in range(last + 1, last + PLAN_HISTORY + 2):
+        switch = state.switch(swapped, MISSION, 150.0, 2.0)
+        rest = planner.plan_remainder("pf", from_step=switch.step, from_cell=switch.cell, start_xy=switch.xy_m,
+                                      start_velocity=switch.velocity_mps)
+        state.record(sequence, (*state.chain(swapped), rest), 0)
+    assert 1 not in state and swapped in state

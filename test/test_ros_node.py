@@ -644,3 +644,35 @@ def test_the_planner_diagnostic_name_of_the_interfaces_is_the_one_the_node_publi
         assert node.diagnostic_status().name == PLANNER_DIAGNOSTIC == "uav_cell_planner: planner"
     finally:
         node.destroy_node()
+
+
+def test_a_flight_of_plan_1_is_continued_however_many_plans_come_before_a_swap(probe, ros_context):
+    """Issue 19 item 4: the node holds PLAN_HISTORY plans; after that many rests planned while plan 1 still
+    flies (none swapped in), plan 1's chain was forgotten and the node silently planned a whole new mission
+    from step 0 while the vehicle flew plan 1. Now every rest continues plan 1, on its mission clock."""
+    from uav_cell_planner.core.replan_state import PLAN_HISTORY
+
+    clocks = []
+
+    def factory(node):
+        clocks.append(SettableFlightClock(node))
+        return clocks[-1]
+
+    node = PlannerNode(adapters=[factory], context=ros_context,
+                       parameter_overrides=[Parameter("mission_start_time", value=START_S)])
+    try:
+        probe.executor.add_node(node)
+        events = []
+        node.plan_listeners.append(events.append)
+        Graph(probe).publish(random_layout(42, 4, 40, DEFAULT_MISSION.area))
+        assert probe.spin_until(lambda: events, TIMEOUT)
+        clocks[0].clock = (50.0, 1, 0.0)  # plan 1 flies; no rest is ever swapped in
+        for _ in range(PLAN_HISTORY + 3):
+            ok, message = node.replan()
+            assert ok, message
+            event = events[-1]
+            assert event.continues == 1 and event.plan.first_step > 0, (event.sequence, message)
+            assert event.mission_start_ns == START_NS
+    finally:
+        probe.executor.remove_node(node)
+        node.destroy_node()

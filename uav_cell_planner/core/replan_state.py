@@ -16,8 +16,9 @@ The **chains** (:class:`ReplanState`): for every recent plan number, the plans f
 that plan takes over (itself last) and its mission start, at most ``history`` plans back.
 
 Changes to when a rest takes over belong here (issue 19): the latency bound (:func:`earliest_switch_s`,
-:func:`switch_step`), a replanning policy (a decision of :class:`ReplanState` before it plans), and the
-history limit's pruning of the plan being flown (:meth:`ReplanState.record`; a strict xfail test shows it).
+:func:`switch_step`) and a replanning policy (a decision of :class:`ReplanState` before it plans). The history
+limit never forgets the plan being flown (the one :meth:`ReplanState.switch` last continued), however many
+plans are made before a rest is swapped in.
 """
 from __future__ import annotations
 
@@ -150,7 +151,8 @@ class ReplanState:
     mission clock (:meth:`mission_start_ns`).
 
     :param history: plans kept: after plan n is recorded, plans older than ``n - history`` are forgotten
-        (a flight of a forgotten plan is no longer continued).
+        (a flight of a forgotten plan is no longer continued), except the plan being flown: the one
+        :meth:`switch` last continued (the flight clock's plan), until another one is flown or :meth:`clear`.
     """
 
     def __init__(self, history: int = PLAN_HISTORY) -> None:
@@ -159,6 +161,7 @@ class ReplanState:
         self.history = history
         self._chains: dict[int, tuple[Plan, ...]] = {}
         self._start_ns: dict[int, int] = {}
+        self._flying: int | None = None  # the plan a flight flies (last continued by switch()): never forgotten
 
     def __contains__(self, sequence: object) -> bool:
         """True if plan ``sequence``'s chain is held (its flight can be continued)."""
@@ -185,7 +188,7 @@ class ReplanState:
 
     def record(self, sequence: int, chain: Sequence[Plan], mission_start_ns: int) -> None:
         """Hold plan ``sequence`` (the newest plan number) with its ``chain`` (itself last) and mission
-        start, ns; then forget the plans older than ``sequence - history``."""
+        start, ns; then forget the plans older than ``sequence - history``, except the plan being flown."""
         plans = tuple(chain)
         if not plans:
             raise ScenarioError(f"plan {sequence}: a chain holds at least the plan itself")
@@ -194,20 +197,22 @@ class ReplanState:
             raise ScenarioError(f"plan {sequence}: the plans of a chain take over at increasing times, got start "
                                 f"times {starts} s")
         self._chains[sequence], self._start_ns[sequence] = plans, int(mission_start_ns)
-        for old in [k for k in self._chains if k < sequence - self.history]:
+        for old in [k for k in self._chains if k < sequence - self.history and k != self._flying]:
             del self._chains[old], self._start_ns[old]
 
     def clear(self) -> None:
         """Forget every chain (the node's cleanup)."""
         self._chains.clear()
         self._start_ns.clear()
+        self._flying = None
 
     def switch(self, sequence: int, mission: Mission, now_s: float, margin_s: float = 0.0,
                earliest_s: float = 0.0) -> Switch:
         """Where a rest of ``mission`` continuing plan ``sequence``'s flight takes over, and from which state.
 
         The flown plan is the chain's last; the rest keeps its mission clock, so ``delta`` and the
-        duration T cannot change; the step is :func:`switch_step`'s with ``after_first_step``.
+        duration T cannot change; the step is :func:`switch_step`'s with ``after_first_step``. Plan
+        ``sequence`` is from now on the plan being flown: :meth:`record` never forgets it.
 
         :param now_s: the flight's mission time now, s; ``margin_s``: the time a switch needs, s, >= 0;
             ``earliest_s``: the earliest mission time the vehicle can take a rest over, s.
@@ -216,6 +221,7 @@ class ReplanState:
             switch is past T (the caller keeps the flown plan).
         """
         flown = self._chains[sequence][-1]
+        self._flying = sequence
         if (mission.delta, mission.duration) != (flown.mission.delta, flown.mission.duration):
             raise ScenarioError(f"delta and duration cannot change in flight (flying delta = {flown.mission.delta:g} s, "
                                 f"T = {flown.mission.duration:g} s)")
