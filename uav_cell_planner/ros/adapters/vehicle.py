@@ -14,7 +14,8 @@ threads, parameters, services, topics, files and /diagnostics).
   ``origin_alt`` (geodetic anchor of the ``map`` frame), ``mavlink_home_item``,
   ``mavlink_tolerance``, ``mavlink_fly_tolerance``, ``mavlink_legs``, ``mavlink_closed_loop``,
   ``mavlink_autostart`` and the protocol's timeouts and retries. A change applies to the next
-  upload; a change of the link (URL, timeouts, retries) cancels the one in flight.
+  upload; a change of the link (URL, timeouts, retries) cancels the one in flight. During a flight the
+  link and ``mavlink_mission`` cannot change (refused by name).
 - **Plans** (``on_plan``, executor thread): only stored; this adapter's worker thread builds the
   mission, writes the ``.waypoints`` and ``.plan`` files (:meth:`PlannerNode.run_file`) and hands
   it to the session's uploader (:meth:`~uav_cell_planner.mavlink.session.VehicleSession.submit`). A

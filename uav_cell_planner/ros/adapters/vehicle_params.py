@@ -185,7 +185,8 @@ def current_values(node: Any, changed: Mapping[str, Any] | None = None) -> dict[
 
 def refusal(node: Any, params: list, config: MavlinkConfig, flying: bool) -> str:
     """Why the change ``params`` (rclpy Parameters) is refused, or '' (others' parameters pass): the
-    values as a whole must make a valid config, and the link may not change during a flight."""
+    values as a whole must make a valid config, and neither the link nor ``mavlink_mission`` may change
+    during a flight."""
     mine = [p for p in params if is_mine(p.name)]
     if not mine:
         return ""
@@ -203,6 +204,10 @@ def refusal(node: Any, params: list, config: MavlinkConfig, flying: bool) -> str
             raise ScenarioError(f"parameter {', '.join(p.name for p in mine)}: the MAVLink link cannot change "
                                 "during a flight (it flies on this link); wait for the flight to end or "
                                 "deactivate the node first")
+        if new.mission != config.mission and flying:
+            raise ScenarioError(f"parameter mavlink_mission: cannot change during a flight (the rests planned in "
+                                f"flight are built as the flown {config.mission} mission); wait for the flight "
+                                "to end or deactivate the node first")
     except (ScenarioError, ValueError) as err:
         return str(err)
     return ""

@@ -1,0 +1,105 @@
+"""Defects of the node's vehicle adapter found by reading (issue 20 defects 1, 3, 4, 5; issue 19 item 4b),
+each shown on a planner node in this process with only that adapter, against an ArduCopter-style peer
+(:func:`mavlink_peers.ready_copter`, pymavlink on 127.0.0.1). For a flight the peer accepts GUIDED and
+keeps refusing to arm for now (MAV_RESULT_TEMPORARILY_REJECTED, which a ground station retries), so a
+started flight stays in its preparation (``preparing``: a flight is running) until it is stopped."""
+from __future__ import annotations
+
+import time
+from contextlib import contextmanager
+from typing import Iterator
+
+import pytest
+from pymavlink.dialects.v20 import common as mavlink
+from rclpy.parameter import Parameter
+
+from mavlink_peers import ArduPilotStyleResponder, ready_copter
+from ros_helpers import PlannerGraph, Probe
+from uav_cell_planner.core import DEFAULT_MISSION, Layout, random_layout
+from uav_cell_planner.ros.adapters.vehicle import NodeVehicle
+from uav_cell_planner.ros.planner_node import PlannerNode
+
+pytestmark = pytest.mark.timeout(120)
+
+TIMEOUT = 20.0
+MBS_XY = random_layout(1, 4, 40, DEFAULT_MISSION.area).mbs_xy
+SET_MODE, ARM = mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_CMD_COMPONENT_ARM_DISARM
+FAST = [Parameter("mavlink_timeout", value=0.3), Parameter("mavlink_item_timeout", value=0.1)]
+
+
+def layout(seed: int) -> Layout:
+    return Layout(mbs_xy=MBS_XY, ue_xy=random_layout(seed, 4, 40, DEFAULT_MISSION.area).ue_xy)
+
+
+def copter_that_will_not_arm_yet() -> ArduPilotStyleResponder:
+    """Ready, accepts every mode, refuses to arm for now: a flight stays in its preparation."""
+    return ready_copter(command_results={SET_MODE: mavlink.MAV_RESULT_ACCEPTED,
+                                         ARM: mavlink.MAV_RESULT_TEMPORARILY_REJECTED})
+
+
+@contextmanager
+def planner_with_vehicle(ros_context, tmp_path, monkeypatch, peer: ArduPilotStyleResponder,
+                         params: tuple[Parameter, ...] = ()) -> Iterator[tuple[PlannerNode, NodeVehicle, Probe]]:
+    """A planner in this process with only the vehicle adapter on ``peer`` (vehicle-timed missions),
+    spun by a probe; destroyed at the end unless the test did."""
+    monkeypatch.setenv("ROS_LOG_DIR", str(tmp_path))  # the mission files go next to the default log
+    probe = Probe(ros_context, "vehicle_defects_probe")
+    vehicles: list[NodeVehicle] = []
+
+    def factory(node):
+        vehicles.append(NodeVehicle(node))
+        return vehicles[-1]
+
+    node = PlannerNode(adapters=[factory], context=probe.node.context, parameter_overrides=[
+        Parameter("mavlink_url", value=peer.url), Parameter("mavlink_mission", value="vehicle"), *FAST, *params])
+    destroyed = []
+    original_destroy = node.destroy_node
+
+    def destroy() -> None:
+        if not destroyed:
+            destroyed.append(True)
+            probe.executor.remove_node(node)
+            original_destroy()
+
+    node.destroy_node = destroy  # type: ignore[method-assign]  # idempotent for the test's own call
+    try:
+        probe.executor.add_node(node)
+        yield node, vehicles[0], probe
+    finally:
+        destroy()
+        probe.close()
+        peer.close()
+
+
+def start_a_flight(vehicle: NodeVehicle, probe: Probe) -> None:
+    """Start a flight once the upload of plan 1 is verified; it then prepares (GUIDED, arming...)."""
+    PlannerGraph(probe).publish(layout(1))
+    problems: list[str] = []
+
+    def started() -> bool:
+        problem = vehicle.flight.start()
+        problems.append(problem)
+        return not problem
+
+    deadline = time.monotonic() + TIMEOUT
+    while not started():
+        assert "NO_MISSION" in problems[-1] and time.monotonic() < deadline, problems[-1]
+        probe.spin_for(0.2)
+    assert vehicle.flight.flying
+
+
+def test_mavlink_mission_cannot_change_during_a_flight(ros_context, tmp_path, monkeypatch):
+    """Issue 19 item 4b: ``mavlink_mission`` is not a link field, so it could be changed during a flight
+    and the next in-flight plan was then built as a point-mass mission. Now it is refused by name during a
+    flight (as ``mavlink_url`` is); other parameters still change, and after the flight it changes again."""
+    with planner_with_vehicle(ros_context, tmp_path, monkeypatch, copter_that_will_not_arm_yet()) as (node, vehicle,
+                                                                                                       probe):
+        start_a_flight(vehicle, probe)
+        result = node.set_parameters([Parameter("mavlink_mission", value="point_mass")])[0]
+        assert not result.successful, "mavlink_mission changed during a flight"
+        assert "mavlink_mission" in result.reason and "during a flight" in result.reason, result.reason
+        assert vehicle.config.mission == "vehicle"
+        assert node.set_parameters([Parameter("mavlink_tolerance", value=0.5)])[0].successful
+        vehicle.on_deactivate()  # LOITER, the link closed: the flight ends
+        assert vehicle.flight.wait_ended(TIMEOUT) and not vehicle.flight.flying
+        assert node.set_parameters([Parameter("mavlink_mission", value="point_mass")])[0].successful
