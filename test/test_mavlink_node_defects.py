@@ -103,3 +103,21 @@ def test_mavlink_mission_cannot_change_during_a_flight(ros_context, tmp_path, mo
         vehicle.on_deactivate()  # LOITER, the link closed: the flight ends
         assert vehicle.flight.wait_ended(TIMEOUT) and not vehicle.flight.flying
         assert node.set_parameters([Parameter("mavlink_mission", value="point_mass")])[0].successful
+
+
+def test_shutdown_during_a_flight_stops_it_and_its_thread_ends_before_the_node_is_destroyed(ros_context, tmp_path,
+                                                                                           monkeypatch):
+    """Issue 20 defect 4: destroying the node during a flight reported the flight ``failed`` (the link
+    closed under it) and the flight thread went on calling the destroyed node. Now the flight ends
+    ``stopped`` (the node is shutting down; LOITER commanded) and its thread has ended when the node is
+    destroyed."""
+    peer = copter_that_will_not_arm_yet()
+    with planner_with_vehicle(ros_context, tmp_path, monkeypatch, peer) as (node, vehicle, probe):
+        start_a_flight(vehicle, probe)
+        probe.spin_for(0.5)
+        mark = len(peer.commands)
+        node.destroy_node()
+        assert vehicle.flight.wait_ended(0.0), "the flight thread outlived the node"
+        status, message = vehicle.flight.status()
+        assert status == "stopped" and "shutting down" in message, message
+        assert (SET_MODE, (1.0, 5.0, 0.0, 0.0, 0.0, 0.0, 0.0)) in peer.commands[mark:]  # LOITER (custom mode 5)

@@ -52,6 +52,10 @@ FLIGHT_PROGRESS_TOPIC = "flight_progress"
 POSE_PERIOD_S = 0.2
 #: Shortest vehicle time between two progress messages, s.
 PROGRESS_PERIOD_S = 0.2
+#: Why a flight ends when the node is destroyed during it (its status is ``stopped``).
+SHUTDOWN_REASON = "the node is shutting down"
+#: Longest wait of the node's close for the flight thread to end once the link is closed, s.
+CLOSE_TIMEOUT_S = 5.0
 #: The values of ``flight_progress``, in order.
 PROGRESS_FIELDS = ("t_s", "late_s", "behind_m", "error_m", "cross_m", "speed_cmd_mps", "predicted_arrival_s",
                    "mission_seq", "ground_speed_mps")
@@ -96,6 +100,7 @@ class NodeFlight:
         self._session: VehicleSession | None = None  # the session of the flight (the last started)
         self._sequence = 0                 # plan flown now
         self._stop_reason = ""  # set by stop(): the flight thread ends as "stopped"
+        self._closed = False    # close(): the node is being destroyed; the flight thread no longer calls it
 
     # --- telemetry -> vehicle_pose (executor timer of the owner) ---------------------------------------
 
@@ -115,6 +120,11 @@ class NodeFlight:
     def flying(self) -> bool:
         with self._lock:
             return self._state in ("preparing", "flying")
+
+    def status(self) -> tuple[str, str]:
+        """(status, message) of the flight: ``idle``, ``preparing``, ``flying``, ``finished``, ``failed`` or ``stopped``."""
+        with self._lock:
+            return self._state, self._message
 
     def flight_clock(self) -> FlightClockReading | None:
         """(mission time now s, plan flown, earliest switch s) once the mission clock runs, else None
@@ -168,8 +178,6 @@ class NodeFlight:
 
     def _fly(self, session: VehicleSession, mission: FlyableMission, sequence: int, origin: GeoOrigin, v_max: float,
              start_at_ns: int | None) -> None:
-        log = self.node.get_logger()
-
         def before_auto() -> None:
             """At the run-up point: wait for the start time (autostart), then the node shows the flight."""
             if start_at_ns is not None:
@@ -185,7 +193,7 @@ class NodeFlight:
         try:
             report = session.fly(mission, origin, v_max, label=sequence, before_auto=before_auto,
                                  on_progress=lambda p, t, xy: self._on_progress(p, t, xy, mission),
-                                 on_swapped=self._on_swapped, log=lambda s: log.info(f"flight: {s}"))
+                                 on_swapped=self._on_swapped, log=lambda s: self._log("info", f"flight: {s}"))
             summary = report.summary()
             with self._lock:
                 self._state = "finished"
@@ -193,24 +201,35 @@ class NodeFlight:
                 self._message = (f"plan {sequence}: goal passed at {report.arrival_s:.2f} s (T = {mission.duration_s:g} s, "
                                  f"{summary['arrival_error_pct']:+.2f} %), median error {summary['error_median_m']:.1f} m")
                 self._summary = summary
-            log.info(f"flight: {self._message}")
+            self._log("info", f"flight: {self._message}")
         except Exception as err:
             if self._stop_reason:  # stop(): LOITER was commanded, the link closed under the flight
                 with self._lock:
                     self._state, self._message = "stopped", f"plan {sequence}: stopped ({self._stop_reason}): LOITER"
-                log.warning(f"flight: {self._message}")
+                self._log("warning", f"flight: {self._message}")
                 self._answer(False, self._message)
             else:
                 self._failed(sequence, err)
         self._kick()
 
+    def _log(self, level: str, message: str) -> None:
+        """Log on the node's logger at ``level`` (flight thread), unless the node is being destroyed."""
+        if self._closed:
+            return
+        logger = self.node.get_logger()  # one call site per severity (rclpy refuses a severity change at one)
+        if level == "info":
+            logger.info(message)
+        elif level == "warning":
+            logger.warning(message)
+        else:
+            logger.error(message)
+
     def _failed(self, sequence: int, err: Exception) -> None:
         """The flight failed (the session left the vehicle holding its position): say why."""
-        log = self.node.get_logger()
         what = str(err) if isinstance(err, (FlightError, LinkError)) else f"internal error {err!r}"
         with self._lock:
             self._state, self._message = "failed", f"plan {sequence}: {what}"
-        log.error(f"flight failed: {err if isinstance(err, (FlightError, LinkError)) else repr(err)}")
+        self._log("error", f"flight failed: {err if isinstance(err, (FlightError, LinkError)) else repr(err)}")
         self._answer(False, f"plan {sequence}: {what}")
 
     def stop(self, reason: str) -> bool:
@@ -240,6 +259,8 @@ class NodeFlight:
         self._kick()
 
     def _kick(self) -> None:
+        if self._closed:  # the node is being destroyed
+            return
         try:
             self._wake.trigger()
         except Exception:  # the node is being destroyed
@@ -257,6 +278,8 @@ class NodeFlight:
     # --- in flight (flight thread) ------------------------------------------------------------------
 
     def _on_progress(self, p: Progress, t: Telemetry, xy: np.ndarray, mission: FlyableMission) -> None:
+        if self._closed:  # the node is being destroyed: nothing more is published
+            return
         values = {"t_s": p.t_s, "late_s": p.late_s, "behind_m": p.behind_m, "error_m": p.error_m,
                   "cross_m": p.cross_m, "speed_cmd_mps": p.speed_cmd_mps, "predicted_arrival_s": p.predicted_arrival_s,
                   "mission_seq": float(t.mission_seq), "ground_speed_mps": t.ground_speed_mps}
@@ -292,7 +315,9 @@ class NodeFlight:
         return diagnostic_status(level, DIAGNOSTIC_NAME, message, self.node.get_fully_qualified_name(), values)
 
     def close(self) -> None:
-        """Leave the vehicle safe if a flight is running (the session's stop: LOITER)."""
-        thread, session = self._thread, self._session
-        if thread is not None and thread.is_alive() and session is not None:
-            session.stop()
+        """The node is being destroyed: a running flight is stopped (the session's stop: LOITER) and ends
+        ``stopped`` (:data:`SHUTDOWN_REASON`) once the owner closes the link (then :meth:`wait_ended`); from
+        now on the flight thread no longer calls the node."""
+        if self.stop(SHUTDOWN_REASON):
+            self.node.get_logger().warning(f"flight: stopping: {SHUTDOWN_REASON}: LOITER commanded")
+        self._closed = True

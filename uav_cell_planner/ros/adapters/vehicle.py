@@ -71,7 +71,7 @@ from ...mavlink.results import Phase, UploadResult, UploadStatus, VehicleMission
 from ...mavlink.session import UploadReport, VehicleSession
 from ..adapter import diagnostic_status
 from ..interfaces import SERVICE_QOS
-from .flight import POSE_PERIOD_S, NodeFlight
+from .flight import CLOSE_TIMEOUT_S, POSE_PERIOD_S, NodeFlight
 from .vehicle_outputs import PLAN_SUFFIX, WPL_SUFFIX, MissionOutputs
 from .vehicle_params import (BOOL_PARAMS, MAVLINK_PARAMS, MavlinkConfig, config_from_values, current_values,
                              declare_parameters, is_mine, params_yaml_block, refusal)
@@ -518,14 +518,18 @@ class NodeVehicle:
         return board_status(config, state, message, last, values, wpl_error, self.node.get_fully_qualified_name())
 
     def close(self) -> None:
-        """Stop the worker, leave a flying vehicle holding its position, cancel the upload in flight
-        (reported CANCELLED) and close the session."""
+        """Stop the worker, leave a flying vehicle holding its position (the flight ends ``stopped``: the
+        node is shutting down), cancel the upload in flight (reported CANCELLED), close the session and
+        wait for the flight thread (at most :data:`~.flight.CLOSE_TIMEOUT_S`)."""
         with self._cv:
             self._closed = True
             self._cv.notify_all()
         self._thread.join(5.0)  # the worker owns the session until it has ended
-        self.flight.close()
+        self.flight.close()  # a flight: LOITER; it ends "stopped" once the link is closed
         self._close_session()
+        if not self.flight.wait_ended(CLOSE_TIMEOUT_S):
+            self.node.get_logger().error(f"MAVLink: the flight thread did not end within {CLOSE_TIMEOUT_S:g} s of "
+                                         f"closing the link")
 
 
 if __name__ == "__main__":
