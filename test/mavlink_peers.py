@@ -313,6 +313,7 @@ class ArduPilotStyleResponder:
         passing pre-arm checks (SYS_STATUS): a vehicle ready to fly; None: no telemetry.
     :param command_results: MAV_RESULT it answers COMMAND_LONG with, by command (COMMAND_ACK);
         commands not in it get no answer. Every COMMAND_LONG received is in :attr:`commands`.
+    :param param_delay_s: each PARAM_VALUE answers its request this much later, s (a slow link or vehicle).
     :param acks_together: COMMAND_ACKs are held until this many COMMAND_LONGs wait for one, then sent
         back to back (two callers' ACKs arriving together).
     """
@@ -327,7 +328,8 @@ class ArduPilotStyleResponder:
                  nack_phase: dict[str, int] | None = None, signing_key: bytes | None = None,
                  readback_stall_at: int | None = None, heartbeat_hz: float = 1.0,
                  params: dict[str, float] | None = None, position: tuple[int, int, int] | None = None,
-                 command_results: dict[int, int] | None = None, acks_together: int = 1) -> None:
+                 command_results: dict[int, int] | None = None, acks_together: int = 1,
+                 param_delay_s: float = 0.0) -> None:
         self.port = free_port()
         self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{self.port}", source_system=1, source_component=1,
                                                dialect="common")
@@ -352,6 +354,8 @@ class ArduPilotStyleResponder:
         self.position = position
         self.command_results = dict(command_results or {})
         self.acks_together = acks_together
+        self.param_delay_s = param_delay_s
+        self._param_answers: list[tuple[float, str]] = []  # (due monotonic s, name) of delayed PARAM_VALUEs
         self._held_acks: list[int] = []  # commands whose ACK is held (acks_together)
         self.commands: list[tuple[int, tuple[float, ...]]] = []  # (command, params) of every COMMAND_LONG
         self.param_requests: list[str] = []                      # names of every PARAM_REQUEST_READ
@@ -403,6 +407,8 @@ class ArduPilotStyleResponder:
                     self._send_telemetry(now)
             if self._incoming is not None and now >= self._request_deadline:
                 self._send_request()
+            while self._param_answers and self._param_answers[0][0] <= now:
+                self._send_param(self._param_answers.pop(0)[1])
             msg = self.conn.recv_match(blocking=True, timeout=0.02)
             if msg is not None and msg.get_type() != "BAD_DATA":
                 self.heard.append((time.monotonic(), msg.get_type()))
@@ -425,9 +431,10 @@ class ArduPilotStyleResponder:
             name = msg.param_id
             self.param_requests.append(name)
             if self.params is not None and name in self.params:
-                self.conn.mav.param_value_send(name.encode(), float(self.params[name]),
-                                               mavlink.MAV_PARAM_TYPE_REAL32, len(self.params),
-                                               sorted(self.params).index(name))
+                if self.param_delay_s > 0:
+                    self._param_answers.append((time.monotonic() + self.param_delay_s, name))
+                else:
+                    self._send_param(name)
             return
         if kind == "COMMAND_LONG":
             self.commands.append((msg.command, (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5,
@@ -544,6 +551,10 @@ class ArduPilotStyleResponder:
                 self.conn.mav.mission_item_send(255, 190, it.seq, it.frame, it.command, it.current,
                                                 it.autocontinue, it.param1, it.param2, it.param3, it.param4,
                                                 x * scale, it.y * scale, it.z, 0)
+
+    def _send_param(self, name: str) -> None:
+        self.conn.mav.param_value_send(name.encode(), float(self.params[name]), mavlink.MAV_PARAM_TYPE_REAL32,
+                                       len(self.params), sorted(self.params).index(name))
 
     def _as_stored(self, it: MissionItem) -> MissionItem:
         """What ArduPilot reports back for an uploaded item."""

@@ -12,6 +12,7 @@ from typing import Iterator
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 from rclpy.parameter import Parameter
+from std_srvs.srv import Trigger
 
 from mavlink_peers import ArduPilotStyleResponder, ready_copter
 from ros_helpers import PlannerGraph, Probe
@@ -121,3 +122,28 @@ def test_shutdown_during_a_flight_stops_it_and_its_thread_ends_before_the_node_i
         status, message = vehicle.flight.status()
         assert status == "stopped" and "shutting down" in message, message
         assert (SET_MODE, (1.0, 5.0, 0.0, 0.0, 0.0, 0.0, 0.0)) in peer.commands[mark:]  # LOITER (custom mode 5)
+
+
+def test_upload_service_is_answered_when_the_node_is_deactivated_while_the_worker_builds_its_mission(
+        ros_context, tmp_path, monkeypatch):
+    """Issue 20 defect 1: ``~/upload_mission`` could hang forever: deactivating while the worker built the
+    job's mission returned without answering (the cancel path only cancelled jobs still waiting). Here the
+    build reads the vehicle's limits from a slow vehicle (0.7 s a parameter) and the node is deactivated
+    meanwhile: the call is answered, CANCELLED."""
+    peer = ready_copter(param_delay_s=0.7)
+    params = (Parameter("mavlink_upload", value="on_service"), Parameter("mavlink_mission", value="point_mass"))
+    with planner_with_vehicle(ros_context, tmp_path, monkeypatch, peer, params) as (node, vehicle, probe):
+        PlannerGraph(probe).publish(layout(1))
+        assert probe.spin_until(lambda: node.last_plan is not None, TIMEOUT)
+        probe.spin_for(0.5)  # plan 1 built (point mass, no link needed) and not uploaded: on_service
+        assert node.set_parameters([Parameter("mavlink_mission", value="vehicle")])[0].successful
+        upload = probe.node.create_client(Trigger, f"{node.get_fully_qualified_name()}/upload_mission")
+        assert upload.wait_for_service(TIMEOUT)
+        mark = len(peer.param_requests)
+        answer = upload.call_async(Trigger.Request())
+        assert probe.spin_until(lambda: len(peer.param_requests) > mark, TIMEOUT)  # the worker reads the limits
+        node.trigger_deactivate()
+        assert probe.spin_until(answer.done, 10.0), "~/upload_mission was never answered"
+        response = answer.result()
+        assert not response.success and "CANCELLED" in response.message and "deactivated" in response.message, \
+            response.message

@@ -308,7 +308,10 @@ class NodeVehicle:
                 with self._cv:
                     self._link_done = request
                     self._cv.notify_all()
-            if job is None or not active:
+            if job is None:
+                continue
+            if not active:
+                self._cancel_deactivated(job)
                 continue
             try:
                 self._run(job)
@@ -334,13 +337,22 @@ class NodeVehicle:
         self._write_files(built)
         with self._lock:
             self._board.build_ms, self._board.items = build_ms, len(built.items)
-        if not job.upload or not self._active or session is None:  # deactivated meanwhile: nothing more is sent
+        if not self._active:  # deactivated meanwhile: nothing more is sent; a service call is answered
+            self._cancel_deactivated(job)
+            return
+        if not job.upload or session is None:
             return
         with self._lock:
             job_id = session.submit(mission, self._on_report, label=event.sequence)
             self._jobs[job_id] = job
             self._current_upload = job_id
             self._board.last_plan = event.sequence
+
+    def _cancel_deactivated(self, job: _Job) -> None:
+        """``job`` taken by the worker is not uploaded: the node was deactivated (a service call is answered)."""
+        if job.reply is not None:
+            self._finish_later(job, UploadResult(UploadStatus.CANCELLED, "the node was deactivated",
+                                                 Phase.HEARTBEAT, total_s=0.0))
 
     def _build(self, job: _Job, session: VehicleSession | None) -> BuiltMission | FlyableMission:
         """The mission of ``job``'s plan, by the session (a vehicle-timed one: limits read once per link)."""
