@@ -147,3 +147,25 @@ def test_upload_service_is_answered_when_the_node_is_deactivated_while_the_worke
         response = answer.result()
         assert not response.success and "CANCELLED" in response.message and "deactivated" in response.message, \
             response.message
+
+
+def test_mavlink_records_that_cannot_be_published_are_counted_on_diagnostics_and_logged(ros_context, tmp_path,
+                                                                                        monkeypatch):
+    """Issue 20 defect 5: a failure to publish a MAVLink record on ``mavlink/mission`` was dropped
+    (``except Exception: pass``): the record vanished from the log unseen. Here the topic's publisher is
+    gone (destroyed under the adapter, as when the node is torn down): the upload still succeeds, and
+    ``records_not_published`` on /diagnostics counts what was lost (WARN), with one error logged."""
+    from uav_cell_planner.ros import conversions as conv
+
+    peer = ready_copter()
+    with planner_with_vehicle(ros_context, tmp_path, monkeypatch, peer,
+                              (Parameter("mavlink_mission", value="point_mass"),)) as (node, vehicle, probe):
+        assert node.destroy_publisher(vehicle.outputs._pub)
+        PlannerGraph(probe).publish(layout(1))
+        assert probe.spin_until(lambda: conv.diagnostic_values(vehicle.diagnostic_status())["status"]
+                                in ("verified", "failed"), TIMEOUT), vehicle.diagnostic_status().message
+        status = vehicle.diagnostic_status()
+        values = conv.diagnostic_values(status)
+        assert values["status"] == "verified", status.message
+        assert int(values["records_not_published"]) >= 3, values  # the items, the ACK, the upload's result
+        assert status.level == b"\x01"  # WARN: the log misses records

@@ -526,6 +526,7 @@ class NodeVehicle:
         with self._lock:
             board, config, session = self._board, self.config, self._session
             values = board.values(config, session is not None and not session.closed, str(self.wpl_path))
+            values["records_not_published"] = self.outputs.records_not_published
             state, message, last, wpl_error = board.state, board.message, board.last, board.wpl_error
         return board_status(config, state, message, last, values, wpl_error, self.node.get_fully_qualified_name())
 

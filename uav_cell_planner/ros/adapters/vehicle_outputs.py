@@ -1,11 +1,14 @@
 """What the vehicle adapter writes besides /diagnostics: the mission files next to the flight log
 (QGC WPL 110 and a QGroundControl ``.plan``, each replaced atomically) and the MAVLink records on
 ``mavlink/mission`` (diagnostic_msgs/DiagnosticArray, one DiagnosticStatus per message sent or
-received, name ``mavlink/<direction>/<kind>``, values as text), which the MCAP recorder writes.
+received, name ``mavlink/<direction>/<kind>``, values as text), which the MCAP recorder writes. A
+record that cannot be published (so it is missing from the log too) is counted in
+:attr:`MissionOutputs.records_not_published` (on /diagnostics) and its error logged once.
 """
 from __future__ import annotations
 
 import os
+import threading
 from typing import Any, Mapping
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -34,6 +37,10 @@ class MissionOutputs:
         self.plan_path = node.run_file(PLAN_SUFFIX)
         self._qos = QoSProfile(depth=100)
         self._pub = node.create_publisher(DiagnosticArray, MAVLINK_TOPIC, self._qos)
+        self._lock = threading.Lock()
+        #: MAVLink records that could not be published (missing from the log too), count.
+        self.records_not_published = 0
+        self._publish_error = ""  # the last reason, logged when it changes
 
     def write_files(self, built: BuiltMission) -> str:
         """Write both files; '' or the first error (``cannot write PATH: why``)."""
@@ -62,9 +69,19 @@ class MissionOutputs:
                                   hardware_id="mavlink",
                                   values=[KeyValue(key=str(k), value=str(v)) for k, v in values.items()])
         msg = DiagnosticArray(status=[status])
-        now = self.node.get_clock().now().nanoseconds
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(now, 1_000_000_000)
         try:
+            now = self.node.get_clock().now().nanoseconds
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(now, 1_000_000_000)
             self.node.publish(self._pub, msg, self._qos)
-        except Exception:  # the node is being destroyed
-            pass
+        except Exception as err:  # e.g. the node is being destroyed: counted and logged, never raised
+            self._not_published(kind, err)
+
+    def _not_published(self, kind: str, err: Exception) -> None:
+        """Count a record that was not published; log the reason when it is a new one."""
+        why = f"{type(err).__name__}: {err}"
+        with self._lock:
+            self.records_not_published += 1
+            new, self._publish_error = why != self._publish_error, why
+        if new:
+            self.node.get_logger().error(f"MAVLink record {kind} not published on {MAVLINK_TOPIC} (so not in the "
+                                         f"log): {why}; records_not_published on /diagnostics counts them")

@@ -92,5 +92,6 @@ def board_status(config: MavlinkConfig, state: str, message: str, last: UploadRe
                    "upload_s": last.upload_s, "readback_s": last.readback_s, "total_s": last.total_s,
                    "retries": last.retries, "target": f"{last.target[0]}/{last.target[1]}"}
     values["wpl_error"] = wpl_error
-    level = "ERROR" if state == "failed" else "WARN" if wpl_error or state == "cancelled" else "OK"
+    lost = values.get("records_not_published", 0)  # MAVLink records missing from the log
+    level = "ERROR" if state == "failed" else "WARN" if wpl_error or state == "cancelled" or lost else "OK"
     return diagnostic_status(level, DIAGNOSTIC_NAME, message or state, hardware_id, values)
