@@ -169,3 +169,29 @@ def test_mavlink_records_that_cannot_be_published_are_counted_on_diagnostics_and
         assert values["status"] == "verified", status.message
         assert int(values["records_not_published"]) >= 3, values  # the items, the ACK, the upload's result
         assert status.level == b"\x01"  # WARN: the log misses records
+
+
+def test_deactivating_during_a_flight_with_a_silent_vehicle_returns_within_the_bound(ros_context, tmp_path,
+                                                                                     monkeypatch):
+    """Issue 20 defect 3: deactivation blocked the executor for up to 3 x 2 + 10 + 10 s (LOITER's ACK, the
+    worker, the flight thread). Here the vehicle goes silent during the flight (it still sends heartbeats
+    but answers nothing, not even LOITER): deactivate still returns within DEACTIVATE_TIMEOUT_S, with
+    LOITER sent, the link closed and the flight ended ``stopped``; that bound is at most 3 s."""
+    from uav_cell_planner.ros import conversions as conv
+    from uav_cell_planner.ros.adapters.vehicle import DEACTIVATE_TIMEOUT_S
+
+    peer = copter_that_will_not_arm_yet()
+    with planner_with_vehicle(ros_context, tmp_path, monkeypatch, peer) as (node, vehicle, probe):
+        start_a_flight(vehicle, probe)
+        probe.spin_for(0.5)
+        peer.mute = True
+        mark = len(peer.heard)
+        began = time.monotonic()
+        vehicle.on_deactivate()
+        took = time.monotonic() - began
+        assert took <= min(DEACTIVATE_TIMEOUT_S, 3.0) + 0.5, f"deactivate took {took:.1f} s"
+        assert "COMMAND_LONG" in [kind for _, kind in peer.heard[mark:]]  # LOITER was sent
+        assert conv.diagnostic_values(vehicle.diagnostic_status())["link"] == "closed"
+        assert vehicle.flight.wait_ended(1.0)
+        status, message = vehicle.flight.status()
+        assert status == "stopped" and "deactivated" in message, message

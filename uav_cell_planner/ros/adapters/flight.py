@@ -14,8 +14,9 @@ what the node shows of it.
   ``planned_pose`` (where the plan puts the vehicle now, same conventions) and
   ``flight_progress`` (std_msgs/Float64MultiArray, the values of :data:`PROGRESS_FIELDS`, labelled
   in ``layout.dim[0].label``), at most every :data:`PROGRESS_PERIOD_S` of vehicle time.
-- :meth:`NodeFlight.stop` (the node's *deactivate*): the session's stop, LOITER (the vehicle holds its position), and
-  the flight ends ``stopped`` (WARN) when its link is closed.
+- :meth:`NodeFlight.stop` (the node's *deactivate*): the session's stop, LOITER (the vehicle holds its position;
+  commanded on a thread of its own, :meth:`NodeFlight.wait_held`), and the flight ends ``stopped`` (WARN) when its
+  link is closed.
 - /diagnostics ``uav_cell_planner: flight``: ``idle`` / ``preparing`` / ``flying`` / ``finished``
   / ``failed`` / ``stopped``; while flying the schedule error (s, m), the predicted arrival and the current item
   (WARN with the predicted arrival when the deadline is at risk); when finished the flight's
@@ -101,6 +102,7 @@ class NodeFlight:
         self._sequence = 0                 # plan flown now
         self._stop_reason = ""  # set by stop(): the flight thread ends as "stopped"
         self._closed = False    # close(): the node is being destroyed; the flight thread no longer calls it
+        self._hold: threading.Thread | None = None  # stop()'s LOITER command
 
     # --- telemetry -> vehicle_pose (executor timer of the owner) ---------------------------------------
 
@@ -233,16 +235,26 @@ class NodeFlight:
         self._answer(False, f"plan {sequence}: {what}")
 
     def stop(self, reason: str) -> bool:
-        """End a running flight: the session holds the vehicle's position now (LOITER); the flight
-        thread ends ``stopped`` once the caller closes the link. False if no flight runs."""
+        """End a running flight: the session holds the vehicle's position (LOITER), commanded on a thread
+        of its own (:meth:`wait_held` waits for its ACK), so the caller is not blocked; the flight thread
+        ends ``stopped`` once the caller closes the link. False if no flight runs."""
         with self._lock:
             thread, session = self._thread, self._session
             if thread is None or not thread.is_alive():
                 return False
             self._stop_reason = reason
         if session is not None:
-            session.stop()
+            hold = threading.Thread(target=session.stop, name="vehicle-hold", daemon=True)
+            self._hold = hold
+            hold.start()
         return True
+
+    def wait_held(self, timeout_s: float) -> bool:
+        """Wait at most ``timeout_s`` (s) for :meth:`stop`'s LOITER to be answered; True if it was (or none runs)."""
+        hold = self._hold
+        if hold is not None:
+            hold.join(timeout_s)
+        return hold is None or not hold.is_alive()
 
     def wait_ended(self, timeout_s: float) -> bool:
         """Wait for the flight thread to end (after :meth:`stop` and the link closed); True if it has."""

@@ -30,7 +30,9 @@ threads, parameters, services, topics, files and /diagnostics).
   only while the node is *active*. ``on_activate`` has the worker open it (the GCS heartbeat
   starts; ``vehicle_pose`` follows the vehicle); ``on_deactivate`` cancels the upload in flight
   (reported ``CANCELLED``) and a plan waiting for upload, closes the session (uploader and link) and
-  returns once they are closed: while inactive nothing is sent to the vehicle, and
+  returns once they are closed, within :data:`DEACTIVATE_TIMEOUT_S` (a worker still busy on a slow
+  or silent vehicle then has the link closed under it; LOITER's ACK is awaited at most
+  :data:`HOLD_TIMEOUT_S`): while inactive nothing is sent to the vehicle, and
   ``~/upload_mission`` and ``~/start_mission`` refuse (``INACTIVE``). A flight in progress is not a
   reason to refuse the transition (a lifecycle manager deactivates on shutdown and reset):
   deactivate commands LOITER first (the vehicle holds its position; a pilot can take over), then
@@ -81,8 +83,13 @@ __all__ = ["BOOL_PARAMS", "DIAGNOSTIC_NAME", "MAVLINK_PARAMS", "MavlinkConfig", 
            "WPL_SUFFIX", "config_from_values", "holds_phrase", "params_yaml_block", "reason_of"]
 
 UPLOAD_SERVICE = "~/upload_mission"
-#: Longest wait of ``on_deactivate`` for the worker to close the uploader and the link, s.
-DEACTIVATE_TIMEOUT_S = 10.0
+#: Longest time ``on_deactivate`` blocks the executor, s: LOITER's ACK, the worker closing the uploader and
+#: the link, the flight thread ending.
+DEACTIVATE_TIMEOUT_S = 3.0
+#: Longest wait of ``on_deactivate`` (and ``close``) for LOITER's ACK before the link is closed, s (sent at once).
+HOLD_TIMEOUT_S = 1.0
+#: Time before ``on_deactivate``'s bound when a busy worker's link is closed under it (its reads end at once), s.
+FORCE_CLOSE_MARGIN_S = 1.0
 
 
 class _NotBuilt(Exception):
@@ -213,22 +220,30 @@ class NodeVehicle:
             self._cv.notify_all()
 
     def on_deactivate(self) -> None:
-        """Lifecycle: LOITER if a flight runs; cancel uploads; returns once the uploader and link are closed."""
+        """Lifecycle: LOITER if a flight runs; cancel uploads; returns once the uploader and link are
+        closed, within :data:`DEACTIVATE_TIMEOUT_S` (a worker still busy then, e.g. reading from a silent
+        vehicle, has its link closed under it)."""
+        deadline = time.monotonic() + DEACTIVATE_TIMEOUT_S
         flying = self.flight.stop("the node was deactivated")  # LOITER: the vehicle holds its position
         if flying:
             self.node.get_logger().warning("MAVLink: deactivated during a flight: LOITER commanded; closing the "
                                            "link ends the flight")
+            self.flight.wait_held(HOLD_TIMEOUT_S)
         with self._cv:
             self._active = False
-            dropped, self._job = self._job, None
-            if self._session is not None:
-                self._session.cancel_uploads()  # non-blocking: the worker closes it and the link
+            dropped, self._job, session = self._job, None, self._session
+            if session is not None:
+                session.cancel_uploads()  # non-blocking: the worker closes it and the link
             self._link_request += 1
             request = self._link_request
             self._cv.notify_all()
-            done = self._cv.wait_for(lambda: self._link_done >= request or self._closed, DEACTIVATE_TIMEOUT_S)
+        done = self._wait_link_done(request, deadline - FORCE_CLOSE_MARGIN_S)
+        if not done and session is not None:
+            session.link.close()  # the worker is busy on this link: what it waits for ends now
+            done = self._wait_link_done(request, deadline)
+        with self._cv:
             self._board.state, self._board.message = "inactive", "inactive: MAVLink link closed"
-        if flying and not self.flight.wait_ended(DEACTIVATE_TIMEOUT_S):
+        if flying and not self.flight.wait_ended(max(0.0, deadline - time.monotonic())):
             self.node.get_logger().error("MAVLink: the flight thread did not end after the link closed")
         if dropped is not None and dropped.reply is not None:
             self._finish_later(dropped, UploadResult(UploadStatus.CANCELLED, "the node was deactivated",
@@ -236,6 +251,12 @@ class NodeVehicle:
         if not done:
             self.node.get_logger().error(f"MAVLink: the link was not closed within {DEACTIVATE_TIMEOUT_S:g} s of "
                                          f"deactivate; it closes when the worker is free")
+
+    def _wait_link_done(self, request: int, until: float) -> bool:
+        """Wait until the worker carried out link request ``request`` (or closed), at most until monotonic ``until``, s."""
+        with self._cv:
+            return self._cv.wait_for(lambda: self._link_done >= request or self._closed,
+                                     max(0.0, until - time.monotonic()))
 
     def diagnostics(self) -> list[Any]:
         """``uav_cell_planner: mavlink`` and ``uav_cell_planner: flight``."""
@@ -315,8 +336,11 @@ class NodeVehicle:
                 continue
             try:
                 self._run(job)
-            except Exception as err:  # a bug here must not kill the worker
-                self._not_uploaded(job, f"mission not built: {err!r}")
+            except Exception as err:  # a bug here (or a link closed under it by deactivate) must not kill the worker
+                if self._active:
+                    self._not_uploaded(job, f"mission not built: {err!r}")
+                else:
+                    self._cancel_deactivated(job)
 
     def _run(self, job: _Job) -> None:
         config, event = job.config, job.event
@@ -330,7 +354,10 @@ class NodeVehicle:
         try:
             mission = self._build(job, session)
         except _NotBuilt as err:
-            self._not_uploaded(job, str(err), err.status)
+            if not self._active:  # deactivated meanwhile (its link may have been closed under the build)
+                self._cancel_deactivated(job)
+            else:
+                self._not_uploaded(job, str(err), err.status)
             return
         built = mission.built if isinstance(mission, FlyableMission) else mission
         build_ms = (time.perf_counter() - began) * 1e3
@@ -539,6 +566,7 @@ class NodeVehicle:
             self._cv.notify_all()
         self._thread.join(5.0)  # the worker owns the session until it has ended
         self.flight.close()  # a flight: LOITER; it ends "stopped" once the link is closed
+        self.flight.wait_held(HOLD_TIMEOUT_S)
         self._close_session()
         if not self.flight.wait_ended(CLOSE_TIMEOUT_S):
             self.node.get_logger().error(f"MAVLink: the flight thread did not end within {CLOSE_TIMEOUT_S:g} s of "
