@@ -184,3 +184,55 @@ def test_visuals_wait_while_a_plan_is_pending_and_the_next_plan_replaces_them(ro
     plan_times = [m.log_time_ns for m in contents.on(T.PLAN_INPUTS)]
     assert check_log(contents).ok and len(plan_times) == 3
     assert built == [m.log_time_ns for m in contents.on(T.SIR_MAP)] == [plan_times[0], plan_times[2]]
+
+
+def test_deactivate_returns_within_its_bound_while_a_write_is_stuck_and_the_file_is_finalised_after(
+        ros_context, tmp_path):
+    """Issue 20 defect 3 (the recorder): deactivate waited up to 30 s for the worker to write what is
+    queued. Here a write is stuck (another thread holds the MCAP writer's lock for 8 s, as a stalled disk
+    would): deactivate returns within DEACTIVATE_TIMEOUT_S, saying so, and the file is finalised once the
+    write in progress ends."""
+    from uav_cell_planner.ros.adapters.recorder import DEACTIVATE_TIMEOUT_S
+
+    out = tmp_path / "stuck.mcap"
+    probe = Probe(ros_context, "stuck_probe")
+    recorders: list = []
+    node = PlannerNode(adapters=[lambda n: recorders.append(RECORDER(n)) or recorders[-1]], context=ros_context,
+                       parameter_overrides=[Parameter("mcap_path", value=str(out))])
+    holding, release = threading.Event(), threading.Event()
+    try:
+        probe.executor.add_node(node)
+        events = []
+        node.plan_listeners.append(events.append)
+        layout = random_layout(8, 4, 40, DEFAULT_MISSION.area)
+        pubs = {t: probe.node.create_publisher(PoseArray, t, LATCHED_QOS) for t in (T.MBS_LAYOUT, T.UE_LAYOUT)}
+        pubs[T.MBS_LAYOUT].publish(conv.xy_to_pose_array(layout.mbs_xy, 30.0, "map", 0))
+        pubs[T.UE_LAYOUT].publish(conv.xy_to_pose_array(layout.ue_xy, 2.0, "map", 0))
+        assert probe.spin_until(lambda: events and recorders[0].pending == 0, TIMEOUT)
+        probe.spin_for(0.5)
+        writer_lock = recorders[0].log.recorder._lock
+
+        def stall() -> None:
+            with writer_lock:
+                holding.set()
+                release.wait(8.0)
+
+        threading.Thread(target=stall, daemon=True).start()
+        assert holding.wait(5.0)
+        ok, message = node.replan()  # plan 2: its records wait for the stuck writer
+        assert ok, message
+        began = time.monotonic()
+        node.trigger_deactivate()
+        took = time.monotonic() - began
+        assert took <= min(DEACTIVATE_TIMEOUT_S, 5.0) + 1.0, f"deactivate took {took:.1f} s"
+        assert "still writing" in recorders[0].error, recorders[0].error
+        release.set()
+        deadline = time.monotonic() + TIMEOUT
+        while read_log(out).truncated and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not read_log(out).truncated, "the file was never finalised"
+    finally:
+        release.set()
+        probe.executor.remove_node(node)
+        node.destroy_node()
+        probe.close()

@@ -80,6 +80,10 @@ DIAGNOSTIC_NAME = "uav_cell_planner: mcap"
 LAYOUT_HISTORY = 8
 #: Longest wait in ``close()`` for the worker to write what is queued, s.
 CLOSE_TIMEOUT_S = 30.0
+#: Longest time ``on_deactivate`` blocks the executor waiting for the worker, s; a worker still writing
+#: then (a stalled disk) finalises the file in the background once its write ends, the rest of the
+#: queue dropped (reported).
+DEACTIVATE_TIMEOUT_S = 5.0
 #: Longest time a plan's visuals wait for the plan that a newer layout or parameter change should
 #: bring (none comes if the layout is rejected), s.
 VISUALS_HOLD_S = 2.0
@@ -127,6 +131,7 @@ class NodeRecorder:
         self._visuals: _PlanJob | None = None  # the newest plan's visuals, not yet built (guarded by _cond)
         self._inputs_changed_ns = 0  # time.monotonic_ns() of the last layout received / parameter change
         self._thread: threading.Thread | None = None
+        self._generation = 0  # of the current worker; an older one (left writing by deactivate) takes no new job
         #: True from ``on_activate`` (file open) to ``on_deactivate``: records are queued only then.
         self._recording = False
         #: Activations that opened (or tried to open) a file.
@@ -171,7 +176,9 @@ class NodeRecorder:
         self.log = log
         with self._cond:
             self._closing, self._visuals = False, None
-        self._thread = threading.Thread(target=self._run, name="mcap-recorder", daemon=True)
+            self._generation += 1
+        self._thread = threading.Thread(target=self._run, args=(self._generation,), name="mcap-recorder",
+                                        daemon=True)
         self._thread.start()
         atexit.register(self.close)  # runs before the recorder's own atexit close (LIFO)
         self.node.get_logger().info(f"recording the flight log to {path}")
@@ -180,9 +187,10 @@ class NodeRecorder:
         self._enqueue(self._write_held_layouts)
 
     def on_deactivate(self) -> None:
-        """Stop recording: write everything queued, then finalise the file (returns when it is closed)."""
+        """Stop recording: write everything queued, then finalise the file (returns when it is closed, or
+        after :data:`DEACTIVATE_TIMEOUT_S`: then the file is finalised once the write in progress ends)."""
         self._recording = False
-        self._finish(CLOSE_TIMEOUT_S)
+        self._finish(DEACTIVATE_TIMEOUT_S, background=True)
 
     # --- executor side: take what is needed, queue it ---------------------------------------------
 
@@ -251,10 +259,10 @@ class NodeRecorder:
 
     # --- worker side ---------------------------------------------------------------------------------
 
-    def _run(self) -> None:
+    def _run(self, generation: int) -> None:
         self.worker_ident = threading.get_ident()
         while True:
-            job = self._next_job()
+            job = self._next_job(generation)
             if job is None:
                 return  # closing, and everything is written
             try:
@@ -262,10 +270,13 @@ class NodeRecorder:
             except Exception as err:  # a recorder bug must not stop the recording of the rest
                 self.node.get_logger().error(f"MCAP recorder job failed: {err!r}")
 
-    def _next_job(self) -> Callable[[], Any] | None:
-        """The next queued record; else the newest plan's visuals once no plan is pending; None at the end."""
+    def _next_job(self, generation: int) -> Callable[[], Any] | None:
+        """The next queued record; else the newest plan's visuals once no plan is pending; None at the end
+        (or for a worker of an older ``generation``)."""
         with self._cond:
             while True:
+                if generation != self._generation:
+                    return None
                 if self._queue:
                     return self._queue.popleft()
                 visuals = self._visuals
@@ -380,20 +391,41 @@ class NodeRecorder:
         self._recording = False
         self._finish(timeout_s)
 
-    def _finish(self, timeout_s: float) -> None:
-        """Stop the worker once it has written everything queued, then finalise the file (idempotent)."""
+    def _finish(self, timeout_s: float, background: bool = False) -> None:
+        """Stop the worker once it has written everything queued, then finalise the file (idempotent).
+
+        After ``timeout_s`` (s) the rest of the queue is dropped (reported); the file is closed now, or
+        with ``background`` by a thread of its own once the worker's write in progress has ended."""
         with self._cond:
             self._closing = True
             self._cond.notify_all()
         thread, self._thread = self._thread, None
+        log = self.log
         if thread is not None and thread is not threading.current_thread():
             thread.join(timeout_s)
             if thread.is_alive():
+                with self._cond:
+                    dropped = len(self._queue)
+                    self._queue.clear()
+                    self._generation += 1  # the worker ends after its write in progress
+                    self._cond.notify_all()
+                later = "; the file is finalised when the write in progress ends" if background else ""
                 self._on_error(f"MCAP recorder still writing after {timeout_s:g} s; closing the file with "
-                               f"{self.pending} records not written")
+                               f"{dropped} records not written{later}")
+                if background:
+                    atexit.unregister(self.close)
+                    threading.Thread(target=self._close_after, args=(thread, log), name="mcap-close",
+                                     daemon=True).start()
+                    return
         with self._cond:
             self._queue.clear()  # not written in time (reported): a next file starts empty
         atexit.unregister(self.close)
-        if self.log is not None:
-            self.log.close()
+        if log is not None:
+            log.close()
 
+    @staticmethod
+    def _close_after(thread: threading.Thread, log: PlannerLog | None) -> None:
+        """Finalise ``log`` once ``thread`` (a worker left writing by deactivate) has ended."""
+        thread.join()
+        if log is not None:
+            log.close()
