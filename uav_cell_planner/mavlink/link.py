@@ -2,8 +2,8 @@
 
 A :class:`VehicleLink` owns a pymavlink connection and one reader thread. Everything the vehicle
 sends is read there, once: telemetry updates :class:`Telemetry` (under a lock; read it with
-:meth:`VehicleLink.telemetry`), command ACKs and parameter values wake their waiters, and every
-message is also handed to the open :meth:`channel` s, which is how a
+:meth:`VehicleLink.telemetry`), command ACKs and parameter values wake their waiters, and the
+heartbeats and MISSION_* messages are also handed to the open :meth:`channel` s (bounded), which is how a
 :class:`~.transfer.MissionTransfer` runs on the same link as the flight (it sees a link with
 pymavlink's ``recv_match`` / ``mav`` interface). Sending is serialised by a lock, so any thread
 may send. Our GCS heartbeat goes out at 1 Hz from the reader thread.
@@ -33,6 +33,8 @@ _RESULT_NAMES = {v: e.name for v, e in mavlink.enums["MAV_RESULT"].items()}
 POLL_S = 0.05
 #: Telemetry streams requested from the vehicle, Hz (ArduPilot's REQUEST_DATA_STREAM).
 STREAM_RATE_HZ = 10
+#: Most messages a transfer channel holds; the oldest are dropped past it (a transfer reads as they come).
+CHANNEL_QUEUE_MAX = 1000
 
 
 class LinkError(RuntimeError):
@@ -92,16 +94,31 @@ class Telemetry:
 
 class _Channel:
     """A link-like view for one :class:`~.transfer.MissionTransfer`: ``recv_match`` reads a copy of
-    every message the reader thread received while the channel is open; ``mav`` sends under the
-    link's lock."""
+    the messages a transfer reads (HEARTBEAT and MISSION_*; not the telemetry) that the reader thread
+    received while the channel is open, at most :data:`CHANNEL_QUEUE_MAX` (the oldest dropped, counted in
+    ``dropped``); ``mav`` sends under the link's lock."""
 
     def __init__(self, link: "VehicleLink") -> None:
         self._link = link
-        self._queue: queue.Queue[Any] = queue.Queue()
+        self._queue: queue.Queue[Any] = queue.Queue(CHANNEL_QUEUE_MAX)
+        self.dropped = 0
         self.mav = _LockedMav(link)
 
     def put(self, msg: Any) -> None:
-        self._queue.put(msg)
+        """Queue ``msg`` if a transfer reads its kind (the oldest goes when full)."""
+        kind = msg.get_type()
+        if kind != "HEARTBEAT" and not kind.startswith("MISSION_"):
+            return
+        while True:
+            try:
+                self._queue.put_nowait(msg)
+                return
+            except queue.Full:
+                try:
+                    self._queue.get_nowait()
+                    self.dropped += 1
+                except queue.Empty:
+                    pass
 
     def recv_match(self, blocking: bool = True, timeout: float | None = None) -> Any:
         if self._link.closed:
@@ -119,6 +136,16 @@ class _Channel:
 
     def __exit__(self, *exc: Any) -> None:
         self.close()
+
+
+class _AckWaiter:
+    """One :meth:`VehicleLink.command_long` call waiting for its COMMAND_ACK (``ack`` once it came)."""
+
+    __slots__ = ("ack", "command")
+
+    def __init__(self, command: int) -> None:
+        self.command = command
+        self.ack: Any = None
 
 
 class _LockedMav:
@@ -168,7 +195,7 @@ class VehicleLink:
         self._state_lock = threading.Condition()
         self._telemetry = Telemetry()
         self._channels: list[_Channel] = []
-        self._acks: dict[int, Any] = {}
+        self._ack_waiters: list[_AckWaiter] = []  # command_long calls waiting, in the order they sent
         self._params: dict[str, float] = {}
         self._streams_requested = False
         self._next_heartbeat = 0.0
@@ -200,7 +227,7 @@ class VehicleLink:
         return got
 
     def channel(self) -> _Channel:
-        """A link-like view receiving every message from now on until closed (for a mission transfer)."""
+        """A link-like view receiving the mission protocol's messages from now on until closed (for a mission transfer)."""
         ch = _Channel(self)
         with self._state_lock:
             self._channels.append(ch)
@@ -223,24 +250,47 @@ class VehicleLink:
                      retries: int = 2) -> int:
         """Send COMMAND_LONG ``command`` and wait for its COMMAND_ACK; returns the MAV_RESULT.
 
-        Re-sent (confirmation 1, 2, ...) after ``timeout_s`` without an answer.
+        Re-sent (confirmation 1, 2, ...) after ``timeout_s`` (s) without an answer. Each call has its
+        own waiter: callers of the same command on other threads (a stop on the executor, the flight
+        thread) each get one of the ACKs, in the order they sent (COMMAND_ACK names the command only).
 
         :raises LinkError: no ACK after ``retries + 1`` tries.
         """
         p = list(params) + [0.0] * (7 - len(params))
         sysid, compid = self.telemetry().target
-        for attempt in range(retries + 1):
+        waiter = _AckWaiter(command)
+        try:
+            for attempt in range(retries + 1):
+                msg = self.connection.mav.command_long_encode(sysid or 1, compid or 1, command, attempt, *p)
+                self._send_waiting(msg, waiter if attempt == 0 else None)
+                deadline = time.monotonic() + timeout_s
+                with self._state_lock:
+                    while waiter.ack is None and time.monotonic() < deadline and not self.closed:
+                        self._state_lock.wait(min(0.1, max(0.0, deadline - time.monotonic())))
+                    if waiter.ack is not None:
+                        return int(waiter.ack.result)
+        finally:
             with self._state_lock:
-                self._acks.pop(command, None)
-            self.send(self.connection.mav.command_long_encode(sysid or 1, compid or 1, command, attempt, *p))
-            deadline = time.monotonic() + timeout_s
-            with self._state_lock:
-                while command not in self._acks and time.monotonic() < deadline and not self.closed:
-                    self._state_lock.wait(min(0.1, max(0.0, deadline - time.monotonic())))
-                ack = self._acks.pop(command, None)
-            if ack is not None:
-                return int(ack.result)
+                if waiter in self._ack_waiters:
+                    self._ack_waiters.remove(waiter)
         raise self._unanswered(f"no COMMAND_ACK to {command_name(command)} after {retries + 1} tries")
+
+    def _send_waiting(self, msg: Any, waiter: _AckWaiter | None) -> None:
+        """Send ``msg``; with ``waiter``, register it in the same step (waiters queue in sending order)."""
+        if self.closed:
+            raise OSError("vehicle link closed")
+        with self._send_lock:
+            if waiter is not None:
+                with self._state_lock:
+                    self._ack_waiters.append(waiter)
+            self.connection.mav.send(msg)
+
+    def _deliver_ack(self, msg: Any) -> None:
+        """COMMAND_ACK ``msg`` to the first call of its command still without one (under ``_state_lock``)."""
+        for waiter in self._ack_waiters:
+            if waiter.command == msg.command and waiter.ack is None:
+                waiter.ack = msg
+                return
 
     def send_command(self, command: int, params: tuple[float, ...] = ()) -> None:
         """Send COMMAND_LONG ``command`` without waiting for its ACK (e.g. a speed change in flight)."""
@@ -341,7 +391,7 @@ class VehicleLink:
             if new is not t:
                 self._telemetry = new
             if kind == "COMMAND_ACK":
-                self._acks[msg.command] = msg
+                self._deliver_ack(msg)
             elif kind == "PARAM_VALUE":
                 self._params[msg.param_id] = float(msg.param_value)
             for ch in self._channels:

@@ -14,7 +14,8 @@ threads, parameters, services, topics, files and /diagnostics).
   ``origin_alt`` (geodetic anchor of the ``map`` frame), ``mavlink_home_item``,
   ``mavlink_tolerance``, ``mavlink_fly_tolerance``, ``mavlink_legs``, ``mavlink_closed_loop``,
   ``mavlink_autostart`` and the protocol's timeouts and retries. A change applies to the next
-  upload; a change of the link (URL, timeouts, retries) cancels the one in flight.
+  upload; a change of the link (URL, timeouts, retries) cancels the one in flight. During a flight the
+  link and ``mavlink_mission`` cannot change (refused by name).
 - **Plans** (``on_plan``, executor thread): only stored; this adapter's worker thread builds the
   mission, writes the ``.waypoints`` and ``.plan`` files (:meth:`PlannerNode.run_file`) and hands
   it to the session's uploader (:meth:`~uav_cell_planner.mavlink.session.VehicleSession.submit`). A
@@ -29,7 +30,9 @@ threads, parameters, services, topics, files and /diagnostics).
   only while the node is *active*. ``on_activate`` has the worker open it (the GCS heartbeat
   starts; ``vehicle_pose`` follows the vehicle); ``on_deactivate`` cancels the upload in flight
   (reported ``CANCELLED``) and a plan waiting for upload, closes the session (uploader and link) and
-  returns once they are closed: while inactive nothing is sent to the vehicle, and
+  returns once they are closed, within :data:`DEACTIVATE_TIMEOUT_S` (a worker still busy on a slow
+  or silent vehicle then has the link closed under it; LOITER's ACK is awaited at most
+  :data:`HOLD_TIMEOUT_S`): while inactive nothing is sent to the vehicle, and
   ``~/upload_mission`` and ``~/start_mission`` refuse (``INACTIVE``). A flight in progress is not a
   reason to refuse the transition (a lifecycle manager deactivates on shutdown and reset):
   deactivate commands LOITER first (the vehicle holds its position; a pilot can take over), then
@@ -70,7 +73,7 @@ from ...mavlink.results import Phase, UploadResult, UploadStatus, VehicleMission
 from ...mavlink.session import UploadReport, VehicleSession
 from ..adapter import diagnostic_status
 from ..interfaces import SERVICE_QOS
-from .flight import POSE_PERIOD_S, NodeFlight
+from .flight import CLOSE_TIMEOUT_S, POSE_PERIOD_S, NodeFlight
 from .vehicle_outputs import PLAN_SUFFIX, WPL_SUFFIX, MissionOutputs
 from .vehicle_params import (BOOL_PARAMS, MAVLINK_PARAMS, MavlinkConfig, config_from_values, current_values,
                              declare_parameters, is_mine, params_yaml_block, refusal)
@@ -80,8 +83,13 @@ __all__ = ["BOOL_PARAMS", "DIAGNOSTIC_NAME", "MAVLINK_PARAMS", "MavlinkConfig", 
            "WPL_SUFFIX", "config_from_values", "holds_phrase", "params_yaml_block", "reason_of"]
 
 UPLOAD_SERVICE = "~/upload_mission"
-#: Longest wait of ``on_deactivate`` for the worker to close the uploader and the link, s.
-DEACTIVATE_TIMEOUT_S = 10.0
+#: Longest time ``on_deactivate`` blocks the executor, s: LOITER's ACK, the worker closing the uploader and
+#: the link, the flight thread ending.
+DEACTIVATE_TIMEOUT_S = 3.0
+#: Longest wait of ``on_deactivate`` (and ``close``) for LOITER's ACK before the link is closed, s (sent at once).
+HOLD_TIMEOUT_S = 1.0
+#: Time before ``on_deactivate``'s bound when a busy worker's link is closed under it (its reads end at once), s.
+FORCE_CLOSE_MARGIN_S = 1.0
 
 
 class _NotBuilt(Exception):
@@ -212,22 +220,30 @@ class NodeVehicle:
             self._cv.notify_all()
 
     def on_deactivate(self) -> None:
-        """Lifecycle: LOITER if a flight runs; cancel uploads; returns once the uploader and link are closed."""
+        """Lifecycle: LOITER if a flight runs; cancel uploads; returns once the uploader and link are
+        closed, within :data:`DEACTIVATE_TIMEOUT_S` (a worker still busy then, e.g. reading from a silent
+        vehicle, has its link closed under it)."""
+        deadline = time.monotonic() + DEACTIVATE_TIMEOUT_S
         flying = self.flight.stop("the node was deactivated")  # LOITER: the vehicle holds its position
         if flying:
             self.node.get_logger().warning("MAVLink: deactivated during a flight: LOITER commanded; closing the "
                                            "link ends the flight")
+            self.flight.wait_held(HOLD_TIMEOUT_S)
         with self._cv:
             self._active = False
-            dropped, self._job = self._job, None
-            if self._session is not None:
-                self._session.cancel_uploads()  # non-blocking: the worker closes it and the link
+            dropped, self._job, session = self._job, None, self._session
+            if session is not None:
+                session.cancel_uploads()  # non-blocking: the worker closes it and the link
             self._link_request += 1
             request = self._link_request
             self._cv.notify_all()
-            done = self._cv.wait_for(lambda: self._link_done >= request or self._closed, DEACTIVATE_TIMEOUT_S)
+        done = self._wait_link_done(request, deadline - FORCE_CLOSE_MARGIN_S)
+        if not done and session is not None:
+            session.link.close()  # the worker is busy on this link: what it waits for ends now
+            done = self._wait_link_done(request, deadline)
+        with self._cv:
             self._board.state, self._board.message = "inactive", "inactive: MAVLink link closed"
-        if flying and not self.flight.wait_ended(DEACTIVATE_TIMEOUT_S):
+        if flying and not self.flight.wait_ended(max(0.0, deadline - time.monotonic())):
             self.node.get_logger().error("MAVLink: the flight thread did not end after the link closed")
         if dropped is not None and dropped.reply is not None:
             self._finish_later(dropped, UploadResult(UploadStatus.CANCELLED, "the node was deactivated",
@@ -235,6 +251,12 @@ class NodeVehicle:
         if not done:
             self.node.get_logger().error(f"MAVLink: the link was not closed within {DEACTIVATE_TIMEOUT_S:g} s of "
                                          f"deactivate; it closes when the worker is free")
+
+    def _wait_link_done(self, request: int, until: float) -> bool:
+        """Wait until the worker carried out link request ``request`` (or closed), at most until monotonic ``until``, s."""
+        with self._cv:
+            return self._cv.wait_for(lambda: self._link_done >= request or self._closed,
+                                     max(0.0, until - time.monotonic()))
 
     def diagnostics(self) -> list[Any]:
         """``uav_cell_planner: mavlink`` and ``uav_cell_planner: flight``."""
@@ -307,12 +329,18 @@ class NodeVehicle:
                 with self._cv:
                     self._link_done = request
                     self._cv.notify_all()
-            if job is None or not active:
+            if job is None:
+                continue
+            if not active:
+                self._cancel_deactivated(job)
                 continue
             try:
                 self._run(job)
-            except Exception as err:  # a bug here must not kill the worker
-                self._not_uploaded(job, f"mission not built: {err!r}")
+            except Exception as err:  # a bug here (or a link closed under it by deactivate) must not kill the worker
+                if self._active:
+                    self._not_uploaded(job, f"mission not built: {err!r}")
+                else:
+                    self._cancel_deactivated(job)
 
     def _run(self, job: _Job) -> None:
         config, event = job.config, job.event
@@ -326,20 +354,32 @@ class NodeVehicle:
         try:
             mission = self._build(job, session)
         except _NotBuilt as err:
-            self._not_uploaded(job, str(err), err.status)
+            if not self._active:  # deactivated meanwhile (its link may have been closed under the build)
+                self._cancel_deactivated(job)
+            else:
+                self._not_uploaded(job, str(err), err.status)
             return
         built = mission.built if isinstance(mission, FlyableMission) else mission
         build_ms = (time.perf_counter() - began) * 1e3
         self._write_files(built)
         with self._lock:
             self._board.build_ms, self._board.items = build_ms, len(built.items)
-        if not job.upload or not self._active or session is None:  # deactivated meanwhile: nothing more is sent
+        if not self._active:  # deactivated meanwhile: nothing more is sent; a service call is answered
+            self._cancel_deactivated(job)
+            return
+        if not job.upload or session is None:
             return
         with self._lock:
             job_id = session.submit(mission, self._on_report, label=event.sequence)
             self._jobs[job_id] = job
             self._current_upload = job_id
             self._board.last_plan = event.sequence
+
+    def _cancel_deactivated(self, job: _Job) -> None:
+        """``job`` taken by the worker is not uploaded: the node was deactivated (a service call is answered)."""
+        if job.reply is not None:
+            self._finish_later(job, UploadResult(UploadStatus.CANCELLED, "the node was deactivated",
+                                                 Phase.HEARTBEAT, total_s=0.0))
 
     def _build(self, job: _Job, session: VehicleSession | None) -> BuiltMission | FlyableMission:
         """The mission of ``job``'s plan, by the session (a vehicle-timed one: limits read once per link)."""
@@ -513,18 +553,24 @@ class NodeVehicle:
         with self._lock:
             board, config, session = self._board, self.config, self._session
             values = board.values(config, session is not None and not session.closed, str(self.wpl_path))
+            values["records_not_published"] = self.outputs.records_not_published
             state, message, last, wpl_error = board.state, board.message, board.last, board.wpl_error
         return board_status(config, state, message, last, values, wpl_error, self.node.get_fully_qualified_name())
 
     def close(self) -> None:
-        """Stop the worker, leave a flying vehicle holding its position, cancel the upload in flight
-        (reported CANCELLED) and close the session."""
+        """Stop the worker, leave a flying vehicle holding its position (the flight ends ``stopped``: the
+        node is shutting down), cancel the upload in flight (reported CANCELLED), close the session and
+        wait for the flight thread (at most :data:`~.flight.CLOSE_TIMEOUT_S`)."""
         with self._cv:
             self._closed = True
             self._cv.notify_all()
         self._thread.join(5.0)  # the worker owns the session until it has ended
-        self.flight.close()
+        self.flight.close()  # a flight: LOITER; it ends "stopped" once the link is closed
+        self.flight.wait_held(HOLD_TIMEOUT_S)
         self._close_session()
+        if not self.flight.wait_ended(CLOSE_TIMEOUT_S):
+            self.node.get_logger().error(f"MAVLink: the flight thread did not end within {CLOSE_TIMEOUT_S:g} s of "
+                                         f"closing the link")
 
 
 if __name__ == "__main__":
