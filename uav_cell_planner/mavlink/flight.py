@@ -2,16 +2,19 @@
 
 :func:`prepare_flight` waits until the vehicle is ready (autopilot heartbeat, 3D GPS fix, pre-arm
 checks passing), checks that the vehicle holds exactly the verified mission (read-back), then in
-GUIDED arms, takes off to the flight height and flies to the run-up point of the mission
-(:class:`~.flyable.FlyableMission`). :func:`fly_on_schedule` switches to AUTO (the mission clock
+its ``prepare`` mode (ArduCopter GUIDED, PX4 AUTO.LOITER) arms, takes off to the flight height and
+flies to the run-up point of the mission (:class:`~.flyable.FlyableMission`).
+:func:`fly_on_schedule` switches to the ``mission`` mode (AUTO, AUTO.MISSION; the mission clock
 starts ``runup_s`` later, when the vehicle passes L_s at speed) and, with ``closed_loop``, sends
 MAV_CMD_DO_CHANGE_SPEED (COMMAND_LONG, at most every ``speed_period_s`` of vehicle time) from the
-:class:`~.schedule.ScheduleTracker` until the vehicle has passed the goal; then LOITER.
+:class:`~.schedule.ScheduleTracker` until the vehicle has passed the goal, pausing the mission
+where the plan hovers; then the ``hold`` mode (LOITER, AUTO.LOITER). What differs between the
+autopilots is asked of :mod:`.autopilot` (:func:`autopilot_of` the link).
 
 Every failure is a :class:`FlightError` with a reason (``NOT_READY``, ``MISSION_MISMATCH``,
 ``MODE_DENIED``, ``ARM_DENIED``, ``TAKEOFF_FAILED``, ``NOT_AT_START``, ``LINK_LOST``,
 ``TIMEOUT``). Whatever ends a flight in the air early (an error, Ctrl-C), the vehicle is put in
-LOITER, never left in AUTO unattended (:func:`hold_position`).
+its hold mode, never left in its mission mode unattended (:func:`hold_position`).
 
 Times are the vehicle's ``time_boot_ms`` (simulated time in SITL), except the wall-clock bounds on
 waiting for a vehicle that does not answer.
@@ -28,7 +31,8 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from .flyable import DEFAULT_ARRIVAL_TOLERANCE, FlyableMission
 from .geodesy import GeoOrigin, degrees_to_e7, geodetic_to_map_xy, map_to_geodetic
-from .link import COPTER_MODES, LinkError, Telemetry, VehicleLink, command_name, result_name
+from .autopilot import ARDUCOPTER, Autopilot, autopilot_for
+from .link import LinkError, Telemetry, VehicleLink, command_name, result_name
 from .schedule import Progress, ScheduleTracker, splice
 from .results import UploadStatus
 from .upload import run_transfer
@@ -38,6 +42,8 @@ MAV_CMD_DO_PAUSE_CONTINUE = mavlink.MAV_CMD_DO_PAUSE_CONTINUE
 #: How long before a reference timed for the vehicle leaves a hover the paused mission continues, s
 #: (the reference already holds the vehicle's start from rest; this covers the command's way).
 RESUME_LEAD_S = 1.0
+#: Vehicle time a mode change commanded in flight may take to show in the HEARTBEAT, s.
+MODE_LAG_S = 3.0
 #: SET_POSITION_TARGET type mask: position only.
 _POSITION_ONLY = 0b110111111000
 
@@ -169,21 +175,30 @@ def _wall_bound(deadline_wall: float, what: str) -> None:
         raise FlightError("TIMEOUT", what)
 
 
+def autopilot_of(link: VehicleLink) -> Autopilot:
+    """The :class:`~.autopilot.Autopilot` of the vehicle heard on ``link`` (ArduCopter's conventions
+    for an autopilot this package does not know, e.g. a test peer)."""
+    return autopilot_for(link.telemetry().autopilot) or ARDUCOPTER
+
+
 def set_mode(link: VehicleLink, mode: str) -> None:
-    """Switch to ArduCopter ``mode`` (MAV_CMD_DO_SET_MODE); :class:`FlightError` ``MODE_DENIED`` if refused."""
+    """Switch to ``mode``: a role (``prepare``, ``mission``, ``hold``) or a mode name of the vehicle's
+    autopilot (MAV_CMD_DO_SET_MODE); :class:`FlightError` ``MODE_DENIED`` if refused."""
+    autopilot = autopilot_of(link)
     try:
-        result = link.command_long(mavlink.MAV_CMD_DO_SET_MODE,
-                                   (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, COPTER_MODES[mode]))
+        result = link.command_long(mavlink.MAV_CMD_DO_SET_MODE, autopilot.set_mode_params(mode))
     except LinkError as err:
         raise FlightError("LINK_LOST", f"switching to {mode}: {err}") from err
     if result != mavlink.MAV_RESULT_ACCEPTED:
-        raise FlightError("MODE_DENIED", f"the vehicle refused mode {mode}: {result_name(result)}")
+        raise FlightError("MODE_DENIED", f"the vehicle refused mode {autopilot.roles.get(mode, mode)}: "
+                          f"{result_name(result)}")
 
 
 def hold_position(link: VehicleLink) -> bool:
-    """Best effort: put the vehicle in LOITER (hold position; a pilot can take over). True if accepted."""
+    """Best effort: put the vehicle in its hold mode (LOITER, PX4 AUTO.LOITER: hold position; a pilot
+    can take over). True if accepted."""
     try:
-        set_mode(link, "LOITER")
+        set_mode(link, "hold")
         return True
     except FlightError:
         return False
@@ -226,6 +241,12 @@ def verify_on_vehicle(link: VehicleLink, mission: FlyableMission) -> None:
 def _goto(link: VehicleLink, origin: GeoOrigin, xy_m: np.ndarray, height_m: float) -> None:
     lat, lon, _ = map_to_geodetic(np.asarray(xy_m, dtype=np.float64)[None, :], origin, up_m=height_m)
     sysid, compid = link.telemetry().target
+    if autopilot_of(link).goto_by_reposition:  # hold there at the height it has (NaN altitude)
+        link.send(link.connection.mav.command_int_encode(
+            sysid, compid, mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_CMD_DO_REPOSITION, 0, 0, -1.0,
+            float(mavlink.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE), 0.0, math.nan,
+            int(degrees_to_e7(lat)[0]), int(degrees_to_e7(lon)[0]), math.nan))
+        return
     link.send(link.connection.mav.set_position_target_global_int_encode(
         0, sysid, compid, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, _POSITION_ONLY,
         int(degrees_to_e7(lat)[0]), int(degrees_to_e7(lon)[0]), float(height_m), 0, 0, 0, 0, 0, 0, 0, 0))
@@ -237,7 +258,8 @@ def prepare_flight(link: VehicleLink, mission: FlyableMission, origin: GeoOrigin
     wait_ready(link, options.ready_timeout_s)
     verify_on_vehicle(link, mission)
     log("vehicle ready; mission on the vehicle verified")
-    set_mode(link, "GUIDED")
+    autopilot = autopilot_of(link)
+    set_mode(link, "prepare")
     arm_wall = time.monotonic() + options.ready_timeout_s
     while True:  # pre-arm checks may still settle (e.g. the EKF origin): retry like a GCS, bounded
         result = link.command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1,))
@@ -250,7 +272,9 @@ def prepare_flight(link: VehicleLink, mission: FlyableMission, origin: GeoOrigin
                           + (f" ({'; '.join(said)})" if said else ""))
     if link.wait_for(lambda t: t.armed, 5.0) is None:
         raise FlightError("ARM_DENIED", "the vehicle accepted arming but does not report armed")
-    result = link.command_long(mavlink.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, 0, 0, 0, mission.height_m))
+    t = link.telemetry()
+    result = link.command_long(mavlink.MAV_CMD_NAV_TAKEOFF,
+                               autopilot.takeoff_params(mission.height_m, t.alt_amsl_m - t.relative_alt_m))
     if result != mavlink.MAV_RESULT_ACCEPTED:
         raise FlightError("TAKEOFF_FAILED", f"the vehicle refused {command_name(mavlink.MAV_CMD_NAV_TAKEOFF)}: "
                           f"{result_name(result)}")
@@ -298,10 +322,11 @@ def _next_position(link: VehicleLink, after_s: float, timeout_s: float) -> Telem
     return t
 
 
-def _check_auto(t: Telemetry, during: str) -> None:
-    """``MODE_DENIED`` unless the vehicle is armed in AUTO."""
-    if t.custom_mode != COPTER_MODES["AUTO"] or not t.armed:
-        raise FlightError("MODE_DENIED", f"the vehicle left AUTO ({t.mode_name}, armed={t.armed}) during {during}")
+def _check_auto(t: Telemetry, during: str, autopilot: Autopilot = ARDUCOPTER, holding: bool = False) -> None:
+    """``MODE_DENIED`` unless the vehicle is armed flying its mission (:meth:`~.autopilot.Autopilot.in_mission`)."""
+    if not autopilot.in_mission(t.custom_mode, holding) or not t.armed:
+        raise FlightError("MODE_DENIED", f"the vehicle left {autopilot.roles['mission']} ({t.mode_name}, "
+                          f"armed={t.armed}) during {during}")
 
 
 def _wait_for_start_line(link: VehicleLink, mission: FlyableMission, origin: GeoOrigin, t_auto: float,
@@ -314,7 +339,7 @@ def _wait_for_start_line(link: VehicleLink, mission: FlyableMission, origin: Geo
     while True:
         t = _next_position(link, last_vt, options.telemetry_timeout_s)
         last_vt = t.vehicle_time_s
-        _check_auto(t, "the run-up")
+        _check_auto(t, "the run-up", autopilot_of(link))
         along = float((vehicle_xy(t, origin) - start) @ u)
         if along >= 0:
             if prev is None or prev[1] >= along:
@@ -355,12 +380,19 @@ def fly_on_schedule(link: VehicleLink, mission: FlyableMission, origin: GeoOrigi
     plan_xy = ScheduleTracker(plan_reference, max_speed_mps=cap).planned_xy
     goal = mission.reference.xy_m[-1]
     link.clear_reached()
+    autopilot = autopilot_of(link)
     try:
-        result = link.command_long(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, (1, 0))
+        first = autopilot.first_seq
+        result = link.command_long(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, (first, 0))
         if result != mavlink.MAV_RESULT_ACCEPTED:
-            link.send(link.connection.mav.mission_set_current_encode(*link.telemetry().target, 1))
-        set_mode(link, "AUTO")
+            link.send(link.connection.mav.mission_set_current_encode(*link.telemetry().target, first))
+        set_mode(link, "mission")
         t_auto = link.telemetry().vehicle_time_s
+        # PX4 acknowledges the mode at once but shows it in its next HEARTBEAT (1 Hz).
+        if link.wait_for(lambda t: autopilot.in_mission(t.custom_mode, False), MODE_LAG_S * 5) is None:
+            t = link.telemetry()
+            raise FlightError("MODE_DENIED", f"the vehicle accepted {autopilot.roles['mission']} but reports "
+                              f"{t.mode_name} (armed={t.armed})")
         t0 = _wait_for_start_line(link, mission, origin, t_auto, options)
         report.runup_s = t0 - t_auto
         log(f"AUTO at vehicle time {t_auto:.2f} s; passed L_s at {t0:.2f} s: the mission clock starts "
@@ -369,6 +401,7 @@ def fly_on_schedule(link: VehicleLink, mission: FlyableMission, origin: GeoOrigi
         prev: tuple[float, np.ndarray] | None = None
         passed = False
         paused = report_paused = False
+        hold_until = -math.inf  # vehicle time until which the hold mode counts as the mission (a pause by mode)
         heard = link.telemetry().status_count
         best = (math.inf, math.nan)
         while True:
@@ -379,7 +412,8 @@ def fly_on_schedule(link: VehicleLink, mission: FlyableMission, origin: GeoOrigi
                     if not text.startswith(("Mission: ", "Reached command")):
                         log(f"vehicle: {text}")
                 heard = t.status_count
-            _check_auto(t, "the mission")
+            # PX4 holds (AUTO.LOITER) by itself at the end of its mission: past the goal that is the end.
+            _check_auto(t, "the mission", autopilot, holding=paused or passed or t.vehicle_time_s < hold_until)
             ts = t.vehicle_time_s - t0
             xy = vehicle_xy(t, origin)
             report.times_s.append(ts)
@@ -430,13 +464,18 @@ def fly_on_schedule(link: VehicleLink, mission: FlyableMission, origin: GeoOrigi
                             and ts < mission.duration_s:  # past T the vehicle only has to get there
                         paused = True
                     if paused != report_paused:
-                        link.send_command(MAV_CMD_DO_PAUSE_CONTINUE, (0.0 if paused else 1.0,))
+                        if autopilot.pause_by_command:
+                            link.send_command(MAV_CMD_DO_PAUSE_CONTINUE, (0.0 if paused else 1.0,))
+                        else:  # hold and continue are mode changes; the mode lags the command
+                            link.send_command(mavlink.MAV_CMD_DO_SET_MODE,
+                                              autopilot.set_mode_params("hold" if paused else "mission"))
+                            hold_until = t.vehicle_time_s + MODE_LAG_S
                         report.pauses.append((ts, paused))
                         log(f"t = {ts:.1f} s: {'pause' if paused else 'continue'} the mission "
                             f"(behind {progress.behind_m:+.1f} m, planned {tracker.planned_speed(ts):.2f} m/s)")
                         report_paused = paused
                         last_cmd = math.nan  # a resumed mission gets its speed at once
-                    cmd = round(progress.speed_cmd_mps, 2)
+                    cmd = round(max(progress.speed_cmd_mps, autopilot.min_speed_mps), 2)
                     # A new leg: the mission's own DO_CHANGE_SPEED just reset the speed, so answer at once.
                     due = t.mission_seq != last_seq or ts - last_cmd_t >= options.speed_period_s and (
                         abs(cmd - last_cmd) >= options.speed_step_mps or ts - last_cmd_t >= 2.0)

@@ -4,7 +4,8 @@ ArduCopter (and PX4's multicopter auto mode) fly each waypoint leg along a jerk-
 acceleration ramps at most at ``jerk``, is at most ``accel``, and the speed at most ``speed``.
 From rest to speed v that takes :func:`accel_time` and covers :func:`accel_distance`.
 
-Parameters read from the vehicle (:func:`read_limits`):
+Parameters read from the vehicle (:func:`read_limits`; the table is each
+:class:`~.autopilot.Autopilot`'s ``limit_params``):
 
 ============== ================= ===================== ========================
 limit          ArduCopter        PX4                   unit on the wire
@@ -22,9 +23,9 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-#: MAV_AUTOPILOT values.
-AUTOPILOT_ARDUPILOT = 3
-AUTOPILOT_PX4 = 12
+from .autopilot import AUTOPILOT_ARDUPILOT, AUTOPILOT_PX4, autopilot_for
+
+__all__ = ["AUTOPILOT_ARDUPILOT", "AUTOPILOT_PX4", "GRAVITY", "VehicleLimits", "accel_time", "read_limits"]
 #: Standard gravity, m/s^2.
 GRAVITY = 9.80665
 
@@ -92,25 +93,19 @@ def accel_time(delta_v_mps: float, accel_mps2: float, jerk_mps3: float) -> float
     return 2.0 * math.sqrt(dv / jerk_mps3)
 
 
-_ARDUPILOT = (("speed", "WPNAV_SPEED", 0.01), ("accel", "WPNAV_ACCEL", 0.01), ("jerk", "WPNAV_JERK", 1.0),
-              ("angle", "ANGLE_MAX", 0.01), ("radius", "WPNAV_RADIUS", 0.01))
-_PX4 = (("speed", "MPC_XY_VEL_MAX", 1.0), ("accel", "MPC_ACC_HOR", 1.0), ("jerk", "MPC_JERK_AUTO", 1.0),
-        ("angle", "MPC_TILTMAX_AIR", 1.0), ("radius", "NAV_ACC_RAD", 1.0))
-
-
 def read_limits(link: Any, autopilot: int) -> VehicleLimits:
-    """Read the waypoint limits of the vehicle on ``link`` (a :class:`~.link.VehicleLink`).
+    """Read the waypoint limits of the vehicle on ``link`` (a :class:`~.link.VehicleLink`): the
+    parameters its :class:`~.autopilot.Autopilot` names (``limit_params``).
 
     :param autopilot: MAV_AUTOPILOT of the vehicle (ArduPilot or PX4).
     :raises LinkError: a parameter was not reported.
     :raises ValueError: an unsupported autopilot or a non-positive limit.
     """
-    if autopilot == AUTOPILOT_ARDUPILOT:
-        table, source = _ARDUPILOT, "ArduPilot parameters"
-    elif autopilot == AUTOPILOT_PX4:
-        table, source = _PX4, "PX4 parameters"
-    else:
+    found = autopilot_for(autopilot)
+    if found is None:
         raise ValueError(f"reading waypoint limits needs ArduPilot or PX4, the vehicle reports MAV_AUTOPILOT {autopilot}")
+    source = "ArduPilot parameters" if found.mav_autopilot == AUTOPILOT_ARDUPILOT else f"{found.name} parameters"
+    table = found.limit_params
     values = {key: link.read_param(param) * scale for key, param, scale in table}
     return VehicleLimits(speed_mps=values["speed"], accel_mps2=values["accel"], jerk_mps3=values["jerk"],
                          angle_max_deg=values["angle"], wp_radius_m=values["radius"], source=source,

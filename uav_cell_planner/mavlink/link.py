@@ -22,12 +22,10 @@ from typing import Any, Callable
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from .autopilot import COPTER_MODES, mode_name
 from .connection import GCS_COMPONENT_ID, GCS_SYSTEM_ID, open_link
 from .signing import signing_problem
 
-#: ArduCopter custom modes (``HEARTBEAT.custom_mode``) that this package uses.
-COPTER_MODES = {"STABILIZE": 0, "AUTO": 3, "GUIDED": 4, "LOITER": 5, "RTL": 6, "LAND": 9, "BRAKE": 17}
-_MODE_NAMES = {v: k for k, v in COPTER_MODES.items()}
 _RESULT_NAMES = {v: e.name for v, e in mavlink.enums["MAV_RESULT"].items()}
 #: How often the reader thread polls the connection, s.
 POLL_S = 0.05
@@ -51,6 +49,7 @@ class Telemetry:
     :param vehicle_time_s: ``time_boot_ms / 1000`` of the last GLOBAL_POSITION_INT, s.
     :param lat_deg, lon_deg: WGS-84 position, deg.
     :param relative_alt_m: height above home, m.
+    :param alt_amsl_m: altitude above mean sea level, m.
     :param vel_ned_mps: (north, east, down) ground velocity, m/s.
     :param mission_seq: MISSION_CURRENT.seq.
     :param reached_seq: the last MISSION_ITEM_REACHED.seq.
@@ -70,6 +69,7 @@ class Telemetry:
     lat_deg: float = math.nan
     lon_deg: float = math.nan
     relative_alt_m: float = math.nan
+    alt_amsl_m: float = math.nan
     vel_ned_mps: tuple[float, float, float] = (math.nan, math.nan, math.nan)
     mission_seq: int = -1
     reached_seq: int = -1
@@ -81,8 +81,8 @@ class Telemetry:
 
     @property
     def mode_name(self) -> str:
-        """Flight mode name (ArduCopter numbering), or ``MODE <n>``."""
-        return _MODE_NAMES.get(self.custom_mode, f"MODE {self.custom_mode}")
+        """Flight mode name in the autopilot's own terms (:func:`~.autopilot.mode_name`), or ``MODE <n>``."""
+        return mode_name(self.autopilot, self.custom_mode)
 
     @property
     def ground_speed_mps(self) -> float:
@@ -382,7 +382,7 @@ class VehicleLink:
                            armed=bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED))
         if kind == "GLOBAL_POSITION_INT":
             return replace(t, vehicle_time_s=msg.time_boot_ms / 1000.0, lat_deg=msg.lat / 1e7, lon_deg=msg.lon / 1e7,
-                           relative_alt_m=msg.relative_alt / 1000.0,
+                           relative_alt_m=msg.relative_alt / 1000.0, alt_amsl_m=msg.alt / 1000.0,
                            vel_ned_mps=(msg.vx / 100.0, msg.vy / 100.0, msg.vz / 100.0))
         if kind == "MISSION_CURRENT":
             return t if msg.seq == t.mission_seq else replace(t, mission_seq=msg.seq)

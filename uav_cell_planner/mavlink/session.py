@@ -35,9 +35,10 @@ import numpy as np
 
 from ..core import Plan
 from ..core.replan_state import earliest_switch_s
+from .autopilot import Autopilot, autopilot_for
 from .build import BuildOptions, build_for_plan
-from .flight import FlightError, FlightOptions, FlightReport, fly_on_schedule, hold_position, prepare_flight
-from .flyable import FlyableMission
+from .flight import FlightError, FlightOptions, FlightReport, autopilot_of, fly_on_schedule, hold_position, prepare_flight
+from .flyable import FlyableMission, MissionRefused
 from .geodesy import GeoOrigin
 from .limits import VehicleLimits, read_limits
 from .link import LinkError, Telemetry, VehicleLink
@@ -196,32 +197,61 @@ class VehicleSession:
                  f"{limits.accel_mps2:g} m/s^2, jerk {limits.jerk_mps3:g} m/s^3")
         return limits
 
+    def autopilot(self) -> Autopilot:
+        """The vehicle's :class:`~.autopilot.Autopilot` (from its heartbeat; ArduCopter's conventions
+        for one this package does not know)."""
+        return autopilot_of(self.link)
+
     def build(self, plan: Plan, options: BuildOptions) -> Mission:
         """The mission of ``plan`` for this vehicle (:func:`~.build.build_for_plan`; a remainder plan
         continues the mission flying now).
 
+        A vehicle-timed mission is built as the vehicle's autopilot takes it (its home item, its leg
+        kind for ``legs="auto"``), and refused (:class:`~.flyable.MissionRefused`, ``limit``
+        ``mission items``) before anything is sent when it holds an item the autopilot rejects.
+
         :raises LinkError, ValueError: from :meth:`limits` (vehicle-timed only);
-            :raises MissionRefused: the vehicle cannot fly it on time; :raises ValueError: no mission.
+            :raises MissionRefused: the vehicle cannot fly it on time, or would reject it;
+            :raises ValueError: no mission.
         """
-        limits = self.limits() if options.kind == "vehicle" else None
-        return build_for_plan(plan, options, limits, self.flying_mission())
+        if options.kind != "vehicle":
+            return build_for_plan(plan, options, None, self.flying_mission())
+        limits = self.limits()
+        autopilot = self.autopilot()
+        if autopilot_for(self.link.telemetry().autopilot) is not None:  # else the caller's options
+            options = replace(options, home_item=autopilot.home_item, legs=autopilot.leg_kind(options.legs))
+        mission = build_for_plan(plan, options, limits, self.flying_mission())
+        refusal = autopilot.refusal(mission.items)
+        if refusal is not None:
+            raise MissionRefused(f"{refusal}; nothing was uploaded", "mission items")
+        return mission
 
     # ----- uploads -------------------------------------------------------------------------
     def _write(self, mission: Mission) -> dict[str, Any]:
-        """How ``mission`` is written: cleared first, unless it is a rest, written over the mission the
-        vehicle flies (ArduPilot refuses to clear the mission it flies in AUTO) in place, from its first
-        changed item to its last (ArduCopter restarts its leg once per item written in AUTO)."""
+        """How ``mission`` is written, as the autopilot takes it (:mod:`.autopilot`): ArduCopter:
+        cleared first, unless it is a rest, written over the mission the vehicle flies (ArduPilot
+        refuses to clear the mission it flies in AUTO) in place, from its first changed item to its
+        last (ArduCopter restarts its leg once per item written in AUTO). PX4: never cleared (its
+        upload is atomic: a rejected one leaves the mission it had, and no cleanup clears it after),
+        a rest as the whole list with no item marked current (PX4 has no partial write; it keeps
+        the seq it flies)."""
         built = mission.built if isinstance(mission, FlyableMission) else mission
-        write: dict[str, Any] = {"home_item": built.home_item, "clear_first": not is_rest(mission)}
-        if is_rest(mission):
+        autopilot = self.autopilot()
+        write: dict[str, Any] = {"home_item": built.home_item,
+                                 "clear_first": autopilot.clear_first and not is_rest(mission)}
+        if is_rest(mission) and autopilot.partial_write:
             write.update(partial_from=int(built.meta["changed_from_seq"]),
                          partial_to=int(built.meta["changed_through_seq"]))
         return write
 
+    def _items(self, mission: Mission) -> list:
+        """The items sent for ``mission`` (a rest: :meth:`~.autopilot.Autopilot.rewrite_items`)."""
+        return self.autopilot().rewrite_items(mission.items) if is_rest(mission) else list(mission.items)
+
     def upload(self, mission: Mission, label: int = 0, cancel: threading.Event | None = None) -> UploadReport:
         """Upload ``mission`` and verify it by read-back, on the caller's thread (never raises for link
         or vehicle problems: the result says)."""
-        result = run_transfer(self.link, mission.items, cancel=cancel, on_message=self.on_message,
+        result = run_transfer(self.link, self._items(mission), cancel=cancel, on_message=self.on_message,
                               **self._options, **self._write(mission))
         return self._ended(mission, label, result)
 
@@ -233,7 +263,7 @@ class VehicleSession:
                 self._uploader = MissionUploader(self.url, self._on_result, link=self.link,
                                                  on_message=self.on_message, **self._options)
             write = self._write(mission)
-            job_id = self._uploader.submit(mission.items, clear_first=write["clear_first"],
+            job_id = self._uploader.submit(self._items(mission), clear_first=write["clear_first"],
                                            partial_from=write.get("partial_from"),
                                            partial_to=write.get("partial_to"), home_item=write["home_item"])
             self._jobs[job_id] = (mission, label, callback)
