@@ -71,12 +71,24 @@ def _udp_free(port: int) -> bool:
     return True
 
 
+def _socket_in_use(path: Path) -> bool:
+    """A PX4 daemon listens on the Unix socket ``path`` (a file left by a stopped one does not count)."""
+    if not path.exists():
+        return False
+    with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as s:
+        try:
+            s.connect(str(path))
+        except OSError:
+            return False
+    return True
+
+
 def free_instance() -> int:
     """A PX4 instance number whose UDP ports (18570+N, 14580+N, 14540+N) and daemon socket are free."""
     first = os.getpid() % 9 + 1
     for k in range(9):
         n = (first + k) % 9 + 1
-        if Path(f"/tmp/px4-sock-{n}").exists():
+        if _socket_in_use(Path(f"/tmp/px4-sock-{n}")):
             continue
         if all(_udp_free(p) for p in (18570 + n, 14580 + n, 14540 + n)):
             return n
@@ -151,3 +163,4 @@ def running_px4(tmp_path: Path, params: dict[str, float] | None = None,
     finally:
         _stop(process)
         log.close()
+        Path(f"/tmp/px4-sock-{n}").unlink(missing_ok=True)  # PX4 leaves its daemon socket behind

@@ -81,6 +81,10 @@ class Autopilot:
     :param goto_by_reposition: the run-up point is flown to by MAV_CMD_DO_REPOSITION (COMMAND_INT,
         AMSL, NaN altitude: keep the height) in the hold mode; else by SET_POSITION_TARGET_GLOBAL_INT
         in the ``prepare`` mode.
+    :param blend_corners: straight legs get the acceptance radius (param2) that turns each corner at
+        the planned speed (:func:`~.flyable.blend_radii`; PX4 slows at a waypoint to what its radius
+        allows, turning with MPC_ACC_HOR scaled by MPC_XY_TRAJ_P, default 0.5: ``turn_accel_scale``).
+    :param turn_accel_scale: fraction of the waypoint acceleration the vehicle turns a corner with.
     :param min_speed_mps: the lowest DO_CHANGE_SPEED the loop sends, m/s (PX4 takes a speed <= 0 as
         "back to the default cruise speed", MPC_XY_CRUISE).
     """
@@ -98,6 +102,8 @@ class Autopilot:
     pause_by_command: bool
     takeoff_amsl: bool
     goto_by_reposition: bool
+    blend_corners: bool
+    turn_accel_scale: float
     min_speed_mps: float
 
     @property
@@ -168,7 +174,8 @@ ARDUCOPTER = Autopilot(
     limit_params=(("speed", "WPNAV_SPEED", 0.01), ("accel", "WPNAV_ACCEL", 0.01), ("jerk", "WPNAV_JERK", 1.0),
                   ("angle", "ANGLE_MAX", 0.01), ("radius", "WPNAV_RADIUS", 0.01)),
     clear_first=True, partial_write=True, pause_by_command=True, takeoff_amsl=False,
-    goto_by_reposition=False, min_speed_mps=0.0)
+    goto_by_reposition=False, blend_corners=False, turn_accel_scale=1.0,
+    min_speed_mps=0.0)
 
 PX4 = Autopilot(
     name="PX4", mav_autopilot=AUTOPILOT_PX4, modes=PX4_MODES,
@@ -179,7 +186,8 @@ PX4 = Autopilot(
     limit_params=(("speed", "MPC_XY_VEL_MAX", 1.0), ("accel", "MPC_ACC_HOR", 1.0), ("jerk", "MPC_JERK_AUTO", 1.0),
                   ("angle", "MPC_TILTMAX_AIR", 1.0), ("radius", "NAV_ACC_RAD", 1.0)),
     clear_first=False, partial_write=False, pause_by_command=False, takeoff_amsl=True,
-    goto_by_reposition=True, min_speed_mps=0.1)
+    goto_by_reposition=True, blend_corners=True, turn_accel_scale=0.5,
+    min_speed_mps=0.1)
 
 AUTOPILOTS = {AUTOPILOT_ARDUPILOT: ARDUCOPTER, AUTOPILOT_PX4: PX4}
 

@@ -39,7 +39,7 @@ def reference_of(plan: Plan):
 
 def flyable_for(plan: Plan, origin: GeoOrigin, limits: VehicleLimits, tolerance_m: float = DEFAULT_FLY_TOLERANCE_M,
                 home_item: bool = True, legs: str = "auto", holds: bool = True,
-                arrival_tolerance: float = DEFAULT_ARRIVAL_TOLERANCE) -> FlyableMission:
+                arrival_tolerance: float = DEFAULT_ARRIVAL_TOLERANCE, blend_corners: float = 0.0) -> FlyableMission:
     """The :class:`FlyableMission` of ``plan`` for a vehicle with ``limits`` (raises MissionRefused).
 
     :param holds: hovers as holds (a mission that flies without the closed loop); the closed loop
@@ -51,7 +51,7 @@ def flyable_for(plan: Plan, origin: GeoOrigin, limits: VehicleLimits, tolerance_
     return build_flyable_mission(reference_of(plan), origin, plan.mission.uav_height, limits,
                                  smooth=plan.smoothing != "none", tolerance_m=tolerance_m, home_item=home_item,
                                  legs=legs, holds=holds, run_up=plan.first_step == 0,
-                                 arrival_tolerance=arrival_tolerance)
+                                 arrival_tolerance=arrival_tolerance, blend_corners=blend_corners)
 
 
 @dataclass(frozen=True)
@@ -68,6 +68,9 @@ class BuildOptions:
     :param spare_factor: vehicle: upload this many times the mission's items (spare copies of its
         last waypoint), room for a rest written over the tail in flight; 1: none.
     :param arrival_tolerance: vehicle: fraction of T the vehicle-timed arrival may be late.
+    :param blend_corners: vehicle, straight legs, > 0: acceptance radii for turning at speed with this
+        fraction of the waypoint acceleration (:func:`~.flyable.blend_radii`; the autopilot decides:
+        :attr:`~.autopilot.Autopilot.turn_accel_scale`); 0: none.
     """
 
     kind: str = "vehicle"
@@ -79,6 +82,7 @@ class BuildOptions:
     holds: bool = False
     spare_factor: int = 1
     arrival_tolerance: float = DEFAULT_ARRIVAL_TOLERANCE
+    blend_corners: float = 0.0
 
     def __post_init__(self) -> None:
         if self.kind not in MISSION_KINDS:
@@ -105,9 +109,10 @@ def build_for_plan(plan: Plan, options: BuildOptions, limits: VehicleLimits | No
             raise ValueError("the rest of a mission, but no flight is running")
         return continue_mission(flying, reference_of(plan), options.origin, keep_until_s=plan.start_time_s,
                                 smooth=plan.smoothing != "none", tolerance_m=options.fly_tolerance_m,
-                                legs=options.legs, holds=options.holds)
+                                legs=options.legs, holds=options.holds, blend_corners=options.blend_corners)
     mission = flyable_for(plan, options.origin, limits, options.fly_tolerance_m, options.home_item, options.legs,
-                          holds=options.holds, arrival_tolerance=options.arrival_tolerance)
+                          holds=options.holds, arrival_tolerance=options.arrival_tolerance,
+                          blend_corners=options.blend_corners)
     if options.spare_factor > 1:
         mission = pad_mission(mission, options.spare_factor * len(mission.items))
     return mission

@@ -218,7 +218,8 @@ def build_flyable_mission(trajectory: Trajectory, origin: GeoOrigin, height_m: f
                           max_tolerance_m: float = DEFAULT_MAX_TOLERANCE_M, home_item: bool = True,
                           legs: str = "auto", holds: bool = True,
                           creep_speed_mps: float = DEFAULT_CREEP_SPEED_MPS, run_up: bool = True,
-                          arrival_tolerance: float = DEFAULT_ARRIVAL_TOLERANCE) -> FlyableMission:
+                          arrival_tolerance: float = DEFAULT_ARRIVAL_TOLERANCE,
+                          blend_corners: float = 0.0) -> FlyableMission:
     """The mission that flies ``trajectory`` (mission clock 0..T) on schedule on a vehicle with ``limits``.
 
     :param trajectory: the timed plan, densely sampled (e.g. every 0.5 s), map frame.
@@ -232,6 +233,10 @@ def build_flyable_mission(trajectory: Trajectory, origin: GeoOrigin, height_m: f
         ``auto``: :func:`legs_for`.
     :param arrival_tolerance: fraction of T: straight legs whose corners (:mod:`.corners`) would make
         the vehicle reach L_f later than that after T are refused.
+    :param blend_corners: straight legs, > 0: each waypoint from L_s to L_f gets the acceptance
+        radius (param2) at which the vehicle turns its corner at the planned speed (:func:`blend_radii`
+        with this fraction of ``limits.accel_mps2``; PX4 slows to ``sqrt(a d cot(turn / 2))`` at a
+        waypoint of acceptance radius ``d``); 0: the vehicle's default radius.
     :raises MissionRefused: the vehicle cannot fly the plan on time (names the limit).
     :raises ValueError: bad trajectory, tolerance or height.
     """
@@ -275,6 +280,13 @@ def build_flyable_mission(trajectory: Trajectory, origin: GeoOrigin, height_m: f
             items[seq] = replace(items[seq], command=MAV_CMD_NAV_SPLINE_WAYPOINT, param4=0.0)
         built = replace(built, items=tuple(items))
     start_seq = int(built.nav_seq[1 if run_up else 0])
+    if blend_corners > 0 and legs == "waypoint":
+        radii = blend_radii(ext_t, ext_xy, blend_corners * limits.accel_mps2)
+        items = list(built.items)
+        for w, seq in enumerate(built.nav_seq):
+            if ext_t[w] >= k_t[0] and w < len(radii):
+                items[seq] = replace(items[seq], param2=float(np.float32(radii[w])))
+        built = replace(built, items=tuple(items))
     if not holds:
         items = list(built.items)
         for seq in built.nav_seq:
@@ -289,6 +301,35 @@ def build_flyable_mission(trajectory: Trajectory, origin: GeoOrigin, height_m: f
                           start_seq=start_seq, goal_seq=int(built.nav_seq[goal_w]), end_seq=int(built.nav_seq[-1]),
                           duration_s=float(times[-1]), height_m=float(height_m), plan_speed_max_mps=speed_max,
                           plan_accel_max_mps2=accel_max)
+
+
+#: Largest acceptance radius :func:`blend_radii` gives a waypoint, m.
+MAX_BLEND_RADIUS_M = 40.0
+
+
+def blend_radii(times_s: np.ndarray, xy_m: np.ndarray, accel_mps2: float, *, floor_m: float = 2.0,
+                cap_m: float = MAX_BLEND_RADIUS_M) -> np.ndarray:
+    """(N,) acceptance radius of each waypoint of the timed path ``(times_s, xy_m)``, m: the one at
+    which a vehicle whose waypoint speed is ``sqrt(a d cot(turn / 2))`` (PX4's multicopter auto
+    mode; ``a`` its horizontal acceleration, m/s^2) turns the corner at the slower of its two legs'
+    speeds: ``d = v^2 tan(turn / 2) / a``; at most half the shorter leg and ``cap_m``, at least
+    ``floor_m``; and never less than the radius before it (PX4 measures both its "previous waypoint
+    in front" and its "off the track" checks against the radius of the waypoint it flies to: one
+    smaller than where it left the previous one makes it fly back to that one first, slowing to a
+    near stop, measured on PX4 SIH)."""
+    step = np.diff(np.asarray(xy_m, dtype=np.float64), axis=0)
+    length = np.hypot(*step.T)
+    speed = length / np.maximum(np.diff(np.asarray(times_s, dtype=np.float64)), 1e-9)
+    radii = np.full(len(xy_m), float(floor_m))
+    for w in range(1, len(xy_m) - 1):
+        a, b = length[w - 1], length[w]
+        if a < 1e-6 or b < 1e-6:
+            continue
+        turn = math.acos(max(-1.0, min(1.0, float(step[w - 1] @ step[w]) / (a * b))))
+        v = min(speed[w - 1], speed[w])
+        d = v * v * math.tan(min(turn, math.radians(170)) / 2) / accel_mps2
+        radii[w] = max(floor_m, min(d, 0.5 * min(a, b), cap_m))
+    return np.maximum.accumulate(radii)
 
 
 def _loop_timed(built: BuiltMission, start_seq: int) -> BuiltMission:
@@ -372,7 +413,7 @@ def changed_through(old: Sequence[MissionItem], new: Sequence[MissionItem], firs
 def continue_mission(flying: FlyableMission, rest: Trajectory, origin: GeoOrigin, *, keep_until_s: float,
                      smooth: bool, tolerance_m: float = DEFAULT_FLY_TOLERANCE_M,
                      max_tolerance_m: float = DEFAULT_MAX_TOLERANCE_M, legs: str = "auto",
-                     holds: bool = False) -> FlyableMission:
+                     holds: bool = False, blend_corners: float = 0.0) -> FlyableMission:
     """The mission that replaces ``flying`` on the vehicle in flight with the replanned ``rest``.
 
     Its items up to the last NAV item of ``flying`` planned at or before ``keep_until_s`` are
@@ -412,7 +453,8 @@ def continue_mission(flying: FlyableMission, rest: Trajectory, origin: GeoOrigin
     tail_ref.xy_m[0] = built.nav_xy_m[w]
     tail = build_flyable_mission(tail_ref, origin, flying.height_m, flying.limits, smooth=smooth,
                                  tolerance_m=tolerance_m, max_tolerance_m=max_tolerance_m,
-                                 home_item=built.home_item, legs=legs, holds=holds, run_up=False)
+                                 home_item=built.home_item, legs=legs, holds=holds, run_up=False,
+                                 blend_corners=blend_corners)
     prefix = list(built.items[:int(built.nav_seq[w]) + 1])
     tb = tail.built
     hold_s = np.concatenate([built.hold_s[:w + 1], tb.hold_s[1:]])

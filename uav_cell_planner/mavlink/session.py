@@ -219,11 +219,12 @@ class VehicleSession:
         limits = self.limits()
         autopilot = self.autopilot()
         if autopilot_for(self.link.telemetry().autopilot) is not None:  # else the caller's options
-            options = replace(options, home_item=autopilot.home_item, legs=autopilot.leg_kind(options.legs))
+            options = replace(options, home_item=autopilot.home_item, legs=autopilot.leg_kind(options.legs),
+                              blend_corners=autopilot.turn_accel_scale if autopilot.blend_corners else 0.0)
         mission = build_for_plan(plan, options, limits, self.flying_mission())
         refusal = autopilot.refusal(mission.items)
         if refusal is not None:
-            raise MissionRefused(f"{refusal}; nothing was uploaded", "mission items")
+            raise MissionRefused(refusal, "mission items")
         return mission
 
     # ----- uploads -------------------------------------------------------------------------
