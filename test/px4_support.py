@@ -33,6 +33,13 @@ import pytest
 DEFAULT_PX4 = Path("/opt/sitl/px4")
 #: Simulation speed-up of the PX4 tests (10x is reliable on 2 cores; 20x failed EKF pre-arm checks).
 PX4_SPEEDUP = 10
+#: Where the SIH quadrotor starts (its SIH_LOC_LAT0 / SIH_LOC_LON0 / SIH_LOC_H0 defaults): lat, lon
+#: (deg), WGS-84 height (m); missions are anchored there (``--origin-lat`` ...).
+PX4_HOME = (45.467116, -73.757837, 32.34)
+#: The parameters under which the SIH quadrotor can fly the paper's 17.7 m/s plan, as vehicle.parm
+#: makes ArduCopter's: MPC_XY_VEL_MAX 20 (default 12), and SIH_KDV 0.3 N/(m/s): its default linear
+#: drag of 1 N/(m/s) on 1 kg caps it at g tan(45 deg) / 1 = 9.8 m/s (measured: 9.98 m/s at most).
+FAST_PARAMS = {"MPC_XY_VEL_MAX": 20, "SIH_KDV": 0.3}
 #: Wall seconds to wait for "Startup script returned successfully".
 START_TIMEOUT_S = 60.0
 READY_LINE = "Startup script returned successfully"
