@@ -44,6 +44,8 @@ MAV_CMD_DO_PAUSE_CONTINUE = mavlink.MAV_CMD_DO_PAUSE_CONTINUE
 RESUME_LEAD_S = 1.0
 #: Vehicle time a mode change commanded in flight may take to show in the HEARTBEAT, s.
 MODE_LAG_S = 3.0
+#: Vehicle time after which a pause or continue by mode that does not show is sent again, s.
+MODE_RESEND_S = 1.0
 #: SET_POSITION_TARGET type mask: position only.
 _POSITION_ONLY = 0b110111111000
 
@@ -402,6 +404,7 @@ def fly_on_schedule(link: VehicleLink, mission: FlyableMission, origin: GeoOrigi
         passed = False
         paused = report_paused = False
         hold_until = -math.inf  # vehicle time until which the hold mode counts as the mission (a pause by mode)
+        mode_sent = -math.inf   # vehicle time of the last mode command of a pause by mode
         heard = link.telemetry().status_count
         best = (math.inf, math.nan)
         while True:
@@ -475,6 +478,15 @@ def fly_on_schedule(link: VehicleLink, mission: FlyableMission, origin: GeoOrigi
                             f"(behind {progress.behind_m:+.1f} m, planned {tracker.planned_speed(ts):.2f} m/s)")
                         report_paused = paused
                         last_cmd = math.nan  # a resumed mission gets its speed at once
+                        mode_sent = t.vehicle_time_s
+                    elif not autopilot.pause_by_command and t.vehicle_time_s - mode_sent >= MODE_RESEND_S and \
+                            t.custom_mode != autopilot.custom_mode("hold" if paused else "mission"):
+                        # A mode command is not acknowledged here (no wait in the loop): one lost on the
+                        # link would leave the vehicle holding; send it again while the mode is not there.
+                        link.send_command(mavlink.MAV_CMD_DO_SET_MODE,
+                                          autopilot.set_mode_params("hold" if paused else "mission"))
+                        hold_until = t.vehicle_time_s + MODE_LAG_S
+                        mode_sent = t.vehicle_time_s
                     cmd = round(max(progress.speed_cmd_mps, autopilot.min_speed_mps), 2)
                     # A new leg: the mission's own DO_CHANGE_SPEED just reset the speed, so answer at once.
                     due = t.mission_seq != last_seq or ts - last_cmd_t >= options.speed_period_s and (
