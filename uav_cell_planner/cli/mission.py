@@ -6,8 +6,10 @@ the same).
 Exit codes: 0 only when the autopilot accepted the mission and the read-back matched (and, with
 ``--fly``, the flight ended at the goal); 1 a named upload failure; 2 a user error (bad scenario,
 URL or option); 3 the vehicle cannot fly the plan on time (the limit is named, nothing is
-uploaded); 4 the flight could not start or go on (the reason is named; the vehicle is left in
-LOITER); 130 Ctrl-C (the vehicle is left in LOITER).
+uploaded, or it holds an item the autopilot rejects); 4 the flight could not start or go on (the
+reason is named; the vehicle is left holding its position: ArduCopter LOITER, PX4 AUTO.LOITER);
+130 Ctrl-C (the vehicle is left holding its position). ArduCopter or PX4 is read from the
+vehicle's heartbeat (:mod:`uav_cell_planner.mavlink.autopilot`).
 """
 from __future__ import annotations
 
@@ -77,8 +79,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
     fly = parser.add_argument_group("flying on schedule (the mission is built for the vehicle's limits, read over MAVLink)")
     fly.add_argument("--fly", action="store_true",
-                     help="after the verified upload: wait until ready, arm, take off in GUIDED, fly to the run-up "
-                     "point, AUTO, and fly on schedule to the goal (then LOITER)")
+                     help="after the verified upload: wait until ready, arm, take off (ArduCopter GUIDED, PX4 "
+                     "AUTO.LOITER), fly to the run-up point, start the mission (AUTO, AUTO.MISSION) and fly on "
+                     "schedule to the goal (then hold: LOITER, AUTO.LOITER)")
     fly.add_argument("--vehicle-timing", action="store_true",
                      help="build the mission for the vehicle's limits (as --fly does) but only upload it")
     fly.add_argument("--open-loop", action="store_true", help="with --fly: no speed corrections in flight")

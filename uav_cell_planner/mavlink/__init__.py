@@ -12,7 +12,10 @@ One vehicle, start to end (limits, build, upload verified, fly, rests swapped in
 :class:`~.session.VehicleSession`: the CLI's ``--fly`` and the planner node's vehicle adapter
 (:mod:`uav_cell_planner.ros.adapters.vehicle`, ROS; nothing here imports ROS) both run it. In a
 node, ``MissionUploader(url, callback).submit(built.items)`` runs an upload off the executor.
+What differs between ArduCopter and PX4 is one :class:`~.autopilot.Autopilot` each, read from
+the vehicle's heartbeat (:mod:`.autopilot`).
 """
+from .autopilot import ARDUCOPTER, PX4, Autopilot, autopilot_for
 from .build import BuildOptions, build_for_plan
 from .geodesy import DEFAULT_ORIGIN, GeoOrigin, geodetic_to_map, geodetic_to_map_xy, map_to_geodetic
 from .mission import BuiltMission, FlownMission, MissionItem, arrival_times, build_mission, fly, mission_from_plan
@@ -28,5 +31,5 @@ __all__ = [
     "MissionTransfer", "MissionUploader", "Phase", "UploadResult", "UploadStatus", "check_url", "compare_items",
     "upload_mission", "parse_wpl", "read_wpl", "write_wpl",
     "QgcPlan", "parse_plan", "read_plan", "write_plan", "BuildOptions", "build_for_plan", "UploadReport",
-    "VehicleSession",
+    "VehicleSession", "ARDUCOPTER", "PX4", "Autopilot", "autopilot_for",
 ]
