@@ -4,6 +4,7 @@ the limit parameters, and the acceptance radii of PX4's straight legs. Pure: no 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -18,7 +19,7 @@ from uav_cell_planner.mavlink.mission import MissionItem
 
 def _item(seq: int, command: int, current: int = 0) -> MissionItem:
     return MissionItem(seq=seq, frame=3, command=command, current=current, autocontinue=1, param1=0.0, param2=0.0,
-                       param3=0.0, param4=math.nan, x=1, y=2, z=120.0, mission_type=0)
+                       param3=0.0, param4=0.0, x=1, y=2, z=120.0, mission_type=0)
 
 
 def test_autopilot_is_chosen_from_the_heartbeat() -> None:
@@ -75,10 +76,15 @@ def test_mission_form_per_autopilot() -> None:
     assert ARDUCOPTER.clear_first and not PX4.clear_first  # PX4's upload is atomic: never cleared first
 
 
-def test_a_rest_goes_to_px4_whole_with_no_item_current() -> None:
-    items = [_item(0, 16, current=1), _item(1, 16), _item(2, 16)]
-    assert [it.current for it in PX4.rewrite_items(items)] == [0, 0, 0]  # PX4 would jump to a current item
-    assert ARDUCOPTER.rewrite_items(items) == items and ARDUCOPTER.partial_write and not PX4.partial_write
+def test_a_rest_goes_to_px4_whole_with_no_item_current_and_its_first_waypoint_near() -> None:
+    items = [_item(0, 16, current=1), _item(1, mavlink.MAV_CMD_DO_CHANGE_SPEED), _item(2, 16), _item(3, 16)]
+    items[1] = replace(items[1], frame=mavlink.MAV_FRAME_MISSION)
+    items[3] = replace(items[3], x=450000000, y=-730000000)
+    sent = PX4.rewrite_items(items, continues_at_seq=3)
+    assert [it.current for it in sent] == [0, 0, 0, 0]  # PX4 would jump to a current item
+    assert (sent[0].x, sent[0].y) == (450000000, -730000000)  # within MIS_DIST_1WP of the vehicle
+    assert sent[1:] == [replace(it, current=0) for it in items[1:]]
+    assert ARDUCOPTER.rewrite_items(items, 3) == items and ARDUCOPTER.partial_write and not PX4.partial_write
 
 
 def test_takeoff_altitude_is_amsl_on_px4() -> None:

@@ -247,7 +247,10 @@ class VehicleSession:
 
     def _items(self, mission: Mission) -> list:
         """The items sent for ``mission`` (a rest: :meth:`~.autopilot.Autopilot.rewrite_items`)."""
-        return self.autopilot().rewrite_items(mission.items) if is_rest(mission) else list(mission.items)
+        if not is_rest(mission):
+            return list(mission.items)
+        assert isinstance(mission, FlyableMission)
+        return self.autopilot().rewrite_items(mission.items, int(mission.built.meta["continues_at_seq"]))
 
     def upload(self, mission: Mission, label: int = 0, cancel: threading.Event | None = None) -> UploadReport:
         """Upload ``mission`` and verify it by read-back, on the caller's thread (never raises for link
