@@ -79,12 +79,12 @@ def test_mission_form_per_autopilot() -> None:
 def test_a_rest_goes_to_px4_whole_with_no_item_current_and_its_first_waypoint_near() -> None:
     items = [_item(0, 16, current=1), _item(1, mavlink.MAV_CMD_DO_CHANGE_SPEED), _item(2, 16), _item(3, 16)]
     items[1] = replace(items[1], frame=mavlink.MAV_FRAME_MISSION)
-    items[3] = replace(items[3], x=450000000, y=-730000000)
-    sent = PX4.rewrite_items(items, continues_at_seq=3)
+    sent = PX4.rewrite_items(items, (450000000, -730000000))
     assert [it.current for it in sent] == [0, 0, 0, 0]  # PX4 would jump to a current item
-    assert (sent[0].x, sent[0].y) == (450000000, -730000000)  # within MIS_DIST_1WP of the vehicle
+    assert (sent[0].x, sent[0].y, sent[0].z) == (450000000, -730000000, 120.0)  # where the vehicle is: MIS_DIST_1WP
+    assert PX4.rewrite_items(items, None)[0].x == items[0].x
     assert sent[1:] == [replace(it, current=0) for it in items[1:]]
-    assert ARDUCOPTER.rewrite_items(items, 3) == items and ARDUCOPTER.partial_write and not PX4.partial_write
+    assert ARDUCOPTER.rewrite_items(items, (1, 2)) == items and ARDUCOPTER.partial_write and not PX4.partial_write
 
 
 def test_takeoff_altitude_is_amsl_on_px4() -> None:

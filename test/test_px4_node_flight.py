@@ -23,12 +23,15 @@ from uav_cell_planner.ros.interfaces import (DIAGNOSTICS_QOS, FLIGHT_DIAGNOSTIC,
 pytestmark = [pytest.mark.sitl, pytest.mark.timeout(400)]
 
 
-@pytest.mark.parametrize("duration_s, replace_at_s, plan_flies", [(120.0, 30.0, True), (240.0, 100.0, False)],
-                         ids=["short", "paper"])
+@pytest.mark.parametrize("duration_s, replace_at_s, plan_flies, dist_1wp_m",
+                         [(120.0, 30.0, True, None), (120.0, 70.0, True, 300.0), (240.0, 100.0, False, None)],
+                         ids=["short", "far", "paper"])
 def test_node_replans_in_flight_on_px4(ros_context, tmp_path: Path, duration_s: float, replace_at_s: float,
-                                       plan_flies: bool) -> None:
+                                       plan_flies: bool, dist_1wp_m: float | None) -> None:
     """What ArduCopter's node test asserts, on PX4: the short mission (T = 120 s) replaced at t = 30 s
-    while it flies at speed, the paper's (T = 240 s) at t = 100 s, where its plan hovers. The full
+    while it flies at speed, and at t = 85 s, more than MIS_DIST_1WP (900 m) from the mission's
+    first waypoint (PX4 would refuse the rest and loiter if it were left there), the paper's
+    (T = 240 s) at t = 100 s, where its plan hovers. The full
     rewrite keeps the items the vehicle flies, so PX4 goes on to the same waypoint: no stop where
     the plan flies (measured: no dip at all, unlike ArduCopter's restarted leg) and no turn back."""
     px4_or_skip()
@@ -46,7 +49,7 @@ def test_node_replans_in_flight_on_px4(ros_context, tmp_path: Path, duration_s: 
     start = node.create_client(Trigger, f"/{PLANNER_NODE}/start_mission")
     replaced: list[float] = []
     try:
-        with running_px4(tmp_path, FAST_PARAMS) as px4, NodeProcess(
+        with running_px4(tmp_path, {**FAST_PARAMS, **({"MIS_DIST_1WP": dist_1wp_m} if dist_1wp_m else {})}) as px4, NodeProcess(
                 [executable("planner"), "--ros-args", "-p", f"mavlink_url:={px4.url}", "-p", "mavlink_mission:=vehicle",
                  "-p", f"duration:={duration_s}", "-p", f"origin_lat:={PX4_HOME[0]}", "-p", f"origin_lon:={PX4_HOME[1]}",
                  "-p", f"origin_alt:={PX4_HOME[2]}"], tmp_path) as planner:

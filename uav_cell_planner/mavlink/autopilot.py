@@ -21,7 +21,7 @@ before an upload   cleared (a rejected upload      not cleared: an upload is ato
                    then leaves it empty)           rejected one keeps the previous mission
 in-flight rewrite  MISSION_WRITE_PARTIAL_LIST,     full list (PX4 has no partial write), no
                    changed items only              item marked current: it keeps its seq; its
-                                                   first waypoint moved near the vehicle
+                                                   first waypoint moved to the vehicle
 ================== =============================== =========================================
 
 Both re-send MISSION_ITEM_REACHED (PX4 about once per simulated second for the last item):
@@ -154,23 +154,22 @@ class Autopilot:
                                                      if item.command == mavlink.MAV_CMD_NAV_SPLINE_WAYPOINT else ""))
         return None
 
-    def rewrite_items(self, items: Sequence[MissionItem], continues_at_seq: int) -> list[MissionItem]:
-        """Items of a rest written in flight as the autopilot must receive them (``continues_at_seq``:
-        the kept waypoint the rest continues at, ahead of the vehicle).
+    def rewrite_items(self, items: Sequence[MissionItem], vehicle_e7: tuple[int, int] | None) -> list[MissionItem]:
+        """Items of a rest written in flight as the autopilot must receive them (``vehicle_e7``: where
+        the vehicle is, lat/lon in degrees * 1e7, or None if unknown).
 
         With a partial write (ArduCopter) they are the rest's own. PX4 gets the whole list: no item
         may be marked current (PX4 jumps to a current item of a new mission; with none it keeps the
         seq it flies), and its first waypoint (the run-up point, flown already and never again) is
-        moved onto the kept waypoint: PX4 checks every mission it gets against the distance from
+        moved to where the vehicle is: PX4 checks every mission it gets against the distance from
         the vehicle to its first waypoint (MIS_DIST_1WP, 900 m; measured: a rest written 1231 m
         from the run-up point was refused in flight, "First waypoint too far away", and PX4 loitered)."""
         if self.partial_write:
             return list(items)
         out = [replace(it, current=0) for it in items]
         first = next((i for i, it in enumerate(out) if it.frame != mavlink.MAV_FRAME_MISSION), None)
-        if first is not None and first < continues_at_seq:
-            anchor = out[continues_at_seq]
-            out[first] = replace(out[first], x=anchor.x, y=anchor.y, z=anchor.z)
+        if first is not None and vehicle_e7 is not None:
+            out[first] = replace(out[first], x=int(vehicle_e7[0]), y=int(vehicle_e7[1]))
         return out
 
     def takeoff_params(self, height_m: float, home_amsl_m: float) -> tuple[float, ...]:

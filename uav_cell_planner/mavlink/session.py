@@ -27,6 +27,7 @@ Times: mission clock, s (0 when the vehicle passes L_s); vehicle time is the aut
 """
 from __future__ import annotations
 
+import math
 import threading
 from dataclasses import dataclass, replace
 from typing import Any, Callable, Mapping, NamedTuple
@@ -246,11 +247,13 @@ class VehicleSession:
         return write
 
     def _items(self, mission: Mission) -> list:
-        """The items sent for ``mission`` (a rest: :meth:`~.autopilot.Autopilot.rewrite_items`)."""
+        """The items sent for ``mission`` (a rest: :meth:`~.autopilot.Autopilot.rewrite_items`, given
+        where the vehicle is now)."""
         if not is_rest(mission):
             return list(mission.items)
-        assert isinstance(mission, FlyableMission)
-        return self.autopilot().rewrite_items(mission.items, int(mission.built.meta["continues_at_seq"]))
+        t = self.telemetry()
+        here = (round(t.lat_deg * 1e7), round(t.lon_deg * 1e7)) if math.isfinite(t.lat_deg + t.lon_deg) else None
+        return self.autopilot().rewrite_items(mission.items, here)
 
     def upload(self, mission: Mission, label: int = 0, cancel: threading.Event | None = None) -> UploadReport:
         """Upload ``mission`` and verify it by read-back, on the caller's thread (never raises for link
