@@ -56,7 +56,10 @@ def test_node_replans_in_flight_on_px4(ros_context, tmp_path: Path, duration_s: 
             assert start.wait_for_service(20.0), planner.output()
             response = None
             for _ in range(60):
-                response = probe.result(start.call_async(Trigger.Request()), 20.0)
+                # It answers once the vehicle is in AUTO.MISSION: PX4 arms after ~30 s and takes off at
+                # MPC_TKO_SPEED / MPC_Z_V_AUTO_UP (1.5-3 m/s) to 120 m first; PX4's lockstep slows down on
+                # a loaded machine, where that took more than 20 s of wall time (3 of 3 runs once).
+                response = probe.result(start.call_async(Trigger.Request()), 120.0)
                 if response.success or "NO_MISSION" not in response.message:
                     break
                 probe.spin_until(lambda: False, 0.5)
