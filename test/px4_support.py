@@ -55,7 +55,7 @@ def px4_missing() -> str | None:
     build = px4_build()
     binary = build / "bin" / "px4"
     if not (binary.is_file() and os.access(binary, os.X_OK)):
-        return f"PX4 SITL not found at {binary} (build px4_sitl_default there or set PX4_SITL)"
+        return f"PX4 SITL not found at {binary} (set PX4_SITL to its build directory)"
     if not (build / "etc" / "init.d-posix" / "rcS").is_file():
         return f"PX4 SITL start-up scripts not found in {build / 'etc'} (set PX4_SITL to the build directory)"
     return None
