@@ -29,8 +29,8 @@ pytestmark = [pytest.mark.sitl, pytest.mark.timeout(400)]
 def test_node_replans_in_flight_on_px4(ros_context, tmp_path: Path, duration_s: float, replace_at_s: float,
                                        plan_flies: bool, dist_1wp_m: float | None) -> None:
     """What ArduCopter's node test asserts, on PX4: the short mission (T = 120 s) replaced at t = 30 s
-    while it flies at speed, and at t = 85 s, more than MIS_DIST_1WP (900 m) from the mission's
-    first waypoint (PX4 would refuse the rest and loiter if it were left there), the paper's
+    while it flies at speed, and at t = 70 s with MIS_DIST_1WP set to 300 m, farther than that from
+    the mission's first waypoint (PX4 would refuse the rest and loiter if it were left there), the paper's
     (T = 240 s) at t = 100 s, where its plan hovers. The full
     rewrite keeps the items the vehicle flies, so PX4 goes on to the same waypoint: no stop where
     the plan flies (measured: no dip at all, unlike ArduCopter's restarted leg) and no turn back."""
