@@ -9,7 +9,9 @@ import random
 import signal
 import threading
 import time
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Iterator
 
 import numpy as np
 import pytest
@@ -588,11 +590,10 @@ class SettableFlightClock:
         pass
 
 
-def test_in_flight_rests_chain_on_the_flown_plans_clock_through_the_core_replanning_state(probe, ros_context):
-    """Rests of rests: each continues the plan the flight says it flies, from the first step boundary after
-    now + replan_margin and the earliest switch, and after that plan's first step; planned_path joins them."""
-    from uav_cell_planner.core import joined_trajectory
-
+@contextmanager
+def node_with_flight_clock(probe, ros_context, seed: int) -> Iterator[tuple[PlannerNode, SettableFlightClock, list]]:
+    """A planner on the probe's executor whose only adapter is a :class:`SettableFlightClock`, its first
+    plan (of ``random_layout(seed, 4, 40)``) received: yields (node, its flight clock, the plan events)."""
     clocks = []
 
     def factory(node):
@@ -603,10 +604,22 @@ def test_in_flight_rests_chain_on_the_flown_plans_clock_through_the_core_replann
                        parameter_overrides=[Parameter("mission_start_time", value=START_S)])
     try:
         probe.executor.add_node(node)
-        events = []
+        events: list = []
         node.plan_listeners.append(events.append)
-        Graph(probe).publish(random_layout(41, 4, 40, DEFAULT_MISSION.area))
+        Graph(probe).publish(random_layout(seed, 4, 40, DEFAULT_MISSION.area))
         assert probe.spin_until(lambda: events, TIMEOUT)
+        yield node, clocks[0], events
+    finally:
+        probe.executor.remove_node(node)
+        node.destroy_node()
+
+
+def test_in_flight_rests_chain_on_the_flown_plans_clock_through_the_core_replanning_state(probe, ros_context):
+    """Rests of rests: each continues the plan the flight says it flies, from the first step boundary after
+    now + replan_margin and the earliest switch, and after that plan's first step; planned_path joins them."""
+    from uav_cell_planner.core import joined_trajectory
+
+    with node_with_flight_clock(probe, ros_context, 41) as (node, flight, events):
         margin, delta = node.settings.replan_margin, DEFAULT_MISSION.delta
         first_rest = int(np.ceil((50.0 + margin) / delta - 1e-9))
         for clock, continues, step in [
@@ -614,7 +627,7 @@ def test_in_flight_rests_chain_on_the_flown_plans_clock_through_the_core_replann
             ((50.0, 2, 0.0), 2, first_rest + 1),  # plan 3: plan 2 swapped in early: after its first step
             ((60.0, 2, 130.0), 2, 17),  # plan 4: the earliest switch (130 s) comes after now + margin
         ]:
-            clocks[0].clock = clock
+            flight.clock = clock
             ok, message = node.replan()
             assert ok, message
             event = events[-1]
@@ -623,15 +636,12 @@ def test_in_flight_rests_chain_on_the_flown_plans_clock_through_the_core_replann
         chain = (events[0].plan, events[1].plan, events[3].plan)  # plan 4 continues plan 2's chain
         times = sample_times(DEFAULT_MISSION.duration, node.settings.output_period)
         np.testing.assert_array_equal(events[3].trajectory.xy_m, joined_trajectory(chain, times).xy_m)
-        clocks[0].clock = (239.0, 2, 0.0)
+        flight.clock = (239.0, 2, 0.0)
         ok, message = node.replan()
         assert not ok and "past the deadline T = 240 s" in message and node.last_plan is events[3]
-        clocks[0].clock = (50.0, 99, 0.0)  # a plan the node does not hold: a whole new mission
+        flight.clock = (50.0, 99, 0.0)  # a plan the node does not hold: a whole new mission
         ok, message = node.replan()
         assert ok and events[-1].continues == 0 and events[-1].plan.first_step == 0, message
-    finally:
-        probe.executor.remove_node(node)
-        node.destroy_node()
 
 
 def test_the_planner_diagnostic_name_of_the_interfaces_is_the_one_the_node_publishes(ros_context):
@@ -652,27 +662,11 @@ def test_a_flight_of_plan_1_is_continued_however_many_plans_come_before_a_swap(p
     from step 0 while the vehicle flew plan 1. Now every rest continues plan 1, on its mission clock."""
     from uav_cell_planner.core.replan_state import PLAN_HISTORY
 
-    clocks = []
-
-    def factory(node):
-        clocks.append(SettableFlightClock(node))
-        return clocks[-1]
-
-    node = PlannerNode(adapters=[factory], context=ros_context,
-                       parameter_overrides=[Parameter("mission_start_time", value=START_S)])
-    try:
-        probe.executor.add_node(node)
-        events = []
-        node.plan_listeners.append(events.append)
-        Graph(probe).publish(random_layout(42, 4, 40, DEFAULT_MISSION.area))
-        assert probe.spin_until(lambda: events, TIMEOUT)
-        clocks[0].clock = (50.0, 1, 0.0)  # plan 1 flies; no rest is ever swapped in
+    with node_with_flight_clock(probe, ros_context, 42) as (node, flight, events):
+        flight.clock = (50.0, 1, 0.0)  # plan 1 flies; no rest is ever swapped in
         for _ in range(PLAN_HISTORY + 3):
             ok, message = node.replan()
             assert ok, message
             event = events[-1]
             assert event.continues == 1 and event.plan.first_step > 0, (event.sequence, message)
             assert event.mission_start_ns == START_NS
-    finally:
-        probe.executor.remove_node(node)
-        node.destroy_node()
