@@ -115,6 +115,23 @@ def executable(name: str) -> str:
     return _SCRIPTS[name]
 
 
+class SilentAdapter:
+    """A :class:`~uav_cell_planner.ros.adapter.PlannerAdapter` that does nothing: the base of the tests'
+    adapters that only play one role (e.g. a flight clock)."""
+
+    def on_plan(self, event):
+        pass
+
+    def on_message(self, record):
+        pass
+
+    def diagnostics(self):
+        return []
+
+    def close(self):
+        pass
+
+
 class NodeProcess:
     """An executable started in its own process group, output to a log file; stopped by group.
 

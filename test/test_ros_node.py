@@ -23,7 +23,7 @@ from rclpy.parameter_client import AsyncParameterClient
 from rclpy.serialization import deserialize_message
 from std_srvs.srv import Trigger
 
-from ros_helpers import NodeProcess, PlannerGraph, Probe, executable
+from ros_helpers import NodeProcess, PlannerGraph, Probe, SilentAdapter, executable
 from uav_cell_planner.core import DEFAULT_MISSION, Layout, Mission, Planner, random_layout, sample_times
 from uav_cell_planner.ros import conversions as conv
 from uav_cell_planner.ros.interfaces import LATCHED_QOS, PLANNED_PATH_TOPIC, PLANNER_NODE, UE_LAYOUT_TOPIC
@@ -568,7 +568,7 @@ def test_the_layouts_held_change_only_on_a_different_layout_or_origin():
     assert held.missing() == [UE_LAYOUT_TOPIC, MBS_LAYOUT_TOPIC] and held.ue_motion is None
 
 
-class SettableFlightClock:
+class SettableFlightClock(SilentAdapter):
     """An adapter in the vehicle adapter's FlightClock role: ``clock`` is what ``flight_clock()`` says."""
 
     def __init__(self, node):
@@ -576,18 +576,6 @@ class SettableFlightClock:
 
     def flight_clock(self):
         return self.clock
-
-    def on_plan(self, event):
-        pass
-
-    def on_message(self, record):
-        pass
-
-    def diagnostics(self):
-        return []
-
-    def close(self):
-        pass
 
 
 @contextmanager

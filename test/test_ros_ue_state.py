@@ -16,7 +16,7 @@ from rclpy.parameter_client import AsyncParameterClient
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import PointCloud2, PointField
 
-from ros_helpers import NodeProcess, PlannerGraph, Probe, executable
+from ros_helpers import NodeProcess, PlannerGraph, Probe, SilentAdapter, executable
 from uav_cell_planner.cli.replay import main as replay_main
 from uav_cell_planner.core import (DEFAULT_MISSION, Layout, Planner, Scenario, ScenarioError, joined_trajectory,
                                    random_layout, sample_times)
@@ -327,7 +327,7 @@ def test_check_names_a_missing_ue_state(tmp_path, probe, capsys):
     assert "ue_state of the plan not found in the log (sha256 mismatch)" in report.plans[0].describe()
 
 
-class FlyingClock:
+class FlyingClock(SilentAdapter):
     """An adapter that says a flight of plan 1 is on its mission clock at ``t_s`` (the vehicle adapter's
     :class:`~uav_cell_planner.ros.adapter.FlightClock` role, without a vehicle): the node plans remainders."""
 
@@ -336,18 +336,6 @@ class FlyingClock:
 
     def flight_clock(self):
         return None if self.t_s is None else (self.t_s, 1, 0.0)
-
-    def on_plan(self, event):
-        pass
-
-    def on_message(self, record):
-        pass
-
-    def diagnostics(self):
-        return []
-
-    def close(self):
-        pass
 
 
 def test_a_ue_state_in_flight_replans_the_rest_on_the_flown_mission_clock(probe, tmp_path, capsys):
