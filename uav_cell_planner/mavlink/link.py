@@ -254,7 +254,7 @@ class VehicleLink:
         own waiter: callers of the same command on other threads (a stop on the executor, the flight
         thread) each get one of the ACKs, in the order they sent (COMMAND_ACK names the command only).
 
-        :raises LinkError: no ACK after ``retries + 1`` tries.
+        :raises LinkError: no ACK after ``retries + 1`` tries, or the link was closed.
         """
         p = list(params) + [0.0] * (7 - len(params))
         sysid, compid = self.telemetry().target
@@ -277,8 +277,8 @@ class VehicleLink:
 
     def _send_waiting(self, msg: Any, waiter: _AckWaiter | None) -> None:
         """Send ``msg``; with ``waiter``, register it in the same step (waiters queue in sending order)."""
-        if self.closed:
-            raise OSError("vehicle link closed")
+        if self.closed:  # e.g. the node closed the link while a hold was being commanded
+            raise LinkError("vehicle link closed")
         with self._send_lock:
             if waiter is not None:
                 with self._state_lock:

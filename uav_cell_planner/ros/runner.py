@@ -6,7 +6,8 @@ code 0 and no traceback. "Any moment" starts with the first line of the console 
 (:mod:`.entry_points`); before it only the interpreter's own start-up runs (about 30 ms), where the
 operating system's defaults apply, as for any program. :mod:`.stop_signals` makes both signals a recorded request (no
 ``KeyboardInterrupt``); rclpy's handler, installed by ``rclpy.init`` and chained to it, shuts the
-context down, which ends ``spin``. What a shut-down context makes fail on the way (a publish on an
+context down, which ends ``spin`` (and the spin loop looks at the request at least every
+:data:`STOP_POLL_S`, in case that wake-up is lost). What a shut-down context makes fail on the way (a publish on an
 invalidated context, ``spin`` failing to build its wait set, a parameter event during
 construction: ``RCLError``) is part of stopping, not an error, once a stop was requested or the
 context is no longer ok; any other exception still propagates.
@@ -28,6 +29,8 @@ from rclpy.node import Node
 from ..core import ScenarioError
 from . import stop_signals
 
+#: Longest wait of the spin loop before it looks at the stop request again, s (wall).
+STOP_POLL_S = 0.2
 #: Exit code of a user error (bad parameter, unreadable scenario, bad ROS arguments), as argparse uses it.
 EXIT_USAGE = 2
 
@@ -59,8 +62,8 @@ def _run(make_node: Callable[[], Node], prog: str, args: list[str] | None) -> in
     try:
         if not stopping():
             node = make_node()
-        if not stopping():  # a stop from here on shuts the context down, which ends spin
-            rclpy.spin(node)
+        if not stopping():
+            _spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ScenarioError, InvalidParameterValueException, InvalidParameterTypeException) as err:
@@ -74,6 +77,22 @@ def _run(make_node: Callable[[], Node], prog: str, args: list[str] | None) -> in
             _destroy(node, prog)
         rclpy.try_shutdown()
     return code
+
+
+def _spin(node: Node) -> None:
+    """``rclpy.spin(node)`` that also ends on a recorded stop request, seen within :data:`STOP_POLL_S`.
+
+    rclpy's signal handler wakes the executor's wait set through a guard condition, but not always:
+    a node stuck in ``rcl_wait`` after a SIGTERM was seen here in about 1 of 10 stops of
+    ``layout_publisher``. A finite wait returns to Python, which runs the recorded stop's handler.
+    """
+    executor = rclpy.get_global_executor()
+    executor.add_node(node)
+    try:
+        while not stopping():
+            executor.spin_once(timeout_sec=STOP_POLL_S)
+    finally:
+        executor.remove_node(node)
 
 
 def stopping() -> bool:
