@@ -70,12 +70,14 @@
     mavlink_retries: 5
     # how long to wait for the autopilot's heartbeat before NO_HEARTBEAT, s
     mavlink_heartbeat_timeout: 3.0
-    # the mission uploaded: point_mass (timed for instant speed changes) or vehicle (built for the vehicle's waypoint limits, read over the link; what ~/start_mission flies)
-    mavlink_mission: "point_mass"
+    # the mission uploaded: auto (vehicle where the vehicle reports its waypoint limits, else point_mass with a warning), point_mass (timed for instant speed changes) or vehicle (built for the vehicle's waypoint limits, read over the link; what ~/start_mission and a ground station's Start Mission fly on time)
+    mavlink_mission: "auto"
     # space-time simplification tolerance of a vehicle-timed mission, m
     mavlink_fly_tolerance: 5.0
     # legs of a vehicle-timed mission: auto (splines for a smoothed plan, straight legs for the raw DP path), spline or waypoint (straight)
     mavlink_legs: "auto"
+    # vehicle time without telemetry after which a flight stops commanding and leaves the vehicle to its mission and its own failsafe, s; a shorter outage is waited out (link lost since t) and the closed loop resumes
+    mavlink_link_loss_limit: 120.0
     # file holding the MAVLink 2 signing key of the vehicle (64 hex digits, 32 raw bytes or a passphrase, as MAVProxy and QGroundControl take it): everything sent on the link is signed and only messages signed with it are accepted; empty: unsigned. The key itself is never logged, published or recorded
     mavlink_signing_key_file: ""
     # item 0 is home (ArduPilot's convention); false for PX4

@@ -268,11 +268,13 @@ def test_on_service_mode_then_no_autopilot(graph, peer, on_plan_run, tmp_path):
         finally:
             vehicle.close()
 
-        # no autopilot at the address: NO_HEARTBEAT within the configured bound, planning goes on
+        # no autopilot at the address: NO_HEARTBEAT within the configured bound, planning goes on (the
+        # point-mass mission named: with auto the heartbeat is waited for while building, see below)
         dead = f"udpout:127.0.0.1:{free_port()}"
         accepted = graph.probe.result(params.set_parameters_atomically(
             [Parameter("mavlink_url", value=dead), Parameter("mavlink_upload", value="on_plan"),
-             Parameter("mavlink_heartbeat_timeout", value=1.0)]), TIMEOUT).result
+             Parameter("mavlink_heartbeat_timeout", value=1.0), Parameter("mavlink_mission", value="point_mass")]),
+            TIMEOUT).result
         assert accepted.successful, accepted.reason
         paths_before = len(graph.paths)
         graph.publish(3, mbs=False)

@@ -7,22 +7,21 @@ PX4 SITL is absent."""
 from __future__ import annotations
 
 import json
-import math
 import os
 import subprocess
 import sys
 from dataclasses import replace
 from pathlib import Path
 
-import numpy as np
 import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
+from flight_observer import fly_observed
 from px4_support import FAST_PARAMS, PX4_HOME, px4_or_skip, running_px4
 from uav_cell_planner.core import DEFAULT_MISSION, Planner, random_layout
 from uav_cell_planner.mavlink.build import BuildOptions
-from uav_cell_planner.mavlink.flight import FlightOptions, prepare_flight, vehicle_xy
+from uav_cell_planner.mavlink.flight import FlightOptions, prepare_flight
 from uav_cell_planner.mavlink.flyable import FlyableMission, MissionRefused
 from uav_cell_planner.mavlink.geodesy import GeoOrigin
 from uav_cell_planner.mavlink.link import VehicleLink
@@ -76,7 +75,8 @@ def mission_items(url: str) -> int:
 
 
 def test_paper_scenario_flies_on_schedule_with_the_closed_loop(tmp_path: Path) -> None:
-    """T = 240 s, straight legs with PX4 acceptance radii, speed commands, holds by AUTO.LOITER."""
+    """T = 240 s, straight legs with PX4 acceptance radii, speed commands; the plan's hover is a hold
+    of the mission (the vehicle hovers there by itself, through a telemetry outage too), not a pause."""
     with running_px4(tmp_path, FAST_PARAMS) as px4:
         rc, doc, err = cli(px4.url, "--fly")
     assert rc == 0, err
@@ -85,39 +85,8 @@ def test_paper_scenario_flies_on_schedule_with_the_closed_loop(tmp_path: Path) -
     assert abs(flight["arrival_error_pct"]) <= 2.0, flight
     assert flight["error_median_m"] <= 10.0 and flight["error_max_m"] <= 30.0, flight
     assert flight["goal_miss_m"] < 5.0 and flight["speed_commands"] > 0, flight
-    assert flight["pauses"] >= 1, flight  # the plan hovers at t ~ 85-120 s: held in AUTO.LOITER
+    assert flight["pauses"] == 0, flight  # the plan hovers at t ~ 85-120 s: a hold of the mission
     print(f"\nPX4 paper flight: upload {doc['upload']['total_s']:.2f} s, {json.dumps(flight)}")
-
-
-def _fly_observed(link: VehicleLink, mission: FlyableMission, timeout_s: float) -> tuple[float, float]:
-    """(arrival on the mission clock, s; miss distance, m) of the mission the vehicle flies by itself:
-    the clock starts when it crosses the line through L_s normal to the run-up, the arrival is its
-    closest approach to L_f (positions interpolated)."""
-    start, goal = mission.reference.xy_m[0], mission.reference.xy_m[-1]
-    u = (start - mission.runup_xy_m) / np.hypot(*(start - mission.runup_xy_m))
-    t0, prev, best = math.nan, None, (math.inf, math.nan)
-    last = link.telemetry().vehicle_time_s
-    began = last
-    while True:
-        t = link.wait_for(lambda s: s.vehicle_time_s > last, 10.0)
-        assert t is not None, "no position from the vehicle"
-        last = t.vehicle_time_s
-        xy = vehicle_xy(t, ORIGIN)
-        if math.isnan(t0):
-            along = float((xy - start) @ u)
-            if along >= 0:
-                t0 = t.vehicle_time_s if prev is None else prev[0] + (t.vehicle_time_s - prev[0]) * (
-                    -float((prev[1] - start) @ u)) / (along - float((prev[1] - start) @ u))
-        elif prev is not None:
-            d = xy - prev[1]
-            k = min(1.0, max(0.0, float((goal - prev[1]) @ d) / max(float(d @ d), 1e-9)))
-            miss = float(np.hypot(*(prev[1] + k * d - goal)))
-            if miss < best[0]:
-                best = (miss, prev[0] + k * (t.vehicle_time_s - prev[0]) - t0)
-            if best[0] < 10.0 and miss > best[0] + 5.0:
-                return best[1], best[0]
-        prev = (t.vehicle_time_s, xy)
-        assert last - began < timeout_s, f"the vehicle did not pass L_f within {timeout_s:g} s"
 
 
 def test_vehicle_timed_mission_started_by_a_second_client(tmp_path: Path) -> None:
@@ -134,7 +103,7 @@ def test_vehicle_timed_mission_started_by_a_second_client(tmp_path: Path) -> Non
         with VehicleLink(px4.second_url) as station:
             station.wait_heartbeat(20.0)
             assert station.command_long(mavlink.MAV_CMD_MISSION_START, (0, 0)) == mavlink.MAV_RESULT_ACCEPTED
-            arrival_s, miss_m = _fly_observed(session.link, mission, 2.5 * mission.duration_s)
+            arrival_s, miss_m = fly_observed(session.link, mission, ORIGIN, 2.5 * mission.duration_s)
     error_pct = 100.0 * (arrival_s - mission.duration_s) / mission.duration_s
     print(f"\nPX4 vehicle-timed, started by a second client: arrival {arrival_s:.1f} s ({error_pct:+.2f} %), "
           f"{miss_m:.1f} m off L_f; upload {report.result.total_s:.2f} s")

@@ -15,13 +15,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from dataclasses import dataclass
 from typing import Callable
 
 from ..core import Plan, Planner
-from ..mavlink.build import BuildOptions, build_for_plan
+from ..mavlink.build import MISSION_KINDS, BuildOptions, build_for_plan
 from ..mavlink.geodesy import DEFAULT_ORIGIN, GeoOrigin
 from ..mavlink.mission import DEFAULT_TOLERANCE_M, BuiltMission
 from ..mavlink.qgc_plan import write_plan
@@ -83,7 +84,13 @@ def build_parser() -> argparse.ArgumentParser:
                      "AUTO.LOITER), fly to the run-up point, start the mission (AUTO, AUTO.MISSION) and fly on "
                      "schedule to the goal (then hold: LOITER, AUTO.LOITER)")
     fly.add_argument("--vehicle-timing", action="store_true",
-                     help="build the mission for the vehicle's limits (as --fly does) but only upload it")
+                     help="build the mission for the vehicle's limits (as --fly does) but only upload it "
+                     "(the same as --mission vehicle)")
+    parser.add_argument("--mission", choices=MISSION_KINDS, default="auto",
+                        help="the mission uploaded: auto (default: the vehicle-timed mission, with holds and speed "
+                        "items, where the vehicle reports its waypoint limits, ready for a ground station's Start "
+                        "Mission; else point_mass, with a warning), point_mass (timed for instant speed changes) or "
+                        "vehicle")
     fly.add_argument("--open-loop", action="store_true", help="with --fly: no speed corrections in flight")
     fly.add_argument("--legs", choices=LEG_KINDS, default="auto",
                      help="mission legs from L_s to L_f: spline, waypoint (straight) or auto (default: splines for "
@@ -92,6 +99,10 @@ def build_parser() -> argparse.ArgumentParser:
                      help=f"simplification tolerance of a vehicle-timed mission, m (default {DEFAULT_FLY_TOLERANCE_M:g})")
     fly.add_argument("--ready-timeout", type=float, default=FlightOptions.ready_timeout_s,
                      help=f"how long to wait for the vehicle to be ready, s (default {FlightOptions.ready_timeout_s:g})")
+    fly.add_argument("--link-loss-limit", type=float, default=FlightOptions.link_loss_limit_s,
+                     help="vehicle time without telemetry after which --fly stops commanding and leaves the vehicle "
+                     "to its mission and its own failsafe, s (default "
+                     f"{FlightOptions.link_loss_limit_s:g}); a shorter outage is waited out and the closed loop resumes")
     return parser
 
 
@@ -107,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
             fail(str(err))
         scenario = scenario_from_args(args)
         plan = Planner(scenario.mission, scenario.layout).plan(args.objective, smoothing=args.smoothing)
-        if args.fly or args.vehicle_timing:
+        if args.fly or args.vehicle_timing or _vehicle_timed(args, key):
             return _on_vehicle(args, plan, origin, key)
         try:
             built = build_for_plan(plan, BuildOptions(kind="point_mass", origin=origin, home_item=not args.no_home_item,
@@ -166,7 +177,8 @@ def run_on_vehicle(args: argparse.Namespace, plan: Plan, origin: GeoOrigin, key:
     :raises LinkError: no link or no autopilot; :raises MissionRefused: the vehicle cannot fly it;
     :raises FlightError: the flight could not start or go on (the session leaves the vehicle in LOITER).
     """
-    options = FlightOptions(closed_loop=not args.open_loop, ready_timeout_s=args.ready_timeout)
+    options = FlightOptions(closed_loop=not args.open_loop, ready_timeout_s=args.ready_timeout,
+                            link_loss_limit_s=args.link_loss_limit)
     build = BuildOptions(kind="vehicle", origin=origin, home_item=not args.no_home_item,
                          fly_tolerance_m=args.fly_tolerance, legs=args.legs,
                          holds=not (args.fly and options.closed_loop), arrival_tolerance=options.arrival_tolerance)
@@ -203,10 +215,25 @@ def _upload(args: argparse.Namespace, built: BuiltMission, key: bytes | None) ->
         return session.upload(built).result
 
 
+def _vehicle_timed(args: argparse.Namespace, key: bytes | None) -> bool:
+    """``--mission``: True for the vehicle-timed mission (``vehicle``, or ``auto`` with a vehicle
+    that reports its waypoint limits); ``auto`` otherwise warns why it is the point-mass one."""
+    if args.mission != "auto":
+        return bool(args.mission == "vehicle")
+    try:
+        with _session(args, key) as session:
+            session.log = lambda line: print(f"uav-cell-mission: {line}", file=sys.stderr)
+            return session.limits_if_reported() is not None
+    except LinkError:
+        return False  # the point-mass upload then reports what the link does
+
+
 def _on_vehicle(args: argparse.Namespace, plan: Plan, origin: GeoOrigin, key: bytes | None) -> int:
     """``--fly`` / ``--vehicle-timing``: the mission built for the vehicle, uploaded, maybe flown."""
     if not (args.ready_timeout > 0 and args.fly_tolerance >= 0):
         fail("--ready-timeout must be > 0 s and --fly-tolerance >= 0 m")
+    if not (math.isfinite(args.link_loss_limit) and args.link_loss_limit >= FlightOptions.link_gap_s):
+        fail(f"--link-loss-limit must be a finite time >= {FlightOptions.link_gap_s:g} s, got {args.link_loss_limit}")
 
     def write_files(mission: FlyableMission) -> None:
         for path, write in ((args.wpl, lambda p: write_wpl(p, mission.items)),
@@ -227,7 +254,11 @@ def _on_vehicle(args: argparse.Namespace, plan: Plan, origin: GeoOrigin, key: by
     except LinkError as err:
         fail(f"upload failed: {err}", EXIT_UPLOAD_FAILED)
     except FlightError as err:
-        print(f"uav-cell-mission: error: flight failed: {err}", file=sys.stderr)
+        if err.hands_off:  # a pilot or failsafe took over, or the link was silent past its limit
+            print(f"uav-cell-mission: error: flight ended: {err}", file=sys.stderr)
+        else:
+            print(f"uav-cell-mission: error: flight failed: {err}", file=sys.stderr)
+        run.report = run.report or err.report
         code = EXIT_FLIGHT_FAILED
     except KeyboardInterrupt:
         print("uav-cell-mission: interrupted: the vehicle was put in LOITER", file=sys.stderr)

@@ -3,6 +3,8 @@
 :func:`build_for_plan` is the one place that decides which mission a plan becomes (used by
 :class:`~.session.VehicleSession`, hence by ``uav-cell-mission`` and the planner node alike):
 
+- ``auto`` (the default of the CLI and the node): ``vehicle`` where the vehicle reports its
+  waypoint limits, else ``point_mass`` (:func:`kind_for`; the session says why);
 - ``point_mass``: :func:`~.mission.mission_from_plan` (speeds change at once; no limits needed);
 - ``vehicle``: :func:`flyable_for` (:class:`~.flyable.FlyableMission`, refused by
   :class:`~.flyable.MissionRefused` before anything is sent when the vehicle cannot fly it on
@@ -26,7 +28,7 @@ from .mission import DEFAULT_TOLERANCE_M, BuiltMission, mission_from_plan
 #: Sampling of the smoothed plan the mission is built from and the loop tracks, s.
 REFERENCE_PERIOD_S = 0.5
 #: The kinds of mission a plan is uploaded as.
-MISSION_KINDS = ("point_mass", "vehicle")
+MISSION_KINDS = ("auto", "point_mass", "vehicle")
 
 
 def reference_of(plan: Plan):
@@ -58,13 +60,14 @@ def flyable_for(plan: Plan, origin: GeoOrigin, limits: VehicleLimits, tolerance_
 class BuildOptions:
     """How plans become missions.
 
-    :param kind: ``point_mass`` or ``vehicle`` (:data:`MISSION_KINDS`).
+    :param kind: ``auto``, ``point_mass`` or ``vehicle`` (:data:`MISSION_KINDS`).
     :param origin: geodetic anchor of the map frame.
     :param home_item: item 0 is home (ArduPilot's convention).
     :param tolerance_m: point mass: largest distance of the mission from the plan when merging legs, m.
     :param fly_tolerance_m: vehicle: space-time simplification tolerance, m.
     :param legs: vehicle: ``auto``, ``spline`` or ``waypoint`` legs.
-    :param holds: vehicle: hovers as holds (flown without the closed loop) instead of paused by it.
+    :param holds: vehicle: hovers as holds even for the raw DP path (flown without the closed
+        loop); a smoothed plan always has its holds (:func:`holds_for`).
     :param spare_factor: vehicle: upload this many times the mission's items (spare copies of its
         last waypoint), room for a rest written over the tail in flight; 1: none.
     :param arrival_tolerance: vehicle: fraction of T the vehicle-timed arrival may be late.
@@ -91,6 +94,29 @@ class BuildOptions:
             raise ValueError(f"spare_factor must be an int >= 1, got {self.spare_factor!r}")
 
 
+def holds_for(plan: Plan, options: BuildOptions) -> bool:
+    """Whether the vehicle-timed mission of ``plan`` hovers by holds of its own.
+
+    A smoothed plan always does: the closed loop then corrects only its speed, and the vehicle
+    hovers where the plan hovers by itself, through a telemetry outage too (measured on ArduCopter
+    SITL, T = 240 s, a 20 s outage at t = 43 s: without holds the vehicle flew through the hover and
+    stayed 122 m (median) off the plan; with them +0.8 s and a few metres). The raw DP path is held
+    only without the closed loop (``options.holds``); with it the loop pauses it on the clock, which
+    flies its corners on time.
+    """
+    return options.holds or plan.smoothing != "none"
+
+
+def kind_for(kind: str, limits: VehicleLimits | None) -> str:
+    """The mission kind that ``kind`` means for a vehicle that reported ``limits`` (None: it did not):
+    ``auto`` is the vehicle-timed mission, which a ground station's "Start Mission" flies on time
+    (measured on ArduCopter SITL: within 1.3 % of T, where the point-mass mission took +25 %), and
+    the point-mass one only where there are no limits to time it with."""
+    if kind == "auto":
+        return "vehicle" if limits is not None else "point_mass"
+    return kind
+
+
 def build_for_plan(plan: Plan, options: BuildOptions, limits: VehicleLimits | None = None,
                    flying: FlyableMission | None = None) -> BuiltMission | FlyableMission:
     """The mission of ``plan`` (see the module docstring).
@@ -100,7 +126,7 @@ def build_for_plan(plan: Plan, options: BuildOptions, limits: VehicleLimits | No
     :raises MissionRefused: the vehicle cannot fly it on time (names the limit).
     :raises ValueError: no limits, a remainder without a flight, or a plan that makes no mission.
     """
-    if options.kind == "point_mass":
+    if kind_for(options.kind, limits) == "point_mass":
         return mission_from_plan(plan, options.origin, tolerance_m=options.tolerance_m, home_item=options.home_item)
     if limits is None:
         raise ValueError("a vehicle-timed mission needs the vehicle's limits")
@@ -109,9 +135,10 @@ def build_for_plan(plan: Plan, options: BuildOptions, limits: VehicleLimits | No
             raise ValueError("the rest of a mission, but no flight is running")
         return continue_mission(flying, reference_of(plan), options.origin, keep_until_s=plan.start_time_s,
                                 smooth=plan.smoothing != "none", tolerance_m=options.fly_tolerance_m,
-                                legs=options.legs, holds=options.holds, blend_corners=options.blend_corners)
+                                legs=options.legs, holds=holds_for(plan, options),
+                                blend_corners=options.blend_corners)
     mission = flyable_for(plan, options.origin, limits, options.fly_tolerance_m, options.home_item, options.legs,
-                          holds=options.holds, arrival_tolerance=options.arrival_tolerance,
+                          holds=holds_for(plan, options), arrival_tolerance=options.arrival_tolerance,
                           blend_corners=options.blend_corners)
     if options.spare_factor > 1:
         mission = pad_mission(mission, options.spare_factor * len(mission.items))

@@ -13,11 +13,21 @@ autopilots is asked of :mod:`.autopilot` (:func:`autopilot_of` the link).
 
 Every failure is a :class:`FlightError` with a reason (``NOT_READY``, ``MISSION_MISMATCH``,
 ``MODE_DENIED``, ``ARM_DENIED``, ``TAKEOFF_FAILED``, ``NOT_AT_START``, ``LINK_LOST``,
-``TIMEOUT``). Whatever ends a flight in the air early (an error, Ctrl-C), the vehicle is put in
-its hold mode, never left in its mission mode unattended (:func:`hold_position`).
+``OVERRIDDEN``, ``TIMEOUT``). Whatever ends a flight in the air early (an error, Ctrl-C), the
+vehicle is put in its hold mode, never left in its mission mode unattended (:func:`hold_position`)
+-- except when the flight ended because the project is no longer the one in charge
+(:attr:`FlightError.hands_off`), where it commands nothing more:
+
+- ``OVERRIDDEN``: the vehicle left its mission mode (or disarmed) without this project asking --
+  a pilot's RC switch, another ground station, a failsafe (LOITER, RTL, LAND, BRAKE). The pilot
+  wins: no command is sent afterwards, and nothing switches back by itself.
+- ``LINK_LOST`` after :attr:`FlightOptions.link_loss_limit_s` of vehicle time without a position
+  (:mod:`.link_watch`). A shorter silence does not end the flight: the vehicle flies its mission
+  on its own, ``link lost since t`` is logged, and the closed loop resumes where the vehicle is
+  when telemetry returns. Past the limit the vehicle is left to its own failsafe.
 
 Times are the vehicle's ``time_boot_ms`` (simulated time in SITL), except the wall-clock bounds on
-waiting for a vehicle that does not answer.
+waiting for a vehicle that does not answer a command (those concern the link).
 """
 from __future__ import annotations
 
@@ -33,6 +43,7 @@ from .flyable import DEFAULT_ARRIVAL_TOLERANCE, FlyableMission
 from .geodesy import GeoOrigin, degrees_to_e7, geodetic_to_map_xy, map_to_geodetic
 from .autopilot import ARDUCOPTER, Autopilot, autopilot_for
 from .link import LinkError, Telemetry, VehicleLink, command_name, result_name
+from .link_watch import DEFAULT_GAP_S, DEFAULT_LIMIT_S, LinkClosed, LinkLimitReached, LinkWatch
 from .schedule import Progress, ScheduleTracker, splice
 from .results import UploadStatus
 from .upload import run_transfer
@@ -46,16 +57,28 @@ RESUME_LEAD_S = 1.0
 MODE_LAG_S = 3.0
 #: Vehicle time after which a pause or continue by mode that does not show is sent again, s.
 MODE_RESEND_S = 1.0
+#: How long past its planned departure (mission time, s) the closed loop lets the vehicle keep a
+#: hold of its mission before it skips to the next item (MAV_CMD_DO_SET_MISSION_CURRENT): ArduCopter
+#: counts a hold from the vehicle's arrival, and again from a rewrite of the item it holds at.
+HOLD_OVERRUN_S = 1.0
+#: Ground speed below which the vehicle counts as holding at its waypoint, m/s.
+HOLDING_BELOW_MPS = 0.5
 #: SET_POSITION_TARGET type mask: position only.
 _POSITION_ONLY = 0b110111111000
 
 
 class FlightError(RuntimeError):
-    """A flight could not start or go on; ``reason`` is one of the names in the module docstring."""
+    """A flight could not start or go on; ``reason`` is one of the names in the module docstring.
 
-    def __init__(self, reason: str, message: str) -> None:
+    ``hands_off``: the flight ended because the project is no longer in charge (a pilot or
+    failsafe took over, the link was silent past its limit): nothing may be commanded after it.
+    """
+
+    def __init__(self, reason: str, message: str, hands_off: bool = False) -> None:
         super().__init__(f"{reason}: {message}")
         self.reason = reason
+        self.hands_off = hands_off
+        self.report: FlightReport | None = None  # what the flight did until it ended (fly_on_schedule)
 
 
 @dataclass(frozen=True)
@@ -64,7 +87,10 @@ class FlightOptions:
 
     :param closed_loop: correct the speed in flight from the schedule error.
     :param ready_timeout_s: wall time to wait for the vehicle to be ready, s.
-    :param telemetry_timeout_s: wall time without a position message that ends the flight, s.
+    :param link_gap_s: vehicle time without a position after which the link counts as lost
+        (``link lost since t`` is logged; the flight goes on), s.
+    :param link_loss_limit_s: vehicle time without a position after which the flight stops
+        commanding and leaves the vehicle to its own failsafe (``LINK_LOST``, hands off), s.
     :param speed_period_s: shortest vehicle time between two speed commands, s.
     :param speed_step_mps: a new speed is sent when it differs this much from the last one sent, m/s.
     :param start_tolerance_m: how far from the run-up point the vehicle may be when AUTO starts, m.
@@ -78,7 +104,8 @@ class FlightOptions:
 
     closed_loop: bool = True
     ready_timeout_s: float = 60.0
-    telemetry_timeout_s: float = 5.0
+    link_gap_s: float = DEFAULT_GAP_S
+    link_loss_limit_s: float = DEFAULT_LIMIT_S
     speed_period_s: float = 0.5
     speed_step_mps: float = 0.1
     start_tolerance_m: float = 5.0
@@ -97,6 +124,9 @@ class FlightReport:
     :param arrival_s: time of closest approach to L_f, s (NaN if never).
     :param commands: (t, speed m/s) of every speed command sent.
     :param at_risk: (t, predicted arrival) whenever the deadline was at risk.
+    :param skips: (t, item) of every hold the closed loop ended because it ran past the plan's departure.
+    :param link_gaps: (last position before, first after) of every telemetry outage longer than
+        :attr:`FlightOptions.link_gap_s`, mission time, s (the second NaN if the link never came back).
     """
 
     duration_s: float
@@ -112,6 +142,8 @@ class FlightReport:
     pauses: list[tuple[float, bool]] = field(default_factory=list)
     switches: list[tuple[float, float]] = field(default_factory=list)
     at_risk: list[tuple[float, float]] = field(default_factory=list)
+    link_gaps: list[tuple[float, float]] = field(default_factory=list)
+    skips: list[tuple[float, int]] = field(default_factory=list)
 
     def summary(self) -> dict:
         """Figures: arrival vs T, position error at equal times (0 <= t <= T), max speed; with a
@@ -147,6 +179,8 @@ class FlightReport:
             **switch, "speed_commands": len(self.commands), "pauses": sum(1 for _, p in self.pauses if p),
             "switches": len(self.switches),
             "deadline_at_risk": bool(self.at_risk),
+            "hold_skips": len(self.skips), "link_gaps": len(self.link_gaps),
+            "link_gap_max_s": max((b - a for a, b in self.link_gaps), default=0.0),
         }
 
 
@@ -316,30 +350,38 @@ def check_at_start(link: VehicleLink, mission: FlyableMission, origin: GeoOrigin
                           f"it is {dist:.1f} m from it at {t.relative_alt_m:.1f} m, armed={t.armed}")
 
 
-def _next_position(link: VehicleLink, after_s: float, timeout_s: float) -> Telemetry:
-    """The telemetry of the first position newer than vehicle time ``after_s``; ``LINK_LOST`` after ``timeout_s`` (wall)."""
-    t = link.wait_for(lambda s: s.vehicle_time_s > after_s, timeout_s)
-    if t is None:
-        raise FlightError("LINK_LOST", f"no position from the vehicle for {timeout_s:g} s")
-    return t
+def _next_position(link: VehicleLink, after_s: float, watch: LinkWatch) -> Telemetry:
+    """The telemetry of the first position newer than vehicle time ``after_s``, through outages up to
+    the watch's limit; past it ``LINK_LOST`` (hands off: the vehicle is left to its failsafe)."""
+    try:
+        return watch.next_position(link, after_s)
+    except LinkLimitReached as err:
+        raise FlightError("LINK_LOST", f"{err}: the project stops commanding and leaves the vehicle to "
+                          f"its mission and its own failsafe", hands_off=True) from err
+    except LinkClosed as err:
+        raise FlightError("LINK_LOST", str(err)) from err
 
 
 def _check_auto(t: Telemetry, during: str, autopilot: Autopilot = ARDUCOPTER, holding: bool = False) -> None:
-    """``MODE_DENIED`` unless the vehicle is armed flying its mission (:meth:`~.autopilot.Autopilot.in_mission`)."""
-    if not autopilot.in_mission(t.custom_mode, holding) or not t.armed:
-        raise FlightError("MODE_DENIED", f"the vehicle left {autopilot.roles['mission']} ({t.mode_name}, "
-                          f"armed={t.armed}) during {during}")
+    """``OVERRIDDEN`` (hands off) unless the vehicle is armed flying its mission
+    (:meth:`~.autopilot.Autopilot.in_mission`): someone else switched its mode or disarmed it."""
+    if not t.armed:
+        raise FlightError("OVERRIDDEN", f"overridden: the vehicle disarmed during {during} ({t.mode_name})",
+                          hands_off=True)
+    if not autopilot.in_mission(t.custom_mode, holding):
+        raise FlightError("OVERRIDDEN", f"overridden by {t.mode_name} during {during}: the project no longer "
+                          f"commands the vehicle", hands_off=True)
 
 
 def _wait_for_start_line(link: VehicleLink, mission: FlyableMission, origin: GeoOrigin, t_auto: float,
-                         options: FlightOptions) -> float:
+                         watch: LinkWatch) -> float:
     """Vehicle time, s, at which the vehicle crosses the line through L_s normal to the run-up (interpolated)."""
     start = mission.reference.xy_m[0]
     u = start - mission.runup_xy_m
     u = u / np.hypot(*u)
     last_vt, prev = t_auto, None
     while True:
-        t = _next_position(link, last_vt, options.telemetry_timeout_s)
+        t = _next_position(link, last_vt, watch)
         last_vt = t.vehicle_time_s
         _check_auto(t, "the run-up", autopilot_of(link))
         along = float((vehicle_xy(t, origin) - start) @ u)
@@ -352,6 +394,21 @@ def _wait_for_start_line(link: VehicleLink, mission: FlyableMission, origin: Geo
             raise FlightError("TIMEOUT", f"the vehicle did not reach L_s within {t.vehicle_time_s - t_auto:.0f} s of AUTO")
 
 
+def _overrun_hold(mission: FlyableMission, t: Telemetry, ts: float) -> int | None:
+    """The item to skip to (the one after the waypoint the vehicle holds at) when the vehicle still
+    holds past the plan's departure from it by :data:`HOLD_OVERRUN_S`, else None; mission time ``ts``, s."""
+    built = mission.built
+    w = np.flatnonzero(built.nav_seq == t.mission_seq)
+    if w.size == 0 or t.ground_speed_mps >= HOLDING_BELOW_MPS:
+        return None
+    k = int(w[0])
+    if k + 1 >= built.nav_seq.size or built.hold_s[k] <= 0.0:
+        return None
+    if ts < float(built.arrival_s[k] + built.hold_s[k]) + HOLD_OVERRUN_S:
+        return None
+    return t.mission_seq + 1
+
+
 def _cruise_lead(mission: FlyableMission, cap_mps: float) -> float | None:
     """The tracker's ``cruise_lead_s`` for ``mission``: half the time the vehicle takes to reach
     ``cap_mps`` from rest where its reference is timed for the vehicle, else None."""
@@ -362,15 +419,22 @@ def fly_on_schedule(link: VehicleLink, mission: FlyableMission, origin: GeoOrigi
                     options: FlightOptions = FlightOptions(),
                     on_progress: Callable[[Progress, Telemetry, np.ndarray], None] | None = None,
                     log: Callable[[str], None] = lambda s: None,
-                    swaps: Callable[[], FlyableMission | None] | None = None) -> FlightReport:
+                    swaps: Callable[[], FlyableMission | None] | None = None,
+                    watch: LinkWatch | None = None) -> FlightReport:
     """Start AUTO and fly ``mission`` to its end; the vehicle hovers at the run-up point (see
-    :func:`prepare_flight`). Ends in LOITER (also on any error or Ctrl-C). Returns the report.
+    :func:`prepare_flight`). Ends in LOITER (also on any error or Ctrl-C), except after a
+    hands-off end (``OVERRIDDEN``, ``LINK_LOST`` past the limit), which commands nothing more.
+    Returns the report.
 
     :param swaps: polled on every position: a mission that is now on the vehicle, verified,
         continuing this one with a replanned rest (:func:`~.flyable.continue_mission`: the items the
         vehicle flies and the next ones unchanged, so it goes on without a stop). The loop then
         tracks its reference (the old plan until the switch, the new one after).
+    :param watch: waits for the positions through telemetry outages (default: one from ``options``
+        logging to ``log``); its ``gaps`` go to the report.
     """
+    if watch is None:
+        watch = LinkWatch(options.link_gap_s, options.link_loss_limit_s, log=log)
     check_at_start(link, mission, origin, options.start_tolerance_m)
     cap = min(v_max_mps, mission.limits.speed_mps)
     tracker = ScheduleTracker(mission.reference, max_speed_mps=cap, catch_up_s=options.catch_up_s,
@@ -383,6 +447,8 @@ def fly_on_schedule(link: VehicleLink, mission: FlyableMission, origin: GeoOrigi
     goal = mission.reference.xy_m[-1]
     link.clear_reached()
     autopilot = autopilot_of(link)
+    hands_off = False
+    t0 = math.nan
     try:
         first = autopilot.first_seq
         result = link.command_long(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, (first, 0))
@@ -395,11 +461,13 @@ def fly_on_schedule(link: VehicleLink, mission: FlyableMission, origin: GeoOrigi
             t = link.telemetry()
             raise FlightError("MODE_DENIED", f"the vehicle accepted {autopilot.roles['mission']} but reports "
                               f"{t.mode_name} (armed={t.armed})")
-        t0 = _wait_for_start_line(link, mission, origin, t_auto, options)
+        t0 = _wait_for_start_line(link, mission, origin, t_auto, watch)
+        watch.to_mission_s = lambda vt: vt - t0
         report.runup_s = t0 - t_auto
         log(f"AUTO at vehicle time {t_auto:.2f} s; passed L_s at {t0:.2f} s: the mission clock starts "
             f"(run-up {t0 - t_auto:.2f} s, predicted {mission.runup_s:.2f} s)")
         last_vt, last_cmd_t, last_cmd, last_seq = t_auto, -math.inf, math.nan, -1
+        last_skip = -1  # the item the loop last skipped a hold to
         prev: tuple[float, np.ndarray] | None = None
         passed = False
         paused = report_paused = False
@@ -408,7 +476,7 @@ def fly_on_schedule(link: VehicleLink, mission: FlyableMission, origin: GeoOrigi
         heard = link.telemetry().status_count
         best = (math.inf, math.nan)
         while True:
-            t = _next_position(link, last_vt, options.telemetry_timeout_s)
+            t = _next_position(link, last_vt, watch)
             last_vt = t.vehicle_time_s
             if t.status_count > heard:  # what the vehicle says in flight goes to the log
                 for text in t.status_texts[-min(t.status_count - heard, len(t.status_texts)):]:
@@ -456,37 +524,46 @@ def fly_on_schedule(link: VehicleLink, mission: FlyableMission, origin: GeoOrigi
                     report.at_risk.append((ts, progress.predicted_arrival_s))
                 if on_progress is not None:
                     on_progress(progress, t, xy)
+                if options.closed_loop and mission.built.meta.get("holds", False):
+                    skip = _overrun_hold(mission, t, ts)
+                    if skip is not None and skip != last_skip:
+                        link.send_command(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, (float(skip), 0.0))
+                        report.skips.append((ts, skip))
+                        log(f"t = {ts:.1f} s: the hold at item {t.mission_seq} ran past the plan's departure: "
+                            f"on to item {skip}")
+                        last_skip = skip
                 if options.closed_loop:
-                    # A reference timed for the vehicle already holds its start from the hover.
-                    soon = ts + (RESUME_LEAD_S if mission.timed_for_vehicle else
-                                 0.5 * mission.limits.accel_time(tracker.planned_speed_max(ts, ts + 15.0)))
-                    moving_soon = tracker.planned_speed_max(ts, soon) > options.pause_below_mps
-                    if paused and (progress.speed_raw_mps > options.resume_above_mps or moving_soon):
-                        paused = False
-                    elif not paused and progress.speed_raw_mps < options.pause_below_mps and not moving_soon \
-                            and ts < mission.duration_s:  # past T the vehicle only has to get there
-                        paused = True
-                    if paused != report_paused:
-                        if autopilot.pause_by_command:
-                            link.send_command(MAV_CMD_DO_PAUSE_CONTINUE, (0.0 if paused else 1.0,))
-                        else:  # hold and continue are mode changes; the mode lags the command
+                    if not mission.built.meta.get("holds", False):  # a held mission hovers by its own holds
+                        # A reference timed for the vehicle already holds its start from the hover.
+                        soon = ts + (RESUME_LEAD_S if mission.timed_for_vehicle else
+                                     0.5 * mission.limits.accel_time(tracker.planned_speed_max(ts, ts + 15.0)))
+                        moving_soon = tracker.planned_speed_max(ts, soon) > options.pause_below_mps
+                        if paused and (progress.speed_raw_mps > options.resume_above_mps or moving_soon):
+                            paused = False
+                        elif not paused and progress.speed_raw_mps < options.pause_below_mps and not moving_soon \
+                                and ts < mission.duration_s:  # past T the vehicle only has to get there
+                            paused = True
+                        if paused != report_paused:
+                            if autopilot.pause_by_command:
+                                link.send_command(MAV_CMD_DO_PAUSE_CONTINUE, (0.0 if paused else 1.0,))
+                            else:  # hold and continue are mode changes; the mode lags the command
+                                link.send_command(mavlink.MAV_CMD_DO_SET_MODE,
+                                                  autopilot.set_mode_params("hold" if paused else "mission"))
+                                hold_until = t.vehicle_time_s + MODE_LAG_S
+                            report.pauses.append((ts, paused))
+                            log(f"t = {ts:.1f} s: {'pause' if paused else 'continue'} the mission "
+                                f"(behind {progress.behind_m:+.1f} m, planned {tracker.planned_speed(ts):.2f} m/s)")
+                            report_paused = paused
+                            last_cmd = math.nan  # a resumed mission gets its speed at once
+                            mode_sent = t.vehicle_time_s
+                        elif not autopilot.pause_by_command and t.vehicle_time_s - mode_sent >= MODE_RESEND_S and \
+                                t.custom_mode != autopilot.custom_mode("hold" if paused else "mission"):
+                            # A mode command is not acknowledged here (no wait in the loop): one lost on the
+                            # link would leave the vehicle holding; send it again while the mode is not there.
                             link.send_command(mavlink.MAV_CMD_DO_SET_MODE,
                                               autopilot.set_mode_params("hold" if paused else "mission"))
                             hold_until = t.vehicle_time_s + MODE_LAG_S
-                        report.pauses.append((ts, paused))
-                        log(f"t = {ts:.1f} s: {'pause' if paused else 'continue'} the mission "
-                            f"(behind {progress.behind_m:+.1f} m, planned {tracker.planned_speed(ts):.2f} m/s)")
-                        report_paused = paused
-                        last_cmd = math.nan  # a resumed mission gets its speed at once
-                        mode_sent = t.vehicle_time_s
-                    elif not autopilot.pause_by_command and t.vehicle_time_s - mode_sent >= MODE_RESEND_S and \
-                            t.custom_mode != autopilot.custom_mode("hold" if paused else "mission"):
-                        # A mode command is not acknowledged here (no wait in the loop): one lost on the
-                        # link would leave the vehicle holding; send it again while the mode is not there.
-                        link.send_command(mavlink.MAV_CMD_DO_SET_MODE,
-                                          autopilot.set_mode_params("hold" if paused else "mission"))
-                        hold_until = t.vehicle_time_s + MODE_LAG_S
-                        mode_sent = t.vehicle_time_s
+                            mode_sent = t.vehicle_time_s
                     cmd = round(max(progress.speed_cmd_mps, autopilot.min_speed_mps), 2)
                     # A new leg: the mission's own DO_CHANGE_SPEED just reset the speed, so answer at once.
                     due = t.mission_seq != last_seq or ts - last_cmd_t >= options.speed_period_s and (
@@ -495,12 +572,19 @@ def fly_on_schedule(link: VehicleLink, mission: FlyableMission, origin: GeoOrigi
                         link.send_command(mavlink.MAV_CMD_DO_CHANGE_SPEED, (1.0, cmd, -1.0, 0.0))
                         report.commands.append((ts, cmd))
                         last_cmd_t, last_cmd, last_seq = ts, cmd, t.mission_seq
-            if mission.end_seq in t.reached or (passed and t.ground_speed_mps < 0.2):
-                break
+            at_goal = float(np.hypot(*(xy - goal))) < max(10.0, 2 * mission.limits.wp_radius_m)
+            if mission.end_seq in t.reached or (passed and t.ground_speed_mps < 0.2) or (
+                    at_goal and t.mission_seq == mission.end_seq and t.ground_speed_mps < 0.2 and watch.gaps):
+                break  # (the last: the end was reached during an outage, its MISSION_ITEM_REACHED lost)
             if ts > 2.0 * mission.duration_s + 120.0:
                 raise FlightError("TIMEOUT", f"the mission did not end by t = {ts:.0f} s (T = {mission.duration_s:g} s)")
         if not passed:
             report.arrival_s, report.goal_miss_m = best[1], best[0]
+    except FlightError as err:
+        hands_off, err.report = err.hands_off, report
+        raise
     finally:
-        hold_position(link)
+        report.link_gaps = [(a - t0, b - t0) for a, b in watch.gaps]
+        if not hands_off:
+            hold_position(link)
     return report

@@ -43,6 +43,8 @@ from .flyable import FlyableMission, MissionRefused
 from .geodesy import GeoOrigin
 from .limits import VehicleLimits, read_limits
 from .link import LinkError, Telemetry, VehicleLink
+from .link_watch import LinkWatch
+from .signing import signing_problem
 from .mission import BuiltMission
 from .results import MessageObserver, Phase, UploadResult, VehicleMission
 from .schedule import Progress
@@ -113,6 +115,7 @@ class _Flight:
     swap: tuple[FlyableMission, int] | None = None        # a verified rest waiting for the loop
     stopping: bool = False                                # stop() held the vehicle: the failure is expected
     on_swapped: Callable[[FlyableMission, int], None] | None = None
+    watch: LinkWatch | None = None                        # the telemetry outages, once on the mission
 
 
 class VehicleSession:
@@ -140,6 +143,7 @@ class VehicleSession:
         self.log = log
         self._lock = threading.RLock()
         self._limits: VehicleLimits | None = None
+        self._no_limits: str | None = None  # why the vehicle reports no limits (kind auto), once known
         self._uploader: MissionUploader | None = None
         self._jobs: dict[int, tuple[Mission, int, Callable[[int, UploadReport], None]]] = {}
         self._flight: _Flight | None = None
@@ -198,6 +202,27 @@ class VehicleSession:
                  f"{limits.accel_mps2:g} m/s^2, jerk {limits.jerk_mps3:g} m/s^3")
         return limits
 
+    def limits_if_reported(self) -> VehicleLimits | None:
+        """:meth:`limits`, or None (said once in the log, and remembered) where the vehicle reports
+        none: an autopilot without known limits, or a parameter not answered.
+
+        :raises LinkError: no heartbeat (the link's problem, not the vehicle's limits)."""
+        with self._lock:
+            if self._no_limits is not None:
+                return None
+        self.link.wait_heartbeat(self._options["heartbeat_timeout_s"])
+        try:
+            return self.limits()
+        except (LinkError, ValueError) as err:
+            if isinstance(err, LinkError) and signing_problem(self.link.connection):
+                raise  # the link's problem (its signing), not the vehicle's limits
+            with self._lock:
+                self._no_limits = str(err)
+            self.log(f"warning: the vehicle reports no waypoint limits ({err}): the point-mass mission is "
+                     f"uploaded, timed for instant speed changes (a ground station's Start Mission flies it "
+                     f"off schedule); name the mission kind to choose it")
+            return None
+
     def autopilot(self) -> Autopilot:
         """The vehicle's :class:`~.autopilot.Autopilot` (from its heartbeat; ArduCopter's conventions
         for one this package does not know)."""
@@ -215,8 +240,12 @@ class VehicleSession:
             :raises MissionRefused: the vehicle cannot fly it on time, or would reject it;
             :raises ValueError: no mission.
         """
-        if options.kind != "vehicle":
+        if options.kind == "point_mass":
             return build_for_plan(plan, options, None, self.flying_mission())
+        if options.kind == "auto":
+            limits_or_none = self.limits_if_reported()
+            if limits_or_none is None:
+                return build_for_plan(plan, options, None, self.flying_mission())
         limits = self.limits()
         autopilot = self.autopilot()
         if autopilot_for(self.link.telemetry().autopilot) is not None:  # else the caller's options
@@ -347,6 +376,15 @@ class VehicleSession:
         earliest = earliest_switch_s(built.arrival_s, w)
         return FlightClockReading(t + max(0.0, telemetry.vehicle_time_s - vt), label, earliest)
 
+    def link_lost_since(self) -> float | None:
+        """Mission time, s, of the last position before the current telemetry outage of the flight
+        (see :mod:`.link_watch`), or None while positions arrive (or no flight runs)."""
+        with self._lock:
+            flight = self._flight
+            watch = flight.watch if flight is not None else None
+        since = watch.lost_since_s if watch is not None else None
+        return None if since is None or watch is None else watch.to_mission_s(since)
+
     def fly(self, mission: FlyableMission, origin: GeoOrigin, v_max_mps: float,
             options: FlightOptions = FlightOptions(), *, label: int = 0,
             before_auto: Callable[[], None] | None = None,
@@ -355,10 +393,10 @@ class VehicleSession:
             log: Callable[[str], None] | None = None) -> FlightReport:
         """Fly the verified ``mission`` on schedule to its end (blocking; ends in LOITER).
 
-        Flown as it was built: with the closed loop, or (built with holds) by its own holds and
-        speed items alone (a loop that pauses a held mission makes ArduCopter hold twice), whatever
-        ``options.closed_loop`` says. A failure leaves the vehicle holding its position (see the
-        module docstring) and is raised.
+        With ``options.closed_loop`` the speed is corrected from the schedule error; a mission
+        built with holds hovers by them (the loop never pauses it: ArduCopter would hold twice),
+        one without is paused on the clock by the loop. A failure leaves the vehicle holding its
+        position unless it ended hands off (see :mod:`.flight`) and is raised.
 
         :param origin: geodetic anchor of the map frame.  :param v_max_mps: the plan's speed limit, m/s.
         :param before_auto: called once the vehicle hovers at the run-up point, before AUTO (e.g. to
@@ -368,9 +406,9 @@ class VehicleSession:
         :param log: the flight's lines (default: the session's ``log``).
         :raises FlightError: ``BUSY`` (a flight runs), or why it could not start or go on; :raises LinkError.
         """
-        options = replace(options, closed_loop=not mission.built.meta.get("holds", False))
         say = log or self.log
-        flight = _Flight(mission, label, on_swapped=on_swapped)
+        watch = LinkWatch(options.link_gap_s, options.link_loss_limit_s, log=say)
+        flight = _Flight(mission, label, on_swapped=on_swapped, watch=watch)
         with self._lock:
             if self._flight is not None:
                 raise FlightError("BUSY", "a flight is already running on this vehicle")
@@ -389,7 +427,7 @@ class VehicleSession:
             with self._lock:
                 flight.in_auto = True
             return fly_on_schedule(self.link, mission, origin, v_max_mps, options, on_progress=progress,
-                                   log=say, swaps=lambda: self._take_swap(flight))
+                                   log=say, swaps=lambda: self._take_swap(flight), watch=watch)
         except BaseException as err:
             self._safe_end(flight, err)
             raise
@@ -409,10 +447,11 @@ class VehicleSession:
 
     def _safe_end(self, flight: _Flight, err: BaseException) -> None:
         """After a failed flight: hold position if the vehicle is armed, or after an internal error
-        (a bug) whatever it reports; not when :meth:`stop` held it already or the link is gone."""
+        (a bug) whatever it reports; not when :meth:`stop` held it already, the link is gone, or the
+        flight ended hands off (a pilot or failsafe took over, the link was silent past its limit)."""
         with self._lock:
             stopping = flight.stopping
-        if stopping or self.link.closed:
+        if stopping or self.link.closed or (isinstance(err, FlightError) and err.hands_off):
             return
         expected = isinstance(err, (FlightError, LinkError, KeyboardInterrupt))
         if not expected or self.link.telemetry().armed:

@@ -18,8 +18,12 @@ what the node shows of it.
   commanded on a thread of its own, :meth:`NodeFlight.wait_held`), and the flight ends ``stopped`` (WARN) when its
   link is closed.
 - /diagnostics ``uav_cell_planner: flight``: ``idle`` / ``preparing`` / ``flying`` / ``finished``
-  / ``failed`` / ``stopped``; while flying the schedule error (s, m), the predicted arrival and the current item
-  (WARN with the predicted arrival when the deadline is at risk); when finished the flight's
+  / ``failed`` / ``stopped`` / ``overridden`` (a pilot, another ground station or a failsafe switched
+  the vehicle out of AUTO: the node commands nothing more, WARN) / ``link lost`` (no telemetry for the
+  flight's limit: the vehicle is left to its mission and its failsafe, ERROR); while flying the
+  schedule error (s, m), the predicted arrival and the current item (WARN with the predicted arrival
+  when the deadline is at risk, WARN ``link lost since t = ... s`` during a telemetry outage, with
+  ``link_lost_since_s``); when finished the flight's
   figures (:meth:`~uav_cell_planner.mavlink.flight.FlightReport.summary`), which ``uav-cell-replay --summary`` reports.
 """
 from __future__ import annotations
@@ -37,7 +41,7 @@ from rclpy.task import Future
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
 
-from ...mavlink.flight import FlightError, vehicle_xy
+from ...mavlink.flight import FlightError, FlightOptions, vehicle_xy
 from ...mavlink.flyable import FlyableMission
 from ...mavlink.geodesy import GeoOrigin
 from ...mavlink.link import LinkError, Telemetry
@@ -76,7 +80,7 @@ class NodeFlight:
 
     :param node: the planner node.
     :param session_for_flight: returns ``(VehicleSession, FlyableMission, plan sequence, origin,
-        v_max)`` of the verified vehicle-timed mission to fly, or raises FlightError saying why there
+        v_max, FlightOptions)`` of the verified vehicle-timed mission to fly, or raises FlightError saying why there
         is none.
     """
 
@@ -163,7 +167,7 @@ class NodeFlight:
             if self._state in ("preparing", "flying"):
                 return f"a flight is already {self._state}"
             try:
-                session, mission, sequence, origin, v_max = self._session_for_flight()
+                session, mission, sequence, origin, v_max, options = self._session_for_flight()
             except FlightError as err:
                 return str(err)
             self._session, self._sequence = session, sequence
@@ -172,14 +176,14 @@ class NodeFlight:
             self._values, self._pending_reply = {"plan": sequence}, reply
             self._last_progress_vt = -math.inf
             self._thread = threading.Thread(target=self._fly, args=(session, mission, sequence, origin, v_max,
-                                                                    start_at_ns),
+                                                                    options, start_at_ns),
                                             name="vehicle-flight", daemon=True)
             self._thread.start()
         self._kick()
         return ""
 
     def _fly(self, session: VehicleSession, mission: FlyableMission, sequence: int, origin: GeoOrigin, v_max: float,
-             start_at_ns: int | None) -> None:
+             options: FlightOptions, start_at_ns: int | None) -> None:
         def before_auto() -> None:
             """At the run-up point: wait for the start time (autostart), then the node shows the flight."""
             if start_at_ns is not None:
@@ -193,9 +197,9 @@ class NodeFlight:
             self._answer(True, f"plan {sequence}: flying (AUTO), mission clock starts at L_s")
 
         try:
-            report = session.fly(mission, origin, v_max, label=sequence, before_auto=before_auto,
+            report = session.fly(mission, origin, v_max, options, label=sequence, before_auto=before_auto,
                                  on_progress=lambda p, t, xy: self._on_progress(p, t, xy, mission),
-                                 on_swapped=self._on_swapped, log=lambda s: self._log("info", f"flight: {s}"))
+                                 on_swapped=self._on_swapped, log=self._flight_line)
             summary = report.summary()
             with self._lock:
                 self._state = "finished"
@@ -204,15 +208,39 @@ class NodeFlight:
                                  f"{summary['arrival_error_pct']:+.2f} %), median error {summary['error_median_m']:.1f} m")
                 self._summary = summary
             self._log("info", f"flight: {self._message}")
-        except Exception as err:
-            if self._stop_reason:  # stop(): LOITER was commanded, the link closed under the flight
-                with self._lock:
-                    self._state, self._message = "stopped", f"plan {sequence}: stopped ({self._stop_reason}): LOITER"
-                self._log("warning", f"flight: {self._message}")
-                self._answer(False, self._message)
+        except FlightError as err:
+            if err.hands_off and not self._stop_reason:  # a pilot or failsafe took over, or the link is gone
+                self._hands_off(sequence, err)
             else:
-                self._failed(sequence, err)
+                self._ended_by_error(sequence, err)
+        except Exception as err:
+            self._ended_by_error(sequence, err)
         self._kick()
+
+    def _flight_line(self, line: str) -> None:
+        """A line of the session's flight: on the node's log; an outage or its end also on /diagnostics at once."""
+        self._log("warning" if line.startswith("link lost") else "info", f"flight: {line}")
+        if line.startswith(("link lost", "link back")):
+            self._kick()
+
+    def _hands_off(self, sequence: int, err: FlightError) -> None:
+        """The flight ended with the project no longer in charge: it commands nothing more."""
+        state = "overridden" if err.reason == "OVERRIDDEN" else "link lost"
+        with self._lock:
+            self._state, self._message = state, f"plan {sequence}: {err}"
+        self._log("warning" if state == "overridden" else "error", f"flight: {self._message}")
+        self._answer(False, self._message)
+
+    def _ended_by_error(self, sequence: int, err: Exception) -> None:
+        """The flight ended early: ``stopped`` after :meth:`stop` (LOITER was commanded, the link
+        closed under the flight), else ``failed``."""
+        if not self._stop_reason:
+            self._failed(sequence, err)
+            return
+        with self._lock:
+            self._state, self._message = "stopped", f"plan {sequence}: stopped ({self._stop_reason}): LOITER"
+        self._log("warning", f"flight: {self._message}")
+        self._answer(False, self._message)
 
     def _log(self, level: str, message: str) -> None:
         """Log on the node's logger at ``level`` (flight thread), unless the node is being destroyed."""
@@ -320,9 +348,14 @@ class NodeFlight:
             values = {"status": state, **self._values}
             if state == "finished":
                 values.update(self._summary)
-        level = "ERROR" if state == "failed" else "WARN" if values.get("deadline_at_risk") or state == "stopped" \
-            else "OK"
-        if level == "WARN" and state == "flying":
+        session = self._session
+        lost = session.link_lost_since() if session is not None and state == "flying" else None
+        level = "ERROR" if state in ("failed", "link lost") else "WARN" if values.get("deadline_at_risk") or \
+            state in ("stopped", "overridden") or lost is not None else "OK"
+        if lost is not None:
+            values["link_lost_since_s"] = lost
+            message = f"{message}: link lost since t = {lost:.1f} s (the vehicle flies its mission on its own)"
+        elif level == "WARN" and state == "flying":
             message = f"{message}: deadline at risk, predicted arrival {values.get('predicted_arrival_s', math.nan):.1f} s"
         return diagnostic_status(level, DIAGNOSTIC_NAME, message, self.node.get_fully_qualified_name(), values)
 

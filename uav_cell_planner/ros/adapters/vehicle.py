@@ -8,9 +8,11 @@ threads, parameters, services, topics, files and /diagnostics).
 - **Parameters** (:mod:`.vehicle_params`: :data:`MAVLINK_PARAMS` and the booleans of :data:`BOOL_PARAMS`, validated as a
   whole on every change, refused with the reason): ``mavlink_url`` (pymavlink connection string,
   empty disables the link), ``mavlink_upload`` (``on_plan``: every new plan; ``on_service``: only
-  on ``~/upload_mission``), ``mavlink_mission`` (``point_mass``: the mission timed for a point
-  mass; ``vehicle``: built for the vehicle's limits read over the link, the one ``~/start_mission``
-  flies; :mod:`uav_cell_planner.mavlink.build`), ``origin_lat``/``origin_lon``/
+  on ``~/upload_mission``), ``mavlink_mission`` (``auto``, the default: ``vehicle`` where the
+  vehicle reports its limits, else ``point_mass`` with a warning; ``point_mass``: the mission timed
+  for a point mass; ``vehicle``: built for the vehicle's limits read over the link, the one
+  ``~/start_mission`` flies and a ground station's Start Mission flies on time;
+  :mod:`uav_cell_planner.mavlink.build`), ``origin_lat``/``origin_lon``/
   ``origin_alt`` (geodetic anchor of the ``map`` frame), ``mavlink_home_item``,
   ``mavlink_tolerance``, ``mavlink_fly_tolerance``, ``mavlink_legs``, ``mavlink_closed_loop``,
   ``mavlink_autostart`` and the protocol's timeouts and retries. A change applies to the next
@@ -54,7 +56,7 @@ from __future__ import annotations
 import sys
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 from rcl_interfaces.msg import SetParametersResult
@@ -346,7 +348,7 @@ class NodeVehicle:
         config, event = job.config, job.event
         began = time.perf_counter()
         session: VehicleSession | None = None
-        if config.enabled and (job.upload or config.mission == "vehicle"):
+        if config.enabled and (job.upload or config.mission != "point_mass"):
             session = self._session_for(config)
             if session is None:
                 self._not_uploaded(job, f"cannot open {config.url}: {self._link_error}", UploadStatus.CONNECTION_ERROR)
@@ -386,13 +388,18 @@ class NodeVehicle:
         config, plan = job.config, job.event.plan
         options = config.build_options()
         try:
-            if config.mission != "vehicle":
-                return build_for_plan(plan, options)  # also without a link: the mission files
+            if config.mission == "point_mass" or (config.mission == "auto" and session is None):
+                return build_for_plan(plan, replace(options, kind="point_mass"))  # also without a link: the files
             if session is None:
                 raise _NotBuilt("a vehicle-timed mission needs the vehicle's limits: mavlink_url is empty")
             try:
-                session.limits()
+                if config.mission == "vehicle":
+                    session.limits()
+                elif session.limits_if_reported() is None:  # auto, and the vehicle reports no limits
+                    return build_for_plan(plan, replace(options, kind="point_mass"))
             except LinkError as err:
+                if config.mission == "auto":
+                    raise _NotBuilt(f"NO_HEARTBEAT: {err}", UploadStatus.NO_HEARTBEAT) from None
                 raise _NotBuilt(f"cannot read the vehicle's limits: {err}", UploadStatus.NO_HEARTBEAT) from None
             except ValueError as err:
                 raise _NotBuilt(f"cannot read the vehicle's limits: {err}") from None
@@ -400,8 +407,6 @@ class NodeVehicle:
                 raise _NotBuilt("the rest of a mission, but no flight is running")
             return session.build(plan, options)
         except MissionRefused as err:
-            if config.mission != "vehicle":
-                raise _NotBuilt(f"mission not built: {err}") from None
             raise _NotBuilt(f"refused: {err}") from None
         except ValueError as err:
             raise _NotBuilt(f"mission not built: {err}") from None
@@ -442,15 +447,15 @@ class NodeVehicle:
             raise FlightError("INACTIVE", "the node is not active (MAVLink link closed)")
         if not config.enabled:
             raise FlightError("NO_LINK", "mavlink_url is empty")
-        if config.mission != "vehicle":
+        if config.mission == "point_mass":
             raise FlightError("NOT_VEHICLE_TIMED", "the mission is timed for a point mass: set "
-                              "mavlink_mission:=vehicle to fly on schedule")
+                              "mavlink_mission:=auto or vehicle to fly on schedule")
         with self._lock:
             verified, session = self._verified, self._session
         if verified is None or session is None or session.closed:
             raise FlightError("NO_MISSION", "no verified vehicle-timed mission on the vehicle yet")
         mission, sequence, origin, v_max = verified
-        return session, mission, sequence, origin, v_max
+        return session, mission, sequence, origin, v_max, config.flight_options()
 
     def _not_uploaded(self, job: _Job, why: str, status: UploadStatus = UploadStatus.INVALID_MISSION) -> None:
         """``job``'s mission could not be built or sent (shown if nothing newer waits)."""

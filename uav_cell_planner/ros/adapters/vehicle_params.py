@@ -15,6 +15,7 @@ from rclpy.parameter import Parameter
 from ...core import ScenarioError
 from ...mavlink.build import MISSION_KINDS, BuildOptions
 from ...mavlink.flyable import DEFAULT_FLY_TOLERANCE_M, LEG_KINDS
+from ...mavlink.flight import FlightOptions
 from ...mavlink.geodesy import DEFAULT_ORIGIN, GeoOrigin
 from ...mavlink.mission import DEFAULT_TOLERANCE_M
 from ...mavlink.signing import read_signing_key
@@ -61,14 +62,19 @@ MAVLINK_PARAMS: tuple[ParamSpec, ...] = (
               minimum=0, maximum=100),
     ParamSpec("mavlink_heartbeat_timeout", DEFAULT_HEARTBEAT_TIMEOUT_S, "how long to wait for the autopilot's "
               "heartbeat before NO_HEARTBEAT, s", "double", minimum=0.0, maximum=60.0, exclusive_minimum=True),
-    ParamSpec("mavlink_mission", MISSION_KINDS[0], "the mission uploaded: point_mass (timed for instant speed "
-              "changes) or vehicle (built for the vehicle's waypoint limits, read over the link; what "
-              "~/start_mission flies)", "string", choices=MISSION_KINDS),
+    ParamSpec("mavlink_mission", MISSION_KINDS[0], "the mission uploaded: auto (vehicle where the vehicle reports "
+              "its waypoint limits, else point_mass with a warning), point_mass (timed for instant speed changes) "
+              "or vehicle (built for the vehicle's waypoint limits, read over the link; what ~/start_mission "
+              "and a ground station's Start Mission fly on time)", "string", choices=MISSION_KINDS),
     ParamSpec("mavlink_fly_tolerance", DEFAULT_FLY_TOLERANCE_M, "space-time simplification tolerance of a "
               "vehicle-timed mission, m", "double", minimum=0.0, maximum=100.0),
     ParamSpec("mavlink_legs", LEG_KINDS[0], "legs of a vehicle-timed mission: auto (splines for a smoothed "
               "plan, straight legs for the raw DP path), spline or waypoint (straight)",
               "string", choices=LEG_KINDS),
+    ParamSpec("mavlink_link_loss_limit", FlightOptions.link_loss_limit_s, "vehicle time without telemetry after "
+              "which a flight stops commanding and leaves the vehicle to its mission and its own failsafe, s; a "
+              "shorter outage is waited out (link lost since t) and the closed loop resumes", "double",
+              minimum=FlightOptions.link_gap_s, maximum=3600.0),
     ParamSpec("mavlink_signing_key_file", "", "file holding the MAVLink 2 signing key of the vehicle (64 hex "
               "digits, 32 raw bytes or a passphrase, as MAVProxy and QGroundControl take it): everything sent "
               "on the link is signed and only messages signed with it are accepted; empty: unsigned. The key "
@@ -96,11 +102,12 @@ class MavlinkConfig:
     item_timeout_s: float
     retries: int
     heartbeat_timeout_s: float
-    mission: str = "point_mass"
+    mission: str = "auto"
     fly_tolerance_m: float = DEFAULT_FLY_TOLERANCE_M
     legs: str = "auto"
     closed_loop: bool = True
     autostart: bool = False
+    link_loss_limit_s: float = FlightOptions.link_loss_limit_s
     #: The 32-byte signing key read from ``mavlink_signing_key_file``, or None (never in a repr).
     signing_key: bytes | None = field(default=None, repr=False)
 
@@ -122,6 +129,10 @@ class MavlinkConfig:
         """The :class:`~uav_cell_planner.mavlink.transfer.MissionTransfer` options of every upload
         (the session adds the heartbeat timeout and what it decides itself)."""
         return {"timeout_s": self.timeout_s, "item_timeout_s": self.item_timeout_s, "retries": self.retries}
+
+    def flight_options(self) -> FlightOptions:
+        """How ``~/start_mission`` flies: with the closed loop or not, and the link-loss limit."""
+        return FlightOptions(closed_loop=self.closed_loop, link_loss_limit_s=self.link_loss_limit_s)
 
     def build_options(self) -> BuildOptions:
         """How the session builds this node's missions (vehicle-timed: with spare items for a rest)."""
@@ -149,7 +160,8 @@ def config_from_values(values: Mapping[str, Any]) -> MavlinkConfig:
         retries=int(v["mavlink_retries"]), heartbeat_timeout_s=float(v["mavlink_heartbeat_timeout"]),
         mission=str(v["mavlink_mission"]), fly_tolerance_m=float(v["mavlink_fly_tolerance"]),
         legs=str(v["mavlink_legs"]), closed_loop=bool(v["mavlink_closed_loop"]),
-        autostart=bool(v["mavlink_autostart"]), signing_key=key)
+        autostart=bool(v["mavlink_autostart"]), link_loss_limit_s=float(v["mavlink_link_loss_limit"]),
+        signing_key=key)
     MissionTransfer(None, (), heartbeat_timeout_s=config.heartbeat_timeout_s, home_item=config.home_item,
                     **config.upload_options())  # raises ValueError for a bad option
     return config
