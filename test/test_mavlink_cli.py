@@ -107,3 +107,36 @@ def test_fly_runs_the_vehicle_session(scenario_file, tmp_path, monkeypatch, caps
         assert peer.request_lists == 2  # read back after the upload, and again by the flight
     finally:
         peer.close()
+
+
+def test_the_default_mission_is_vehicle_timed_where_the_vehicle_reports_its_limits(scenario_file):
+    """``--mission auto`` (the default): an ArduCopter-style vehicle answering WPNAV_* gets the mission
+    built for its limits, with holds (ready for a ground station's Start Mission)."""
+    peer = ready_copter()
+    try:
+        proc = run(str(scenario_file), "--url", peer.url, "--json", "--timeout", "0.3", "--item-timeout", "0.1")
+        assert proc.returncode == 0, proc.stderr
+        doc = json.loads(proc.stdout)
+        assert doc["limits"]["source"] == "ArduPilot parameters" and doc["upload"]["status"] == "SUCCESS", doc
+        holds = [it.param1 for it in peer.received if it.command in (16, 82) and it.param1 > 0]  # (spline) waypoints
+        assert holds, "the vehicle-timed mission hovers by holds of its own"
+        assert proc.stderr == "", proc.stderr
+    finally:
+        peer.close()
+
+
+def test_the_default_falls_back_to_the_point_mass_mission_with_a_warning(scenario_file):
+    """A vehicle that reports no waypoint limits (the MAVSDK autopilot): the point-mass mission, and one
+    warning line saying why; ``--mission point_mass`` chooses it silently."""
+    peer = MavsdkAutopilot("udp")
+    try:
+        proc = run(str(scenario_file), "--url", peer.url, "--json")
+        assert proc.returncode == 0, proc.stderr
+        doc = json.loads(proc.stdout)
+        assert doc["upload"]["status"] == "SUCCESS" and "waypoints" in doc  # the point-mass document
+        warning, = proc.stderr.strip().splitlines()
+        assert warning.startswith("uav-cell-mission: warning: the vehicle reports no waypoint limits"), warning
+        named = run(str(scenario_file), "--url", peer.url, "--json", "--mission", "point_mass")
+        assert named.returncode == 0 and named.stderr == "", named.stderr
+    finally:
+        peer.stop()

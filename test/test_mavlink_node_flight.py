@@ -4,6 +4,7 @@ published, the flight's figures on /diagnostics, all of it in the MCAP log, and
 ``uav-cell-replay --summary`` reporting the flight. Skipped where the SITL is absent."""
 from __future__ import annotations
 
+import contextlib
 import sys
 import time
 from pathlib import Path
@@ -14,9 +15,11 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseArray, PoseStamped
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
+from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
+from mavlink_relay import OutageRelay
 from ros_helpers import NodeProcess, Probe, executable
 from sitl_support import SPEEDUP, running_sitl, sitl_or_skip
 from uav_cell_planner.core import DEFAULT_MISSION, random_layout
@@ -35,11 +38,13 @@ DURATION_S = 120.0
 
 def _fly_through_the_node(ros_context, tmp_path: Path, replace_at_s: float | None = None,
                           duration_s: float = DURATION_S, params: tuple[str, ...] = (),
-                          during: Any = None, speedup: int = SPEEDUP) -> dict:
+                          during: Any = None, speedup: int = SPEEDUP,
+                          outage: tuple[float, float] | None = None) -> dict:
     """Start a planner on a fresh SITL, publish the paper layout, ~/start_mission, wait for the end;
     with ``replace_at_s``, publish another UE layout when the mission clock passes it; ``params``:
     more ``name:=value`` parameters of the node; ``during(probe)`` is called once at t = 10 s of the
-    flight, its result in ``run["during"]``; ``speedup``: the SITL's."""
+    flight, its result in ``run["during"]``; ``speedup``: the SITL's; ``outage``: (start after AUTO,
+    length) of a telemetry outage, vehicle time, s, through a loopback relay (mavlink_relay.py)."""
     probe = Probe(ros_context, "flight_probe")
     node = probe.node
     flight: list[dict[str, str]] = []
@@ -58,10 +63,16 @@ def _fly_through_the_node(ros_context, tmp_path: Path, replace_at_s: float | Non
     replaced: list[float] = []
     done_during: list[Any] = []
     try:
-        with running_sitl(tmp_path, speedup=speedup) as url, NodeProcess(
+        with running_sitl(tmp_path, speedup=speedup) as sitl_url, contextlib.ExitStack() as stack:
+            url = sitl_url
+            if outage is not None:
+                relay = stack.enter_context(OutageRelay(sitl_url))
+                relay.outage(*outage)
+                url = relay.url
+            planner = stack.enter_context(NodeProcess(
                 [executable("planner"), "--ros-args", "-p", f"mavlink_url:={url}", "-p", "mavlink_mission:=vehicle",
                  "-p", f"duration:={duration_s}", "-p", f"mcap_path:={mcap}",
-                 *[a for p in params for a in ("-p", p)]], tmp_path) as planner:
+                 *[a for p in params for a in ("-p", p)]], tmp_path))
             assert start.wait_for_service(20.0), planner.output()
             # Before the upload is verified the start is refused by name.
             began = time.monotonic()
@@ -182,3 +193,24 @@ def test_open_loop_flies_by_the_missions_holds_and_refuses_a_raw_rest_in_flight(
     assert final["switches"] == "0" and final["speed_commands"] == "0" and final["pauses"] == "0", final
     assert "refused: a replanned rest of the raw DP path (smoothing none) is flown in flight only with the " \
            "closed loop (mavlink_closed_loop: true)" in run["output"], run["output"]
+
+
+def test_a_20_s_outage_through_the_node_is_flown_through_and_shown(ros_context, tmp_path: Path) -> None:
+    """The node's link goes silent for 20 s of vehicle time 60 s after AUTO: the flight goes on
+    (the vehicle flies its mission), /diagnostics says ``link lost since t`` (WARN) until the link is
+    back, the closed loop resumes, and the flight arrives on time; the outage is in the MCAP log."""
+    sitl_or_skip()
+    run = _fly_through_the_node(ros_context, tmp_path, duration_s=240.0, outage=(60.0, 20.0))
+    final = [f for f in run["flight"] if f["status"] in ("finished", "failed")][-1]
+    assert final["status"] == "finished", (final, run["output"])
+    assert final["link_gaps"] == "1" and float(final["link_gap_max_s"]) >= 19.0, final
+    assert abs(float(final["arrival_error_pct"])) <= 2.0, final
+    assert float(final["error_median_m"]) <= 10.0 and float(final["error_max_m"]) <= 30.0, final
+    lost = [f for f in run["flight"] if "link lost since t = " in f["message"]]
+    assert lost and all(f["status"] == "flying" for f in lost), run["flight"][-5:]
+    assert "flight: link lost since t = " in run["output"] and "flight: link back at t = " in run["output"]
+    recorded = [s for m in read_log(run["mcap"]).on(T.DIAGNOSTICS) for s in deserialize_message(m.data, DiagnosticArray).status
+                if s.name == FLIGHT_DIAGNOSTIC and "link lost since t = " in s.message]
+    assert recorded, "the outage is not in the MCAP log"
+    print("node outage flight:", {k: final[k] for k in final if "error" in k or "arrival" in k or "link" in k},
+          file=sys.__stderr__)

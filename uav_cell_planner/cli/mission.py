@@ -222,7 +222,8 @@ def _vehicle_timed(args: argparse.Namespace, key: bytes | None) -> bool:
         return bool(args.mission == "vehicle")
     try:
         with _session(args, key) as session:
-            session.log = lambda line: print(f"uav-cell-mission: {line}", file=sys.stderr)
+            session.log = lambda line: print(f"uav-cell-mission: {line}", file=sys.stderr) \
+                if line.startswith("warning") else None
             return session.limits_if_reported() is not None
     except LinkError:
         return False  # the point-mass upload then reports what the link does
