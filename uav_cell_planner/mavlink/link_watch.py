@@ -11,7 +11,11 @@ mode over a link that comes back later on its own.
 Both times are vehicle time (``time_boot_ms``), so that a flight behaves the same at every SITL
 speed-up: a silence in wall time is converted with the rate at which the vehicle's clock ran
 against the wall clock over the last positions (:class:`VehicleClockRate`; 1 on a real vehicle,
-the speed-up in SITL). Wall time is used only for what concerns the link itself.
+the speed-up in SITL). Wall time is used only for what concerns the link itself: a silence
+shorter than :data:`MIN_WALL_GAP_S` is not a lost link. When positions return, the gap recorded is
+the one on the vehicle's clock (first position after minus last before); a silence that turns out
+shorter than ``gap_s`` there (the vehicle's clock stood still too: a stalled simulator) is
+dropped from the record.
 """
 from __future__ import annotations
 
@@ -27,6 +31,9 @@ from .link import Telemetry, VehicleLink
 DEFAULT_GAP_S = 2.0
 #: Vehicle time without a position after which the flight stops commanding, s (documented limit).
 DEFAULT_LIMIT_S = 120.0
+#: Shortest wall-clock silence that counts as a lost link, s: a link, not the vehicle, is silent
+#: (at a SITL speed-up ``gap_s`` alone would be a fraction of a second, a stall of a loaded machine).
+MIN_WALL_GAP_S = 1.0
 
 
 class LinkLimitReached(RuntimeError):
@@ -106,7 +113,7 @@ class LinkWatch:
         waited_wall = 0.0
         while True:
             rate = self.clock.rate
-            step = max(0.05, min(0.5, self.gap_s / rate))
+            step = max(0.05, min(0.5, self.gap_s / rate, MIN_WALL_GAP_S))
             began = time.monotonic()
             t = link.wait_for(lambda s: s.vehicle_time_s > after_s, step)
             if t is not None:
@@ -117,7 +124,7 @@ class LinkWatch:
                 raise LinkClosed("the vehicle link was closed")
             waited_wall += time.monotonic() - began
             silent = waited_wall * rate
-            if silent >= self.gap_s and self.lost_since_s is None:
+            if silent >= self.gap_s and waited_wall >= MIN_WALL_GAP_S and self.lost_since_s is None:
                 self.gaps.append((after_s, math.nan))
                 self.log(f"link lost since t = {self.to_mission_s(after_s):.1f} s (vehicle time {after_s:.1f} s): "
                          f"the vehicle flies its mission on its own; waiting up to {self.limit_s:g} s")
@@ -126,10 +133,16 @@ class LinkWatch:
 
     def _heard(self, vehicle_s: float) -> None:
         since = self.lost_since_s
-        if since is not None:
-            self.gaps[-1] = (since, vehicle_s)
-            self.log(f"link back at t = {self.to_mission_s(vehicle_s):.1f} s after {vehicle_s - since:.1f} s "
-                     f"of vehicle time: the closed loop resumes where the vehicle is")
+        if since is None:
+            return
+        if vehicle_s - since < self.gap_s:  # the vehicle's clock stood still as well: not an outage
+            self.gaps.pop()
+            self.log(f"link back at t = {self.to_mission_s(vehicle_s):.1f} s: only {vehicle_s - since:.1f} s of "
+                     f"vehicle time passed (the vehicle's clock stalled too): not counted as an outage")
+            return
+        self.gaps[-1] = (since, vehicle_s)
+        self.log(f"link back at t = {self.to_mission_s(vehicle_s):.1f} s after {vehicle_s - since:.1f} s "
+                 f"of vehicle time: the closed loop resumes where the vehicle is")
 
 
-__all__ = ["DEFAULT_GAP_S", "DEFAULT_LIMIT_S", "LinkClosed", "LinkLimitReached", "LinkWatch", "VehicleClockRate"]
+__all__ = ["DEFAULT_GAP_S", "DEFAULT_LIMIT_S", "MIN_WALL_GAP_S", "LinkClosed", "LinkLimitReached", "LinkWatch", "VehicleClockRate"]
