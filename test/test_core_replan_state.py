@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from uav_cell_planner.core import InfeasibleRemainderError, Mission, Planner, ScenarioError, random_layout
-from uav_cell_planner.core.replan_state import (EARLIEST_SLACK_S, HOVER_SWITCH_LEAD_S, KEPT_WAYPOINTS, PLAN_HISTORY, ReplanState,
+from uav_cell_planner.core.replan_state import (EARLIEST_SLACK_S, KEPT_WAYPOINTS, PLAN_HISTORY, ReplanState,
                                                 earliest_switch_s, switch_at, switch_step)
 
 MISSION = Mission()  # delta = 8 s, T = 240 s, N = 30
@@ -219,15 +219,3 @@ def test_the_flown_plans_chain_survives_many_plans_before_a_swap(flown):
                                       start_velocity=switch.velocity_mps)
         state.record(sequence, (*state.chain(swapped), rest), 0)
     assert 1 not in state and swapped in state
-
-
-def test_in_a_hold_that_lasts_the_rest_may_begin_at_once() -> None:
-    """Holding at waypoint 1 (arrived at 20 s, hold 60 s): at t = 30 s a rest may begin at once; at
-    t = 72 s (8 s left, less than the lead) and when not holding the kept-waypoints rule holds."""
-    arrival = np.array([0.0, 20.0, 100.0, 130.0, 160.0])
-    hold = np.array([0.0, 60.0, 0.0, 0.0, 0.0])
-    assert earliest_switch_s(arrival, 1, hold_s=hold, holding_since_s=20.0, now_s=30.0) == 30.0
-    late = 80.0 - HOVER_SWITCH_LEAD_S + 2.0
-    assert earliest_switch_s(arrival, 1, hold_s=hold, holding_since_s=20.0, now_s=late) == 130.0 + EARLIEST_SLACK_S
-    assert earliest_switch_s(arrival, 1, hold_s=hold, now_s=30.0) == 130.0 + EARLIEST_SLACK_S
-    assert earliest_switch_s(arrival, 1) == 130.0 + EARLIEST_SLACK_S

@@ -140,9 +140,9 @@ def test_node_replans_in_flight_without_stopping(ros_context, tmp_path: Path, ca
     assert final["status"] == "finished", (final, run["output"])
     assert final["switches"] == "1" and "in flight: the rest from step" in run["output"], run["output"]
     figures = {k: final[k] for k in final if "switch" in k or k.startswith("arrival")}
-    told = [line for line in run["output"].splitlines() if "in flight" in line or "replanned rest" in line]
+    told = [line for line in run["output"].splitlines() if "in flight" in line or "replanned rest" in line or "hold at" in line]
     print("in-flight replan figures:", {k: final[k] for k in final if "error" in k or "arrival" in k or "skips" in k},
-          file=sys.__stderr__)
+          *told, sep="\n", file=sys.__stderr__)
     assert abs(float(final["arrival_error_pct"])) <= 2.0, (figures, told)
     assert float(final["error_median_m"]) <= 10.0, (dict(final), told)  # the whole flight, against the joined plan
     assert float(final["error_median_after_switch_m"]) <= 10.0, (figures, told)

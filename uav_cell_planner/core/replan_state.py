@@ -39,8 +39,6 @@ PLAN_HISTORY = 8
 KEPT_WAYPOINTS = 2
 #: Time after the planned arrival at the last kept waypoint before a rest may take over, s.
 EARLIEST_SLACK_S = 1.0
-#: Shortest time a hold must still last for a rest to begin in it, s (the plan, the write and a step).
-HOVER_SWITCH_LEAD_S = 10.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -69,16 +67,8 @@ def _check_seconds(**values: object) -> None:
             raise ScenarioError(f"{name} must be a finite number of seconds, got {value!r}")
 
 
-def earliest_switch_s(arrival_s: np.ndarray, flown_to: int, kept: int = KEPT_WAYPOINTS, *,
-                      hold_s: np.ndarray | None = None, holding_since_s: float | None = None,
-                      now_s: float = math.nan) -> float:
+def earliest_switch_s(arrival_s: np.ndarray, flown_to: int, kept: int = KEPT_WAYPOINTS) -> float:
     """The earliest mission time a vehicle flying a mission can take a rest over, s.
-
-    In a hold (``holding_since_s``: the vehicle reached the waypoint it flies to and waits there,
-    ``hold_s`` its planned holds) that lasts at least :data:`HOVER_SWITCH_LEAD_S` past ``now_s``,
-    ``now_s``: the rest may begin at once, written from that waypoint on. The vehicle is at rest
-    there, so the restart of its current item costs nothing, and the hold, counted again from the
-    write, is ended by the closed loop at the rest's departure. Otherwise:
 
     The planned arrival at the ``kept``-th waypoint after the one it flies to, plus :data:`EARLIEST_SLACK_S`:
     the rest keeps those items and the ones before. ArduCopter compares the current and the next two
@@ -94,12 +84,7 @@ def earliest_switch_s(arrival_s: np.ndarray, flown_to: int, kept: int = KEPT_WAY
     arrivals = np.asarray(arrival_s, dtype=np.float64)
     if arrivals.ndim != 1 or arrivals.size == 0:
         raise ScenarioError(f"arrival_s must hold the waypoints' arrival times, got shape {arrivals.shape}")
-    w = min(int(flown_to), arrivals.size - 1)
-    if hold_s is not None and holding_since_s is not None and w + 1 < arrivals.size:
-        departure = float(arrivals[w] + np.asarray(hold_s, dtype=np.float64)[w])
-        if now_s + HOVER_SWITCH_LEAD_S <= departure:
-            return float(now_s)
-    return float(arrivals[min(w + kept, arrivals.size - 1)]) + EARLIEST_SLACK_S
+    return float(arrivals[min(int(flown_to) + kept, arrivals.size - 1)]) + EARLIEST_SLACK_S
 
 
 def switch_step(

@@ -38,8 +38,7 @@ from ..core import Plan
 from ..core.replan_state import earliest_switch_s
 from .autopilot import Autopilot, autopilot_for
 from .build import BuildOptions, build_for_plan
-from .flight import (HOLDING_BELOW_MPS, FlightError, FlightOptions, FlightReport, autopilot_of, fly_on_schedule,
-                     hold_position, prepare_flight)
+from .flight import FlightError, FlightOptions, FlightReport, autopilot_of, fly_on_schedule, hold_position, prepare_flight
 from .flyable import FlyableMission, MissionRefused
 from .geodesy import GeoOrigin
 from .limits import VehicleLimits, read_limits
@@ -373,13 +372,9 @@ class VehicleSession:
                 return None
             (vt, t), label, built = flight.clock, flight.label, flight.mission.built
         telemetry = self.link.telemetry()
-        now = t + max(0.0, telemetry.vehicle_time_s - vt)
         w = int(np.searchsorted(built.nav_seq, telemetry.mission_seq))  # the waypoint flown to
-        holding = w < built.nav_seq.size and built.nav_seq[w] == telemetry.mission_seq and \
-            telemetry.ground_speed_mps < HOLDING_BELOW_MPS and now >= float(built.arrival_s[w]) - 1.0
-        earliest = earliest_switch_s(built.arrival_s, w, hold_s=built.hold_s,
-                                     holding_since_s=float(built.arrival_s[w]) if holding else None, now_s=now)
-        return FlightClockReading(now, label, earliest)
+        earliest = earliest_switch_s(built.arrival_s, w)
+        return FlightClockReading(t + max(0.0, telemetry.vehicle_time_s - vt), label, earliest)
 
     def link_lost_since(self) -> float | None:
         """Mission time, s, of the last position before the current telemetry outage of the flight
