@@ -114,16 +114,20 @@ class OutageRelay:
             self._client = client
             self._pump_client(client)
 
-    def _pump_client(self, client: socket.socket) -> None:
+    def _received(self, sock: socket.socket):
+        """The bytes ``sock`` gives next (waiting through its time-outs), or None once it is closed."""
         while not self._closed:
             try:
-                data = client.recv(65536)
+                data = sock.recv(65536)
             except socket.timeout:
                 continue
             except OSError:
-                break
-            if not data:
-                break
+                return None
+            return data or None
+        return None
+
+    def _pump_client(self, client: socket.socket) -> None:
+        while (data := self._received(client)) is not None:
             with self._lock:
                 silent = self._silent_locked()
                 vt = self.vehicle.vehicle_time_s
@@ -145,15 +149,7 @@ class OutageRelay:
             self._client = None
 
     def _pump_vehicle(self) -> None:
-        while not self._closed:
-            try:
-                data = self._vehicle_sock.recv(65536)
-            except socket.timeout:
-                continue
-            except OSError:
-                break
-            if not data:
-                break
+        while (data := self._received(self._vehicle_sock)) is not None:
             with self._lock:
                 for msg in self._parse(self._from_vehicle, data):
                     self._observe(msg)

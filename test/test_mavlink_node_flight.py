@@ -39,12 +39,13 @@ DURATION_S = 120.0
 def _fly_through_the_node(ros_context, tmp_path: Path, replace_at_s: float | None = None,
                           duration_s: float = DURATION_S, params: tuple[str, ...] = (),
                           during: Any = None, speedup: int = SPEEDUP,
-                          outage: tuple[float, float] | None = None) -> dict:
+                          outage: tuple[float, float] | None = None, replace_in_outage: bool = False) -> dict:
     """Start a planner on a fresh SITL, publish the paper layout, ~/start_mission, wait for the end;
     with ``replace_at_s``, publish another UE layout when the mission clock passes it; ``params``:
     more ``name:=value`` parameters of the node; ``during(probe)`` is called once at t = 10 s of the
     flight, its result in ``run["during"]``; ``speedup``: the SITL's; ``outage``: (start after AUTO,
-    length) of a telemetry outage, vehicle time, s, through a loopback relay (mavlink_relay.py)."""
+    length) of a telemetry outage, vehicle time, s, through a loopback relay (mavlink_relay.py);
+    ``replace_in_outage``: publish the other UE layout once the node says the link is lost."""
     probe = Probe(ros_context, "flight_probe")
     node = probe.node
     flight: list[dict[str, str]] = []
@@ -84,6 +85,10 @@ def _fly_through_the_node(ros_context, tmp_path: Path, replace_at_s: float | Non
             assert response.success, (response.message, planner.output())
 
             def done() -> bool:
+                if replace_in_outage and not replaced and flight and "link lost since" in flight[-1]["message"]:
+                    other = random_layout(9, 4, 100, DEFAULT_MISSION.area)
+                    pubs[UE_LAYOUT_TOPIC].publish(conv.xy_to_pose_array(other.ue_xy, 2.0, "map", 0))
+                    replaced.append(progress[-1].data[0])
                 if replace_at_s is not None and not replaced and progress and progress[-1].data[0] >= replace_at_s:
                     other = random_layout(9, 4, 100, DEFAULT_MISSION.area)
                     pubs[UE_LAYOUT_TOPIC].publish(conv.xy_to_pose_array(other.ue_xy, 2.0, "map", 0))
@@ -198,9 +203,10 @@ def test_open_loop_flies_by_the_missions_holds_and_refuses_a_raw_rest_in_flight(
 def test_a_20_s_outage_through_the_node_is_flown_through_and_shown(ros_context, tmp_path: Path) -> None:
     """The node's link goes silent for 20 s of vehicle time 60 s after AUTO: the flight goes on
     (the vehicle flies its mission), /diagnostics says ``link lost since t`` (WARN) until the link is
-    back, the closed loop resumes, and the flight arrives on time; the outage is in the MCAP log."""
+    back, the closed loop resumes, and the flight arrives on time; the outage is in the MCAP log. A
+    new UE layout during the outage is planned but its rest is refused by name, not written."""
     sitl_or_skip()
-    run = _fly_through_the_node(ros_context, tmp_path, duration_s=240.0, outage=(60.0, 20.0))
+    run = _fly_through_the_node(ros_context, tmp_path, duration_s=240.0, outage=(60.0, 20.0), replace_in_outage=True)
     final = [f for f in run["flight"] if f["status"] in ("finished", "failed")][-1]
     assert final["status"] == "finished", (final, run["output"])
     assert final["link_gaps"] == "1" and float(final["link_gap_max_s"]) >= 19.0, final
@@ -209,6 +215,9 @@ def test_a_20_s_outage_through_the_node_is_flown_through_and_shown(ros_context, 
     lost = [f for f in run["flight"] if "link lost since t = " in f["message"]]
     assert lost and all(f["status"] == "flying" for f in lost), run["flight"][-5:]
     assert "flight: link lost since t = " in run["output"] and "flight: link back at t = " in run["output"]
+    # A layout change during the outage: its rest is not written (nothing half-written), by name.
+    assert run["replaced"] and "a rest is not written during a telemetry outage" in run["output"], run["output"]
+    assert final["switches"] == "0", final
     recorded = [s for m in read_log(run["mcap"]).on(T.DIAGNOSTICS) for s in deserialize_message(m.data, DiagnosticArray).status
                 if s.name == FLIGHT_DIAGNOSTIC and "link lost since t = " in s.message]
     assert recorded, "the outage is not in the MCAP log"

@@ -237,9 +237,14 @@ class VehicleSession:
         ``mission items``) before anything is sent when it holds an item the autopilot rejects.
 
         :raises LinkError, ValueError: from :meth:`limits` (vehicle-timed only);
-            :raises MissionRefused: the vehicle cannot fly it on time, or would reject it;
+            :raises MissionRefused: the vehicle cannot fly it on time, or would reject it, or a
+            rest during a telemetry outage of the flight (limit ``link``);
             :raises ValueError: no mission.
         """
+        lost = self.link_lost_since() if plan.first_step > 0 else None
+        if lost is not None:  # nothing half-written: the vehicle flies the mission it has on its own
+            raise MissionRefused(f"the link is silent since t = {lost:.1f} s: a rest is not written during a "
+                                 f"telemetry outage (the vehicle flies the mission it has)", "link")
         if options.kind == "point_mass":
             return build_for_plan(plan, options, None, self.flying_mission())
         if options.kind == "auto":
