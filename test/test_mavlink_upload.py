@@ -316,6 +316,30 @@ def test_uploader_runs_off_thread_and_newer_plans_cancel_older(raw, mavsdk_udp):
         ok.close()
 
 
+def test_cancel_job_cancels_only_that_job(raw):
+    """``cancel_job``: the running job named is cancelled (CANCELLED, at once), another id is left
+    alone (False), and a finished job cannot be cancelled again."""
+    results: dict[int, object] = {}
+    done = threading.Event()
+
+    def callback(job_id, result):
+        results[job_id] = result
+        done.set()
+
+    uploader = MissionUploader(f"udpout:127.0.0.1:{free_port()}", callback, heartbeat_timeout_s=5.0)
+    try:
+        job = uploader.submit(raw.items)  # waits for a heartbeat nobody sends
+        time.sleep(0.3)
+        assert uploader.cancel_job(job + 1) is False
+        began = time.monotonic()
+        assert uploader.cancel_job(job) is True
+        assert done.wait(2.0) and time.monotonic() - began < 2.0
+        assert results[job].status is UploadStatus.CANCELLED
+        assert uploader.cancel_job(job) is False
+    finally:
+        uploader.close()
+
+
 def test_on_message_observes_the_protocol_exchange(raw, mavsdk_udp):
     """The observer sees every item we send and the vehicle's ACK; a failing observer never fails the upload."""
     seen: list[tuple[str, str, dict]] = []

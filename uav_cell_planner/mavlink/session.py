@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 import threading
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Mapping, NamedTuple
 
 import numpy as np
@@ -116,6 +116,7 @@ class _Flight:
     stopping: bool = False                                # stop() held the vehicle: the failure is expected
     on_swapped: Callable[[FlyableMission, int], None] | None = None
     watch: LinkWatch | None = None                        # the telemetry outages, once on the mission
+    rest_deadlines: dict[int, float] = field(default_factory=dict)  # job id -> mission time, s (see _late_rests)
 
 
 class VehicleSession:
@@ -308,7 +309,27 @@ class VehicleSession:
                                            partial_from=write.get("partial_from"),
                                            partial_to=write.get("partial_to"), home_item=write["home_item"])
             self._jobs[job_id] = (mission, label, callback)
+            flight = self._flight
+            if flight is not None and is_rest(mission) and "partial_from" not in write:
+                assert isinstance(mission, FlyableMission)
+                flight.rest_deadlines[job_id] = float(mission.built.meta["continues_at_s"])
         return job_id
+
+    def _late_rests(self, flight: _Flight, t_s: float) -> None:
+        """Cancel the upload of every rest not on the vehicle by the planned arrival at the last waypoint
+        it keeps (mission time ``t_s``, s): written as a whole list (PX4 stores it atomically, so the
+        vehicle keeps the mission it flies), a rest landing later would be flown from where the vehicle
+        no longer is (measured on PX4 SITL: a rest verified 73 s late left the vehicle 143 m off the
+        plan, +2.8 %). A partial write (ArduCopter) is never cut: it would leave half a rest."""
+        with self._lock:
+            late = [job for job, deadline in flight.rest_deadlines.items() if t_s > deadline]
+            for job in late:
+                del flight.rest_deadlines[job]
+            uploader = self._uploader
+        for job in late:
+            if uploader is not None and uploader.cancel_job(job):
+                self.log(f"t = {t_s:.1f} s: the rest of upload {job} was not on the vehicle by its kept "
+                         f"waypoint: cancelled, the flying mission stays")
 
     def cancel_uploads(self) -> None:
         """Cancel the running and the waiting upload (reported ``CANCELLED``); never blocks."""
@@ -334,6 +355,8 @@ class VehicleSession:
     def _on_result(self, job_id: int, result: UploadResult) -> None:
         with self._lock:
             job = self._jobs.pop(job_id, None)
+            if self._flight is not None:
+                self._flight.rest_deadlines.pop(job_id, None)
         if job is None:
             return
         mission, label, callback = job
@@ -422,6 +445,9 @@ class VehicleSession:
         def progress(p: Progress, t: Telemetry, xy: np.ndarray) -> None:
             with self._lock:
                 flight.clock = (t.vehicle_time_s, p.t_s)
+                late = bool(flight.rest_deadlines)
+            if late:
+                self._late_rests(flight, p.t_s)
             if on_progress is not None:
                 on_progress(p, t, xy)
 

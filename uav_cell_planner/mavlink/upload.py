@@ -177,6 +177,18 @@ class MissionUploader:
                 self._running_cancel.set()
             self._cv.notify_all()
 
+    def cancel_job(self, job_id: int) -> bool:
+        """Cancel job ``job_id`` if it is still waiting or running (reported ``CANCELLED``); True if it was."""
+        with self._cv:
+            if self._pending is not None and self._pending[0] == job_id:
+                self._drop_pending("cancelled before it started")
+                self._cv.notify_all()
+                return True
+            if self._running_id == job_id and self._running_cancel is not None:
+                self._running_cancel.set()
+                return True
+        return False
+
     def close(self, timeout_s: float = 5.0) -> None:
         """Cancel everything, report it, and stop the worker thread (waits up to ``timeout_s``)."""
         with self._cv:
