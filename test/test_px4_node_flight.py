@@ -49,7 +49,10 @@ def test_node_replans_in_flight_on_px4(ros_context, tmp_path: Path, duration_s: 
     start = node.create_client(Trigger, f"/{PLANNER_NODE}/start_mission")
     replaced: list[float] = []
     try:
-        with running_px4(tmp_path, {**FAST_PARAMS, **({"MIS_DIST_1WP": dist_1wp_m} if dist_1wp_m else {})}) as px4, NodeProcess(
+        # At 5x: a rest is a whole-list upload, whose wall time PX4 sometimes stretches to 5-12 s; at 10x
+        # that is 50-120 s of the flight, past the waypoints the rest keeps (then it is cancelled).
+        with running_px4(tmp_path, {**FAST_PARAMS, **({"MIS_DIST_1WP": dist_1wp_m} if dist_1wp_m else {})},
+                         speedup=5) as px4, NodeProcess(
                 [executable("planner"), "--ros-args", "-p", f"mavlink_url:={px4.url}", "-p", "mavlink_mission:=vehicle",
                  "-p", f"duration:={duration_s}", "-p", f"origin_lat:={PX4_HOME[0]}", "-p", f"origin_lon:={PX4_HOME[1]}",
                  "-p", f"origin_alt:={PX4_HOME[2]}"], tmp_path) as planner:
