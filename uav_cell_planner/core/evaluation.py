@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
@@ -22,6 +23,20 @@ class Evaluation:
     outage: float
 
 
+class MovingNetwork(Protocol):
+    """Fixed MBSs and UEs whose positions are known at any mission time: a moving :class:`~.layout.Layout`
+    (constant velocity, reflected), :class:`~.ue_motion.RandomWaypointUes`, or a recorded stream of positions."""
+
+    @property
+    def mbs_xy(self) -> np.ndarray:
+        """(M, 2) MBS positions, m, map frame."""
+        ...
+
+    def ue_positions_at(self, t_s: float, area: tuple[float, float, float, float]) -> np.ndarray:
+        """(K, 2) UE positions, m, at mission time ``t_s`` (s); ``area`` the mission area, m."""
+        ...
+
+
 def evaluate(radio: RadioModel, uav_xy: np.ndarray) -> Evaluation:
     """Capacity and outage with the UAV at each of ``uav_xy`` (S, 2), m (off-grid positions allowed)."""
     rates = radio.rates(uav_xy)
@@ -31,9 +46,9 @@ def evaluate(radio: RadioModel, uav_xy: np.ndarray) -> Evaluation:
     )
 
 
-def rates_moving(mission: Mission, layout: Layout, times_s: np.ndarray, uav_xy: np.ndarray) -> np.ndarray:
+def rates_moving(mission: Mission, layout: MovingNetwork, times_s: np.ndarray, uav_xy: np.ndarray) -> np.ndarray:
     """(S, K) rates ``R_k``, bps/Hz, with the UAV at ``uav_xy[i]`` (m) and the UEs where the motion model puts
-    them at mission time ``times_s[i]`` (s)."""
+    them at mission time ``times_s[i]`` (s). ``layout``: any :class:`MovingNetwork`."""
     times_s = np.asarray(times_s, dtype=np.float64).reshape(-1)
     uav_xy = np.asarray(uav_xy, dtype=np.float64).reshape(-1, 2)
     if times_s.shape[0] != uav_xy.shape[0]:

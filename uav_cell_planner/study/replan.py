@@ -23,13 +23,14 @@ import csv
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
 from ..core import (DEFAULT_MISSION, InfeasibleRemainderError, Layout, Mission, Planner, ScenarioError,
                     Trajectory, joined_trajectory, random_layout, random_ue_velocities)
-from ..core.evaluation import rates_moving
+from ..core.evaluation import MovingNetwork, rates_moving
+from ..core.objectives import OBJECTIVES, check_objective
 from .stats import mean_ci
 
 #: The compared strategies, in table order.
@@ -122,6 +123,8 @@ class CaseResult:
     :param outage: fraction of (UE, sample) pairs below the outage threshold.
     :param log_rate: mean of log10 R_k over the (UE, sample) pairs: the PF objective J / (K (N+1)).
     :param replans: remainders switched to; :param refused: remainders refused (the flying plan kept).
+    :param objective_value: J of the objective asked of :func:`judge` against the true motion,
+        ``sum_i C(s_i)`` over the samples (NaN when none was asked).
     """
 
     capacity: float
@@ -129,42 +132,63 @@ class CaseResult:
     log_rate: float
     replans: int = 0
     refused: int = 0
+    objective_value: float = float("nan")
 
 
-def judge(mission: Mission, truth: Layout, flown: Trajectory, replans: int = 0, refused: int = 0) -> CaseResult:
-    """Evaluate ``flown`` (sampled at the step times) against the UEs where ``truth`` moves them."""
+def judge(mission: Mission, truth: MovingNetwork, flown: Trajectory, replans: int = 0, refused: int = 0,
+          objective: str | None = None) -> CaseResult:
+    """Evaluate ``flown`` (sampled at the step times) against the UEs where ``truth`` moves them.
+
+    :param objective: also the value J of this objective (``OBJECTIVES``: the per-step reward summed).
+    """
     rates = rates_moving(mission, truth, flown.times_s, flown.xy_m)
+    value = float(OBJECTIVES[check_objective(objective)](rates).sum()) if objective is not None else float("nan")
     return CaseResult(capacity=float(rates.mean()), outage=float(np.mean(rates < mission.outage_threshold)),
-                      log_rate=float(np.log10(rates).mean()), replans=replans, refused=refused)
+                      log_rate=float(np.log10(rates).mean()), replans=replans, refused=refused,
+                      objective_value=value)
+
+
+def snapshot(mission: Mission, truth: MovingNetwork, t_s: float) -> Layout:
+    """What a planner sees at mission time ``t_s`` (s): the UEs where ``truth`` has them then, frozen (static)."""
+    return Layout(mbs_xy=truth.mbs_xy, ue_xy=truth.ue_positions_at(t_s, mission.area))
+
+
+def replan_times(every_s: float, duration_s: float) -> list[float]:
+    """The replan times of "every k s": k, 2k, ... < T (s; accumulated, as the study always has)."""
+    times = []
+    t = every_s
+    while t < duration_s - 1e-9:
+        times.append(t)
+        t += every_s
+    return times
 
 
 def fly_replanning(
-    mission: Mission, truth: Layout, objective: str, smoothing: str, every_s: float, margin_s: float,
-    first: Any | None = None, planners: dict[float, Planner] | None = None,
+    mission: Mission, truth: MovingNetwork, objective: str, smoothing: str, every_s: float, margin_s: float,
+    first: Any | None = None, planners: dict[float, Planner] | None = None, times_s: Sequence[float] | None = None,
 ) -> tuple[list[Any], int]:
     """The plans flown by the ``replan`` strategy: the first plan, then a remainder every ``every_s`` seconds.
 
-    At each replan time t the planner sees the UEs where they are at t (frozen); a refused remainder
-    (:class:`InfeasibleRemainderError`) keeps the flying plan. Returns ``(plans, refused)``.
+    At each replan time t the planner sees the UEs where they are at t (frozen, :func:`snapshot`); a refused
+    remainder (:class:`InfeasibleRemainderError`) keeps the flying plan. Returns ``(plans, refused)``.
 
     :param planners: cache of the snapshot planners by time (shared between smoothings).
+    :param times_s: the replan times, s, increasing, instead of :func:`replan_times` of ``every_s``.
     """
     planners = {} if planners is None else planners
 
     def at(t: float) -> Planner:
         if t not in planners:
-            planners[t] = Planner(mission, truth.at(t, mission.area).frozen())
+            planners[t] = Planner(mission, snapshot(mission, truth, t))
         return planners[t]
 
     plans = [first if first is not None else at(0.0).plan(objective, smoothing)]
     refused = 0
-    t = every_s
-    while t < mission.duration - 1e-9:
+    for t in (replan_times(every_s, mission.duration) if times_s is None else times_s):
         try:
             plans.append(at(t).replan(plans[-1], t, margin_s))
         except InfeasibleRemainderError:
             refused += 1
-        t += every_s
     return plans, refused
 
 
