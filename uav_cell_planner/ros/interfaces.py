@@ -26,6 +26,8 @@ DIAGNOSTICS_TOPIC = "/diagnostics"
 #: Names of the planner's and its adapters' DiagnosticStatus entries on /diagnostics.
 PLANNER_DIAGNOSTIC = f"{PLANNER_NODE}: planner"
 FLIGHT_DIAGNOSTIC = "uav_cell_planner: flight"
+#: The in-flight replanning policy's decisions (ros/replan_diagnostics.py).
+REPLAN_DIAGNOSTIC = f"{PLANNER_NODE}: replanning"
 #: std_srvs/srv/Trigger, private to the node (``/uav_cell_planner/replan``).
 REPLAN_SERVICE = "~/replan"
 

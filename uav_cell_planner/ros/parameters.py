@@ -41,6 +41,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from ..core import DEFAULT_MISSION, OBJECTIVES, SMOOTHING, Mission, ScenarioError
+from ..core.replan_policy import DEFAULT_MIN_GAIN, DEFAULT_MIN_INTERVAL_S
 from .interfaces import PLANNER_NODE
 
 INF = math.inf
@@ -228,6 +229,14 @@ NODE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("replan_margin", 4.0, "in flight, a replan takes over at the first step boundary at least this "
               "long after the mission time of the change (time to build and upload the rest), s (0 to 60)",
               "double", unit="s", minimum=0.0, maximum=60.0),
+    ParamSpec("replan_min_gain", DEFAULT_MIN_GAIN, "in flight, a change of the inputs rewrites the rest only if "
+              "the rest's objective over the remainder beats the flown plan's, both on the new layout, by at "
+              "least this fraction of it, fraction (0 to 1e6; 0.001 = 0.1 %; doc/ros.md, Replanning policy)",
+              "double", unit="fraction", minimum=0.0, maximum=1e6),
+    ParamSpec("replan_min_interval", DEFAULT_MIN_INTERVAL_S, "in flight, at most one rewrite of the rest every "
+              "this much mission time, s (0 to 3600; 0 = no limit); a change inside it is judged again, with "
+              "the latest inputs, once it has passed (doc/ros.md, Replanning policy)",
+              "double", unit="s", minimum=0.0, maximum=3600.0),
     ParamSpec("ue_snapshot_steps", 1, "moving UEs (ue_state): decision steps per snapshot of the UE positions "
               "in the time-varying rewards, count (1 to 1000000); 1 = a snapshot every step (exact); r > 1 "
               "computes about 1/r of the rewards, an approximation (doc/model.md, Reward schedules); a static "
@@ -253,6 +262,8 @@ class PlannerSettings:
     :param mission_start_time: ROS time of the mission start, s; 0 = the time of planning.
     :param coalesce_delay: delay of a replan after the last change, s.
     :param replan_margin: in flight, the least time between the mission time of a replan and its switch, s.
+    :param replan_min_gain: in flight, the least relative gain of a rest over the flown plan for a rewrite, fraction.
+    :param replan_min_interval: in flight, the least mission time between two rewrites, s.
     :param ue_snapshot_steps: moving UEs: decision steps per UE-position snapshot of the rewards (1: exact).
     :param ue_cell_stride: moving UEs: grid cells between the knots of each snapshot (1: exact).
     """
@@ -265,6 +276,8 @@ class PlannerSettings:
     mission_start_time: float
     coalesce_delay: float
     replan_margin: float = 4.0
+    replan_min_gain: float = DEFAULT_MIN_GAIN
+    replan_min_interval: float = DEFAULT_MIN_INTERVAL_S
     ue_snapshot_steps: int = 1
     ue_cell_stride: int = 1
 

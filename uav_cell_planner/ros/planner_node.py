@@ -9,11 +9,16 @@ Graph (names in :mod:`uav_cell_planner.ros.interfaces`, parameters in
 - publishes ``planned_path`` (the flown, smoothed trajectory every ``output_period`` s) and
   ``waypoint_path`` (the DP waypoints, one per ``delta``), nav_msgs/Path, latched QoS, every pose
   stamped with mission start + t, z = ``uav_height``, orientation = heading of travel;
-- publishes ``/diagnostics`` (on every change and every second);
+- publishes ``/diagnostics`` (on every change, every replanning decision and every second): the planner's
+  status and the replanning policy's (:mod:`.replan_diagnostics`);
 - serves ``~/replan`` (std_srvs/Trigger).
 
 It plans when both layouts are known and again after each layout or parameter change; changes
-within ``coalesce_delay`` of each other give one plan. With ``use_sim_time:=true`` and the mission
+within ``coalesce_delay`` of each other give one plan. While a flight is on its mission clock, each
+change is first put to the replanning policy (:mod:`uav_cell_planner.core.replan_policy`, parameters
+``replan_min_gain`` and ``replan_min_interval``): the rest is published only if it is worth a rewrite;
+a change skipped for the interval is judged again once it has passed (a steady timer looks every
+:data:`PENDING_POLL_PERIOD_S`). ``~/replan`` is a request, not a change: it always replans. With ``use_sim_time:=true`` and the mission
 starting at the time of planning, it waits for the first ``/clock`` message (WARN on /diagnostics).
 A rejected layout (other frame, NaN/inf, outside the area, empty) is dropped with a log line and a
 WARN on /diagnostics (ERROR if the node holds no plan yet); the node keeps its last good layout and
@@ -76,7 +81,8 @@ from .interfaces import (DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, LATCHED_QOS, MBS_LA
                          PLANNER_DIAGNOSTIC, PLANNER_NODE, REPLAN_SERVICE, SERVICE_QOS, UE_LAYOUT_TOPIC,
                          UE_STATE_TOPIC, WAYPOINT_PATH_TOPIC)
 from .parameters import PLANNER_PARAMS, ParameterSet, PlannerSettings, settings_from_values
-from .planning import FlightTime, NodePlanning
+from .planning import FlightTime, NodePlanning, Skipped
+from .replan_diagnostics import replan_status
 
 #: Period of the /diagnostics heartbeat, s.
 DIAGNOSTICS_PERIOD_S = 1.0
@@ -84,6 +90,10 @@ DIAGNOSTICS_PERIOD_S = 1.0
 CLOCK_TOPIC = "/clock"
 #: How often a plan waiting for the first ``/clock`` message looks again (steady time), s.
 CLOCK_POLL_PERIOD_S = 0.05
+#: How often a change skipped for the replanning interval looks whether the interval has passed (steady), s.
+PENDING_POLL_PERIOD_S = 0.25
+#: Parameters of the replanning policy alone: a change of them judges the next change, it plans nothing.
+POLICY_PARAMETERS = frozenset({"replan_min_gain", "replan_min_interval"})
 #: Name of the planner's DiagnosticStatus.
 DIAGNOSTIC_NAME = PLANNER_DIAGNOSTIC
 #: Parameter: configure and activate at construction (bool, read-only).
@@ -126,6 +136,10 @@ class PlannerNode(LifecycleNode):
                                                clock=steady, autostart=False)
         self._clock_timer = self.create_timer(CLOCK_POLL_PERIOD_S, self._on_clock_timer, clock=steady,
                                               autostart=False)
+        self._pending_timer = self.create_timer(PENDING_POLL_PERIOD_S, self._on_pending_timer, clock=steady,
+                                                autostart=False)
+        #: The number of the plan published for the policy's last decision (0: none).
+        self._decision_plan = 0
         # Created by configure, destroyed by cleanup/shutdown:
         self._path_pub: LifecyclePublisher | None = None
         self._waypoint_pub: LifecyclePublisher | None = None
@@ -293,6 +307,7 @@ class PlannerNode(LifecycleNode):
         self._active = False
         self._replan_timer.cancel()
         self._clock_timer.cancel()
+        self._pending_timer.cancel()
 
     def _drop(self) -> None:
         """Destroy the layout subscriptions and the path publishers; forget layouts and plans."""
@@ -335,7 +350,8 @@ class PlannerNode(LifecycleNode):
 
     def _on_parameters(self, settings: PlannerSettings, changed: list[str]) -> None:
         self.get_logger().info(f"parameters changed: {', '.join(changed)}")
-        self._schedule_replan()
+        if not set(changed) <= POLICY_PARAMETERS:  # the policy's own thresholds judge the next change
+            self._schedule_replan()
 
     def _schedule_replan(self) -> None:
         """(Re)start the coalescing timer: one plan after the last change of a burst (only while active)."""
@@ -344,7 +360,15 @@ class PlannerNode(LifecycleNode):
 
     def _on_replan_timer(self) -> None:
         self._replan_timer.cancel()
-        self.replan()
+        self.replan(requested=False)
+
+    def _on_pending_timer(self) -> None:
+        """A change skipped for the replanning interval: judged again (the latest inputs) once it has passed."""
+        if not self._active or not self._planning.policy.pending:
+            self._pending_timer.cancel()
+        elif self._planning.pending_due(self._flight_clock()):
+            self._pending_timer.cancel()
+            self.replan(requested=False)
 
     def _waiting_for_clock(self) -> bool:
         """True while ``use_sim_time`` is on and no ``/clock`` message has set the ROS time yet (it reads 0)."""
@@ -354,7 +378,7 @@ class PlannerNode(LifecycleNode):
     def _on_clock_timer(self) -> None:
         if not self._waiting_for_clock():
             self._clock_timer.cancel()
-            self.replan()
+            self.replan(requested=False)
 
     def _on_replan_service(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         response.success, response.message = self.replan()
@@ -362,10 +386,13 @@ class PlannerNode(LifecycleNode):
 
     # --- planning ------------------------------------------------------------------------------
 
-    def replan(self) -> tuple[bool, str]:
+    def replan(self, requested: bool = True) -> tuple[bool, str]:
         """Plan for the current layouts and settings now and publish; returns (success, message).
 
-        Only in the lifecycle state active; otherwise ``(False, "not active ...")`` and nothing happens."""
+        Only in the lifecycle state active; otherwise ``(False, "not active ...")`` and nothing happens.
+        In flight, a change (``requested`` False: the node's timers) is put to the replanning policy first:
+        a rest it skips is not published (``(False, "skipped: ...")``, the decision on /diagnostics); a
+        request (``~/replan``, a direct call) always plans the rest."""
         self._replan_timer.cancel()
         if not self._active or self._path_pub is None or self._waypoint_pub is None:
             return False, f"not active (lifecycle state {self.lifecycle_state()}): not planning"
@@ -387,10 +414,13 @@ class PlannerNode(LifecycleNode):
         began = time.perf_counter()
         mission = settings.mission
         flight = self._flight_clock()
+        decisions = self._planning.policy.decisions
         try:
             planned = self._planning.plan(settings, mbs, ue, self._layouts.ue_motion, flight,
-                                          self.get_clock().now().nanoseconds)
+                                          self.get_clock().now().nanoseconds, requested=requested)
         except ScenarioError as err:
+            if self._planning.policy.decisions > decisions:  # a refused rest: the decision goes with the error
+                self._decision_plan = 0
             message = f"cannot plan, keeping the last plan: {err}"
             self._fail(message)
             return False, message
@@ -404,12 +434,21 @@ class PlannerNode(LifecycleNode):
             message = f"cannot plan, keeping the last plan: {type(err).__name__}: {err}"
             self._fail(message)
             return False, message
+        if isinstance(planned, Skipped):
+            decision = planned.decision
+            self._decision_plan = 0
+            self.get_logger().info(f"replanning decision {decision.number}: {decision.message}")
+            if decision.pending and self._pending_timer.is_canceled():
+                self._pending_timer.reset()
+            self.publish_diagnostics()
+            return False, decision.message
         start_ns = planned.start_ns if planned.start_ns is not None else self.get_clock().now().nanoseconds
         event = self._planning.event(planned, settings, start_ns, began)
         plan, sequence, flown_eval = event.plan, event.sequence, event.flown
         self.last_plan = event
-        switch = (f" (in flight: the rest from step {plan.first_step}, t = {plan.start_time_s:g} s)"
-                  if planned.chain else "")
+        self._decision_plan = sequence
+        switch = (f" (in flight: the rest from step {plan.first_step}, t = {plan.start_time_s:g} s; "
+                  f"{planned.decision.message})" if planned.chain else "")
         message = (f"plan {sequence}{switch}: {plan.objective} J={plan.objective_value:.6g}, capacity "
                    f"{flown_eval.capacity:.4g} bps/Hz, outage {flown_eval.outage:.3g}, {event.pose_count} poses "
                    f"over {mission.duration:g} s, planned in {plan.plan_seconds * 1e3:.1f} ms")
@@ -478,7 +517,8 @@ class PlannerNode(LifecycleNode):
         """Publish /diagnostics now: the planner's status and those of the diagnostic providers."""
         msg = DiagnosticArray()
         msg.header.stamp = self.get_clock().now().to_msg()
-        msg.status = [self.diagnostic_status()]
+        msg.status = [self.diagnostic_status(), replan_status(self._planning.policy, self._planning.last_decision,
+                                                              self._decision_plan, self.get_fully_qualified_name())]
         for provider in list(self.diagnostic_providers):
             try:
                 status = provider()

@@ -3,9 +3,10 @@
 :class:`NodePlanning` keeps what lasts from one plan to the next: the Planner (radio model and reward
 tables, reused while the layout and the grid/radio parameters stay the same, so that a change of
 duration, delta, v_max, start, goal or objective only reruns the DP), the in-flight chains of plans flown
-(the core's :class:`~uav_cell_planner.core.replan_state.ReplanState`) and the plan numbers.
+(the core's :class:`~uav_cell_planner.core.replan_state.ReplanState`), the replanning policy with its
+decisions (:class:`~uav_cell_planner.core.replan_policy.ReplanPolicy`) and the plan numbers.
 :meth:`NodePlanning.plan` is the core's work (a whole mission, or in flight the rest of the flown plan on
-its mission clock); :meth:`NodePlanning.event` makes the :class:`~.events.PlanEvent` the node publishes
+its mission clock, if the policy finds it worth a rewrite: else a :class:`Skipped`); :meth:`NodePlanning.event` makes the :class:`~.events.PlanEvent` the node publishes
 (the paths as CDR bytes, their figures) and numbers it. The node (:mod:`.planner_node`) reads the clock and
 the flight, reports the errors, calls the listeners and publishes.
 
@@ -19,7 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from ..core import Layout, Mission, Plan, Planner, joined_trajectory, sample_times
+from ..core import Layout, Mission, Plan, Planner, ScenarioError, joined_trajectory, sample_times
+from ..core.replan_policy import Decision, ReplanPolicy, comparable, flown_remainder_value
 from ..core.replan_state import PLAN_HISTORY, ReplanState
 from . import conversions as conv
 from . import ue_state
@@ -40,6 +42,7 @@ class Planned:
     :param planner: the planner that made it.
     :param start_ns: ROS time of mission time 0, ns; None: a static mission that starts when published.
     :param continues: the number of the plan whose flight it continues (0: a first plan).
+    :param decision: the replanning policy's decision that let it be published.
     """
 
     plan: Plan
@@ -47,6 +50,14 @@ class Planned:
     planner: Planner
     start_ns: int | None
     continues: int
+    decision: Decision
+
+
+@dataclass(frozen=True, eq=False)
+class Skipped:
+    """A change in flight that the policy did not rewrite (:attr:`decision` says why); nothing to publish."""
+
+    decision: Decision
 
 
 def ue_layout(mbs: np.ndarray, ue: np.ndarray, motion: tuple[np.ndarray, np.ndarray, int] | None,
@@ -67,6 +78,10 @@ class NodePlanning:
 
     def __init__(self, history: int = PLAN_HISTORY) -> None:
         self.flights = ReplanState(history)
+        #: The in-flight replanning policy (thresholds from the settings at each plan) and its decisions.
+        self.policy = ReplanPolicy()
+        #: The policy's last decision (None before the first).
+        self.last_decision: Decision | None = None
         #: Plans made since construction (the numbers go on across :meth:`forget`).
         self.count = 0
         self._planner: tuple[tuple[Any, ...], Planner] | None = None
@@ -75,39 +90,89 @@ class NodePlanning:
         """Drop the Planner and the chains (the node's cleanup); the plan numbers go on."""
         self._planner = None
         self.flights.clear()
+        self.policy.reset()
 
     def flies(self, clock: FlightTime | None) -> bool:
         """True if ``clock`` is a flight of a plan whose chain is held (its rest can be planned)."""
         return clock is not None and clock[1] in self.flights
 
+    def flight_start(self, flight: FlightTime | None) -> int | None:
+        """The mission start, ns, that tells ``flight`` (held) apart for the policy; None with no flight."""
+        return self.flights.mission_start_ns(flight[1]) if flight is not None and self.flies(flight) else None
+
+    def pending_due(self, flight: FlightTime | None) -> bool:
+        """True if a change the policy skipped for its interval should be judged now (:meth:`ReplanPolicy.due`)."""
+        return self.policy.due(self.flight_start(flight), None if flight is None else flight[0])
+
     def plan(self, settings: PlannerSettings, mbs: np.ndarray, ue: np.ndarray,
-             motion: tuple[np.ndarray, np.ndarray, int] | None, flight: FlightTime | None, now_ns: int) -> Planned:
-        """Plan for the layouts and ``settings``; in ``flight`` (held, :meth:`flies`) the rest of the flown plan.
+             motion: tuple[np.ndarray, np.ndarray, int] | None, flight: FlightTime | None, now_ns: int,
+             requested: bool = True) -> Planned | Skipped:
+        """Plan for the layouts and ``settings``; in ``flight`` (held, :meth:`flies`) the rest of the flown plan,
+        if the replanning policy finds it worth a rewrite (else :class:`Skipped`).
 
         In flight the mission clock is the flown plan's. Moving UEs are placed on the mission clock, so a
         mission starting at the time of planning (no ``mission_start_ns``) starts at ``now_ns``; a static
-        one when published (``start_ns`` None).
+        one when published (``start_ns`` None). Every call in flight, and every whole mission planned, is
+        one decision of the policy (:attr:`last_decision`; a refused rest too, before the error goes on).
 
+        :param requested: an explicit request (``~/replan``, a direct call): the rest is written whatever the
+            policy says (recorded as ``requested``); False for a change of the inputs (the node's timers).
         :raises ScenarioError: no plan (InfeasibleRemainderError: no rest); the last plan stays.
         """
+        self.policy.configure(settings.replan_min_gain, settings.replan_min_interval)
+        if flight is None:
+            return self._plan_whole(settings, mbs, ue, motion, now_ns)
+        try:
+            return self._plan_rest(settings, mbs, ue, motion, flight, now_ns, requested)
+        except ScenarioError as err:
+            self.last_decision = self.policy.refused(flight[0], str(err))
+            raise
+
+    def _plan_whole(self, settings: PlannerSettings, mbs: np.ndarray, ue: np.ndarray,
+                    motion: tuple[np.ndarray, np.ndarray, int] | None, now_ns: int) -> Planned:
+        """A whole mission from L_s (no flight on its mission clock)."""
         mission = settings.mission
-        start_ns = self.flights.mission_start_ns(flight[1]) if flight is not None else settings.mission_start_ns
+        start_ns = settings.mission_start_ns
         layout = ue_layout(mbs, ue, motion, now_ns if start_ns is None else start_ns)
         if start_ns is None and layout.is_moving:
             start_ns = now_ns
         planner = self._planner_for(mission, layout)
-        if flight is None:
-            plan = planner.plan(settings.objective, settings.smoothing, mission=mission,
-                                period_steps=settings.ue_snapshot_steps, cell_stride=settings.ue_cell_stride)
-            return Planned(plan=plan, chain=(), planner=planner, start_ns=start_ns, continues=0)
+        plan = planner.plan(settings.objective, settings.smoothing, mission=mission,
+                            period_steps=settings.ue_snapshot_steps, cell_stride=settings.ue_cell_stride)
+        self.last_decision = decision = self.policy.no_flight()
+        return Planned(plan=plan, chain=(), planner=planner, start_ns=start_ns, continues=0, decision=decision)
+
+    def _plan_rest(self, settings: PlannerSettings, mbs: np.ndarray, ue: np.ndarray,
+                   motion: tuple[np.ndarray, np.ndarray, int] | None, flight: FlightTime, now_ns: int,
+                   requested: bool) -> Planned | Skipped:
+        """In flight: the policy's interval, the rest of the flown plan, the policy's gain."""
+        mission = settings.mission
         t_s, flown_sequence, earliest_s = flight
+        start_ns = self.flights.mission_start_ns(flown_sequence)
+        if not requested:
+            waiting = self.policy.before_planning(start_ns, t_s)
+            if waiting is not None:
+                self.last_decision = waiting
+                return Skipped(waiting)
+        planner = self._planner_for(mission, ue_layout(mbs, ue, motion, start_ns))
         switch = self.flights.switch(flown_sequence, mission, t_s, settings.replan_margin, earliest_s)
+        period, stride = settings.ue_snapshot_steps, settings.ue_cell_stride
         plan = planner.plan_remainder(settings.objective, from_step=switch.step, from_cell=switch.cell,
                                       start_xy=switch.xy_m, start_velocity=switch.velocity_mps,
-                                      smoothing=settings.smoothing, mission=mission,
-                                      period_steps=settings.ue_snapshot_steps, cell_stride=settings.ue_cell_stride)
-        return Planned(plan=plan, chain=self.flights.chain(flown_sequence), planner=planner, start_ns=start_ns,
-                       continues=flown_sequence)
+                                      smoothing=settings.smoothing, mission=mission, period_steps=period,
+                                      cell_stride=stride)
+        chain = self.flights.chain(flown_sequence)
+        rest_value = flown_value = None
+        if comparable(chain[-1], mission, settings.objective, settings.smoothing):
+            rest_value = plan.objective_value
+            flown_value = flown_remainder_value(planner, chain[-1], switch.step, settings.objective, mission,
+                                                period, stride)
+        decision = self.policy.judge(start_ns, t_s, switch.step, rest_value, flown_value, requested=requested)
+        self.last_decision = decision
+        if not decision.writes:
+            return Skipped(decision)
+        return Planned(plan=plan, chain=chain, planner=planner, start_ns=start_ns, continues=flown_sequence,
+                       decision=decision)
 
     def event(self, planned: Planned, settings: PlannerSettings, start_ns: int, began: float) -> PlanEvent:
         """The next plan number's :class:`~.events.PlanEvent` of ``planned`` on mission start ``start_ns`` (ns):
