@@ -84,11 +84,16 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Console entry point; returns the exit code (2 on a user error, with one stderr line).
 
-    ``uav-cell-reproduce replan ...`` is the moving-UE replanning study (:mod:`.replan_study`).
+    ``uav-cell-reproduce replan ...`` is the moving-UE replanning study (:mod:`.replan_study`);
+    ``uav-cell-reproduce score-flight LOG.mcap ...`` scores a flown flight (:mod:`.score_flight`, needs ROS 2).
     """
     args = list(sys.argv[1:] if argv is None else argv)
     if args[:1] == ["replan"]:
         return replan_main(args[1:])
+    if args[:1] == ["score-flight"]:
+        from .score_flight import main as score_main  # lazy: it decodes ROS messages (rclpy)
+
+        return score_main(args[1:])
     return run_cli(lambda: _run(_parser().parse_args(args)))
 
 
