@@ -57,6 +57,9 @@ def test_no_autopilot_exits_1_with_the_reason(scenario_file):
     (["--url", "bogus"], "URL"),
     (["--url", "udpout:127.0.0.1:14550", "--origin-lat", "95"], "origin_lat"),
     (["--url", "udpout:127.0.0.1:14550", "--tolerance", "-1"], "tolerance"),
+    (["--url", "udpout:127.0.0.1:14550", "--resume-clock", "93.5"], "--resume-clock needs --fly"),
+    (["--url", "udpout:127.0.0.1:14550", "--fly", "--resume-clock", "93.5", "--resume-margin", "-1"],
+     "--resume-margin must be"),
 ])
 def test_user_errors_exit_2_with_one_line(scenario_file, tmp_path, args, word):
     scenario = str(tmp_path / "missing.yaml") if word == "No such file" else str(scenario_file)

@@ -5,6 +5,7 @@ vehicle's clock at a 10x speed-up; skipped where the SITL is absent (see sitl_su
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import threading
 from pathlib import Path
@@ -93,10 +94,26 @@ def set_mode_from(url: str, custom_mode: int) -> None:
         gcs.close()
 
 
-def test_a_pilot_switching_to_loiter_wins_and_is_never_fought(tmp_path: Path) -> None:
+def centre_sticks(url: str) -> None:
+    """A pilot's sticks centred, as RC_CHANNELS_OVERRIDE from the pilot's ground station on ``url``
+    (sysid 255: ArduCopter takes overrides from SYSID_MYGCS only): in LOITER ArduCopter climbs or
+    sinks by the throttle stick, and the SITL's is at its minimum (the vehicle would land)."""
+    gcs = mavutil.mavlink_connection(url, source_system=255, source_component=190, dialect="common")
+    try:
+        gcs.wait_heartbeat(timeout=10)
+        for _ in range(3):
+            gcs.mav.rc_channels_override_send(gcs.target_system, gcs.target_component,
+                                              1500, 1500, 1500, 1500, 0, 0, 0, 0)
+    finally:
+        gcs.close()
+
+
+def test_a_pilot_switching_to_loiter_wins_and_is_never_fought_then_a_resume_arrives_on_time(tmp_path: Path) -> None:
     """A second client (a pilot's ground station on the relay's other side) commands LOITER 60 s
-    after AUTO: the CLI stops commanding at once, says ``overridden by LOITER``, and the vehicle stays in LOITER."""
-    with running_sitl(tmp_path) as url, OutageRelay(url) as relay:
+    after AUTO: the CLI stops commanding at once, says ``overridden by LOITER``, and the vehicle stays in LOITER.
+    30 s later the user resumes (``--resume-clock`` as the CLI printed it): the rest, replanned from
+    where the vehicle hovers with the time left, arrives at T; once T has passed a resume is refused by name."""
+    with running_sitl(tmp_path, {"RC_OVERRIDE_TIME": -1}) as url, OutageRelay(url) as relay:
         result: dict = {}
 
         def run() -> None:
@@ -108,6 +125,7 @@ def test_a_pilot_switching_to_loiter_wins_and_is_never_fought(tmp_path: Path) ->
         cli.start()
         assert relay.wait(lambda r: r.vehicle.vehicle_time_s >= r.vehicle.auto_at_s + 60.0, 200.0), relay.vehicle
         switched = relay.vehicle.vehicle_time_s
+        centre_sticks(serial1(url))
         set_mode_from(serial1(url), COPTER_LOITER)
         cli.join(120.0)
         assert not cli.is_alive()
@@ -123,3 +141,16 @@ def test_a_pilot_switching_to_loiter_wins_and_is_never_fought(tmp_path: Path) ->
         before = [c.vehicle_time_s for c in relay.commands if c.vehicle_time_s <= override + 1.0]
         print(f"override: LOITER commanded at vehicle time {switched:.1f} s, seen {override:.1f} s; "
               f"last command of the CLI at {max(before):.2f} s")
+        hint = re.search(r"--resume-clock (\d+\.\d+)", result["err"])
+        assert hint, result["err"]
+        resume = ("--resume-clock", hint.group(1), "--resume-margin", "20")
+        rc, doc, err = fly(relay.url, "--fly", *resume, duration=240, timeout=300)
+        assert rc == 0, err
+        flight = doc["flight"]
+        print("resumed flight:", flight, "rest from", doc["resumed_from_s"])
+        assert doc["resumed_from_s"] >= override - float(hint.group(1)) + 20.0, doc
+        assert abs(flight["arrival_error_pct"]) <= 2.0, flight
+        assert flight["error_median_m"] <= 10.0 and flight["error_max_m"] <= 30.0, flight
+        rc, doc, err = fly(relay.url, "--fly", *resume, duration=240, timeout=120)
+        assert rc == 3 and "refused: resume refused" in err and "deadline" in err, (rc, err)
+        assert doc is None or doc.get("upload") is None

@@ -10,6 +10,11 @@ uploaded, or it holds an item the autopilot rejects); 4 the flight could not sta
 reason is named; the vehicle is left holding its position: ArduCopter LOITER, PX4 AUTO.LOITER);
 130 Ctrl-C (the vehicle is left holding its position). ArduCopter or PX4 is read from the
 vehicle's heartbeat (:mod:`uav_cell_planner.mavlink.autopilot`).
+
+A flight a pilot took over (``OVERRIDDEN``) prints the vehicle time of its mission clock's 0;
+``--fly --resume-clock S`` then resumes it (:mod:`uav_cell_planner.core.resume`): the rest is
+replanned from where the vehicle hovers now with the time left, uploaded, verified and flown to
+the goal at T, or refused by name (exit 3) when the deadline can no longer be met.
 """
 from __future__ import annotations
 
@@ -21,14 +26,15 @@ import time
 from dataclasses import dataclass
 from typing import Callable
 
-from ..core import Plan, Planner
+from ..core import InfeasibleRemainderError, Plan, Planner
+from ..core.resume import plan_resumed
 from ..mavlink.build import MISSION_KINDS, BuildOptions, build_for_plan
 from ..mavlink.geodesy import DEFAULT_ORIGIN, GeoOrigin
 from ..mavlink.mission import DEFAULT_TOLERANCE_M, BuiltMission
 from ..mavlink.qgc_plan import write_plan
 from ..mavlink.upload import (DEFAULT_HEARTBEAT_TIMEOUT_S, DEFAULT_ITEM_TIMEOUT_S, DEFAULT_RETRIES, DEFAULT_TIMEOUT_S,
                               check_url, read_signing_key)
-from ..mavlink.flight import FlightError, FlightOptions, FlightReport
+from ..mavlink.flight import FlightError, FlightOptions, FlightReport, vehicle_xy
 from ..mavlink.flyable import DEFAULT_FLY_TOLERANCE_M, LEG_KINDS, FlyableMission, MissionRefused
 from ..mavlink.limits import VehicleLimits
 from ..mavlink.link import LinkError
@@ -42,6 +48,8 @@ EXIT_UPLOAD_FAILED = 1
 EXIT_REFUSED = 3
 EXIT_FLIGHT_FAILED = 4
 EXIT_INTERRUPTED = 130
+#: --resume-margin default: vehicle time between the resume request and the rest's start, s.
+DEFAULT_RESUME_MARGIN_S = 10.0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -103,6 +111,13 @@ def build_parser() -> argparse.ArgumentParser:
                      help="vehicle time without telemetry after which --fly stops commanding and leaves the vehicle "
                      "to its mission and its own failsafe, s (default "
                      f"{FlightOptions.link_loss_limit_s:g}); a shorter outage is waited out and the closed loop resumes")
+    fly.add_argument("--resume-clock", type=float, metavar="S",
+                     help="with --fly: resume the mission whose clock's 0 was at vehicle time S s (printed when a "
+                     "flight is overridden): the rest is replanned from where the vehicle hovers, with the time "
+                     "left to T, and flown (refused, exit 3, when the deadline can no longer be met)")
+    fly.add_argument("--resume-margin", type=float, default=DEFAULT_RESUME_MARGIN_S,
+                     help="with --resume-clock: vehicle time from now before the resumed rest starts (planning, "
+                     f"upload, read-back), s (default {DEFAULT_RESUME_MARGIN_S:g})")
     return parser
 
 
@@ -117,9 +132,10 @@ def main(argv: list[str] | None = None) -> int:
         except ValueError as err:
             fail(str(err))
         scenario = scenario_from_args(args)
-        plan = Planner(scenario.mission, scenario.layout).plan(args.objective, smoothing=args.smoothing)
-        if args.fly or args.vehicle_timing or _vehicle_timed(args, key):
-            return _on_vehicle(args, plan, origin, key)
+        planner = Planner(scenario.mission, scenario.layout)
+        plan = planner.plan(args.objective, smoothing=args.smoothing)
+        if args.fly or args.vehicle_timing or args.resume_clock is not None or _vehicle_timed(args, key):
+            return _on_vehicle(args, plan, origin, key, planner)
         try:
             built = build_for_plan(plan, BuildOptions(kind="point_mass", origin=origin, home_item=not args.no_home_item,
                                                       tolerance_m=args.tolerance))
@@ -167,14 +183,19 @@ class VehicleRun:
     mission: FlyableMission | None = None
     upload: UploadResult | None = None
     report: FlightReport | None = None
+    mission_zero_vt: float | None = None  # vehicle time of mission time 0 of the flight, s
+    resumed_plan: Plan | None = None      # the rest flown by --resume-clock
 
 
 def run_on_vehicle(args: argparse.Namespace, plan: Plan, origin: GeoOrigin, key: bytes | None, run: VehicleRun,
-                   log: Callable[[str], None], on_built: Callable[[FlyableMission], None]) -> VehicleRun:
+                   log: Callable[[str], None], on_built: Callable[[FlyableMission], None],
+                   planner: Planner | None = None) -> VehicleRun:
     """The :class:`~uav_cell_planner.mavlink.session.VehicleSession` steps of ``--vehicle-timing``
-    (limits, build, upload verified) and ``--fly`` (then the flight), filling ``run``.
+    (limits, build, upload verified) and ``--fly`` (then the flight), filling ``run``; with
+    ``--resume-clock`` the mission flown is the rest of ``planner``'s from where the vehicle is.
 
     :raises LinkError: no link or no autopilot; :raises MissionRefused: the vehicle cannot fly it;
+    :raises InfeasibleRemainderError: ``resume refused``: the deadline can no longer be met;
     :raises FlightError: the flight could not start or go on (the session leaves the vehicle in LOITER).
     """
     options = FlightOptions(closed_loop=not args.open_loop, ready_timeout_s=args.ready_timeout,
@@ -184,15 +205,38 @@ def run_on_vehicle(args: argparse.Namespace, plan: Plan, origin: GeoOrigin, key:
                          holds=not (args.fly and options.closed_loop), arrival_tolerance=options.arrival_tolerance)
     with _session(args, key, log) as session:
         run.limits = session.limits()
-        mission = session.build(plan, build)
+        resume = args.resume_clock is not None
+        if resume:
+            assert planner is not None
+            plan = run.resumed_plan = _resumed_plan(args, session, planner, origin, log)
+        mission = session.build(plan, build, resume=resume)
         assert isinstance(mission, FlyableMission)
         run.mission = mission
         on_built(mission)
         run.upload = session.upload(mission).result
         log(f"upload: {run.upload.status.value}: {run.upload.message}")
-        if args.fly and run.upload.ok:
-            run.report = session.fly(mission, origin, plan.mission.v_max, options)
+        try:
+            if args.fly and run.upload.ok:
+                run.report = session.fly(mission, origin, plan.mission.v_max, options,
+                                         resume_zero_vt=args.resume_clock)
+        finally:
+            run.mission_zero_vt = session.mission_zero_vt() if not resume else args.resume_clock
     return run
+
+
+def _resumed_plan(args: argparse.Namespace, session: VehicleSession, planner: Planner, origin: GeoOrigin,
+                  log: Callable[[str], None]) -> Plan:
+    """``--resume-clock``: the rest from where the vehicle is now, with the time left (raises
+    InfeasibleRemainderError ``resume refused``, FlightError ``NOT_READY`` without a position)."""
+    if session.link.wait_for(lambda t: math.isfinite(t.lat_deg), args.ready_timeout) is None:
+        raise FlightError("NOT_READY", f"no position from the vehicle within {args.ready_timeout:g} s")
+    now = session.mission_time_s(args.resume_clock)
+    xy = vehicle_xy(session.telemetry(), origin)
+    log(f"resume at t = {now:.1f} s of the mission clock (T = {planner.mission.duration:g} s) from "
+        f"({xy[0]:.1f}, {xy[1]:.1f}) m")
+    rest = plan_resumed(planner, args.objective, args.smoothing, now, args.resume_margin, xy)
+    log(f"resumed rest planned: from t = {rest.start_time_s:g} s, J = {rest.objective_value:.6g}")
+    return rest
 
 
 def _session(args: argparse.Namespace, key: bytes | None, log: Callable[[str], None] = lambda s: None) -> VehicleSession:
@@ -229,8 +273,13 @@ def _vehicle_timed(args: argparse.Namespace, key: bytes | None) -> bool:
         return False  # the point-mass upload then reports what the link does
 
 
-def _on_vehicle(args: argparse.Namespace, plan: Plan, origin: GeoOrigin, key: bytes | None) -> int:
+def _on_vehicle(args: argparse.Namespace, plan: Plan, origin: GeoOrigin, key: bytes | None,
+                planner: Planner | None = None) -> int:
     """``--fly`` / ``--vehicle-timing``: the mission built for the vehicle, uploaded, maybe flown."""
+    if args.resume_clock is not None and not (args.fly and math.isfinite(args.resume_clock)):
+        fail("--resume-clock needs --fly and a finite vehicle time, s")
+    if not (math.isfinite(args.resume_margin) and args.resume_margin >= 0):
+        fail(f"--resume-margin must be a finite time >= 0 s, got {args.resume_margin}")
     if not (args.ready_timeout > 0 and args.fly_tolerance >= 0):
         fail("--ready-timeout must be > 0 s and --fly-tolerance >= 0 m")
     if not (math.isfinite(args.link_loss_limit) and args.link_loss_limit >= FlightOptions.link_gap_s):
@@ -249,14 +298,17 @@ def _on_vehicle(args: argparse.Namespace, plan: Plan, origin: GeoOrigin, key: by
     run = VehicleRun()
     code = 0
     try:
-        run_on_vehicle(args, plan, origin, key, run, log, write_files)
-    except MissionRefused as err:
+        run_on_vehicle(args, plan, origin, key, run, log, write_files, planner)
+    except (MissionRefused, InfeasibleRemainderError) as err:
         fail(f"refused: {err} (nothing was uploaded)", EXIT_REFUSED)
     except LinkError as err:
         fail(f"upload failed: {err}", EXIT_UPLOAD_FAILED)
     except FlightError as err:
         if err.hands_off:  # a pilot or failsafe took over, or the link was silent past its limit
             print(f"uav-cell-mission: error: flight ended: {err}", file=sys.stderr)
+            if err.reason == "OVERRIDDEN" and run.mission_zero_vt is not None:
+                print(f"uav-cell-mission: to resume from where the vehicle will be: the same command with "
+                      f"--resume-clock {run.mission_zero_vt:.3f}", file=sys.stderr)
         else:
             print(f"uav-cell-mission: error: flight failed: {err}", file=sys.stderr)
         run.report = run.report or err.report
@@ -271,7 +323,9 @@ def _on_vehicle(args: argparse.Namespace, plan: Plan, origin: GeoOrigin, key: by
            "legs": args.legs, "runup_s": run.mission.runup_s if run.mission else None,
            "predicted_arrival_s": _predicted_arrival(run, plan),
            "upload": run.upload.to_dict() if run.upload else None,
-           "flight": run.report.summary() if run.report else None}
+           "flight": run.report.summary() if run.report else None,
+           "mission_zero_vt_s": run.mission_zero_vt,
+           "resumed_from_s": run.resumed_plan.start_time_s if run.resumed_plan is not None else None}
     if args.json:
         json.dump(doc, sys.stdout)
         sys.stdout.write("\n")

@@ -10,7 +10,9 @@
   :class:`~.flyable.MissionRefused` before anything is sent when the vehicle cannot fly it on
   time), padded with spare items so that a rest replanned in flight fits over its tail; a
   remainder plan (``first_step`` > 0) becomes :func:`~.flyable.continue_mission` of the mission
-  flying now (a point-mass mission is of a whole plan only).
+  flying now, or, ``resume``d after a pilot took over (:mod:`uav_cell_planner.core.resume`), a
+  mission of its own that starts where the vehicle hovers (no run-up); a point-mass mission is of
+  a whole plan only.
 
 Map frame (ENU, m, origin at :class:`~.geodesy.GeoOrigin`), mission clock (s, 0 at L_s).
 """
@@ -118,19 +120,23 @@ def kind_for(kind: str, limits: VehicleLimits | None) -> str:
 
 
 def build_for_plan(plan: Plan, options: BuildOptions, limits: VehicleLimits | None = None,
-                   flying: FlyableMission | None = None) -> BuiltMission | FlyableMission:
+                   flying: FlyableMission | None = None, resume: bool = False) -> BuiltMission | FlyableMission:
     """The mission of ``plan`` (see the module docstring).
 
     :param limits: the vehicle's limits (needed for ``vehicle``).
     :param flying: the mission flying now (needed for a remainder plan of ``vehicle``).
+    :param resume: ``plan`` is a resumed rest (no flight runs): a vehicle-timed mission of its own,
+        its first item where the rest starts.
     :raises MissionRefused: the vehicle cannot fly it on time (names the limit).
     :raises ValueError: no limits, a remainder without a flight, or a plan that makes no mission.
     """
+    if resume and (plan.first_step == 0 or kind_for(options.kind, limits) == "point_mass"):
+        raise ValueError("a resumed mission is the vehicle-timed rest of a mission (it needs the vehicle's limits)")
     if kind_for(options.kind, limits) == "point_mass":
         return mission_from_plan(plan, options.origin, tolerance_m=options.tolerance_m, home_item=options.home_item)
     if limits is None:
         raise ValueError("a vehicle-timed mission needs the vehicle's limits")
-    if plan.first_step > 0:
+    if plan.first_step > 0 and not resume:
         if flying is None:
             raise ValueError("the rest of a mission, but no flight is running")
         return continue_mission(flying, reference_of(plan), options.origin, keep_until_s=plan.start_time_s,

@@ -127,6 +127,7 @@ class FlightReport:
     :param skips: (t, item) of every hold the closed loop ended because it ran past the plan's departure.
     :param link_gaps: (last position before, first after) of every telemetry outage longer than
         :attr:`FlightOptions.link_gap_s`, mission time, s (the second NaN if the link never came back).
+    :param resumed_at_s: a resumed mission: mission time of its AUTO, s (NaN: a whole flight).
     """
 
     duration_s: float
@@ -144,6 +145,7 @@ class FlightReport:
     at_risk: list[tuple[float, float]] = field(default_factory=list)
     link_gaps: list[tuple[float, float]] = field(default_factory=list)
     skips: list[tuple[float, int]] = field(default_factory=list)
+    resumed_at_s: float = math.nan
 
     def summary(self) -> dict:
         """Figures: arrival vs T, position error at equal times (0 <= t <= T), max speed; with a
@@ -181,6 +183,7 @@ class FlightReport:
             "deadline_at_risk": bool(self.at_risk),
             "hold_skips": len(self.skips), "link_gaps": len(self.link_gaps),
             "link_gap_max_s": max((b - a for a, b in self.link_gaps), default=0.0),
+            "resumed_at_s": self.resumed_at_s,
         }
 
 
@@ -320,6 +323,12 @@ def prepare_flight(link: VehicleLink, mission: FlyableMission, origin: GeoOrigin
                      climb_wall - time.monotonic()) is None or not link.telemetry().armed:
         raise FlightError("TAKEOFF_FAILED", f"did not reach {mission.height_m:g} m "
                           f"(at {link.telemetry().relative_alt_m:.1f} m, armed={link.telemetry().armed})")
+    _hover_at_runup(link, mission, origin, options, log)
+
+
+def _hover_at_runup(link: VehicleLink, mission: FlyableMission, origin: GeoOrigin, options: FlightOptions,
+                    log: Callable[[str], None]) -> None:
+    """In the prepare mode: fly to the mission's run-up point at its height and hover there."""
     target = mission.runup_xy_m
     log(f"flying to the run-up point ({target[0]:.1f}, {target[1]:.1f}) m")
     goto_wall = time.monotonic() + 120.0
@@ -339,6 +348,47 @@ def prepare_flight(link: VehicleLink, mission: FlyableMission, origin: GeoOrigin
     if dist > options.start_tolerance_m:
         raise FlightError("NOT_AT_START", f"the vehicle is {dist:.1f} m from the run-up point of the mission "
                           f"(at most {options.start_tolerance_m:g} m)")
+
+
+def prepare_resume(link: VehicleLink, mission: FlyableMission, origin: GeoOrigin,
+                   options: FlightOptions = FlightOptions(), log: Callable[[str], None] = lambda s: None) -> None:
+    """Before a resumed mission (:mod:`uav_cell_planner.core.resume`): the vehicle armed in the air
+    (where the pilot left it), the mission on it verified, then in the prepare mode (ArduCopter GUIDED,
+    PX4 AUTO.LOITER) hovering over the mission's first item at its height. The user asked for it:
+    this is the one mode change after an override, and only on request.
+
+    :raises FlightError: ``NOT_READY`` (no heartbeat or position), ``NOT_AT_START`` (not armed in the
+        air), ``MISSION_MISMATCH``, ``MODE_DENIED``, ``TIMEOUT``.
+    """
+    try:
+        link.wait_heartbeat(options.ready_timeout_s)
+    except LinkError as err:
+        raise FlightError("NOT_READY", str(err)) from err
+    if link.wait_for(lambda t: math.isfinite(t.lat_deg), options.ready_timeout_s) is None:
+        raise FlightError("NOT_READY", f"no position from the vehicle within {options.ready_timeout_s:g} s")
+    t = link.telemetry()
+    if not t.armed or t.relative_alt_m < 2.0:
+        raise FlightError("NOT_AT_START", f"a mission resumes in the air: the vehicle is armed={t.armed} at "
+                          f"{t.relative_alt_m:.1f} m (start a new flight instead)")
+    verify_on_vehicle(link, mission)
+    log("resuming: vehicle in the air; the resumed mission on the vehicle verified")
+    set_mode(link, "prepare")
+    _hover_at_runup(link, mission, origin, options, log)
+
+
+def _wait_for_resume(link: VehicleLink, mission: FlyableMission, t0: float, watch: LinkWatch) -> None:
+    """Hover in the prepare mode until mission time ``mission.reference`` starts (vehicle time
+    ``t0`` is mission time 0, s), less :data:`RESUME_LEAD_S`; ``OVERRIDDEN`` if someone else changes
+    the mode or disarms meanwhile."""
+    autopilot = autopilot_of(link)
+    start_vt = t0 + float(mission.reference.times_s[0]) - RESUME_LEAD_S
+    last_vt = link.telemetry().vehicle_time_s
+    while last_vt < start_vt:
+        t = _next_position(link, last_vt, watch)
+        last_vt = t.vehicle_time_s
+        if not t.armed or t.custom_mode != autopilot.custom_mode("prepare"):
+            raise FlightError("OVERRIDDEN", f"overridden by {t.mode_name} (armed={t.armed}) while waiting to "
+                              f"resume: the project no longer commands the vehicle", hands_off=True)
 
 
 def check_at_start(link: VehicleLink, mission: FlyableMission, origin: GeoOrigin, tolerance_m: float) -> None:
@@ -420,7 +470,7 @@ def fly_on_schedule(link: VehicleLink, mission: FlyableMission, origin: GeoOrigi
                     on_progress: Callable[[Progress, Telemetry, np.ndarray], None] | None = None,
                     log: Callable[[str], None] = lambda s: None,
                     swaps: Callable[[], FlyableMission | None] | None = None,
-                    watch: LinkWatch | None = None) -> FlightReport:
+                    watch: LinkWatch | None = None, mission_zero_vt: float | None = None) -> FlightReport:
     """Start AUTO and fly ``mission`` to its end; the vehicle hovers at the run-up point (see
     :func:`prepare_flight`). Ends in LOITER (also on any error or Ctrl-C), except after a
     hands-off end (``OVERRIDDEN``, ``LINK_LOST`` past the limit), which commands nothing more.
@@ -432,6 +482,10 @@ def fly_on_schedule(link: VehicleLink, mission: FlyableMission, origin: GeoOrigi
         tracks its reference (the old plan until the switch, the new one after).
     :param watch: waits for the positions through telemetry outages (default: one from ``options``
         logging to ``log``); its ``gaps`` go to the report.
+    :param mission_zero_vt: a resumed mission (:func:`prepare_resume`): the vehicle time of mission
+        time 0, s (the clock of the flight it resumes). AUTO then starts when the mission's reference
+        does (the vehicle hovers at its first item until then), and the clock is that one, not the
+        crossing of L_s.
     """
     if watch is None:
         watch = LinkWatch(options.link_gap_s, options.link_loss_limit_s, log=log)
@@ -451,6 +505,8 @@ def fly_on_schedule(link: VehicleLink, mission: FlyableMission, origin: GeoOrigi
     t0 = math.nan
     try:
         first = autopilot.first_seq
+        if mission_zero_vt is not None:
+            _wait_for_resume(link, mission, mission_zero_vt, watch)
         result = link.command_long(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, (first, 0))
         if result != mavlink.MAV_RESULT_ACCEPTED:
             link.send(link.connection.mav.mission_set_current_encode(*link.telemetry().target, first))
@@ -461,11 +517,17 @@ def fly_on_schedule(link: VehicleLink, mission: FlyableMission, origin: GeoOrigi
             t = link.telemetry()
             raise FlightError("MODE_DENIED", f"the vehicle accepted {autopilot.roles['mission']} but reports "
                               f"{t.mode_name} (armed={t.armed})")
-        t0 = _wait_for_start_line(link, mission, origin, t_auto, watch)
+        if mission_zero_vt is None:
+            t0 = _wait_for_start_line(link, mission, origin, t_auto, watch)
+            report.runup_s = t0 - t_auto
+            log(f"AUTO at vehicle time {t_auto:.2f} s; passed L_s at {t0:.2f} s: the mission clock starts "
+                f"(run-up {t0 - t_auto:.2f} s, predicted {mission.runup_s:.2f} s)")
+        else:
+            t0 = mission_zero_vt
+            report.resumed_at_s = t_auto - t0
+            log(f"AUTO at vehicle time {t_auto:.2f} s: resumed at t = {t_auto - t0:.1f} s on the mission clock "
+                f"(its rest starts at t = {float(mission.reference.times_s[0]):.1f} s)")
         watch.to_mission_s = lambda vt: vt - t0
-        report.runup_s = t0 - t_auto
-        log(f"AUTO at vehicle time {t_auto:.2f} s; passed L_s at {t0:.2f} s: the mission clock starts "
-            f"(run-up {t0 - t_auto:.2f} s, predicted {mission.runup_s:.2f} s)")
         last_vt, last_cmd_t, last_cmd, last_seq = t_auto, -math.inf, math.nan, -1
         last_skip = -1  # the item the loop last skipped a hold to
         prev: tuple[float, np.ndarray] | None = None

@@ -38,7 +38,8 @@ from ..core import Plan
 from ..core.replan_state import earliest_switch_s
 from .autopilot import Autopilot, autopilot_for
 from .build import BuildOptions, build_for_plan
-from .flight import FlightError, FlightOptions, FlightReport, autopilot_of, fly_on_schedule, hold_position, prepare_flight
+from .flight import (FlightError, FlightOptions, FlightReport, autopilot_of, fly_on_schedule, hold_position,
+                     prepare_flight, prepare_resume)
 from .flyable import FlyableMission, MissionRefused
 from .geodesy import GeoOrigin
 from .limits import VehicleLimits, read_limits
@@ -148,6 +149,7 @@ class VehicleSession:
         self._uploader: MissionUploader | None = None
         self._jobs: dict[int, tuple[Mission, int, Callable[[int, UploadReport], None]]] = {}
         self._flight: _Flight | None = None
+        self._mission_zero_vt: float | None = None  # vehicle time of mission time 0 of the last flight on its clock
         self.link = VehicleLink(url, signing_key=signing_key)
 
     @staticmethod
@@ -229,26 +231,30 @@ class VehicleSession:
         for one this package does not know)."""
         return autopilot_of(self.link)
 
-    def build(self, plan: Plan, options: BuildOptions) -> Mission:
+    def build(self, plan: Plan, options: BuildOptions, resume: bool = False) -> Mission:
         """The mission of ``plan`` for this vehicle (:func:`~.build.build_for_plan`; a remainder plan
-        continues the mission flying now).
+        continues the mission flying now, or with ``resume`` is the resumed rest of a mission a pilot
+        took over, :func:`~uav_cell_planner.core.resume.plan_resumed`, a mission of its own).
 
         A vehicle-timed mission is built as the vehicle's autopilot takes it (its home item, its leg
         kind for ``legs="auto"``), and refused (:class:`~.flyable.MissionRefused`, ``limit``
         ``mission items``) before anything is sent when it holds an item the autopilot rejects.
 
-        :raises LinkError, ValueError: from :meth:`limits` (vehicle-timed only);
+        :raises FlightError: ``BUSY``: ``resume`` while a flight runs.
+        :raises LinkError, ValueError: from :meth:`limits` (vehicle-timed only; a resume needs them);
             :raises MissionRefused: the vehicle cannot fly it on time, or would reject it, or a
             rest during a telemetry outage of the flight (limit ``link``);
             :raises ValueError: no mission.
         """
+        if resume and self.flying:
+            raise FlightError("BUSY", "a flight is running: a mission is resumed only after it ended")
         lost = self.link_lost_since() if plan.first_step > 0 else None
         if lost is not None:  # nothing half-written: the vehicle flies the mission it has on its own
             raise MissionRefused(f"the link is silent since t = {lost:.1f} s: a rest is not written during a "
                                  f"telemetry outage (the vehicle flies the mission it has)", "link")
-        if options.kind == "point_mass":
+        if options.kind == "point_mass" and not resume:
             return build_for_plan(plan, options, None, self.flying_mission())
-        if options.kind == "auto":
+        if options.kind == "auto" and not resume:
             limits_or_none = self.limits_if_reported()
             if limits_or_none is None:
                 return build_for_plan(plan, options, None, self.flying_mission())
@@ -257,7 +263,7 @@ class VehicleSession:
         if autopilot_for(self.link.telemetry().autopilot) is not None:  # else the caller's options
             options = replace(options, home_item=autopilot.home_item, legs=autopilot.leg_kind(options.legs),
                               blend_corners=autopilot.turn_accel_scale if autopilot.blend_corners else 0.0)
-        mission = build_for_plan(plan, options, limits, self.flying_mission())
+        mission = build_for_plan(plan, options, limits, self.flying_mission(), resume=resume)
         refusal = autopilot.refusal(mission.items)
         if refusal is not None:
             raise MissionRefused(refusal, "mission items")
@@ -404,6 +410,18 @@ class VehicleSession:
         earliest = earliest_switch_s(built.arrival_s, w)
         return FlightClockReading(t + max(0.0, telemetry.vehicle_time_s - vt), label, earliest)
 
+    def mission_zero_vt(self) -> float | None:
+        """Vehicle time of mission time 0 of the last flight that reached its mission clock, s (its
+        ``time_boot_ms``; it outlives the flight and this process: a resume in another process takes
+        it, ``uav-cell-mission --resume-clock``), or None."""
+        with self._lock:
+            return self._mission_zero_vt
+
+    def mission_time_s(self, zero_vt: float) -> float:
+        """Mission time now, s, on the clock whose mission time 0 is vehicle time ``zero_vt``, s
+        (the latest vehicle time heard on the link)."""
+        return self.link.telemetry().vehicle_time_s - zero_vt
+
     def link_lost_since(self) -> float | None:
         """Mission time, s, of the last position before the current telemetry outage of the flight
         (see :mod:`.link_watch`), or None while positions arrive (or no flight runs)."""
@@ -418,7 +436,7 @@ class VehicleSession:
             before_auto: Callable[[], None] | None = None,
             on_progress: Callable[[Progress, Telemetry, np.ndarray], None] | None = None,
             on_swapped: Callable[[FlyableMission, int], None] | None = None,
-            log: Callable[[str], None] | None = None) -> FlightReport:
+            log: Callable[[str], None] | None = None, resume_zero_vt: float | None = None) -> FlightReport:
         """Fly the verified ``mission`` on schedule to its end (blocking; ends in LOITER).
 
         With ``options.closed_loop`` the speed is corrected from the schedule error; a mission
@@ -432,6 +450,10 @@ class VehicleSession:
         :param on_progress: each position on the mission clock (the flight's thread).
         :param on_swapped: ``(mission, label)`` of each rest the flight took over.
         :param log: the flight's lines (default: the session's ``log``).
+        :param resume_zero_vt: ``mission`` is a resumed rest (:meth:`build` with ``resume``): the
+            vehicle time of mission time 0 of the flight it resumes, s. The vehicle, in the air where
+            the pilot left it, flies to its first item and hovers there until the rest starts
+            (:func:`~.flight.prepare_resume`), then flies it on that clock.
         :raises FlightError: ``BUSY`` (a flight runs), or why it could not start or go on; :raises LinkError.
         """
         say = log or self.log
@@ -445,6 +467,7 @@ class VehicleSession:
         def progress(p: Progress, t: Telemetry, xy: np.ndarray) -> None:
             with self._lock:
                 flight.clock = (t.vehicle_time_s, p.t_s)
+                self._mission_zero_vt = t.vehicle_time_s - p.t_s
                 late = bool(flight.rest_deadlines)
             if late:
                 self._late_rests(flight, p.t_s)
@@ -452,13 +475,17 @@ class VehicleSession:
                 on_progress(p, t, xy)
 
         try:
-            prepare_flight(self.link, mission, origin, options, log=say)
+            if resume_zero_vt is None:
+                prepare_flight(self.link, mission, origin, options, log=say)
+            else:
+                prepare_resume(self.link, mission, origin, options, log=say)
             if before_auto is not None:
                 before_auto()
             with self._lock:
                 flight.in_auto = True
             return fly_on_schedule(self.link, mission, origin, v_max_mps, options, on_progress=progress,
-                                   log=say, swaps=lambda: self._take_swap(flight), watch=watch)
+                                   log=say, swaps=lambda: self._take_swap(flight), watch=watch,
+                                   mission_zero_vt=resume_zero_vt)
         except BaseException as err:
             self._safe_end(flight, err)
             raise
