@@ -75,7 +75,7 @@ def _truth(args: argparse.Namespace, inputs: FlightInputs) -> tuple[MovingNetwor
             raise ScenarioError("the log has no UE layout (/ue_state or /ue_layout): name the truth with "
                                 "--truth random-waypoint or --truth scenario")
         return stream, (f"the log's UE layouts ({stream.times_s.size} keyframes at t = {stream.times_s[0]:.2f}.."
-                        f"{stream.times_s[-1]:.2f} s, {stream.n_ues} UEs, interpolated)")
+                        f"{stream.times_s[-1]:.2f} s, {stream.n_ues} UEs; clouds interpolated, layouts held)")
     if args.truth == "scenario":
         if not args.scenario:
             raise ScenarioError("--truth scenario needs --scenario FILE")
