@@ -115,11 +115,13 @@ def _cli(*args):
                           capture_output=True, text=True, timeout=120)
 
 
-def test_the_command_prints_a_table_and_json(flight):
+def test_the_command_prints_a_table_and_json(flight, tmp_path):
     path, _, _ = flight
-    table = _cli(path, "--every", "20")
+    table = _cli(path, "--every", "20", "--plot", tmp_path / "score.png")
     assert table.returncode == 0, table.stderr
     assert "flown (logged vehicle positions)" in table.stdout and "ideal switch" in table.stdout
+    png = (tmp_path / "score.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
     out = _cli(path, "--json", "--truth", "random-waypoint", "--seed", "4", "--ue-speed", "1.5", "--ue-pause", "5")
     assert out.returncode == 0, out.stderr
     values = json.loads(out.stdout)

@@ -18,7 +18,7 @@ from ..core.ue_motion import random_waypoint_network
 from ..log import LogReadError, read_log
 from ..ros.flight_log.flown import flight_inputs
 from ..scenario_file import load_scenario
-from ..study.flight_score import FlightInputs, score_flight, score_table
+from ..study.flight_score import FlightInputs, score_flight, score_table, write_flight_figure
 from .common import fail, run_cli
 
 TRUTHS = ("log", "random-waypoint", "scenario")
@@ -57,6 +57,7 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--max-gap", type=float, default=2.0, metavar="S",
                         help="how far before t = 0 or after T the logged positions may end, s (default: %(default)s)")
     parser.add_argument("--json", action="store_true", help="print JSON instead of the table")
+    parser.add_argument("--plot", metavar="FILE.png", help="also draw the paths and the capacity per step (matplotlib)")
     return parser
 
 
@@ -105,4 +106,11 @@ def _run(args: argparse.Namespace) -> int:
         print(json.dumps(out, indent=2))
     else:
         print("\n".join([f"log: {args.log}", *score_table(score)]))
+    if args.plot:
+        try:
+            write_flight_figure(score, inputs, truth, args.plot)
+        except OSError as err:
+            raise ScenarioError(f"cannot write --plot {args.plot!r}: {err.strerror or err}") from None
+        if not args.json:
+            print(f"plot: {args.plot}")
     return 0

@@ -150,6 +150,8 @@ class FlightScore:
     changes: int
     largest_gap_s: float
     notes: tuple[str, ...] = field(default=())
+    #: strategy -> (N + 1, 2) its positions at the step times, m (for the figure).
+    paths: dict[str, np.ndarray] = field(default_factory=dict)
 
     def gains(self) -> dict[str, dict[str, float]]:
         """Each row minus ``once``: capacity (bps/Hz), outage (points, positive = less), J."""
@@ -230,23 +232,28 @@ def score_flight(inputs: FlightInputs, truth: MovingNetwork, truth_name: str, ev
     inside = inputs.track_times_s[(inputs.track_times_s >= 0) & (inputs.track_times_s <= mission.duration)]
     gap = float(np.diff(np.concatenate([[0.0], inside, [mission.duration]])).max())
     rows = {"flown": judge(mission, truth, flown, objective=objective)}
+    paths = {"flown": flown.xy_m}
     if inputs.planned is not None:
         planned = sampled(inputs.planned.times_s, inputs.planned.xy_m, times, "planned_path", 1e-6)
         rows["planned"] = judge(mission, truth, planned, objective=objective)
+        paths["planned"] = planned.xy_m
     planners: dict[float, Planner] = {}
     once, _ = fly_replanning(mission, truth, objective, smoothing, math.inf, margin, planners=planners)
     rows["once"] = judge(mission, truth, once[0].trajectory(times), objective=objective)
+    paths["once"] = once[0].trajectory(times).xy_m
     plans, refused = fly_replanning(mission, truth, objective, smoothing, every_s, margin, first=once[0],
                                     planners=planners)
     rows["every"] = judge(mission, truth, joined_trajectory(plans, times), len(plans) - 1, refused, objective)
+    paths["every"] = joined_trajectory(plans, times).xy_m
     if changes_s is None:
         changes_s = inputs.stream.change_times() if inputs.stream is not None else times[1:-1]
     ideal, refused = fly_replanning(mission, truth, objective, smoothing, math.inf, 0.0, first=once[0],
                                     planners=planners, times_s=ideal_times(changes_s, mission))
     rows["ideal"] = judge(mission, truth, joined_trajectory(ideal, times), len(ideal) - 1, refused, objective)
+    paths["ideal"] = joined_trajectory(ideal, times).xy_m
     return FlightScore(rows=rows, mission=mission, objective=objective, smoothing=smoothing, every_s=float(every_s),
                        margin_s=margin, truth=truth_name, changes=len(changes_s), largest_gap_s=gap,
-                       notes=inputs.notes)
+                       notes=inputs.notes, paths=paths)
 
 
 def score_table(score: FlightScore) -> list[str]:
@@ -273,3 +280,48 @@ def score_table(score: FlightScore) -> list[str]:
                      f"{replans:>15s} {g['capacity']:+10.4f} {g['outage_points']:+9.2f} {g['objective_value']:+9.2f}")
     lines += [f"note: {n}" for n in score.notes]
     return lines
+
+
+_COLOURS = {"flown": "black", "planned": "tab:green", "once": "tab:gray", "every": "tab:blue", "ideal": "tab:red"}
+
+
+def write_flight_figure(score: FlightScore, inputs: FlightInputs, truth: MovingNetwork, path: Any) -> Any:
+    """A PNG: the logged track, each strategy's positions at the step times, the MBSs and the UE tracks
+    (the truth at the step times), map frame, m; and each row's capacity against the time (per step)."""
+    from matplotlib.figure import Figure  # lazy: matplotlib is the optional plot extra
+
+    from ..core.evaluation import rates_moving
+
+    mission = score.mission
+    times = step_times(mission)
+    fig = Figure(figsize=(12.0, 6.0), dpi=100, layout="constrained")
+    ax, cap = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.1, 1.0]})
+    tracks = np.stack([truth.ue_positions_at(float(t), mission.area) for t in times])
+    ax.scatter(tracks[1:, :, 0].ravel(), tracks[1:, :, 1].ravel(), s=1.0, c="0.8", zorder=1,
+               label="UEs at t_i > 0 (a replaced layout jumps)")
+    ax.scatter(tracks[0, :, 0], tracks[0, :, 1], s=5, c="0.45", label="UE at t = 0", zorder=2)
+    ax.scatter(truth.mbs_xy[:, 0], truth.mbs_xy[:, 1], s=80, marker="^", c="black", label="MBS", zorder=4)
+    inside = (inputs.track_times_s >= 0) & (inputs.track_times_s <= mission.duration)
+    ax.plot(inputs.track_xy[inside, 0], inputs.track_xy[inside, 1], c="black", lw=0.8, ls=":",
+            label="vehicle_pose (logged)", zorder=5)
+    for name, xy in score.paths.items():
+        ax.plot(xy[:, 0], xy[:, 1], c=_COLOURS[name], lw=1.6, marker="o", ms=2.5, label=FLIGHT_LABELS[name],
+                zorder=6 if name == "flown" else 5)
+        per_step = rates_moving(mission, truth, times, xy).mean(axis=1)
+        cap.plot(times, per_step, c=_COLOURS[name], lw=1.4, marker="o", ms=2.5,
+                 label=f"{name}: {score.rows[name].capacity:.4f} bps/Hz")
+    x_min, y_min, x_max, y_max = mission.area
+    ax.set_xlim(x_min - 20, x_max + 20)
+    ax.set_ylim(y_min - 20, y_max + 20)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (east) [m]")
+    ax.set_ylabel("y (north) [m]")
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2)
+    cap.set_xlabel("mission time t_i [s]")
+    cap.set_ylabel("mean per-UE capacity at t_i [bps/Hz]")
+    cap.grid(alpha=0.3)
+    cap.legend(fontsize=7)
+    fig.suptitle(f"{score.objective} ({score.smoothing}), T = {mission.duration:g} s; truth: {score.truth}",
+                 fontsize=9)
+    fig.savefig(path, format="png")
+    return path
