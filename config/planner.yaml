@@ -82,6 +82,8 @@
     mavlink_legs: "auto"
     # vehicle time without telemetry after which a flight stops commanding and leaves the vehicle to its mission and its own failsafe, s; a shorter outage is waited out (link lost since t) and the closed loop resumes
     mavlink_link_loss_limit: 120.0
+    # ~/start_mission after a pilot took over (overridden): vehicle time from the call before the resumed rest starts (planning, upload, read-back), s
+    mavlink_resume_margin: 10.0
     # file holding the MAVLink 2 signing key of the vehicle (64 hex digits, 32 raw bytes or a passphrase, as MAVProxy and QGroundControl take it): everything sent on the link is signed and only messages signed with it are accepted; empty: unsigned. The key itself is never logged, published or recorded
     mavlink_signing_key_file: ""
     # item 0 is home (ArduPilot's convention); false for PX4

@@ -39,13 +39,16 @@ DURATION_S = 120.0
 def _fly_through_the_node(ros_context, tmp_path: Path, replace_at_s: float | None = None,
                           duration_s: float = DURATION_S, params: tuple[str, ...] = (),
                           during: Any = None, speedup: int = SPEEDUP,
-                          outage: tuple[float, float] | None = None, replace_in_outage: bool = False) -> dict:
+                          outage: tuple[float, float] | None = None, replace_in_outage: bool = False,
+                          sitl_params: dict[str, float] | None = None, each: Any = None) -> dict:
     """Start a planner on a fresh SITL, publish the paper layout, ~/start_mission, wait for the end;
     with ``replace_at_s``, publish another UE layout when the mission clock passes it; ``params``:
     more ``name:=value`` parameters of the node; ``during(probe)`` is called once at t = 10 s of the
     flight, its result in ``run["during"]``; ``speedup``: the SITL's; ``outage``: (start after AUTO,
     length) of a telemetry outage, vehicle time, s, through a loopback relay (mavlink_relay.py);
-    ``replace_in_outage``: publish the other UE layout once the node says the link is lost."""
+    ``replace_in_outage``: publish the other UE layout once the node says the link is lost;
+    ``sitl_params``: the SITL's parameters; ``each(probe, sitl_url, flight, progress)``: called on
+    every spin until the flight ends (what it returns last is ``run["each"]``)."""
     probe = Probe(ros_context, "flight_probe")
     node = probe.node
     flight: list[dict[str, str]] = []
@@ -63,8 +66,9 @@ def _fly_through_the_node(ros_context, tmp_path: Path, replace_at_s: float | Non
     mcap = tmp_path / "flight.mcap"
     replaced: list[float] = []
     done_during: list[Any] = []
+    each_result: list[Any] = []
     try:
-        with running_sitl(tmp_path, speedup=speedup) as sitl_url, contextlib.ExitStack() as stack:
+        with running_sitl(tmp_path, sitl_params, speedup=speedup) as sitl_url, contextlib.ExitStack() as stack:
             url = sitl_url
             if outage is not None:
                 relay = stack.enter_context(OutageRelay(sitl_url))
@@ -95,6 +99,8 @@ def _fly_through_the_node(ros_context, tmp_path: Path, replace_at_s: float | Non
                     replaced.append(progress[-1].data[0])
                 if during is not None and not done_during and progress and progress[-1].data[0] >= 10.0:
                     done_during.append(during(probe))
+                if each is not None:
+                    each_result[:] = [each(probe, sitl_url, flight, progress)]
                 return any(f["status"] in ("finished", "failed") for f in flight)
 
             assert probe.spin_until(done, 60.0 + duration_s), (flight[-1:], planner.output())
@@ -103,7 +109,8 @@ def _fly_through_the_node(ros_context, tmp_path: Path, replace_at_s: float | Non
     finally:
         probe.close()
     return {"flight": flight, "poses": poses, "planned": planned, "progress": progress, "mcap": mcap,
-            "replaced": replaced, "output": output, "during": done_during[0] if done_during else None}
+            "replaced": replaced, "output": output, "during": done_during[0] if done_during else None,
+            "each": each_result[0] if each_result else None}
 
 
 def _published_and_logged(run: dict, capsys) -> None:
@@ -222,4 +229,47 @@ def test_a_20_s_outage_through_the_node_is_flown_through_and_shown(ros_context, 
                 if s.name == FLIGHT_DIAGNOSTIC and "link lost since t = " in s.message]
     assert recorded, "the outage is not in the MCAP log"
     print("node outage flight:", {k: final[k] for k in final if "error" in k or "arrival" in k or "link" in k},
+          file=sys.__stderr__)
+
+
+def test_a_pilot_override_through_the_node_then_start_mission_resumes_on_time(ros_context, tmp_path: Path) -> None:
+    """A pilot's ground station switches the vehicle to LOITER 60 s into the node's flight: the
+    flight ends ``overridden`` and the node commands nothing. ``~/start_mission`` then resumes:
+    with a margin that leaves no time before T it is refused by name and nothing is commanded;
+    with the default margin the rest, replanned from where the vehicle hovers, arrives within 2 % of T."""
+    sitl_or_skip()
+    from test_mavlink_sitl_outage import COPTER_LOITER, centre_sticks, serial1, set_mode_from
+
+    state: dict[str, Any] = {"stage": "flying"}
+
+    def each(probe: Probe, sitl_url: str, flight: list, progress: list) -> dict:
+        if state["stage"] == "flying" and progress and progress[-1].data[0] >= 60.0:
+            centre_sticks(serial1(sitl_url))
+            set_mode_from(serial1(sitl_url), COPTER_LOITER)
+            state["stage"] = "overridden"
+        elif state["stage"] == "overridden" and flight and flight[-1]["status"] == "overridden":
+            params = AsyncParameterClient(probe.node, f"/{PLANNER_NODE}")
+            assert params.wait_for_services(10.0)
+            start = probe.node.create_client(Trigger, f"/{PLANNER_NODE}/start_mission")
+            set_margin = [Parameter("mavlink_resume_margin", value=600.0)]
+            assert probe.result(params.set_parameters(set_margin), 10.0).results[0].successful
+            state["refused"] = probe.result(start.call_async(Trigger.Request()), 60.0)
+            set_margin = [Parameter("mavlink_resume_margin", value=10.0)]
+            assert probe.result(params.set_parameters(set_margin), 10.0).results[0].successful
+            state["resumed"] = probe.result(start.call_async(Trigger.Request()), 120.0)
+            state["stage"] = "resumed"
+        return state
+
+    run = _fly_through_the_node(ros_context, tmp_path, duration_s=240.0, sitl_params={"RC_OVERRIDE_TIME": -1},
+                                each=each)
+    refused, resumed = state.get("refused"), state.get("resumed")
+    assert refused is not None and not refused.success, (state, run["output"])
+    assert "RESUME_REFUSED" in refused.message and "resume refused" in refused.message, refused.message
+    assert resumed is not None and resumed.success and "resumed" in resumed.message, (resumed, run["output"])
+    assert any(f["status"] == "overridden" for f in run["flight"])
+    final = [f for f in run["flight"] if f["status"] in ("finished", "failed")][-1]
+    assert final["status"] == "finished", (final, run["output"])
+    assert abs(float(final["arrival_error_pct"])) <= 2.0, final
+    assert float(final["error_median_m"]) <= 10.0 and float(final["error_max_m"]) <= 30.0, final
+    print("node resumed flight:", {k: final[k] for k in final if "error" in k or "arrival" in k or "resumed" in k},
           file=sys.__stderr__)

@@ -27,14 +27,13 @@ from dataclasses import dataclass
 from typing import Callable
 
 from ..core import InfeasibleRemainderError, Plan, Planner
-from ..core.resume import plan_resumed
 from ..mavlink.build import MISSION_KINDS, BuildOptions, build_for_plan
 from ..mavlink.geodesy import DEFAULT_ORIGIN, GeoOrigin
 from ..mavlink.mission import DEFAULT_TOLERANCE_M, BuiltMission
 from ..mavlink.qgc_plan import write_plan
 from ..mavlink.upload import (DEFAULT_HEARTBEAT_TIMEOUT_S, DEFAULT_ITEM_TIMEOUT_S, DEFAULT_RETRIES, DEFAULT_TIMEOUT_S,
                               check_url, read_signing_key)
-from ..mavlink.flight import FlightError, FlightOptions, FlightReport, vehicle_xy
+from ..mavlink.flight import FlightError, FlightOptions, FlightReport
 from ..mavlink.flyable import DEFAULT_FLY_TOLERANCE_M, LEG_KINDS, FlyableMission, MissionRefused
 from ..mavlink.limits import VehicleLimits
 from ..mavlink.link import LinkError
@@ -208,9 +207,14 @@ def run_on_vehicle(args: argparse.Namespace, plan: Plan, origin: GeoOrigin, key:
         resume = args.resume_clock is not None
         if resume:
             assert planner is not None
-            plan = run.resumed_plan = _resumed_plan(args, session, planner, origin, log)
-        mission = session.build(plan, build, resume=resume)
-        assert isinstance(mission, FlyableMission)
+            mission, rest, _ = session.resume_mission(planner, args.objective, args.smoothing, build,
+                                                      args.resume_margin, zero_vt=args.resume_clock,
+                                                      wait_s=args.ready_timeout)
+            plan = run.resumed_plan = rest
+        else:
+            built = session.build(plan, build)
+            assert isinstance(built, FlyableMission)
+            mission = built
         run.mission = mission
         on_built(mission)
         run.upload = session.upload(mission).result
@@ -222,21 +226,6 @@ def run_on_vehicle(args: argparse.Namespace, plan: Plan, origin: GeoOrigin, key:
         finally:
             run.mission_zero_vt = session.mission_zero_vt() if not resume else args.resume_clock
     return run
-
-
-def _resumed_plan(args: argparse.Namespace, session: VehicleSession, planner: Planner, origin: GeoOrigin,
-                  log: Callable[[str], None]) -> Plan:
-    """``--resume-clock``: the rest from where the vehicle is now, with the time left (raises
-    InfeasibleRemainderError ``resume refused``, FlightError ``NOT_READY`` without a position)."""
-    if session.link.wait_for(lambda t: math.isfinite(t.lat_deg), args.ready_timeout) is None:
-        raise FlightError("NOT_READY", f"no position from the vehicle within {args.ready_timeout:g} s")
-    now = session.mission_time_s(args.resume_clock)
-    xy = vehicle_xy(session.telemetry(), origin)
-    log(f"resume at t = {now:.1f} s of the mission clock (T = {planner.mission.duration:g} s) from "
-        f"({xy[0]:.1f}, {xy[1]:.1f}) m")
-    rest = plan_resumed(planner, args.objective, args.smoothing, now, args.resume_margin, xy)
-    log(f"resumed rest planned: from t = {rest.start_time_s:g} s, J = {rest.objective_value:.6g}")
-    return rest
 
 
 def _session(args: argparse.Namespace, key: bytes | None, log: Callable[[str], None] = lambda s: None) -> VehicleSession:

@@ -34,12 +34,13 @@ from typing import Any, Callable, Mapping, NamedTuple
 
 import numpy as np
 
-from ..core import Plan
+from ..core import Mission as CoreMission, Plan, Planner, RemainderPlan
 from ..core.replan_state import earliest_switch_s
+from ..core.resume import plan_resumed
 from .autopilot import Autopilot, autopilot_for
 from .build import BuildOptions, build_for_plan
 from .flight import (FlightError, FlightOptions, FlightReport, autopilot_of, fly_on_schedule, hold_position,
-                     prepare_flight, prepare_resume)
+                     prepare_flight, prepare_resume, vehicle_xy)
 from .flyable import FlyableMission, MissionRefused
 from .geodesy import GeoOrigin
 from .limits import VehicleLimits, read_limits
@@ -268,6 +269,40 @@ class VehicleSession:
         if refusal is not None:
             raise MissionRefused(refusal, "mission items")
         return mission
+
+    def resume_mission(self, planner: Planner, objective: str, smoothing: str, options: BuildOptions,
+                       margin_s: float, zero_vt: float | None = None, mission: CoreMission | None = None,
+                       wait_s: float = 10.0) -> tuple[FlyableMission, RemainderPlan, float]:
+        """The resumed rest of a mission a pilot took over, planned from where the vehicle is now
+        (:func:`~uav_cell_planner.core.resume.plan_resumed`, ``planner``'s layout, ``objective`` and
+        ``smoothing``, the time left to T) and built as a mission of its own (:meth:`build`): what
+        ``uav-cell-mission --resume-clock`` and the node's ``~/start_mission`` after an override upload
+        and :meth:`fly` with ``resume_zero_vt``. Returns ``(mission, rest, zero_vt)``.
+
+        :param margin_s: vehicle time from now before the rest starts (planning, upload, read-back), s.
+        :param zero_vt: vehicle time of mission time 0, s (default: :meth:`mission_zero_vt`, the last
+            flight of this session).  :param mission: the plan's mission (per-plan changes).
+        :param wait_s: how long to wait for a position, s (wall).
+        :raises FlightError: ``NO_MISSION`` (no clock to resume), ``NOT_READY`` (no position), ``BUSY``.
+        :raises InfeasibleRemainderError: ``resume refused``: the deadline can no longer be met.
+        :raises MissionRefused, LinkError, ValueError: as :meth:`build`.
+        """
+        zero = self.mission_zero_vt() if zero_vt is None else float(zero_vt)
+        if zero is None:
+            raise FlightError("NO_MISSION", "no flight to resume: none of this session reached its mission clock")
+        if self.flying:
+            raise FlightError("BUSY", "a flight is running: a mission is resumed only after it ended")
+        if self.link.wait_for(lambda t: math.isfinite(t.lat_deg), wait_s) is None:
+            raise FlightError("NOT_READY", f"no position from the vehicle within {wait_s:g} s")
+        now = self.mission_time_s(zero)
+        xy = vehicle_xy(self.telemetry(), options.origin)
+        rest = plan_resumed(planner, objective, smoothing, now, margin_s, xy, mission=mission)
+        self.log(f"resume at t = {now:.1f} s of the mission clock (T = {rest.mission.duration:g} s) from "
+                 f"({xy[0]:.1f}, {xy[1]:.1f}) m: the rest starts at t = {rest.start_time_s:g} s, "
+                 f"J = {rest.objective_value:.6g}")
+        built = self.build(rest, options, resume=True)
+        assert isinstance(built, FlyableMission)
+        return built, rest, zero
 
     # ----- uploads -------------------------------------------------------------------------
     def _write(self, mission: Mission) -> dict[str, Any]:

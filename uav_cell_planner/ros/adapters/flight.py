@@ -6,7 +6,12 @@ what the node shows of it.
 
 - ``~/start_mission`` (std_srvs/Trigger): prepares the flight (ready, mission on the vehicle
   verified, GUIDED take-off, hover at the run-up point) and starts it; answers once the vehicle is
-  in AUTO (success) or the start failed (the reason). ``mavlink_autostart`` starts it by itself
+  in AUTO (success) or the start failed (the reason). After an override it resumes instead: the
+  rest of the last plan's mission is replanned from where the vehicle is with the time left
+  (:meth:`~uav_cell_planner.mavlink.session.VehicleSession.resume_mission`), uploaded, verified and
+  flown on the old mission clock; refused by name (``RESUME_REFUSED``) when the deadline can no
+  longer be met, the flight then stays ``overridden`` and nothing is commanded. A resumed flight
+  takes no rest replanned in flight (its flight clock is not offered to the planner). ``mavlink_autostart`` starts it by itself
   after each verified upload, switching to AUTO at ``mission start - runup_s`` on the ROS clock.
 - Topics (published through ``node.publish``, so the MCAP recorder writes them):
   ``vehicle_pose`` (geometry_msgs/PoseStamped, map frame, ENU: z = height above home,
@@ -82,11 +87,17 @@ class NodeFlight:
     :param session_for_flight: returns ``(VehicleSession, FlyableMission, plan sequence, origin,
         v_max, FlightOptions)`` of the verified vehicle-timed mission to fly, or raises FlightError saying why there
         is none.
+    :param resume_for_flight: after an override: the same tuple plus the vehicle time of mission time 0
+        (s) of the resumed rest, uploaded and verified (blocking; called on the flight thread), or
+        raises FlightError saying why not (``RESUME_REFUSED`` when the deadline can no longer be met).
     """
 
-    def __init__(self, node: Any, session_for_flight: Callable[[], tuple]) -> None:
+    def __init__(self, node: Any, session_for_flight: Callable[[], tuple],
+                 resume_for_flight: Callable[[], tuple] | None = None) -> None:
         self.node = node
         self._session_for_flight = session_for_flight
+        self._resume_for_flight = resume_for_flight
+        self._resumed = False  # the flight running is a resumed rest (no in-flight rests: see flight_clock)
         self._lock = threading.Lock()
         self._state, self._message = "idle", "no flight yet"
         self._values: dict[str, object] = {}
@@ -136,8 +147,8 @@ class NodeFlight:
         """(mission time now s, plan flown, earliest switch s) once the mission clock runs, else None
         (:meth:`~uav_cell_planner.mavlink.session.VehicleSession.flight_clock`)."""
         with self._lock:
-            if self._state != "flying" or self._session is None:
-                return None
+            if self._state != "flying" or self._session is None or self._resumed:
+                return None  # a resumed rest is not a plan of the node's chains: no rest continues it
             session = self._session
         return session.flight_clock()
 
@@ -162,10 +173,22 @@ class NodeFlight:
 
     def start(self, reply: Any = None, start_at_ns: int | None = None) -> str:
         """Start a flight thread; returns '' or why not. ``reply`` (rclpy Future) gets (ok, message)
-        once AUTO is on or the start failed; ``start_at_ns``: switch to AUTO at this ROS time."""
+        once AUTO is on or the start failed; ``start_at_ns``: switch to AUTO at this ROS time. After an
+        override (``~/start_mission`` only) it resumes: the rest from where the vehicle is, with the time left."""
         with self._lock:
             if self._state in ("preparing", "flying"):
                 return f"a flight is already {self._state}"
+            if self._state == "overridden" and start_at_ns is None and self._resume_for_flight is not None:
+                overridden = self._message
+                self._state, self._message = "preparing", "resuming after the override"
+                self._stop_reason, self._pending_reply, self._resumed = "", reply, True
+                self._last_progress_vt = -math.inf
+                self._thread = threading.Thread(target=self._resume, args=(overridden,), name="vehicle-flight",
+                                                daemon=True)
+                self._thread.start()
+                self._kick()
+                return ""
+            self._resumed = False
             try:
                 session, mission, sequence, origin, v_max, options = self._session_for_flight()
             except FlightError as err:
@@ -182,8 +205,27 @@ class NodeFlight:
         self._kick()
         return ""
 
+    def _resume(self, overridden: str) -> None:
+        """The flight thread of a resume: the resumed rest uploaded and verified, then flown on the old clock;
+        refused, the flight stays ``overridden`` (nothing was commanded) and the call says why."""
+        assert self._resume_for_flight is not None
+        try:
+            session, mission, sequence, origin, v_max, options, zero_vt = self._resume_for_flight()
+        except FlightError as err:
+            with self._lock:
+                self._state, self._message = "overridden", f"{overridden}; resume refused: {err}"
+            self._log("warning", f"flight: resume refused: {err}")
+            self._answer(False, f"resume refused: {err}")
+            self._kick()
+            return
+        with self._lock:
+            self._session, self._sequence = session, sequence
+            self._values = {"plan": sequence, "resumed_from_s": mission.reference.times_s[0]}
+            self._message = f"resuming plan {sequence} from t = {float(mission.reference.times_s[0]):.1f} s"
+        self._fly(session, mission, sequence, origin, v_max, options, None, resume_zero_vt=zero_vt)
+
     def _fly(self, session: VehicleSession, mission: FlyableMission, sequence: int, origin: GeoOrigin, v_max: float,
-             options: FlightOptions, start_at_ns: int | None) -> None:
+             options: FlightOptions, start_at_ns: int | None, resume_zero_vt: float | None = None) -> None:
         def before_auto() -> None:
             """At the run-up point: wait for the start time (autostart), then the node shows the flight."""
             if start_at_ns is not None:
@@ -192,14 +234,17 @@ class NodeFlight:
                     if self._stop_reason:
                         raise FlightError("STOPPED", self._stop_reason)
                     time.sleep(0.01)
+            resumed = resume_zero_vt is not None
             with self._lock:
-                self._state, self._message = "flying", f"flying plan {sequence}"
-            self._answer(True, f"plan {sequence}: flying (AUTO), mission clock starts at L_s")
+                self._state = "flying"
+                self._message = f"flying plan {sequence}" + (" (resumed)" if resumed else "")
+            self._answer(True, f"plan {sequence}: resumed: the rest from t = {float(mission.reference.times_s[0]):.1f} s "
+                         f"(AUTO at its start)" if resumed else f"plan {sequence}: flying (AUTO), mission clock starts at L_s")
 
         try:
             report = session.fly(mission, origin, v_max, options, label=sequence, before_auto=before_auto,
                                  on_progress=lambda p, t, xy: self._on_progress(p, t, xy, mission),
-                                 on_swapped=self._on_swapped, log=self._flight_line)
+                                 on_swapped=self._on_swapped, log=self._flight_line, resume_zero_vt=resume_zero_vt)
             summary = report.summary()
             with self._lock:
                 self._state = "finished"

@@ -64,7 +64,7 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.task import Future
 from std_srvs.srv import Trigger
 
-from ...core import ScenarioError
+from ...core import InfeasibleRemainderError, ScenarioError
 from ...mavlink.build import build_for_plan
 from ...mavlink.flight import FlightError
 from ...mavlink.flyable import FlyableMission, MissionRefused
@@ -149,7 +149,7 @@ class NodeVehicle:
         group = ReentrantCallbackGroup()
         self._service = node.create_service(Trigger, UPLOAD_SERVICE, self._on_service, callback_group=group,
                                             qos_profile=SERVICE_QOS)
-        self.flight = NodeFlight(node, self._flight_request)
+        self.flight = NodeFlight(node, self._flight_request, self._resume_request)
         node.create_timer(POSE_PERIOD_S, lambda: self.flight.publish_pose(self._session, self.config.origin))
         self._thread = threading.Thread(target=self._work, name="mavlink-mission", daemon=True)
         self._thread.start()
@@ -456,6 +456,39 @@ class NodeVehicle:
             raise FlightError("NO_MISSION", "no verified vehicle-timed mission on the vehicle yet")
         mission, sequence, origin, v_max = verified
         return session, mission, sequence, origin, v_max, config.flight_options()
+
+    def _resume_request(self) -> tuple:
+        """For :class:`~.flight.NodeFlight` after an override (flight thread, blocking): the rest of the last
+        plan's mission from where the vehicle is, with the time left (the session's
+        :meth:`~uav_cell_planner.mavlink.session.VehicleSession.resume_mission` on that plan's planner: its
+        layout, objective and smoothing), uploaded and verified; the tuple of :meth:`_flight_request` plus
+        the vehicle time of mission time 0, s. Raises FlightError saying why not."""
+        config = self.config
+        if not self._active:
+            raise FlightError("INACTIVE", "the node is not active (MAVLink link closed)")
+        with self._lock:
+            session = self._session
+        event = self.node.last_plan
+        if session is None or session.closed:
+            raise FlightError("NO_LINK", "the MAVLink link is closed")
+        if event is None:
+            raise FlightError("NO_MISSION", "no plan to resume")
+        options = replace(config.build_options(), kind="vehicle", spare_factor=1)
+        plan = event.plan
+        try:
+            mission, rest, zero_vt = session.resume_mission(event.planner, plan.objective, plan.smoothing, options,
+                                                            config.resume_margin_s, mission=plan.mission)
+        except InfeasibleRemainderError as err:
+            raise FlightError("RESUME_REFUSED", str(err)) from None
+        except (MissionRefused, LinkError, ValueError) as err:
+            raise FlightError("RESUME_REFUSED", f"the resumed rest cannot be built: {err}") from None
+        report = session.upload(mission, label=event.sequence)
+        if not report.verified:
+            raise FlightError("RESUME_REFUSED", f"the resumed rest was not uploaded: {report.result.status.value}: "
+                              f"{report.result.message}")
+        self.node.get_logger().info(f"MAVLink: plan {event.sequence}: the resumed rest from t = "
+                                    f"{rest.start_time_s:g} s is on the vehicle, verified")
+        return session, mission, event.sequence, config.origin, plan.mission.v_max, config.flight_options(), zero_vt
 
     def _not_uploaded(self, job: _Job, why: str, status: UploadStatus = UploadStatus.INVALID_MISSION) -> None:
         """``job``'s mission could not be built or sent (shown if nothing newer waits)."""

@@ -29,6 +29,9 @@ MODES = ("on_plan", "on_service")
 #: A vehicle-timed mission is uploaded with this many times its items (spare copies of its last
 #: waypoint), so that the rest replanned in flight fits over its tail.
 SPARE_ITEMS_FACTOR = 2
+#: ``mavlink_resume_margin`` default: vehicle time between ``~/start_mission`` after an override and
+#: the resumed rest's start, s (as ``uav-cell-mission --resume-margin``).
+RESUME_MARGIN_S = 10.0
 
 _HOME_ITEM = "mavlink_home_item"
 #: Boolean parameters (declared apart: ParamSpec has no bool): name -> (default, description).
@@ -75,6 +78,9 @@ MAVLINK_PARAMS: tuple[ParamSpec, ...] = (
               "which a flight stops commanding and leaves the vehicle to its mission and its own failsafe, s; a "
               "shorter outage is waited out (link lost since t) and the closed loop resumes", "double",
               minimum=FlightOptions.link_gap_s, maximum=3600.0),
+    ParamSpec("mavlink_resume_margin", RESUME_MARGIN_S, "~/start_mission after a pilot took over (overridden): "
+              "vehicle time from the call before the resumed rest starts (planning, upload, read-back), s", "double",
+              minimum=0.0, maximum=600.0),
     ParamSpec("mavlink_signing_key_file", "", "file holding the MAVLink 2 signing key of the vehicle (64 hex "
               "digits, 32 raw bytes or a passphrase, as MAVProxy and QGroundControl take it): everything sent "
               "on the link is signed and only messages signed with it are accepted; empty: unsigned. The key "
@@ -108,6 +114,7 @@ class MavlinkConfig:
     closed_loop: bool = True
     autostart: bool = False
     link_loss_limit_s: float = FlightOptions.link_loss_limit_s
+    resume_margin_s: float = RESUME_MARGIN_S
     #: The 32-byte signing key read from ``mavlink_signing_key_file``, or None (never in a repr).
     signing_key: bytes | None = field(default=None, repr=False)
 
@@ -161,6 +168,7 @@ def config_from_values(values: Mapping[str, Any]) -> MavlinkConfig:
         mission=str(v["mavlink_mission"]), fly_tolerance_m=float(v["mavlink_fly_tolerance"]),
         legs=str(v["mavlink_legs"]), closed_loop=bool(v["mavlink_closed_loop"]),
         autostart=bool(v["mavlink_autostart"]), link_loss_limit_s=float(v["mavlink_link_loss_limit"]),
+        resume_margin_s=float(v["mavlink_resume_margin"]),
         signing_key=key)
     MissionTransfer(None, (), heartbeat_timeout_s=config.heartbeat_timeout_s, home_item=config.home_item,
                     **config.upload_options())  # raises ValueError for a bad option
