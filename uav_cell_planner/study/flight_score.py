@@ -262,7 +262,7 @@ def score_table(score: FlightScore) -> list[str]:
     lines = [
         f"objective {score.objective} ({score.smoothing}), T = {m.duration:g} s, delta = {m.delta:g} s; truth: "
         f"{score.truth}; scored at t_i = i delta (N + 1 = {m.n_steps + 1} samples)",
-        f"replan every k = {score.every_s:g} s (margin {score.margin_s:g} s); ideal: {score.changes} stream changes; "
+        f"replan every k = {score.every_s:g} s (margin {score.margin_s:g} s); ideal: stream changes {score.changes}; "
         f"largest gap between logged positions {score.largest_gap_s:.2f} s",
         "",
         f"{'strategy':42s} {'capacity':>9s} {'outage':>7s} {'J':>11s} {'replans':>15s} {'d capacity':>10s} "
