@@ -136,6 +136,7 @@ def test_the_command_prints_a_table_and_json(flight, tmp_path):
     ("good", ("--every", "0"), "--every must be a finite number of seconds > 0"),
     ("good", ("--max-gap", "0.1", "--truth", "random-waypoint", "--ue-speed", "-1"), "speed must be a finite"),
     ("not_mcap", (), "is not an MCAP file"),
+    ("truncated", (), "vehicle_pose: positions span mission time -5.00.."),  # a recorder killed mid-flight
 ])
 def test_bad_input_is_refused_by_name(tmp_path, flight, make, args, fragment):
     path = tmp_path / f"{make}.mcap"
@@ -145,6 +146,9 @@ def test_bad_input_is_refused_by_name(tmp_path, flight, make, args, fragment):
         write_flight_log(path, stream=False)
     elif make == "good":
         path = flight[0]
+    elif make == "truncated":
+        data = flight[0].read_bytes()
+        path.write_bytes(data[:len(data) // 2])
     else:
         path.write_bytes(b"not a log at all")
     result = _cli(path, *args)

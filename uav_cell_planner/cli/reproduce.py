@@ -52,6 +52,8 @@ def _parser() -> argparse.ArgumentParser:
         description="Reproduce the paper's study: capacity and outage against the mission duration T for "
         "PF, sum-rate, 5pSE and Bezier-smoothed PF, over random layouts with 4, 5 and 6 MBSs. The swept "
         "dimensions come from the arguments or a --sweep file (arguments win).",
+        epilog="Other studies: 'uav-cell-reproduce replan --help' (replanning with moving UEs) and "
+        "'uav-cell-reproduce score-flight --help' (a flown flight from the planner's MCAP log).",
     )
     parser.add_argument("--out", required=True, help="output directory (created if missing; a rerun resumes)")
     parser.add_argument("--sweep", metavar="FILE", help="sweep file (YAML/JSON) with the swept dimensions")

@@ -8,6 +8,7 @@ message packages) to decode the log's messages.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 from typing import Any, NoReturn, Sequence
@@ -98,7 +99,7 @@ def _run(args: argparse.Namespace) -> int:
         raise ScenarioError(str(err)) from None
     inputs = flight_inputs(contents)
     if not contents.complete:
-        inputs = FlightInputs(**{**inputs.__dict__, "notes": (*inputs.notes, f"log {contents.state()}")})
+        inputs = dataclasses.replace(inputs, notes=(*inputs.notes, f"log {contents.state()}"))
     truth, name = _truth(args, inputs)
     score = score_flight(inputs, truth, name, every_s=args.every, margin_s=args.margin, max_gap_s=args.max_gap)
     if args.json:

@@ -69,7 +69,8 @@ class MissionClock:
         self.start_ns = int(mission_start_ns)
         pairs = sorted(progress)
         self.node_ns = np.array([p[0] for p in pairs], dtype=np.int64)
-        self.mission_s = np.array([p[1] for p in pairs], dtype=np.float64)
+        # a mission clock never runs backwards (a repeated or late progress value is held)
+        self.mission_s = np.maximum.accumulate(np.array([p[1] for p in pairs], dtype=np.float64))
         self.from_progress = self.node_ns.size >= 2 and self.node_ns[-1] > self.node_ns[0]
 
     def __call__(self, node_ns: np.ndarray) -> np.ndarray:
