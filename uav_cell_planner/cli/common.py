@@ -60,6 +60,13 @@ def fail(message: str, code: int = EXIT_USAGE) -> NoReturn:
     raise SystemExit(code)
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse with its errors as one stderr line (exit 2) instead of usage + message."""
+
+    def error(self, message: str) -> NoReturn:
+        fail(message)
+
+
 def run_cli(body: Callable[[], int]) -> int:
     """Run ``body``; a :class:`ScenarioError` becomes exit 2 with one line on stderr, never a traceback.
 

@@ -10,25 +10,18 @@ import argparse
 import os
 import time
 from pathlib import Path
-from typing import NoReturn, Sequence
+from typing import Sequence
 
 from ..core import ScenarioError
 from ..study.engine import ENGINES, make_engine
 from ..study.replan import ReplanStudyConfig, run_replan_study, summary_markdown, write_figures, write_rows
 from ..study.sweep import stderr_progress
-from .common import fail, run_cli
-
-
-class _Parser(argparse.ArgumentParser):
-    """argparse with its errors as one stderr line (exit 2)."""
-
-    def error(self, message: str) -> NoReturn:
-        fail(message)
+from .common import OneLineParser, run_cli
 
 
 def _parser() -> argparse.ArgumentParser:
     d = ReplanStudyConfig()
-    parser = _Parser(
+    parser = OneLineParser(
         prog="uav-cell-reproduce replan",
         description="Moving UEs: plan once at t = 0, replan every k s on the current layout, or plan against the "
         "predicted motion; capacity and outage against the true motion, over random layouts.",

@@ -19,7 +19,7 @@ import os
 import sys
 import time
 from pathlib import Path
-from typing import Any, NoReturn, Sequence
+from typing import Any, Sequence
 
 from ..core import DEFAULT_MISSION, ScenarioError
 from ..study.engine import ENGINES, make_engine
@@ -29,7 +29,7 @@ from ..study.report import summary_markdown, write_results_csv
 from ..study.store import ResultStore
 from ..study.sweep import DESIGNS, METHODS, SweepConfig, run_sweep, stderr_progress
 from ..study.sweep_file import load_sweep_file
-from .common import fail, run_cli
+from .common import OneLineParser, run_cli
 from .replan_study import main as replan_main
 
 #: Built-in values of the swept dimensions (the paper's study).
@@ -39,15 +39,8 @@ DEFAULTS: dict[str, Any] = {
 }
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse with its errors as one stderr line (exit 2) instead of usage + message."""
-
-    def error(self, message: str) -> NoReturn:
-        fail(message)
-
-
 def _parser() -> argparse.ArgumentParser:
-    parser = _Parser(
+    parser = OneLineParser(
         prog="uav-cell-reproduce",
         description="Reproduce the paper's study: capacity and outage against the mission duration T for "
         "PF, sum-rate, 5pSE and Bezier-smoothed PF, over random layouts with 4, 5 and 6 MBSs. The swept "

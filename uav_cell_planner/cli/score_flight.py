@@ -11,7 +11,7 @@ import argparse
 import dataclasses
 import json
 import math
-from typing import Any, NoReturn, Sequence
+from typing import Any, Sequence
 
 from ..core import ScenarioError
 from ..core.evaluation import MovingNetwork
@@ -20,20 +20,13 @@ from ..log import LogReadError, read_log
 from ..ros.flight_log.flown import flight_inputs
 from ..scenario_file import load_scenario
 from ..study.flight_score import FlightInputs, score_flight, score_table, write_flight_figure
-from .common import fail, run_cli
+from .common import OneLineParser, run_cli
 
 TRUTHS = ("log", "random-waypoint", "scenario")
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse with its errors as one stderr line (exit 2)."""
-
-    def error(self, message: str) -> NoReturn:
-        fail(message)
-
-
 def _parser() -> argparse.ArgumentParser:
-    parser = _Parser(
+    parser = OneLineParser(
         prog="uav-cell-reproduce score-flight",
         description="Score a flown flight from the planner node's MCAP log: the vehicle's logged positions against "
         "the true UE motion, beside the last planned path, plan-once, replan-every-k and an ideal switch.",

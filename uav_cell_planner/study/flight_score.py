@@ -31,7 +31,7 @@ import numpy as np
 
 from ..core import Mission, Planner, ScenarioError, Trajectory, joined_trajectory
 from ..core.evaluation import MovingNetwork
-from .replan import CaseResult, fly_replanning, judge
+from .replan import CaseResult, fly_replanning, judge, map_axes
 
 #: The scored strategies, in table order.
 FLIGHT_STRATEGIES = ("flown", "planned", "once", "every", "ideal")
@@ -310,13 +310,7 @@ def write_flight_figure(score: FlightScore, inputs: FlightInputs, truth: MovingN
         per_step = rates_moving(mission, truth, times, xy).mean(axis=1)
         cap.plot(times, per_step, c=_COLOURS[name], lw=1.4, marker="o", ms=2.5,
                  label=f"{name}: {score.rows[name].capacity:.4f} bps/Hz")
-    x_min, y_min, x_max, y_max = mission.area
-    ax.set_xlim(x_min - 20, x_max + 20)
-    ax.set_ylim(y_min - 20, y_max + 20)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (east) [m]")
-    ax.set_ylabel("y (north) [m]")
-    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2)
+    map_axes(ax, mission.area, legend_below=0.1)
     cap.set_xlabel("mission time t_i [s]")
     cap.set_ylabel("mean per-UE capacity at t_i [bps/Hz]")
     cap.grid(alpha=0.3)

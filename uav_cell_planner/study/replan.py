@@ -375,6 +375,17 @@ def write_figures(config: ReplanStudyConfig, rows: list[dict[str, Any]], out: Pa
     return written
 
 
+def map_axes(ax: Any, area: tuple[float, float, float, float], legend_below: float) -> None:
+    """A map panel: the mission area (map frame, m, 20 m margin), equal axes, labels, the legend below it."""
+    x_min, y_min, x_max, y_max = area
+    ax.set_xlim(x_min - 20, x_max + 20)
+    ax.set_ylim(y_min - 20, y_max + 20)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (east) [m]")
+    ax.set_ylabel("y (north) [m]")
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -legend_below), ncol=2)
+
+
 def _paths_figure(config: ReplanStudyConfig, path: Path) -> Path:
     """The Bezier-smoothed paths of the three strategies on layout 0 with UE tracks, at the swept speed nearest
     5 m/s (faster UEs' tracks fill the whole area)."""
@@ -402,13 +413,7 @@ def _paths_figure(config: ReplanStudyConfig, path: Path) -> Path:
         ax.plot(xy[:, 0], xy[:, 1], c=_COLOURS[strategy], lw=2.0, label=STRATEGY_LABELS[strategy], zorder=5)
     switches = np.array([p.start_xy for p in plans[1:]]).reshape(-1, 2)
     ax.scatter(switches[:, 0], switches[:, 1], marker="x", s=40, c="tab:blue", label="switch to a remainder", zorder=6)
-    x_min, y_min, x_max, y_max = mission.area
-    ax.set_xlim(x_min - 20, x_max + 20)
-    ax.set_ylim(y_min - 20, y_max + 20)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (east) [m]")
-    ax.set_ylabel("y (north) [m]")
-    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=2)
+    map_axes(ax, mission.area, legend_below=0.09)
     ax.set_title(f"layout seed {config.seed(0)}, UEs at {speed:g} m/s, Bezier, replanning every "
                  f"{config.replan_every_s:g} s", fontsize=9)
     fig.savefig(path, format="png")
