@@ -23,7 +23,7 @@ from flight_log_writer import MISSION, START_NS, mission_ns, write_flight_log
 from mcap_support import layout_msg, path_msg
 from uav_cell_planner.core import Layout, Planner, ScenarioError
 from uav_cell_planner.log import read_log
-from uav_cell_planner.ros.flight_log.flown import flight_inputs
+from uav_cell_planner.ros.flight_log.flown import flight_inputs, score_log
 from uav_cell_planner.ros.flight_log.planner_log import PlannerLog
 from uav_cell_planner.study.flight_score import UeStream, ideal_times, score_flight, step_times
 from uav_cell_planner.study.replan import judge, replan_times
@@ -57,6 +57,9 @@ def test_a_flight_that_follows_the_plan_scores_as_the_plan(flight):
     assert every.replans + every.refused == len(replan_times(10.0, MISSION.duration))
     assert ideal.replans + ideal.refused == MISSION.n_steps - 1
     assert score.changes == 240 and score.margin_s == 4.0 and score.largest_gap_s == pytest.approx(0.2, abs=1e-6)
+    assert score_log(path).rows == score.rows  # the call a flight test makes: the same rows
+    modelled = score_log(path, net, "random waypoint").rows["flown"]
+    assert modelled.capacity == pytest.approx(model.capacity, rel=1e-9)
 
 
 def test_the_mission_clock_of_flight_progress_is_followed(tmp_path, flight):

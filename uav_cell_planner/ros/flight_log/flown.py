@@ -30,7 +30,9 @@ from ...core import ScenarioError, Trajectory
 from ...log import topics as T
 from ...log.contents import LogContents, RecordedMessage
 from ...log.plan_inputs import PlanInputs, layout_digest
-from ...study.flight_score import FlightInputs, UeStream
+from ...core.evaluation import MovingNetwork
+from ...log.reader import read_log
+from ...study.flight_score import FlightInputs, FlightScore, UeStream, score_flight
 from ..conversions import time_ns
 from ..ue_state import layout_time_s, read_ue_state
 from .check import path_arrays, pose_array_xy
@@ -214,3 +216,19 @@ def flight_inputs(contents: LogContents) -> FlightInputs:
     return FlightInputs(mission=plan.mission, objective=plan.objective, smoothing=plan.smoothing,
                         track_times_s=times[keep], track_xy=xy[keep], stream=_stream(contents, plan, clock, notes),
                         planned=_planned(contents, plan, notes), margin_s=_margin(contents), notes=tuple(notes))
+
+
+def score_log(path: Any, truth: MovingNetwork | None = None, truth_name: str = "", every_s: float = 10.0,
+              margin_s: float | None = None) -> FlightScore:
+    """``uav-cell-reproduce score-flight`` as a call (for a test of a flight): the log at ``path`` scored
+    against ``truth`` (default: the log's UE layouts) with replan-every-``every_s`` (s).
+
+    :raises ScenarioError: as :func:`flight_inputs`, or a log without UE layouts and no ``truth``.
+    :raises LogReadError: not an MCAP file.
+    """
+    inputs = flight_inputs(read_log(path))
+    if truth is None:
+        if inputs.stream is None:
+            raise ScenarioError("the log has no UE layout (/ue_state or /ue_layout): give the truth")
+        truth, truth_name = inputs.stream, truth_name or "the log's UE layouts"
+    return score_flight(inputs, truth, truth_name or "given", every_s=every_s, margin_s=margin_s)
