@@ -102,6 +102,10 @@ def test_ue_stream_interpolates_clouds_and_holds_replaced_layouts():
     np.testing.assert_array_equal(stream.ue_positions_at(-3.0, MISSION.area), a)
     np.testing.assert_array_equal(stream.ue_positions_at(99.0, MISSION.area), c)
     assert stream.change_times().tolist() == [10.0, 20.0]
+    moving = UeStream(mbs_xy=[[0.0, 0.0]], times_s=[10.0], ue_xy=[[[100.0, 500.0]]], ue_velocity=[[[-5.0, 1.0]]])
+    # a lone cloud moves by its velocities (reflected at x = 0: -400 m -> 300 m), before it and after it
+    np.testing.assert_allclose(moving.ue_positions_at(90.0, MISSION.area), [[300.0, 580.0]])
+    np.testing.assert_allclose(moving.ue_positions_at(0.0, MISSION.area), [[150.0, 490.0]])
     with pytest.raises(ScenarioError, match="strictly increasing"):
         UeStream(mbs_xy=[[0.0, 0.0]], times_s=[0.0, 0.0], ue_xy=np.stack([a, b]))
 

@@ -37,8 +37,8 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--margin", type=float, default=None, metavar="S",
                         help="switch margin of that row, s (default: the log's replan_margin, else 2)")
     parser.add_argument("--truth", choices=TRUTHS, default="log",
-                        help="the true UE motion: the log's /ue_state and /ue_layout messages interpolated in time "
-                        "(default), a random-waypoint model (--seed, --ue-speed, --ue-pause, --mbs, --ues), or a "
+                        help="the true UE motion: the log's /ue_state and /ue_layout messages, interpolated between "
+                        "clouds (default), a random-waypoint model (--seed, --ue-speed, --ue-pause, --mbs, --ues), or a "
                         "scenario file's layout (--scenario; constant velocity, reflected)")
     parser.add_argument("--scenario", metavar="FILE", help="scenario file of --truth scenario")
     parser.add_argument("--seed", type=int, default=1, help="seed of --truth random-waypoint (default: 1)")
@@ -70,7 +70,7 @@ def _truth(args: argparse.Namespace, inputs: FlightInputs) -> tuple[MovingNetwor
             raise ScenarioError("the log has no UE layout (/ue_state or /ue_layout): name the truth with "
                                 "--truth random-waypoint or --truth scenario")
         return stream, (f"the log's UE layouts ({stream.times_s.size} keyframes at t = {stream.times_s[0]:.2f}.."
-                        f"{stream.times_s[-1]:.2f} s, {stream.n_ues} UEs; clouds interpolated, layouts held)")
+                        f"{stream.times_s[-1]:.2f} s, {stream.n_ues} UEs; interpolated between clouds, else moved by their velocities)")
     if args.truth == "scenario":
         if not args.scenario:
             raise ScenarioError("--truth scenario needs --scenario FILE")

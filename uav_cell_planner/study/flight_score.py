@@ -29,7 +29,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..core import Mission, Planner, ScenarioError, Trajectory, joined_trajectory
+from ..core import Layout, Mission, Planner, ScenarioError, Trajectory, joined_trajectory
 from ..core.evaluation import MovingNetwork
 from .replan import CaseResult, fly_replanning, judge, map_axes
 
@@ -50,19 +50,23 @@ class UeStream:
     """UE positions recorded as keyframes (a ``ue_state`` stream, layouts), as a :class:`MovingNetwork`.
 
     Between two keyframes ``f`` and ``f + 1`` the positions are interpolated linearly when
-    ``interpolate[f]`` (two clouds of one moving stream), else held until ``f + 1`` (a layout replaced);
-    before the first keyframe the first positions hold, after the last the last.
+    ``interpolate[f]`` (two clouds of one moving stream); otherwise (the next is a layout that replaces it,
+    or there is none) keyframe ``f`` moves on by the motion model of doc/model.md from its velocities
+    (constant velocity, reflected at the edges of the mission area; a layout without velocities holds);
+    before the first keyframe the first one's motion is run backwards.
 
     :param mbs_xy: (M, 2) MBS positions, m, map frame.
     :param times_s: (F,) mission times of the keyframes, s, strictly increasing.
     :param ue_xy: (F, K, 2) UE positions, m, map frame.
     :param interpolate: (F - 1,) bool per segment (default: all True).
+    :param ue_velocity: (F, K, 2) UE velocities, m/s (default: zeros, static keyframes).
     """
 
     mbs_xy: np.ndarray
     times_s: np.ndarray
     ue_xy: np.ndarray
     interpolate: np.ndarray | None = None
+    ue_velocity: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         times = np.asarray(self.times_s, dtype=np.float64).reshape(-1)
@@ -82,22 +86,26 @@ class UeStream:
         object.__setattr__(self, "times_s", times)
         object.__setattr__(self, "ue_xy", xy)
         object.__setattr__(self, "interpolate", interpolate)
+        velocity = np.zeros_like(xy) if self.ue_velocity is None else np.asarray(self.ue_velocity, dtype=np.float64)
+        if velocity.shape != xy.shape:
+            raise ScenarioError(f"UE stream: velocities of shape {velocity.shape} for positions of shape {xy.shape}")
+        object.__setattr__(self, "ue_velocity", velocity)
         object.__setattr__(self, "mbs_xy", np.asarray(self.mbs_xy, dtype=np.float64).reshape(-1, 2))
 
     @property
     def n_ues(self) -> int:
         return int(self.ue_xy.shape[1])
 
-    def ue_positions_at(self, t_s: float, area: tuple[float, float, float, float] | None = None) -> np.ndarray:
-        """(K, 2) positions, m, at mission time ``t_s`` (``area`` unused: the recorded positions are the truth)."""
+    def ue_positions_at(self, t_s: float, area: tuple[float, float, float, float]) -> np.ndarray:
+        """(K, 2) positions, m, at mission time ``t_s`` (s); ``area``: the mission area, m (for the reflections)."""
         times = self.times_s
-        f = int(np.searchsorted(times, t_s, side="right")) - 1
-        if f < 0:
-            return self.ue_xy[0]
-        if f >= times.size - 1 or not self.interpolate[f]:  # type: ignore[index]  # set in __post_init__
-            return self.ue_xy[f]
-        share = (t_s - times[f]) / (times[f + 1] - times[f])
-        return self.ue_xy[f] + share * (self.ue_xy[f + 1] - self.ue_xy[f])
+        f = max(0, int(np.searchsorted(times, t_s, side="right")) - 1)
+        if t_s >= times[f] and f < times.size - 1 and self.interpolate[f]:  # type: ignore[index]  # an array
+            share = (t_s - times[f]) / (times[f + 1] - times[f])
+            return self.ue_xy[f] + share * (self.ue_xy[f + 1] - self.ue_xy[f])
+        keyframe = Layout(mbs_xy=self.mbs_xy, ue_xy=self.ue_xy[f], ue_velocity=self.ue_velocity[f],  # type: ignore[index]
+                          time_s=float(times[f]))
+        return keyframe.ue_positions_at(float(t_s), area)
 
     def change_times(self) -> np.ndarray:
         """Mission times, s, of the keyframes whose positions differ from the previous one's (the first excluded)."""

@@ -13,9 +13,10 @@ Gives a :class:`~uav_cell_planner.study.flight_score.FlightInputs` (arrays only;
 - **the track**: every ``/vehicle_pose`` (geometry_msgs/PoseStamped, map frame, x, y) at the mission
   time of its stamp;
 - **the UE stream**: every ``/ue_state`` cloud the node received (decoded by the node's own
-  :func:`~uav_cell_planner.ros.ue_state.read_ue_state`; the positions hold at stamp - mission start,
-  :func:`~uav_cell_planner.ros.ue_state.layout_time_s`) and every ``/ue_layout`` (held from the mission
-  time it was received); a cloud the node refused too is skipped and counted in the notes;
+  :func:`~uav_cell_planner.ros.ue_state.read_ue_state`; the positions, with their velocities, hold at
+  stamp - mission start, :func:`~uav_cell_planner.ros.ue_state.layout_time_s`) and every ``/ue_layout``
+  (static, from the mission time it was received); a cloud the node refused too is skipped and counted
+  in the notes;
   the MBSs of the flown plan's record;
 - **the plan**: the last ``/planned_path`` of the flight (poses at stamp - mission start);
 - ``replan_margin`` of the last ``/uav_cell_planner/parameters`` record that has it.
@@ -112,7 +113,7 @@ def _flown_plan(plans: list[tuple[int, PlanInputs]], began_ns: int) -> PlanInput
 def _stream(contents: LogContents, plan: PlanInputs, clock: MissionClock, notes: list[str]) -> UeStream | None:
     """The recorded UE positions as keyframes (see the module docstring); None without any."""
     mbs_xy = None
-    frames: list[tuple[float, int, np.ndarray, bool]] = []  # (mission time, order, (K, 2), cloud)
+    frames: list[tuple[float, int, np.ndarray, bool, np.ndarray]] = []  # (time, order, xy, cloud, velocity)
     refused = 0
     role = {contents.topic(t): t for t in T.LAYOUTS}
     for order, record in enumerate(m for m in contents.messages if m.topic in role):
@@ -136,9 +137,11 @@ def _stream(contents: LogContents, plan: PlanInputs, clock: MissionClock, notes:
             except ScenarioError:
                 refused += 1
                 continue
-            frames.append((layout_time_s(state.stamp_ns, plan.mission_start_ns), order, state.xy, True))
+            frames.append((layout_time_s(state.stamp_ns, plan.mission_start_ns), order, state.xy, True,
+                           state.velocity))
         else:
-            frames.append((float(clock(np.array([record.log_time_ns]))[0]), order, pose_array_xy(msg), False))
+            xy = pose_array_xy(msg)
+            frames.append((float(clock(np.array([record.log_time_ns]))[0]), order, xy, False, np.zeros_like(xy)))
     if refused:
         notes.append(f"{refused} /ue_state cloud(s) not readable (refused by the node too): skipped")
     if not frames:
@@ -146,7 +149,7 @@ def _stream(contents: LogContents, plan: PlanInputs, clock: MissionClock, notes:
     if mbs_xy is None:
         raise ScenarioError("the log has UE positions but no /mbs_layout: no network to score against")
     frames.sort(key=lambda f: (f[0], f[1]))
-    kept: list[tuple[float, int, np.ndarray, bool]] = []
+    kept: list[tuple[float, int, np.ndarray, bool, np.ndarray]] = []
     for frame in frames:  # one keyframe per time: the last received
         if kept and frame[0] == kept[-1][0]:
             kept[-1] = frame
@@ -159,7 +162,8 @@ def _stream(contents: LogContents, plan: PlanInputs, clock: MissionClock, notes:
         raise ScenarioError(f"the recorded UE layouts do not have one UE count: {first} UEs at t = {kept[0][0]:.2f} s, "
                             f"{other[2].shape[0]} at t = {other[0]:.2f} s (a stream must keep its UEs)")
     return UeStream(mbs_xy=mbs_xy, times_s=np.array([f[0] for f in kept]), ue_xy=np.stack([f[2] for f in kept]),
-                    interpolate=np.array([a[3] and b[3] for a, b in zip(kept, kept[1:])], dtype=bool))
+                    interpolate=np.array([a[3] and b[3] for a, b in zip(kept, kept[1:])], dtype=bool),
+                    ue_velocity=np.stack([f[4] for f in kept]))
 
 
 def _planned(contents: LogContents, plan: PlanInputs, notes: list[str]) -> Trajectory | None:
