@@ -21,11 +21,12 @@ from rclpy.serialization import serialize_message
 
 from flight_log_writer import MISSION, START_NS, mission_ns, write_flight_log
 from mcap_support import layout_msg, path_msg
-from uav_cell_planner.core import Layout, Planner, ScenarioError
+from uav_cell_planner.core import Layout, Planner, Scenario, ScenarioError
 from uav_cell_planner.log import read_log
 from uav_cell_planner.ros.flight_log.flown import flight_inputs, score_log
 from uav_cell_planner.ros.flight_log.planner_log import PlannerLog
 from uav_cell_planner.study.flight_score import UeStream, ideal_times, score_flight, step_times
+from uav_cell_planner.scenario_file import save_scenario
 from uav_cell_planner.study.replan import judge, replan_times
 
 
@@ -123,7 +124,7 @@ def _cli(*args):
 
 
 def test_the_command_prints_a_table_and_json(flight, tmp_path):
-    path, _, _ = flight
+    path, plan, net = flight
     table = _cli(path, "--every", "20", "--plot", tmp_path / "score.png")
     assert table.returncode == 0, table.stderr
     assert "flown (logged vehicle positions)" in table.stdout and "ideal switch" in table.stdout
@@ -135,6 +136,14 @@ def test_the_command_prints_a_table_and_json(flight, tmp_path):
     assert values["every_s"] == 10.0 and set(values["rows"]) == {"flown", "planned", "once", "every", "ideal"}
     assert values["rows"]["once"]["gain_capacity"] == 0.0
     assert math.isfinite(values["rows"]["flown"]["objective_value"])
+    # a scenario file as the truth: its static layout, so the ideal switch has no change but the step boundaries
+    save_scenario(Scenario(MISSION, net.layout_at(0.0).frozen()), tmp_path / "truth.yaml")
+    out = _cli(path, "--json", "--truth", "scenario", "--scenario", tmp_path / "truth.yaml")
+    assert out.returncode == 0, out.stderr
+    values = json.loads(out.stdout)
+    assert values["truth"].startswith("scenario ") and "static UEs" in values["truth"]
+    expected = judge(MISSION, net.layout_at(0.0).frozen(), plan.trajectory(step_times(MISSION)), objective="pf")
+    assert values["rows"]["flown"]["capacity"] == pytest.approx(expected.capacity, rel=1e-9)
 
 
 @pytest.mark.parametrize("make, args, fragment", [
