@@ -240,3 +240,54 @@ def test_raw_rest_with_holds_is_refused_naming_the_closed_loop() -> None:
         continue_mission(flying, reference_of(rest), DEFAULT_ORIGIN, keep_until_s=rest.start_time_s,
                          smooth=False, holds=True)
     assert refused.value.limit == "mavlink_closed_loop"
+
+
+def _ramp_then_cruise_m(u: float, v: float, a: float, tau: float) -> float:
+    """Distance, m, of a leg entered at u, ramped at a towards v (reached or not within tau), then cruising."""
+    t_r = min(abs(v - u) / a, tau)
+    reached = u + math.copysign(a * t_r, v - u)
+    return (u + reached) / 2 * t_r + reached * (tau - t_r)
+
+
+@pytest.mark.parametrize("accel", [0.5, 1.25])
+def test_spline_items_are_timed_for_the_along_track_acceleration(plan, accel) -> None:
+    """Issue 20 item 4: each spline leg's DO_CHANGE_SPEED is the cruise speed that, entered at the
+    speed of the leg before (0 after a hold) and ramped at ``accel``, covers the leg in its planned time
+    where that is possible; never below the leg's average; the run-up keeps its own speed."""
+    from uav_cell_planner.mavlink.flyable import spline_item_speeds
+    from uav_cell_planner.mavlink.mission import MAV_CMD_DO_CHANGE_SPEED
+
+    limits = VehicleLimits(speed_mps=17.7, accel_mps2=2.5, jerk_mps3=1.0)
+    reference = plan.trajectory(sample_times(plan.mission.duration, 0.5))
+    plain = build_flyable_mission(reference, DEFAULT_ORIGIN, 60.0, limits, smooth=True, legs="spline")
+    timed = build_flyable_mission(reference, DEFAULT_ORIGIN, 60.0, limits, smooth=True, legs="spline",
+                                  spline_accel_mps2=accel)
+    b, p = timed.built, plain.built
+    assert [(i.seq, i.command) for i in b.items] == [(i.seq, i.command) for i in p.items]  # only speeds change
+    lengths = np.hypot(*np.diff(b.nav_xy_m, axis=0).T)
+    tau = b.arrival_s[1:] - (b.arrival_s[:-1] + b.hold_s[:-1])
+    assert b.leg_speed_mps[0] == p.leg_speed_mps[0]  # the run-up
+    checked = raised = 0
+    for w in range(1, lengths.size):
+        item = b.items[int(b.nav_seq[w]) + 1]
+        if item.command != MAV_CMD_DO_CHANGE_SPEED:
+            assert b.leg_speed_mps[w] == b.leg_speed_mps[w - 1]
+            continue
+        assert item.param2 == pytest.approx(b.leg_speed_mps[w])
+        average = lengths[w] / tau[w]
+        assert b.leg_speed_mps[w] >= average * (1 - 1e-6)
+        u = 0.0 if b.hold_s[w] > 0 else float(b.leg_speed_mps[w - 1])
+        v = float(b.leg_speed_mps[w])
+        if average > u and v > average * (1 + 1e-6):
+            raised += 1
+            if v < u + accel * tau[w] * (1 - 1e-6):  # reachable: the modelled leg takes its planned time
+                assert _ramp_then_cruise_m(u, v, accel, tau[w]) == pytest.approx(lengths[w], rel=1e-5)
+                checked += 1
+    assert raised >= 1 and checked >= 1, (raised, checked)
+    # Straight legs and PX4 missions are not touched.
+    straight = build_flyable_mission(reference, DEFAULT_ORIGIN, 60.0, limits, smooth=True, legs="waypoint",
+                                     spline_accel_mps2=accel)
+    untimed = build_flyable_mission(reference, DEFAULT_ORIGIN, 60.0, limits, smooth=True, legs="waypoint")
+    assert [repr(i) for i in straight.items] == [repr(i) for i in untimed.items]  # (NaN yaw: compare the text)
+    with pytest.raises(ValueError, match="accel_mps2 must be > 0"):
+        spline_item_speeds(b, 0.0)

@@ -69,16 +69,21 @@ def test_fly_on_schedule_closed_loop(default_flights) -> None:
 
 
 def test_slowed_vehicle_needs_the_closed_loop(tmp_path: Path) -> None:
-    """WPNAV_ACCEL 100 (1 m/s^2): the same mission, both flown at once on two SITLs."""
+    """WPNAV_ACCEL 100 (1 m/s^2), T = 160 s: the same mission, both flown at once on two SITLs. With
+    the closed loop the vehicle stays within 30 m of the plan at its worst (issue 20 item 4: its
+    spline legs' speed items are timed for ArduCopter's along-track acceleration, half of
+    WPNAV_ACCEL; at leg averages it was 37.5 m behind); without it, it strays much further."""
     slow = {"WPNAV_ACCEL": 100}
     with ThreadPoolExecutor(2) as pool:
-        closed = pool.submit(flight_in, tmp_path, "closed", slow)
-        opened = pool.submit(flight_in, tmp_path, "open", slow, "--open-loop")
+        closed = pool.submit(flight_in, tmp_path, "closed", slow, duration=160)
+        opened = pool.submit(flight_in, tmp_path, "open", slow, "--open-loop", duration=160)
         (rc_c, doc_c, err_c), (rc_o, doc_o, err_o) = closed.result(), opened.result()
     assert rc_c == 0 and rc_o == 0, (err_c, err_o)
+    print("slow vehicle, closed loop:", doc_c["flight"], "open loop:", doc_o["flight"])
     assert doc_c["limits"]["accel_mps2"] == pytest.approx(1.0)
     assert abs(doc_c["flight"]["arrival_error_pct"]) <= 2.0, doc_c["flight"]
-    assert abs(doc_o["flight"]["arrival_error_pct"]) > 2.0, doc_o["flight"]
+    assert doc_c["flight"]["error_max_m"] <= 30.0, doc_c["flight"]
+    assert doc_o["flight"]["error_max_m"] > 1.5 * doc_c["flight"]["error_max_m"], (doc_o["flight"], doc_c["flight"])
     assert doc_o["flight"]["speed_commands"] == 0
 
 

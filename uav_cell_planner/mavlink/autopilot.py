@@ -88,6 +88,10 @@ class Autopilot:
     :param turn_accel_scale: fraction of the waypoint acceleration the vehicle turns a corner with.
     :param min_speed_mps: the lowest DO_CHANGE_SPEED the loop sends, m/s (PX4 takes a speed <= 0 as
         "back to the default cruise speed", MPC_XY_CRUISE).
+    :param spline_accel_scale: fraction of the waypoint acceleration a spline leg speeds up with
+        (ArduCopter's SplineCurve: TANGENTIAL_ACCEL_SCALER 0.5), which also ends each spline leg at
+        its own DO_CHANGE_SPEED (the next leg's origin speed is set with it): the items of spline
+        legs are timed for it (:func:`~.flyable.spline_item_speeds`); 0: no splines.
     """
 
     name: str
@@ -106,6 +110,7 @@ class Autopilot:
     blend_corners: bool
     turn_accel_scale: float
     min_speed_mps: float
+    spline_accel_scale: float = 0.0
 
     @property
     def first_seq(self) -> int:
@@ -188,7 +193,7 @@ ARDUCOPTER = Autopilot(
                   ("angle", "ANGLE_MAX", 0.01), ("radius", "WPNAV_RADIUS", 0.01)),
     clear_first=True, partial_write=True, pause_by_command=True, takeoff_amsl=False,
     goto_by_reposition=False, blend_corners=False, turn_accel_scale=1.0,
-    min_speed_mps=0.0)
+    min_speed_mps=0.0, spline_accel_scale=0.5)
 
 PX4 = Autopilot(
     name="PX4", mav_autopilot=AUTOPILOT_PX4, modes=PX4_MODES,

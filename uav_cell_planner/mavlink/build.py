@@ -43,11 +43,14 @@ def reference_of(plan: Plan):
 
 def flyable_for(plan: Plan, origin: GeoOrigin, limits: VehicleLimits, tolerance_m: float = DEFAULT_FLY_TOLERANCE_M,
                 home_item: bool = True, legs: str = "auto", holds: bool = True,
-                arrival_tolerance: float = DEFAULT_ARRIVAL_TOLERANCE, blend_corners: float = 0.0) -> FlyableMission:
+                arrival_tolerance: float = DEFAULT_ARRIVAL_TOLERANCE, blend_corners: float = 0.0,
+                spline_accel: float = 0.0) -> FlyableMission:
     """The :class:`FlyableMission` of ``plan`` for a vehicle with ``limits`` (raises MissionRefused).
 
     :param holds: hovers as holds (a mission that flies without the closed loop); the closed loop
         flies it without holds and pauses the mission on the clock instead.
+    :param spline_accel: spline legs' speed items timed for this fraction of ``limits.accel_mps2``
+        (:func:`~.flyable.spline_item_speeds`); 0: leg averages.
 
     A remainder plan (``first_step`` > 0, uploaded in flight) has no run-up: its first item is
     where the vehicle will be at the switch step.
@@ -55,7 +58,8 @@ def flyable_for(plan: Plan, origin: GeoOrigin, limits: VehicleLimits, tolerance_
     return build_flyable_mission(reference_of(plan), origin, plan.mission.uav_height, limits,
                                  smooth=plan.smoothing != "none", tolerance_m=tolerance_m, home_item=home_item,
                                  legs=legs, holds=holds, run_up=plan.first_step == 0,
-                                 arrival_tolerance=arrival_tolerance, blend_corners=blend_corners)
+                                 arrival_tolerance=arrival_tolerance, blend_corners=blend_corners,
+                                 spline_accel_mps2=spline_accel * limits.accel_mps2)
 
 
 @dataclass(frozen=True)
@@ -76,6 +80,9 @@ class BuildOptions:
     :param blend_corners: vehicle, straight legs, > 0: acceptance radii for turning at speed with this
         fraction of the waypoint acceleration (:func:`~.flyable.blend_radii`; the autopilot decides:
         :attr:`~.autopilot.Autopilot.turn_accel_scale`); 0: none.
+    :param spline_accel: vehicle, spline legs, > 0: their speed items timed for this fraction of the
+        waypoint acceleration (the autopilot decides: :attr:`~.autopilot.Autopilot.spline_accel_scale`);
+        0: leg averages.
     """
 
     kind: str = "vehicle"
@@ -88,6 +95,7 @@ class BuildOptions:
     spare_factor: int = 1
     arrival_tolerance: float = DEFAULT_ARRIVAL_TOLERANCE
     blend_corners: float = 0.0
+    spline_accel: float = 0.0
 
     def __post_init__(self) -> None:
         if self.kind not in MISSION_KINDS:
@@ -142,10 +150,11 @@ def build_for_plan(plan: Plan, options: BuildOptions, limits: VehicleLimits | No
         return continue_mission(flying, reference_of(plan), options.origin, keep_until_s=plan.start_time_s,
                                 smooth=plan.smoothing != "none", tolerance_m=options.fly_tolerance_m,
                                 legs=options.legs, holds=holds_for(plan, options),
-                                blend_corners=options.blend_corners)
+                                blend_corners=options.blend_corners,
+                                spline_accel_mps2=options.spline_accel * limits.accel_mps2)
     mission = flyable_for(plan, options.origin, limits, options.fly_tolerance_m, options.home_item, options.legs,
                           holds=holds_for(plan, options), arrival_tolerance=options.arrival_tolerance,
-                          blend_corners=options.blend_corners)
+                          blend_corners=options.blend_corners, spline_accel=options.spline_accel)
     if options.spare_factor > 1:
         mission = pad_mission(mission, options.spare_factor * len(mission.items))
     return mission

@@ -219,7 +219,7 @@ def build_flyable_mission(trajectory: Trajectory, origin: GeoOrigin, height_m: f
                           legs: str = "auto", holds: bool = True,
                           creep_speed_mps: float = DEFAULT_CREEP_SPEED_MPS, run_up: bool = True,
                           arrival_tolerance: float = DEFAULT_ARRIVAL_TOLERANCE,
-                          blend_corners: float = 0.0) -> FlyableMission:
+                          blend_corners: float = 0.0, spline_accel_mps2: float = 0.0) -> FlyableMission:
     """The mission that flies ``trajectory`` (mission clock 0..T) on schedule on a vehicle with ``limits``.
 
     :param trajectory: the timed plan, densely sampled (e.g. every 0.5 s), map frame.
@@ -237,6 +237,8 @@ def build_flyable_mission(trajectory: Trajectory, origin: GeoOrigin, height_m: f
         radius (param2) at which the vehicle turns its corner at the planned speed (:func:`blend_radii`
         with this fraction of ``limits.accel_mps2``; PX4 slows to ``sqrt(a d cot(turn / 2))`` at a
         waypoint of acceptance radius ``d``); 0: the vehicle's default radius.
+    :param spline_accel_mps2: spline legs, > 0: their speed items timed for this along-track
+        acceleration (:func:`spline_item_speeds`); 0: leg averages.
     :raises MissionRefused: the vehicle cannot fly the plan on time (names the limit).
     :raises ValueError: bad trajectory, tolerance or height.
     """
@@ -279,6 +281,8 @@ def build_flyable_mission(trajectory: Trajectory, origin: GeoOrigin, height_m: f
         for seq in built.nav_seq[1 if run_up else 0:-1]:
             items[seq] = replace(items[seq], command=MAV_CMD_NAV_SPLINE_WAYPOINT, param4=0.0)
         built = replace(built, items=tuple(items))
+        if spline_accel_mps2 > 0:
+            built = spline_item_speeds(built, spline_accel_mps2, from_w=1 if run_up else 0)
     start_seq = int(built.nav_seq[1 if run_up else 0])
     if blend_corners > 0 and legs == "waypoint":
         radii = blend_radii(ext_t, ext_xy, blend_corners * limits.accel_mps2)
@@ -330,6 +334,51 @@ def blend_radii(times_s: np.ndarray, xy_m: np.ndarray, accel_mps2: float, *, flo
         d = v * v * math.tan(min(turn, math.radians(170)) / 2) / accel_mps2
         radii[w] = max(floor_m, min(d, 0.5 * min(a, b), cap_m))
     return np.maximum.accumulate(radii)
+
+
+def spline_item_speeds(built: BuiltMission, accel_mps2: float, from_w: int = 0) -> BuiltMission:
+    """``built`` with the DO_CHANGE_SPEED items of its legs timed for a spline controller that speeds
+    up at ``accel_mps2`` along the track and ends each leg at that leg's own speed (ArduCopter: half
+    of WPNAV_ACCEL, and a leg's end speed is the next leg's origin speed as set up with the speed of
+    its DO_CHANGE_SPEED; measured on SITL with WPNAV_ACCEL 100: at leg averages the vehicle slowed
+    into every waypoint where the plan speeds up, 37.5 m behind at its worst with the closed loop).
+
+    A leg entered at ``u`` (the speed of the leg before; 0 after a hold) that must cover ``L`` m in
+    its planned ``tau`` s gets the cruise speed ``v >= L / tau`` at which ramping from ``u`` at
+    ``accel_mps2`` then cruising covers ``L`` in ``tau``: ``v tau - (v - u)^2 / (2 a) = L``
+    (``u + a tau`` where even that is short). A leg whose average is below ``u`` keeps its average:
+    it slows down, which the vehicle does at the next waypoint. Legs before ``from_w`` (the run-up,
+    or the items a rest keeps) and legs with no DO_CHANGE_SPEED of their own are left as they are.
+
+    :param accel_mps2: along-track acceleration of the spline legs, m/s^2, > 0.
+    :param from_w: first leg (index of its start waypoint) whose item may change.
+    """
+    if not accel_mps2 > 0:
+        raise ValueError(f"accel_mps2 must be > 0 m/s^2, got {accel_mps2!r}")
+    items = list(built.items)
+    speeds = np.array(built.leg_speed_mps, dtype=np.float64)
+    arrival, hold = built.arrival_s, built.hold_s
+    lengths = np.hypot(*np.diff(built.nav_xy_m, axis=0).T)
+    u = float(speeds[from_w - 1]) if from_w > 0 else 0.0
+    for w in range(from_w, speeds.size):
+        if hold[w] > 0:
+            u = 0.0
+        seq = int(built.nav_seq[w]) + 1
+        has_item = seq < len(items) and items[seq].command == MAV_CMD_DO_CHANGE_SPEED
+        if has_item and w > 0:
+            tau = float(arrival[w + 1] - (arrival[w] + hold[w]))
+            average = float(lengths[w]) / tau
+            v = average
+            if average > u:
+                disc = tau * tau - 2.0 * (float(lengths[w]) - u * tau) / accel_mps2
+                v = u + accel_mps2 * (tau - math.sqrt(disc)) if disc >= 0 else u + accel_mps2 * tau
+                v = max(v, average)
+            speeds[w] = float(np.float32(v))
+            items[seq] = replace(items[seq], param2=float(np.float32(v)))
+        elif w > 0 and not has_item:
+            speeds[w] = speeds[w - 1]
+        u = float(speeds[w])
+    return replace(built, items=tuple(items), leg_speed_mps=speeds)
 
 
 def _loop_timed(built: BuiltMission, start_seq: int) -> BuiltMission:
@@ -413,7 +462,8 @@ def changed_through(old: Sequence[MissionItem], new: Sequence[MissionItem], firs
 def continue_mission(flying: FlyableMission, rest: Trajectory, origin: GeoOrigin, *, keep_until_s: float,
                      smooth: bool, tolerance_m: float = DEFAULT_FLY_TOLERANCE_M,
                      max_tolerance_m: float = DEFAULT_MAX_TOLERANCE_M, legs: str = "auto",
-                     holds: bool = False, blend_corners: float = 0.0) -> FlyableMission:
+                     holds: bool = False, blend_corners: float = 0.0,
+                     spline_accel_mps2: float = 0.0) -> FlyableMission:
     """The mission that replaces ``flying`` on the vehicle in flight with the replanned ``rest``.
 
     Its items up to the last NAV item of ``flying`` planned at or before ``keep_until_s`` are
@@ -454,7 +504,7 @@ def continue_mission(flying: FlyableMission, rest: Trajectory, origin: GeoOrigin
     tail = build_flyable_mission(tail_ref, origin, flying.height_m, flying.limits, smooth=smooth,
                                  tolerance_m=tolerance_m, max_tolerance_m=max_tolerance_m,
                                  home_item=built.home_item, legs=legs, holds=holds, run_up=False,
-                                 blend_corners=blend_corners)
+                                 blend_corners=blend_corners, spline_accel_mps2=spline_accel_mps2)
     prefix = list(built.items[:int(built.nav_seq[w]) + 1])
     tb = tail.built
     hold_s = np.concatenate([built.hold_s[:w + 1], tb.hold_s[1:]])

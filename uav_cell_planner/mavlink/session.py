@@ -263,7 +263,8 @@ class VehicleSession:
         autopilot = self.autopilot()
         if autopilot_for(self.link.telemetry().autopilot) is not None:  # else the caller's options
             options = replace(options, home_item=autopilot.home_item, legs=autopilot.leg_kind(options.legs),
-                              blend_corners=autopilot.turn_accel_scale if autopilot.blend_corners else 0.0)
+                              blend_corners=autopilot.turn_accel_scale if autopilot.blend_corners else 0.0,
+                              spline_accel=autopilot.spline_accel_scale)
         mission = build_for_plan(plan, options, limits, self.flying_mission(), resume=resume)
         refusal = autopilot.refusal(mission.items)
         if refusal is not None:
