@@ -227,15 +227,15 @@ def test_a_change_inside_the_interval_is_planned_once_it_has_passed_with_the_lat
 
 
 def test_a_change_worth_less_than_the_threshold_is_skipped_with_the_figure(probe, tmp_path):
-    """One UE moved 1 m at t = 100 s: the rest gains (nearly) nothing over the flown plan on the new layout;
-    today it was planned and written; now skipped, its gain on /diagnostics and in the log, equal to the
-    core's figure, and no plan published. A whole new layout is then worth it (gain above the threshold)."""
+    """20 of 100 UEs moved 100 m east at t = 100 s: the rest gains 0.05 % over the flown plan on the new layout;
+    today it was planned and written; now skipped (below 0.1 %), its gain on /diagnostics and in the log, equal
+    to the core's figure, and no plan published. A whole new layout is then worth it (above the threshold)."""
     mcap = tmp_path / "gain.mcap"
     graph = PlannerGraph(probe)
     decisions = Decisions(graph)
     base = random_layout(21, 4, 100, MISSION.area)
     nudged = base.ue_xy.copy()
-    nudged[0] += [1.0, 0.0]
+    nudged[:20, 0] = np.minimum(nudged[:20, 0] + 100.0, MISSION.area[2])
     with flying_planner(probe, mcap) as (node, flight, events):
         graph.publish(base)
         assert probe.spin_until(lambda: len(events) == 1, TIMEOUT)
@@ -253,7 +253,7 @@ def test_a_change_worth_less_than_the_threshold_is_skipped_with_the_figure(probe
         rest = planner.replan(flown, 100.0, node.settings.replan_margin)
         gain = relative_gain(rest.objective_value, flown_remainder_value(planner, flown, rest.first_step, "pf",
                                                                          MISSION))
-        assert gain < node.settings.replan_min_gain
+        assert 0 < gain < node.settings.replan_min_gain, gain
         assert (skipped["outcome"], skipped["reason"]) == ("skipped", "below_gain"), skipped
         assert float(skipped["gain"]) == pytest.approx(gain, abs=1e-12) and int(skipped["switch_step"]) == rest.first_step
         assert f"{gain:+.4%}" in skipped["message"] and "below replan_min_gain 0.1000%" in skipped["message"]
