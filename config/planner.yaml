@@ -17,8 +17,8 @@
     coalesce_delay: 0.02
     # in flight, a replan takes over at the first step boundary at least this long after the mission time of the change (time to build and upload the rest), s (0 to 60)
     replan_margin: 4.0
-    # in flight, a change of the inputs rewrites the rest only if the rest's objective over the remainder beats the flown plan's, both on the new layout, by at least this fraction of it, fraction (0 to 1e6; 0.001 = 0.1 %; doc/ros.md, Replanning policy)
-    replan_min_gain: 0.001
+    # in flight, a change of the inputs rewrites the rest only if the rest's objective over the remainder beats the flown plan's, both on the new layout, by more than this fraction of it, fraction (0 to 1e6; 0 = any rest better than the flown plan, 0.001 = 0.1 %; doc/ros.md, Replanning policy)
+    replan_min_gain: 0.0
     # in flight, at most one rewrite of the rest every this much mission time, s (0 to 3600; 0 = no limit); a change inside it is judged again, with the latest inputs, once it has passed (doc/ros.md, Replanning policy)
     replan_min_interval: 10.0
     # moving UEs (ue_state): decision steps per snapshot of the UE positions in the time-varying rewards, count (1 to 1000000); 1 = a snapshot every step (exact); r > 1 computes about 1/r of the rewards, an approximation (doc/model.md, Reward schedules); a static layout ignores it

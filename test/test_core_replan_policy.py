@@ -72,9 +72,11 @@ def test_a_rest_is_written_only_when_its_gain_reaches_the_threshold_with_the_fig
     assert not skipped.writes and (skipped.outcome, skipped.reason) == ("skipped", "below_gain")
     assert f"{gain:+.4%}" in skipped.message and f"{gain * 2:.4%}" in skipped.message, skipped.message
     assert high.rewrites == 0 and high.interval_left_s(START_NS, 100.0) == 0.0  # a skip starts no interval
-    # The flown plan's own rest on its own layout gains nothing: skipped with the default threshold.
+    # A rest equal to the flown plan gains nothing: skipped with the default threshold (0: any gain).
     same = ReplanPolicy().judge(START_NS, 100.0, rest.first_step, flown_value, flown_value)
     assert same.reason == "below_gain" and same.gain == 0.0
+    at = ReplanPolicy(min_gain=0.5).judge(START_NS, 100.0, 13, 1.5, 1.0)  # a gain must exceed the threshold
+    assert at.gain == 0.5 and not at.writes and "not above replan_min_gain 50.0000%" in at.message
     # Another mission or objective: nothing to compare, written; a request is written whatever the gain.
     assert ReplanPolicy(min_gain=1e6).judge(START_NS, 100.0, 13).reason == "mission_changed"
     forced = ReplanPolicy(min_gain=1e6).judge(START_NS, 100.0, 13, 1.0, 1.0, requested=True)

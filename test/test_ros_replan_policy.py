@@ -197,7 +197,7 @@ def test_a_change_inside_the_interval_is_planned_once_it_has_passed_with_the_lat
     passed t = 60 s, without any further message."""
     graph = PlannerGraph(probe)
     decisions = Decisions(graph)
-    layouts = [random_layout(seed, 4, 60, MISSION.area) for seed in (11, 12, 13, 14)]
+    layouts = [random_layout(seed, 4, 60, MISSION.area) for seed in (11, 12, 13, 17)]
     with flying_planner(probe, tmp_path / "pending.mcap", replan_min_gain=0.0) as (node, flight, events):
         graph.publish(layouts[0])
         assert probe.spin_until(lambda: len(events) == 1, TIMEOUT)
@@ -228,7 +228,7 @@ def test_a_change_inside_the_interval_is_planned_once_it_has_passed_with_the_lat
 
 def test_a_change_worth_less_than_the_threshold_is_skipped_with_the_figure(probe, tmp_path):
     """20 of 100 UEs moved 100 m east at t = 100 s: the rest gains 0.05 % over the flown plan on the new layout;
-    today it was planned and written; now skipped (below 0.1 %), its gain on /diagnostics and in the log, equal
+    today it was planned and written; now, with replan_min_gain 0.1 %, skipped, its gain on /diagnostics and in the log, equal
     to the core's figure, and no plan published. A whole new layout is then worth it (above the threshold)."""
     mcap = tmp_path / "gain.mcap"
     graph = PlannerGraph(probe)
@@ -236,7 +236,7 @@ def test_a_change_worth_less_than_the_threshold_is_skipped_with_the_figure(probe
     base = random_layout(21, 4, 100, MISSION.area)
     nudged = base.ue_xy.copy()
     nudged[:20, 0] = np.minimum(nudged[:20, 0] + 100.0, MISSION.area[2])
-    with flying_planner(probe, mcap) as (node, flight, events):
+    with flying_planner(probe, mcap, replan_min_gain=0.001) as (node, flight, events):
         graph.publish(base)
         assert probe.spin_until(lambda: len(events) == 1, TIMEOUT)
         flight.t_s = 100.0
@@ -256,7 +256,7 @@ def test_a_change_worth_less_than_the_threshold_is_skipped_with_the_figure(probe
         assert 0 < gain < node.settings.replan_min_gain, gain
         assert (skipped["outcome"], skipped["reason"]) == ("skipped", "below_gain"), skipped
         assert float(skipped["gain"]) == pytest.approx(gain, abs=1e-12) and int(skipped["switch_step"]) == rest.first_step
-        assert f"{gain:+.4%}" in skipped["message"] and "below replan_min_gain 0.1000%" in skipped["message"]
+        assert f"{gain:+.4%}" in skipped["message"] and "not above replan_min_gain 0.1000%" in skipped["message"]
         flight.t_s = 101.0
         other = random_layout(22, 4, 100, MISSION.area)
         graph.ue_pub.publish(conv.xy_to_pose_array(other.ue_xy, 2.0, "map", 0))

@@ -12,7 +12,8 @@ flight is on its mission clock it asks :class:`ReplanPolicy`:
    evaluated with the model on the new layout and rewards over the remainder from the switch step i:
    ``J_rest = sum_{j=i}^{N} C_j(s_j)`` (the rest's DP waypoints) and ``J_flown = sum_{j=i}^{N} C_j(f_j)``
    (the flown plan's waypoints, :func:`remainder_value`). The relative gain
-   ``(J_rest - J_flown) / |J_flown|`` (:func:`relative_gain`) must reach ``min_gain`` (a fraction).
+   ``(J_rest - J_flown) / |J_flown|`` (:func:`relative_gain`) must exceed ``min_gain`` (a fraction; with the
+   default 0 a rest equal to the flown plan, or worse, is never written).
    A rest of another mission or objective than the one flown (a parameter change) cannot be compared:
    it is written (the flown plan no longer meets the settings), the interval still applies.
 
@@ -39,10 +40,12 @@ from .plans import Plan
 if TYPE_CHECKING:
     from .planner import Planner
 
-#: Default least relative gain of a rest over the plan flown for a rewrite, fraction (0.1 %). A whole new UE
-#: layout is worth 2-5 % on the paper scenario while 8 or more steps remain (T = 240 s), 0.23 % at t = 64 s of
-#: T = 120 s (where the SITL test's rest takes over), and -0.02 to +0.07 % in the last 5 steps.
-DEFAULT_MIN_GAIN = 0.001
+#: Default relative gain of a rest over the plan flown that a rewrite must exceed, fraction: 0, any rest
+#: better than carrying on. A whole new UE layout is worth 2-5 % on the paper scenario while 8 or more steps
+#: remain (T = 240 s), but only +0.02 to +0.23 % once the rest takes over in the last 7 steps (T = 120 s:
+#: 0.23 % at t = 64 s, where the ArduCopter SITL test's rest takes over, 0.02-0.07 % at t = 80-104 s, the
+#: PX4 test's), and a stream of walking UEs mostly gives rests equal to the flown plan (gain exactly 0).
+DEFAULT_MIN_GAIN = 0.0
 #: Default least mission time between two rewrites of one flight, s.
 DEFAULT_MIN_INTERVAL_S = 10.0
 
@@ -51,10 +54,10 @@ DEFAULT_MIN_INTERVAL_S = 10.0
 OUTCOMES = ("replanned", "skipped", "planned", "refused")
 #: Reasons, each with its outcome.
 REASONS: dict[str, str] = {
-    "gain": "replanned",  # the rest's gain reached min_gain
+    "gain": "replanned",  # the rest's gain exceeds min_gain
     "mission_changed": "replanned",  # another mission or objective than the flown plan's: no comparison
     "requested": "replanned",  # ~/replan: an explicit request, not a change of the inputs
-    "below_gain": "skipped",  # the rest's gain is below min_gain
+    "below_gain": "skipped",  # the rest's gain does not exceed min_gain
     "interval": "skipped",  # less than min_interval_s since the last rewrite: pending
     "no_flight": "planned",  # no flight on its mission clock: a whole mission
     "refused": "refused",  # no rest (infeasible, past T): the flown plan stays
@@ -164,7 +167,8 @@ def _check_fraction(name: str, value: object) -> float:
 class ReplanPolicy:
     """Decides, for each change during a flight, whether a rewrite is worth it; numbers and counts decisions.
 
-    :param min_gain: least relative gain of the rest over the plan flown, fraction >= 0 (0.001: 0.1 %).
+    :param min_gain: relative gain of the rest over the plan flown that a rewrite must exceed, fraction >= 0
+        (0: any rest better than the flown plan; 0.001: 0.1 %).
     :param min_interval_s: least mission time between two rewrites of one flight, s >= 0 (0: no limit).
     :raises ScenarioError: naming a bad value.
     """
@@ -182,7 +186,7 @@ class ReplanPolicy:
     def configure(self, min_gain: float, min_interval_s: float) -> None:
         """New thresholds (the node's parameters ``replan_min_gain``, ``replan_min_interval``); the rewrite
         times and counts stay. :raises ScenarioError: naming a bad value."""
-        gain = _check_fraction("replan_min_gain (the least relative gain of a rest, fraction)", min_gain)
+        gain = _check_fraction("replan_min_gain (the relative gain a rest must exceed, fraction)", min_gain)
         interval = _check_fraction("replan_min_interval (the least mission time between rewrites, s)",
                                    min_interval_s)
         self.min_gain, self.min_interval_s = gain, interval
@@ -235,7 +239,7 @@ class ReplanPolicy:
     def judge(self, flight_start: int, now_s: float, switch_step: int, rest_value: float | None = None,
               flown_value: float | None = None, *, requested: bool = False) -> Decision:
         """The gain rule, after the rest was planned: ``replanned`` (recorded as the flight's last rewrite)
-        or ``skipped`` (gain below ``min_gain``).
+        or ``skipped`` (gain not above ``min_gain``).
 
         :param rest_value: ``J_rest`` over the remainder from ``switch_step``; ``flown_value``: ``J_flown``
             there. Both None: not comparable (:func:`comparable`), replanned as ``mission_changed``.
@@ -252,11 +256,11 @@ class ReplanPolicy:
         elif gain is None:
             reason, message = "mission_changed", ("replanned: the mission or objective differs from the flown "
                                                   "plan's (no gain to compare)")
-        elif gain < self.min_gain:
-            return self._decide("below_gain", f"skipped: {shown} below replan_min_gain {self.min_gain:.4%}",
+        elif not gain > self.min_gain:
+            return self._decide("below_gain", f"skipped: {shown} not above replan_min_gain {self.min_gain:.4%}",
                                 **figures)
         else:
-            reason, message = "gain", f"replanned: {shown} >= replan_min_gain {self.min_gain:.4%}"
+            reason, message = "gain", f"replanned: {shown} > replan_min_gain {self.min_gain:.4%}"
         self._last_rewrite = (flight_start, float(now_s))
         return self._decide(reason, message, **figures)
 

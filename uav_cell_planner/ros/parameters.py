@@ -230,8 +230,9 @@ NODE_PARAMS: tuple[ParamSpec, ...] = (
               "long after the mission time of the change (time to build and upload the rest), s (0 to 60)",
               "double", unit="s", minimum=0.0, maximum=60.0),
     ParamSpec("replan_min_gain", DEFAULT_MIN_GAIN, "in flight, a change of the inputs rewrites the rest only if "
-              "the rest's objective over the remainder beats the flown plan's, both on the new layout, by at "
-              "least this fraction of it, fraction (0 to 1e6; 0.001 = 0.1 %; doc/ros.md, Replanning policy)",
+              "the rest's objective over the remainder beats the flown plan's, both on the new layout, by more "
+              "than this fraction of it, fraction (0 to 1e6; 0 = any rest better than the flown plan, 0.001 = "
+              "0.1 %; doc/ros.md, Replanning policy)",
               "double", unit="fraction", minimum=0.0, maximum=1e6),
     ParamSpec("replan_min_interval", DEFAULT_MIN_INTERVAL_S, "in flight, at most one rewrite of the rest every "
               "this much mission time, s (0 to 3600; 0 = no limit); a change inside it is judged again, with "
