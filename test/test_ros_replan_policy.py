@@ -26,6 +26,7 @@ from uav_cell_planner.log import topics as T
 from uav_cell_planner.log.reader import read_log
 from uav_cell_planner.ros import conversions as conv
 from uav_cell_planner.ros.adapters.recorder import NodeRecorder
+from uav_cell_planner.ros.flight_log.summary import summary_lines
 from uav_cell_planner.ros.interfaces import LATCHED_QOS, PLANNER_NODE, REPLAN_DIAGNOSTIC, UE_STATE_TOPIC
 from uav_cell_planner.ros.planner_node import PlannerNode
 from uav_cell_planner.ros.ue_state import ue_state_cloud
@@ -139,7 +140,7 @@ def test_a_ue_state_stream_in_flight_gives_at_most_one_rewrite_per_interval_and_
     """60 ue_state messages, one per second of mission time (t = 40..99 s), during a flight: today each
     message planned and wrote a rest (60 rewrites); with replan_min_interval 10 s at most 7 (t = 40, 50, ...,
     100 at the most), each message gets a decision at its mission time, every decision (numbered) is on
-    /diagnostics and in the MCAP log with its reason, and the counters add up."""
+    /diagnostics and in the MCAP log with its reason, the counters add up, and ``--summary`` reports them."""
     mcap = tmp_path / "stream.mcap"
     graph = PlannerGraph(probe)
     decisions = Decisions(graph)
@@ -185,6 +186,10 @@ def test_a_ue_state_stream_in_flight_gives_at_most_one_rewrite_per_interval_and_
                                                                                            "requested"))
     assert int(last["decisions"]) == max(seen) == sum(int(last[f"count_{r}"]) for r in REASONS)
     assert int(last["count_interval"]) >= 60 - 7 - int(last["count_below_gain"])
+    # uav-cell-replay --summary tells the counters from the log.
+    told = [line for line in summary_lines(read_log(mcap)) if line.startswith("replanning:")]
+    assert told and told[0].startswith(f"replanning: {max(seen)} decisions, {len(rests)} rests written in flight"), told
+    assert f"interval {last['count_interval']}" in told[0], told
 
 
 def _static(ue_xy: np.ndarray, mbs_xy: np.ndarray) -> Layout:

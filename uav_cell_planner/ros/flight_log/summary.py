@@ -2,14 +2,15 @@
 
 The plans come from the ``/uav_cell_planner/plan_inputs`` records, each with the figures of the
 ``/diagnostics`` status that reports it (same J); the flights from the vehicle adapter's last
-``finished`` / ``failed`` status per plan on ``/diagnostics``.
+``finished`` / ``failed`` status per plan on ``/diagnostics``; the replanning policy's counters from its
+last ``uav_cell_planner: replanning`` status (doc/ros.md, "Replanning policy").
 """
 from __future__ import annotations
 
 from ...log import topics as T
 from ...log.plan_inputs import PlanInputs
 from ...log.contents import LogContents, RecordedMessage
-from ..interfaces import FLIGHT_DIAGNOSTIC
+from ..interfaces import FLIGHT_DIAGNOSTIC, REPLAN_DIAGNOSTIC
 from .codec import UndecodableMessage, deserialize, format_time
 from .parameter_events import event_values
 
@@ -67,6 +68,20 @@ def flight_reports(diagnostics: list[RecordedMessage]) -> list[dict[str, str]]:
     return list(flights.values())
 
 
+def replanning_report(diagnostics: list[RecordedMessage]) -> dict[str, str]:
+    """The values of the last replanning-policy status on /diagnostics (empty: none recorded)."""
+    last: dict[str, str] = {}
+    for record in diagnostics:
+        try:
+            msg = deserialize(record)
+        except Exception:
+            continue
+        for status in msg.status:
+            if status.name == REPLAN_DIAGNOSTIC:
+                last = {kv.key: kv.value for kv in status.values}
+    return last
+
+
 def summary_lines(contents: LogContents, name: str = "") -> list[str]:
     """The ``--summary`` text: file state (complete, truncated, damaged: each damaged part), time span,
     topics with counts and QoS, the plans."""
@@ -118,4 +133,11 @@ def summary_lines(contents: LogContents, name: str = "") -> list[str]:
         shown = ", ".join(f"{k}={values[k]}" for k in FLIGHT_FIGURES if k in values)
         lines.append(f"  plan {values.get('plan', '?')}: {values['status']}: {values['message']}"
                      + (f"; {shown}" if shown else ""))
+    policy = replanning_report(diagnostics)
+    if policy:
+        reasons = ", ".join(f"{key[len('count_'):]} {value}" for key, value in policy.items()
+                            if key.startswith("count_") and value != "0")
+        lines.append(f"replanning: {policy.get('decisions', '?')} decisions, {policy.get('rewrites', '?')} rests "
+                     f"written in flight (min_gain {policy.get('min_gain', '?')}, min_interval "
+                     f"{policy.get('min_interval_s', '?')} s)" + (f"; by reason: {reasons}" if reasons else ""))
     return lines
