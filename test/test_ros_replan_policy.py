@@ -137,9 +137,9 @@ def walking_ues(seed: int, n: int, steps: int, speed_mps: float = 1.5):
 
 def test_a_ue_state_stream_in_flight_gives_at_most_one_rewrite_per_interval_and_every_decision_is_recorded(
         probe, tmp_path):
-    """60 ue_state messages, one per second of mission time (t = 40..99 s), during a flight: today each
-    message planned and wrote a rest (60 rewrites); with replan_min_interval 10 s at most 7 (t = 40, 50, ...,
-    100 at the most), each message gets a decision at its mission time, every decision (numbered) is on
+    """60 ue_state messages, one per second of mission time (t = 40..99 s), during a flight: today every
+    message planned and published a rest (until their switches, each after the last, passed T: far more than
+    7); with replan_min_interval 10 s at most 7 (t = 40, 50, ..., 100 at the most), each message gets a decision at its mission time, every decision (numbered) is on
     /diagnostics and in the MCAP log with its reason, the counters add up, and ``--summary`` reports them."""
     mcap = tmp_path / "stream.mcap"
     graph = PlannerGraph(probe)
@@ -168,7 +168,7 @@ def test_a_ue_state_stream_in_flight_gives_at_most_one_rewrite_per_interval_and_
         rests = [e for e in events if e.continues]
         seen = decisions.all()
     logged = logged_decisions(mcap)
-    assert len(rests) <= 7, [e.plan.first_step for e in rests]  # today: 60, one per message
+    assert len(rests) <= 7, [e.plan.first_step for e in rests]  # today: one per message
     assert len(rests) >= 5  # min_gain 0: the interval is what bounds them (t = 40, 50, ..., 90)
     assert all(d["outcome"] in ("replanned", "skipped") and d["reason"] in REASONS for d in per_message)
     written = [d for d in per_message if d["outcome"] == "replanned"]
