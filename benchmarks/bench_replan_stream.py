@@ -83,6 +83,9 @@ def main() -> None:
     parser.add_argument("--speed", type=float, default=1.5, help="UE walking speed, m/s")
     parser.add_argument("--swap", choices=("at_switch", "at_once"), default="at_switch",
                         help="when the flight takes a rest over: at its switch time, or as soon as it is published")
+    parser.add_argument("--flies", choices=("latest", "first"), default="latest",
+                        help="the plan the flight flies when its clock starts: the newest, or plan 1 (a vehicle "
+                             "started on the first plan, the later whole plans not uploaded while it runs up)")
     parser.add_argument("--domain", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "87")))
     parser.add_argument("-p", action="append", default=[], metavar="NAME:=VALUE", help="a planner parameter")
     args = parser.parse_args()
@@ -125,7 +128,8 @@ def main() -> None:
     seen = 0  # the last decision number read
     for t in range(int(args.duration)):
         if t >= args.flight_from and flights[0].t_s is None and node.last_plan is not None:
-            flights[0].flying = node.last_plan.sequence  # the flight flies the plan the vehicle holds at its start
+            # the flight flies the plan the vehicle holds at its start
+            flights[0].flying = node.last_plan.sequence if args.flies == "latest" else 1
         flights[0].t_s = float(t) if t >= args.flight_from else None
         xy, v = network.state_at(float(t))
         before = progress()
