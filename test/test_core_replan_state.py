@@ -219,3 +219,16 @@ def test_the_flown_plans_chain_survives_many_plans_before_a_swap(flown):
                                       start_velocity=switch.velocity_mps)
         state.record(sequence, (*state.chain(swapped), rest), 0)
     assert 1 not in state and swapped in state
+
+
+def test_in_a_hold_that_lasts_the_rest_may_begin_at_once() -> None:
+    """Issue 19 item 1: holding at waypoint 1 (arrived at 20 s, departing at 80 s): at t = 30 s a rest
+    may take over at once; with less than HOVER_SWITCH_LEAD_S of the hold left, or not holding, the
+    kept-waypoints rule holds."""
+    from uav_cell_planner.core.replan_state import HOVER_SWITCH_LEAD_S
+    arrival = np.array([0.0, 20.0, 100.0, 130.0, 160.0])
+    assert earliest_switch_s(arrival, 1, hover_until_s=80.0, now_s=30.0) == 30.0
+    late = 80.0 - HOVER_SWITCH_LEAD_S + 2.0
+    assert earliest_switch_s(arrival, 1, hover_until_s=80.0, now_s=late) == 130.0 + EARLIEST_SLACK_S
+    assert earliest_switch_s(arrival, 1, now_s=30.0) == 130.0 + EARLIEST_SLACK_S
+    assert earliest_switch_s(arrival, 1) == 130.0 + EARLIEST_SLACK_S

@@ -223,6 +223,41 @@ def test_continue_mission_with_holds_gives_the_kept_waypoint_the_rests_hold() ->
     assert loop.built.meta["changed_from_seq"] == loop.built.meta["continues_at_seq"] + 1
 
 
+def test_a_rest_that_begins_where_the_vehicle_holds_holds_there_until_it_begins() -> None:
+    """Issue 19 item 1: a rest planned in a hold from where the vehicle holds (at rest) continues from
+    that waypoint: the tail holds there until the rest begins and then flies the rest, never the old
+    plan's creep away from the hold and back (a turn back at walking speed, measured on ArduCopter
+    SITL: 95 degrees within 5 s of the switch)."""
+    from uav_cell_planner.core.replan_state import switch_at
+    from uav_cell_planner.mavlink.build import BuildOptions, build_for_plan
+
+    mission = Mission(duration=320.0)
+    plan = Planner(mission, random_layout(1, 4, 100, mission.area)).plan("pf")
+    options = BuildOptions(kind="vehicle", origin=DEFAULT_ORIGIN, spare_factor=2, legs="spline")
+    flying = build_for_plan(plan, options, LIMITS)
+    b = flying.built
+    w = int(np.flatnonzero((b.arrival_s <= 100.0) & (b.arrival_s + b.hold_s >= 130.0))[0])  # the hold at t = 100 s
+    hover = b.nav_xy_m[w]
+    switch = switch_at(plan, 100.0, 4.0, earliest_s=100.0)
+    rest = Planner(mission, random_layout(9, 4, 100, mission.area)).plan_remainder(
+        "pf", from_step=switch.step, from_cell=switch.cell, start_xy=hover, start_velocity=np.zeros(2))
+    cm = build_for_plan(rest, options, LIMITS, flying)
+    nb = cm.built
+    assert nb.meta["continues_at_seq"] == int(b.nav_seq[w]) and np.allclose(nb.nav_xy_m[w], hover)
+    assert cm.items[:int(b.nav_seq[w])] == flying.items[:int(b.nav_seq[w])]
+    # The plan flown from the hold on is the hold, then the rest: never further from the rest's path than
+    # the mission's tolerance (the old plan crept away from the hold: up to its distance at the switch).
+    ref = cm.plan_reference
+    later = (ref.times_s >= b.arrival_s[w]) & (ref.times_s <= rest.start_time_s)
+    assert np.allclose(ref.xy_m[later], hover, atol=1e-6)
+    t_rest = np.asarray(rest.trajectory(ref.times_s[ref.times_s >= rest.start_time_s]).xy_m)
+    np.testing.assert_allclose(ref.xy_m[ref.times_s >= rest.start_time_s], t_rest, atol=1e-6)
+    # The mission's waypoints after the hold follow the rest's path, not back through the old creep.
+    after = nb.nav_xy_m[w + 1:w + 4]
+    flown = rest.trajectory(np.linspace(rest.start_time_s, mission.duration, 2000)).xy_m
+    assert max(float(np.min(np.hypot(*(flown - p).T))) for p in after) <= 5.0 + 1e-6
+
+
 def test_raw_rest_with_holds_is_refused_naming_the_closed_loop() -> None:
     """Flown on ArduCopter SITL through the node (paper mission, raw DP path, loop off, layout replaced at
     t = 30 s) the rewritten mission reached L_f 38 s late (+16 %; the same mission not rewritten +3.9 %);

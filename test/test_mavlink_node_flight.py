@@ -5,6 +5,7 @@ published, the flight's figures on /diagnostics, all of it in the MCAP log, and
 from __future__ import annotations
 
 import contextlib
+import re
 import sys
 import time
 from pathlib import Path
@@ -40,7 +41,7 @@ def _fly_through_the_node(ros_context, tmp_path: Path, replace_at_s: float | Non
                           duration_s: float = DURATION_S, params: tuple[str, ...] = (),
                           during: Any = None, speedup: int = SPEEDUP,
                           outage: tuple[float, float] | None = None, replace_in_outage: bool = False,
-                          sitl_params: dict[str, float] | None = None, each: Any = None) -> dict:
+                          sitl_params: dict[str, float] | None = None, each: Any = None, other_seed: int = 9) -> dict:
     """Start a planner on a fresh SITL, publish the paper layout, ~/start_mission, wait for the end;
     with ``replace_at_s``, publish another UE layout when the mission clock passes it; ``params``:
     more ``name:=value`` parameters of the node; ``during(probe)`` is called once at t = 10 s of the
@@ -48,7 +49,8 @@ def _fly_through_the_node(ros_context, tmp_path: Path, replace_at_s: float | Non
     length) of a telemetry outage, vehicle time, s, through a loopback relay (mavlink_relay.py);
     ``replace_in_outage``: publish the other UE layout once the node says the link is lost;
     ``sitl_params``: the SITL's parameters; ``each(probe, sitl_url, flight, progress)``: called on
-    every spin until the flight ends (what it returns last is ``run["each"]``)."""
+    every spin until the flight ends (what it returns last is ``run["each"]``); ``other_seed``: the seed of
+    the replacing UE layout (the MBSs stay)."""
     probe = Probe(ros_context, "flight_probe")
     node = probe.node
     flight: list[dict[str, str]] = []
@@ -90,11 +92,11 @@ def _fly_through_the_node(ros_context, tmp_path: Path, replace_at_s: float | Non
 
             def done() -> bool:
                 if replace_in_outage and not replaced and flight and "link lost since" in flight[-1]["message"]:
-                    other = random_layout(9, 4, 100, DEFAULT_MISSION.area)
+                    other = random_layout(other_seed, 4, 100, DEFAULT_MISSION.area)
                     pubs[UE_LAYOUT_TOPIC].publish(conv.xy_to_pose_array(other.ue_xy, 2.0, "map", 0))
                     replaced.append(progress[-1].data[0])
                 if replace_at_s is not None and not replaced and progress and progress[-1].data[0] >= replace_at_s:
-                    other = random_layout(9, 4, 100, DEFAULT_MISSION.area)
+                    other = random_layout(other_seed, 4, 100, DEFAULT_MISSION.area)
                     pubs[UE_LAYOUT_TOPIC].publish(conv.xy_to_pose_array(other.ue_xy, 2.0, "map", 0))
                     replaced.append(progress[-1].data[0])
                 if during is not None and not done_during and progress and progress[-1].data[0] >= 10.0:
@@ -135,18 +137,24 @@ def _published_and_logged(run: dict, capsys) -> None:
 # The short flight asserts the speed floor at the switch: at 10x the rewrite's items reach the vehicle
 # over twice the simulated time they take at 5x, and each item written restarts ArduCopter's leg (one
 # CI run on a loaded machine dipped to 1.4 m/s at 10x), so it flies at 5x (12 s more).
-@pytest.mark.parametrize("duration_s, replace_at_s, plan_flies, speedup",
-                         [(120.0, 30.0, True, 5), (240.0, 100.0, False, SPEEDUP)], ids=["short", "paper"])
+# Each replacing layout is one whose rest gains over the flown plan (the replanning policy writes no
+# rest that does not: seed 9 loses 0.12 % in the short one).
+@pytest.mark.parametrize("duration_s, replace_at_s, plan_flies, speedup, other_seed",
+                         [(120.0, 30.0, True, 5, 7), (240.0, 100.0, False, SPEEDUP, 9),
+                          (320.0, 100.0, False, 5, 9)], ids=["short", "paper", "hover"])
 def test_node_replans_in_flight_without_stopping(ros_context, tmp_path: Path, capsys, duration_s: float,
-                                                 replace_at_s: float, plan_flies: bool, speedup: int) -> None:
+                                                 replace_at_s: float, plan_flies: bool, speedup: int,
+                                                 other_seed: int) -> None:
     """The node flies the plan through ``~/start_mission`` on schedule and publishes and logs the flight
     (:func:`_published_and_logged`); the UE layout is replaced in flight (the short mission at t = 30 s,
-    flying at 9.7 m/s; the paper's T = 240 s at t = 100 s): the node plans the rest from the flown
-    state, the vehicle gets it without a stop or a turn back (the items it flies stay), follows it
-    and still meets T."""
+    flying at 9.7 m/s; the paper's T = 240 s at t = 100 s, 10 s before its hold ends; T = 320 s at
+    t = 100 s, in a hold that lasts to t = 194 s): the node plans the rest from the flown state (in
+    the long hold: from where the vehicle holds, at once, issue 19 item 1: the rest begins at most
+    2 delta + replan_margin = 20 s after the change), the vehicle gets it without a stop or a turn
+    back, follows it and still meets T."""
     sitl_or_skip()
     run = _fly_through_the_node(ros_context, tmp_path, replace_at_s=replace_at_s, duration_s=duration_s,
-                                speedup=speedup)
+                                speedup=speedup, other_seed=other_seed)
     assert run["replaced"], run["output"]
     final = [f for f in run["flight"] if f["status"] in ("finished", "failed")][-1]
     assert final["status"] == "finished", (final, run["output"])
@@ -158,6 +166,12 @@ def test_node_replans_in_flight_without_stopping(ros_context, tmp_path: Path, ca
     assert abs(float(final["arrival_error_pct"])) <= 2.0, (figures, told)
     assert float(final["error_median_m"]) <= 10.0, (dict(final), told)  # the whole flight, against the joined plan
     assert float(final["error_median_after_switch_m"]) <= 10.0, (figures, told)
+    rest_from = [float(m.group(1)) for m in re.finditer(r"in flight: the rest from step \d+, t = ([\d.]+) s",
+                                                         run["output"])]
+    with capsys.disabled():
+        print(f"\nlatency: changed at t = {run['replaced'][0]:.1f} s, the rest from t = {rest_from[0]:g} s")
+    if duration_s == 320.0:  # in a hold: at once
+        assert rest_from[0] - run["replaced"][0] <= 20.0, (rest_from, run["replaced"], told)
     # Never stops at the switch where the plan flies (>= 9 m/s in the short one). ArduCopter restarts
     # the leg it flies when the mission changes ("Auto mission changed, restarted command"), which
     # costs speed for a few seconds: the stated floor is 1 m/s (doc/mavlink.md, "Replanning in

@@ -39,6 +39,9 @@ PLAN_HISTORY = 8
 KEPT_WAYPOINTS = 2
 #: Time after the planned arrival at the last kept waypoint before a rest may take over, s.
 EARLIEST_SLACK_S = 1.0
+#: How long past now a hold must still last for a rest to take over in it, s (the switch margin, a
+#: step, and the write of the rest all land inside the hold).
+HOVER_SWITCH_LEAD_S = 20.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -67,8 +70,15 @@ def _check_seconds(**values: object) -> None:
             raise ScenarioError(f"{name} must be a finite number of seconds, got {value!r}")
 
 
-def earliest_switch_s(arrival_s: np.ndarray, flown_to: int, kept: int = KEPT_WAYPOINTS) -> float:
+def earliest_switch_s(arrival_s: np.ndarray, flown_to: int, kept: int = KEPT_WAYPOINTS, *,
+                      hover_until_s: float | None = None, now_s: float = math.nan) -> float:
     """The earliest mission time a vehicle flying a mission can take a rest over, s.
+
+    In a hold (issue 19 item 1): when the vehicle holds at the waypoint it flew to until
+    ``hover_until_s`` and that is at least :data:`HOVER_SWITCH_LEAD_S` past ``now_s``, ``now_s``: the
+    rest may take over at once (the switch rule then only adds the margin and the step). It starts
+    where the vehicle holds, at rest, and is written from that waypoint on; ArduCopter restarts its
+    hold there, which costs nothing, and the closed loop ends it at the rest's departure. Otherwise:
 
     The planned arrival at the ``kept``-th waypoint after the one it flies to, plus :data:`EARLIEST_SLACK_S`:
     the rest keeps those items and the ones before. ArduCopter compares the current and the next two
@@ -80,10 +90,14 @@ def earliest_switch_s(arrival_s: np.ndarray, flown_to: int, kept: int = KEPT_WAY
     :param arrival_s: (W,) planned arrival of the mission's waypoints, mission time s, increasing.
     :param flown_to: index into ``arrival_s`` of the waypoint being flown to (past the end: the last).
     :param kept: waypoints after it that stay as they are.
+    :param hover_until_s: mission time, s, until which the vehicle holds at that waypoint (its planned
+        departure), or None (it does not hold now).  :param now_s: mission time now, s.
     """
     arrivals = np.asarray(arrival_s, dtype=np.float64)
     if arrivals.ndim != 1 or arrivals.size == 0:
         raise ScenarioError(f"arrival_s must hold the waypoints' arrival times, got shape {arrivals.shape}")
+    if hover_until_s is not None and math.isfinite(now_s) and hover_until_s >= now_s + HOVER_SWITCH_LEAD_S:
+        return float(now_s)
     return float(arrivals[min(int(flown_to) + kept, arrivals.size - 1)]) + EARLIEST_SLACK_S
 
 

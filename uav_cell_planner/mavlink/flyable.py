@@ -459,6 +459,11 @@ def changed_through(old: Sequence[MissionItem], new: Sequence[MissionItem], firs
     return max([first] + [k for k in range(first, len(new)) if not same(old[k], new[k])])
 
 
+#: A rest that starts within this distance of the kept waypoint where the vehicle holds starts from
+#: that hold (:func:`continue_mission`), m.
+HOVER_START_M = 0.5
+
+
 def continue_mission(flying: FlyableMission, rest: Trajectory, origin: GeoOrigin, *, keep_until_s: float,
                      smooth: bool, tolerance_m: float = DEFAULT_FLY_TOLERANCE_M,
                      max_tolerance_m: float = DEFAULT_MAX_TOLERANCE_M, legs: str = "auto",
@@ -499,6 +504,16 @@ def continue_mission(flying: FlyableMission, rest: Trajectory, origin: GeoOrigin
     after = np.asarray(reference.times_s) >= t_from - 1e-9
     tail_ref = Trajectory(times_s=reference.times_s[after], xy_m=reference.xy_m[after],
                           velocity_mps=reference.velocity_mps[after])
+    if float(np.hypot(*(np.asarray(rest.xy_m[0]) - built.nav_xy_m[w]))) <= HOVER_START_M and \
+            float(rest.times_s[0]) > t_from and built.hold_s[w] > 0:
+        # A rest that begins where the vehicle holds (a switch in a hold): the tail is that hold
+        # until the rest begins, then the rest (not the old plan's creep away from it and back).
+        tail_ref = Trajectory(times_s=np.concatenate([[t_from], rest.times_s]),
+                              xy_m=np.vstack([built.nav_xy_m[w][None, :], rest.xy_m]),
+                              velocity_mps=np.vstack([np.zeros((1, 2)), rest.velocity_mps]))
+        reference = Trajectory(times_s=np.concatenate([reference.times_s[~after], tail_ref.times_s]),
+                               xy_m=np.vstack([reference.xy_m[~after], tail_ref.xy_m]),
+                               velocity_mps=np.vstack([reference.velocity_mps[~after], tail_ref.velocity_mps]))
     # The tail starts exactly at the kept waypoint (its planned position), so no leg is lost.
     tail_ref.xy_m[0] = built.nav_xy_m[w]
     tail = build_flyable_mission(tail_ref, origin, flying.height_m, flying.limits, smooth=smooth,

@@ -39,8 +39,8 @@ from ..core.replan_state import earliest_switch_s
 from ..core.resume import plan_resumed
 from .autopilot import Autopilot, autopilot_for
 from .build import BuildOptions, build_for_plan
-from .flight import (FlightError, FlightOptions, FlightReport, autopilot_of, fly_on_schedule, hold_position,
-                     prepare_flight, prepare_resume, vehicle_xy)
+from .flight import (HOLDING_BELOW_MPS, FlightError, FlightOptions, FlightReport, autopilot_of, fly_on_schedule,
+                     hold_position, prepare_flight, prepare_resume, vehicle_xy)
 from .flyable import FlyableMission, MissionRefused
 from .geodesy import GeoOrigin
 from .limits import VehicleLimits, read_limits
@@ -101,11 +101,14 @@ class FlightClockReading(NamedTuple):
 
     :param t_s: mission time now, s.  :param label: label of the mission flown now (the last swapped in).
     :param earliest_switch_s: earliest mission time at which a rest can take over, s.
+    :param hover_xy_m: where the vehicle holds, at rest, when a rest may take over in that hold
+        (``earliest_switch_s`` is then now): the rest starts there, velocity 0, map frame, m; else None.
     """
 
     t_s: float
     label: int
     earliest_switch_s: float
+    hover_xy_m: tuple[float, float] | None = None
 
 
 @dataclass
@@ -442,9 +445,16 @@ class VehicleSession:
                 return None
             (vt, t), label, built = flight.clock, flight.label, flight.mission.built
         telemetry = self.link.telemetry()
+        now = t + max(0.0, telemetry.vehicle_time_s - vt)
         w = int(np.searchsorted(built.nav_seq, telemetry.mission_seq))  # the waypoint flown to
-        earliest = earliest_switch_s(built.arrival_s, w)
-        return FlightClockReading(t + max(0.0, telemetry.vehicle_time_s - vt), label, earliest)
+        # In a hold (ArduCopter: a rest is written in place, its hold restarted at rest), a rest may begin at once.
+        holding = (self.autopilot().partial_write and w < built.nav_seq.size
+                   and built.nav_seq[w] == telemetry.mission_seq and built.hold_s[w] > 0
+                   and telemetry.ground_speed_mps < HOLDING_BELOW_MPS and now >= float(built.arrival_s[w]) - 1.0)
+        until = float(built.arrival_s[w] + built.hold_s[w]) if holding else None
+        earliest = earliest_switch_s(built.arrival_s, w, hover_until_s=until, now_s=now)
+        hover = (float(built.nav_xy_m[w][0]), float(built.nav_xy_m[w][1])) if holding and earliest == now else None
+        return FlightClockReading(now, label, earliest, hover)
 
     def mission_zero_vt(self) -> float | None:
         """Vehicle time of mission time 0 of the last flight that reached its mission clock, s (its

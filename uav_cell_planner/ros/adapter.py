@@ -51,6 +51,8 @@ from .parameters import ParamSpec
 if TYPE_CHECKING:
     from diagnostic_msgs.msg import DiagnosticStatus
 
+    from .planning import FlightTime
+
     from .events import MessageRecord, PlanEvent
     from .planner_node import PlannerNode
 
@@ -87,7 +89,9 @@ class ManagedAdapter(Protocol):
 class FlightClock(Protocol):
     """An adapter that flies the plans (the vehicle adapter) also tells the node the mission clock.
 
-    ``flight_clock()`` is ``(t_s, plan_sequence, earliest_switch_s)`` while a flight is on its
+    ``flight_clock()`` is ``(t_s, plan_sequence, earliest_switch_s)`` (or with a fourth element,
+    ``hover_xy_m``: where the vehicle holds at rest when a rest may take over in that hold, which then
+    starts there with velocity 0, or None) while a flight is on its
     mission clock: the mission time now, s, the node's number of the plan being flown, and the
     earliest mission time at which the vehicle can take a new rest over (it keeps the items it is
     flying and the next ones, :func:`~uav_cell_planner.mavlink.flyable.continue_mission`); None
@@ -96,7 +100,7 @@ class FlightClock(Protocol):
     ``earliest_switch_s`` (doc/model.md, "Replanning the remainder").
     """
 
-    def flight_clock(self) -> tuple[float, int, float] | None: ...
+    def flight_clock(self) -> "FlightTime | None": ...
 
 
 #: Builds an adapter for a node.

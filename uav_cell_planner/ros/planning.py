@@ -30,7 +30,9 @@ from .parameters import PlannerSettings
 
 #: A flight on its mission clock, as an adapter's ``flight_clock()`` says it: (mission time s, plan number,
 #: earliest switch s) (:class:`~.adapter.FlightClock`).
-FlightTime = tuple[float, int, float]
+#: A flight's clock from an adapter (:class:`~.adapter.FlightClock`): (mission time s, plan number,
+#: earliest switch s) and optionally the hover position (x, y) m of a rest that takes over in a hold.
+FlightTime = tuple
 
 
 @dataclass(frozen=True, eq=False)
@@ -147,7 +149,8 @@ class NodePlanning:
                    requested: bool) -> Planned | Skipped:
         """In flight: the policy's interval, the rest of the flown plan, the policy's gain."""
         mission = settings.mission
-        t_s, flown_sequence, earliest_s = flight
+        t_s, flown_sequence, earliest_s = flight[:3]
+        hover = flight[3] if len(flight) > 3 else None
         start_ns = self.flights.mission_start_ns(flown_sequence)
         if not requested:
             waiting = self.policy.before_planning(start_ns, t_s)
@@ -157,8 +160,11 @@ class NodePlanning:
         planner = self._planner_for(mission, ue_layout(mbs, ue, motion, start_ns))
         switch = self.flights.switch(flown_sequence, mission, t_s, settings.replan_margin, earliest_s)
         period, stride = settings.ue_snapshot_steps, settings.ue_cell_stride
+        start_xy, start_velocity = switch.xy_m, switch.velocity_mps
+        if hover is not None and settings.smoothing == "bezier":  # in a hold: from where the vehicle holds, at rest
+            start_xy, start_velocity = np.asarray(hover, dtype=np.float64), np.zeros(2)
         plan = planner.plan_remainder(settings.objective, from_step=switch.step, from_cell=switch.cell,
-                                      start_xy=switch.xy_m, start_velocity=switch.velocity_mps,
+                                      start_xy=start_xy, start_velocity=start_velocity,
                                       smoothing=settings.smoothing, mission=mission, period_steps=period,
                                       cell_stride=stride)
         chain = self.flights.chain(flown_sequence)
