@@ -573,9 +573,13 @@ class SettableFlightClock(SilentAdapter):
 
     def __init__(self, node):
         self.clock = None
+        self.flying = None  # what flying_plan() says: the plan a flight prepares or flies
 
     def flight_clock(self):
         return self.clock
+
+    def flying_plan(self):
+        return self.flying
 
 
 @contextmanager
@@ -658,3 +662,22 @@ def test_a_flight_of_plan_1_is_continued_however_many_plans_come_before_a_swap(p
             event = events[-1]
             assert event.continues == 1 and event.plan.first_step > 0, (event.sequence, message)
             assert event.mission_start_ns == START_NS
+
+
+def test_the_plan_a_flight_started_on_is_continued_after_many_whole_plans_in_its_run_up(probe, ros_context):
+    """Issue 19, found with a 1 Hz stream: while a flight of plan 1 prepares (no mission clock yet),
+    every new layout makes a whole plan; more than PLAN_HISTORY of them forgot plan 1, and once the
+    clock ran the node planned whole missions (``no_flight``) while the vehicle flew plan 1. The
+    flight's plan (``flying_plan()``) is now kept, so its rests continue it."""
+    from uav_cell_planner.core.replan_state import PLAN_HISTORY
+
+    with node_with_flight_clock(probe, ros_context, 42) as (node, flight, events):
+        flight.flying = 1  # plan 1 is being prepared: take-off and run-up, no mission clock
+        for _ in range(PLAN_HISTORY + 3):
+            ok, message = node.replan()
+            assert ok, message
+            assert events[-1].continues == 0  # whole plans: no flight clock yet
+        flight.clock = (50.0, 1, 0.0)  # the mission clock runs, on plan 1
+        ok, message = node.replan()
+        assert ok, message
+        assert events[-1].continues == 1 and events[-1].plan.first_step > 0, message

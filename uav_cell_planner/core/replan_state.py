@@ -214,6 +214,13 @@ class ReplanState:
         for old in [k for k in self._chains if k < sequence - self.history and k != self._flying]:
             del self._chains[old], self._start_ns[old]
 
+    def keep(self, sequence: int) -> None:
+        """Plan ``sequence`` is the one a flight flies or prepares to fly (before its mission clock runs):
+        :meth:`record` never forgets it (as the plan :meth:`switch` last continued), however many whole
+        plans are made meanwhile (a stream of layouts during the take-off and run-up). Not held: ignored."""
+        if sequence in self._chains:
+            self._flying = sequence
+
     def clear(self) -> None:
         """Forget every chain (the node's cleanup)."""
         self._chains.clear()

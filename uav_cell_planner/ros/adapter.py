@@ -103,8 +103,18 @@ class FlightClock(Protocol):
     def flight_clock(self) -> "FlightTime | None": ...
 
 
+@runtime_checkable
+class FlyingPlan(Protocol):
+    """An adapter that flies the plans may also tell which plan a flight flies or prepares to fly,
+    already before its mission clock runs (take-off, run-up): ``flying_plan()`` is that plan's number
+    or None. The node keeps that plan's chain however many whole plans it makes meanwhile
+    (:meth:`~uav_cell_planner.core.replan_state.ReplanState.keep`), so that the flight's rests continue it."""
+
+    def flying_plan(self) -> int | None: ...
+
+
 #: Builds an adapter for a node.
 AdapterFactory = Callable[["PlannerNode"], PlannerAdapter]
 
 
-__all__ = ["AdapterFactory", "FlightClock", "ManagedAdapter", "ParamSpec", "PlannerAdapter", "diagnostic_status"]
+__all__ = ["AdapterFactory", "FlightClock", "FlyingPlan", "ManagedAdapter", "ParamSpec", "PlannerAdapter", "diagnostic_status"]

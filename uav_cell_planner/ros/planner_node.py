@@ -76,7 +76,7 @@ from . import conversions as conv
 from .events import MessageRecord, PlanEvent
 from .layout_inputs import LayoutInputs
 from ..paths import MCAP_PATH_PARAMETER, default_log_path, log_file_for
-from .adapter import AdapterFactory, FlightClock, ManagedAdapter, PlannerAdapter
+from .adapter import AdapterFactory, FlightClock, FlyingPlan, ManagedAdapter, PlannerAdapter
 from .interfaces import (DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, LATCHED_QOS, MBS_LAYOUT_TOPIC, PLANNED_PATH_TOPIC,
                          PLANNER_DIAGNOSTIC, PLANNER_NODE, REPLAN_SERVICE, SERVICE_QOS, UE_LAYOUT_TOPIC,
                          UE_STATE_TOPIC, WAYPOINT_PATH_TOPIC)
@@ -413,6 +413,7 @@ class PlannerNode(LifecycleNode):
             return False, message
         began = time.perf_counter()
         mission = settings.mission
+        self._keep_flown_plan()
         flight = self._flight_clock()
         decisions = self._planning.policy.decisions
         try:
@@ -464,6 +465,14 @@ class PlannerNode(LifecycleNode):
         self.publish(self._path_pub, event.path_cdr, LATCHED_QOS)
         self.publish(self._waypoint_pub, event.waypoint_path_cdr, LATCHED_QOS)
         return True, message
+
+    def _keep_flown_plan(self) -> None:
+        """The plan an adapter's flight flies or prepares to fly stays held, whatever is planned meanwhile."""
+        for adapter in self._adapters:
+            if isinstance(adapter, FlyingPlan):
+                sequence = adapter.flying_plan()
+                if sequence is not None:
+                    self._planning.flights.keep(sequence)
 
     def _flight_clock(self) -> FlightTime | None:
         """(mission time s, plan number, earliest switch s) of the flight an adapter is flying, or None."""

@@ -152,6 +152,11 @@ class NodeFlight:
             session = self._session
         return session.flight_clock()
 
+    def flying_plan(self) -> int | None:
+        """The plan a flight prepares or flies (the last swapped in), or None; a resumed rest is none of the node's."""
+        with self._lock:
+            return self._sequence if self._state in ("preparing", "flying") and not self._resumed else None
+
     def _on_swapped(self, mission: FlyableMission, sequence: int) -> None:
         """The flight took over the rest of plan ``sequence`` (flight thread)."""
         with self._lock:

@@ -203,6 +203,10 @@ class NodeVehicle:
                 self.node.get_logger().warning(f"MAVLink: plan {event.sequence} not uploaded: a flight is running")
         self._enqueue(_Job(event, config, upload=upload, built_at=time.perf_counter()))
 
+    def flying_plan(self) -> int | None:
+        """:class:`~uav_cell_planner.ros.adapter.FlyingPlan`: the plan a flight prepares or flies, if any."""
+        return self.flight.flying_plan()
+
     def flight_clock(self) -> tuple | None:
         """:class:`~uav_cell_planner.ros.adapter.FlightClock`: the mission clock of the flight, if one flies."""
         return self.flight.flight_clock()
