@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..core import ScenarioError
 from ..core.layout import check_positions_inside
 from . import conversions as conv
 from . import ue_state
@@ -54,11 +55,17 @@ class LayoutInputs:
 
         :param frame_id: the frame the layouts must be in.
         :param area: ``(x_min, y_min, x_max, y_max)`` of the mission, m: every position must lie inside.
-        :raises ScenarioError: a message in another frame, with NaN/inf, outside the area or empty (named).
+        :raises ScenarioError: a message in another frame, with NaN/inf, outside the area or empty, or a
+            ``ue_state`` stamped before the one held (out of order) (named).
         """
         if topic == UE_STATE_TOPIC:
             state = ue_state.ue_state_from_cdr(data, frame_id, topic)
             xy = state.xy
+            held_stamp = self.ue_motion[2] if self.ue_motion is not None else 0
+            if state.stamp_ns != 0 and held_stamp != 0 and state.stamp_ns < held_stamp:
+                raise ScenarioError(
+                    f"{topic}: stamp {state.stamp_ns / 1e9:.3f} s is before that of the UE state held "
+                    f"({held_stamp / 1e9:.3f} s): a state out of order is not taken")
         else:
             xy = conv.layout_xy_from_cdr(data, frame_id, topic)
         check_positions_inside(f"{topic}:", xy, area)
