@@ -23,11 +23,13 @@ from uav_cell_planner.ros.interfaces import (DIAGNOSTICS_QOS, FLIGHT_DIAGNOSTIC,
 pytestmark = [pytest.mark.sitl, pytest.mark.timeout(400)]
 
 
-@pytest.mark.parametrize("duration_s, replace_at_s, plan_flies, dist_1wp_m",
-                         [(120.0, 30.0, True, None), (120.0, 70.0, True, 300.0), (240.0, 100.0, False, None)],
+# Each replacing UE layout is one whose rest gains over the flown plan (the replanning policy writes no
+# rest that does not): in the far case, two steps before T, seed 9's rest is the flown plan (gain 0).
+@pytest.mark.parametrize("duration_s, replace_at_s, plan_flies, dist_1wp_m, other_seed",
+                         [(120.0, 30.0, True, None, 9), (120.0, 70.0, True, 300.0, 14), (240.0, 100.0, False, None, 9)],
                          ids=["short", "far", "paper"])
 def test_node_replans_in_flight_on_px4(ros_context, tmp_path: Path, duration_s: float, replace_at_s: float,
-                                       plan_flies: bool, dist_1wp_m: float | None) -> None:
+                                       plan_flies: bool, dist_1wp_m: float | None, other_seed: int) -> None:
     """What ArduCopter's node test asserts, on PX4: the short mission (T = 120 s) replaced at t = 30 s
     while it flies at speed, and at t = 70 s with MIS_DIST_1WP set to 300 m, farther than that from
     the mission's first waypoint (PX4 would refuse the rest and loiter if it were left there), the paper's
@@ -70,7 +72,7 @@ def test_node_replans_in_flight_on_px4(ros_context, tmp_path: Path, duration_s: 
 
             def done() -> bool:
                 if not replaced and progress and progress[-1].data[0] >= replace_at_s:
-                    other = random_layout(9, 4, 100, DEFAULT_MISSION.area)
+                    other = random_layout(other_seed, 4, 100, DEFAULT_MISSION.area)
                     pubs[UE_LAYOUT_TOPIC].publish(conv.xy_to_pose_array(other.ue_xy, 2.0, "map", 0))
                     replaced.append(progress[-1].data[0])
                 return any(f["status"] in ("finished", "failed") for f in flight)
