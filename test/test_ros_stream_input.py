@@ -76,3 +76,37 @@ def test_bad_clouds_in_a_stream_are_refused_by_name_and_the_flight_goes_on(probe
         assert all(e.continues for e in events[plans:])  # never a whole mission from step 0 in flight
         reasons = {d["reason"] for n, d in decisions.all().items() if n > 2}
         assert reasons <= {"interval", "gain", "below_gain"}, reasons
+
+
+def test_a_rest_identical_to_the_one_being_written_is_not_written_again(probe, tmp_path):
+    """A change while the last rest is still on its way to the vehicle (the flight has not taken it over)
+    is judged against that rest, the one the vehicle will fly: in the stream SITL flight two more copies of
+    the same rest were written within 20 s of mission time (each write restarts ArduCopter's leg: the vehicle
+    slowed to 3.5 m/s and fell 126 m behind). Here the second change (a UE moved 0.5 m) gives the same rest:
+    skipped, gain 0 over the rest being written, where it was written again (its gain over the flown plan)."""
+    graph = PlannerGraph(probe)
+    decisions = Decisions(graph)
+    pub = probe.node.create_publisher(PointCloud2, UE_STATE_TOPIC, LATCHED_QOS)
+    mbs = random_layout(3, 4, 10, MISSION.area).mbs_xy
+    stream = walking_ues(7, 40, 80)
+    with flying_planner(probe, tmp_path / "same.mcap", replan_min_gain=0.0, replan_min_interval=0.0) as (
+            node, flight, events):
+        graph.mbs_pub.publish(conv.xy_to_pose_array(mbs, 30.0, "map", 0))
+        pub.publish(ue_state_cloud(*stream[0], "map", START_NS))
+        assert probe.spin_until(lambda: events, TIMEOUT)
+        flight.t_s = 40.0
+        pub.publish(ue_state_cloud(*stream[40], "map", START_NS + 40 * S))
+        assert probe.spin_until(lambda: any(e.continues for e in events), TIMEOUT)
+        first = next(e for e in events if e.continues)
+        flight.flying = 1  # the flight has not taken the rest over yet (it is still being written)
+        flight.t_s = 40.0  # (the same switch step)
+        moved = stream[40][0].copy()
+        moved[0] += 0.5
+        before = decisions.count()
+        pub.publish(ue_state_cloud(moved, stream[40][1], "map", START_NS + 40 * S + 1))
+        assert probe.spin_until(lambda: decisions.count() > before, TIMEOUT)
+        probe.spin_for(0.3)
+        last = decisions.all()[decisions.count()]
+        assert [e for e in events if e.continues] == [first], "the same rest was written again"
+        assert last["outcome"] == "skipped" and last["reason"] == "below_gain", last
+        assert "+0.0000%" in last["message"], last["message"]

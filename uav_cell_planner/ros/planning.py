@@ -87,10 +87,14 @@ class NodePlanning:
         #: Plans made since construction (the numbers go on across :meth:`forget`).
         self.count = 0
         self._planner: tuple[tuple[Any, ...], Planner] | None = None
+        #: The last rest planned in flight: (the plan number it continues, the rest) -- until the flight
+        #: takes it over, a new rest is judged against it (it is what the vehicle will fly).
+        self._last_rest: tuple[int, Plan] | None = None
 
     def forget(self) -> None:
         """Drop the Planner and the chains (the node's cleanup); the plan numbers go on."""
         self._planner = None
+        self._last_rest = None
         self.flights.clear()
         self.policy.reset()
 
@@ -168,15 +172,22 @@ class NodePlanning:
                                       smoothing=settings.smoothing, mission=mission, period_steps=period,
                                       cell_stride=stride)
         chain = self.flights.chain(flown_sequence)
+        # Until the flight takes over the rest last planned for it, that rest is what the vehicle will fly:
+        # a new rest is judged against it (an identical one, planned while the last is being written, is
+        # not written again: each write restarts ArduCopter's leg).
+        pending = self._last_rest[1] if self._last_rest is not None and self._last_rest[0] == flown_sequence \
+            and self._last_rest[1].first_step <= switch.step and t_s < self._last_rest[1].start_time_s else None
+        against = pending if pending is not None else chain[-1]
         rest_value = flown_value = None
-        if comparable(chain[-1], mission, settings.objective, settings.smoothing):
+        if comparable(against, mission, settings.objective, settings.smoothing):
             rest_value = plan.objective_value
-            flown_value = flown_remainder_value(planner, chain[-1], switch.step, settings.objective, mission,
+            flown_value = flown_remainder_value(planner, against, switch.step, settings.objective, mission,
                                                 period, stride)
         decision = self.policy.judge(start_ns, t_s, switch.step, rest_value, flown_value, requested=requested)
         self.last_decision = decision
         if not decision.writes:
             return Skipped(decision)
+        self._last_rest = (flown_sequence, plan)
         return Planned(plan=plan, chain=chain, planner=planner, start_ns=start_ns, continues=flown_sequence,
                        decision=decision)
 
