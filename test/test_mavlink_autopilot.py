@@ -113,3 +113,11 @@ def test_blend_radii_turn_at_speed_and_never_shrink() -> None:
     short = blend_radii(np.array([0.0, 1.0, 2.0]), np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0]]), 1.5)
     assert short[1] == pytest.approx(5.0)  # at most half the shorter leg
 
+
+
+def test_the_loop_never_sends_a_speed_the_autopilot_ignores() -> None:
+    """ArduCopter ignores a DO_CHANGE_SPEED below WPNAV_WP_SPEED_MIN_CMS (10 cm/s: ``set_speed_NE_cms``) and
+    keeps the speed it had, so the loop's floor of 5 cm/s never slowed a vehicle that was ahead (measured on
+    SITL: 8 s and 110 m ahead to the goal); PX4 takes <= 0 as its cruise speed. Every floor is above both."""
+    from uav_cell_planner.mavlink.autopilot import ARDUCOPTER, PX4
+    assert ARDUCOPTER.min_speed_mps >= 0.1 + 1e-3 and PX4.min_speed_mps > 0.0

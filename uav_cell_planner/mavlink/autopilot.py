@@ -87,7 +87,9 @@ class Autopilot:
         allows, turning with MPC_ACC_HOR scaled by MPC_XY_TRAJ_P, default 0.5: ``turn_accel_scale``).
     :param turn_accel_scale: fraction of the waypoint acceleration the vehicle turns a corner with.
     :param min_speed_mps: the lowest DO_CHANGE_SPEED the loop sends, m/s (PX4 takes a speed <= 0 as
-        "back to the default cruise speed", MPC_XY_CRUISE).
+        "back to the default cruise speed", MPC_XY_CRUISE; ArduCopter ignores one below 10 cm/s,
+        ``WPNAV_WP_SPEED_MIN_CMS``, and keeps the speed it had: a vehicle ahead of the plan was not
+        slowed at all, measured on SITL: 8 s and 110 m ahead to the goal).
     :param spline_accel_scale: fraction of the waypoint acceleration a spline leg speeds up with
         (ArduCopter's SplineCurve: TANGENTIAL_ACCEL_SCALER 0.5), which also ends each spline leg at
         its own DO_CHANGE_SPEED (the next leg's origin speed is set with it): the items of spline
@@ -193,7 +195,7 @@ ARDUCOPTER = Autopilot(
                   ("angle", "ANGLE_MAX", 0.01), ("radius", "WPNAV_RADIUS", 0.01)),
     clear_first=True, partial_write=True, pause_by_command=True, takeoff_amsl=False,
     goto_by_reposition=False, blend_corners=False, turn_accel_scale=1.0,
-    min_speed_mps=0.0, spline_accel_scale=0.5)
+    min_speed_mps=0.15, spline_accel_scale=0.5)
 
 PX4 = Autopilot(
     name="PX4", mav_autopilot=AUTOPILOT_PX4, modes=PX4_MODES,
