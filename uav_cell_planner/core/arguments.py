@@ -1,10 +1,12 @@
 """The argument checks of the planner's requests: each names the argument and what was expected.
 
 :func:`check_plan_request` opens every plan (:meth:`~.planner.Planner.plan` and
-:meth:`~.planner.Planner.plan_remainder`); the others check single values (grid cells, map-frame pairs).
+:meth:`~.planner.Planner.plan_remainder`); the others check single values (grid cells, finite numbers,
+map-frame pairs).
 """
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -55,6 +57,15 @@ def check_cell(grid: Grid, cell: object) -> tuple[int, int]:
         raise ScenarioError(f"from_cell must be a grid cell (ix, iy) in 0..{grid.nx - 1} x 0..{grid.ny - 1}, "
                             f"got {cell!r}")
     return int(ix), int(iy)
+
+
+def finite_number(name: str, value: object, what: str = "a finite number") -> float:
+    """``value`` as a float if it is a finite real number (not a bool), else :class:`ScenarioError`
+    ``{name} must be {what}, got ...``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) \
+            or not math.isfinite(value):
+        raise ScenarioError(f"{name} must be {what}, got {value!r}")
+    return float(value)
 
 
 def finite_pair(name: str, value: object) -> np.ndarray:

@@ -33,6 +33,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .arguments import finite_number
 from .errors import ScenarioError
 from .mission import Mission
 from .plans import Plan
@@ -158,10 +159,10 @@ def comparable(flown: Plan, mission: Mission, objective: str, smoothing: str) ->
 
 
 def _check_fraction(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) \
-            or not math.isfinite(value) or value < 0:
+    number = finite_number(name, value, "a finite number >= 0")
+    if number < 0:
         raise ScenarioError(f"{name} must be a finite number >= 0, got {value!r}")
-    return float(value)
+    return number
 
 
 class ReplanPolicy:

@@ -28,6 +28,7 @@ from typing import Sequence
 
 import numpy as np
 
+from .arguments import finite_number
 from .constants import TOLERANCE
 from .errors import InfeasibleRemainderError, ScenarioError
 from .mission import Mission
@@ -65,9 +66,7 @@ class Switch:
 def _check_seconds(**values: object) -> None:
     """Refuse, by name, a value that is not a finite number (of seconds)."""
     for name, value in values.items():
-        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) \
-                or not math.isfinite(value):
-            raise ScenarioError(f"{name} must be a finite number of seconds, got {value!r}")
+        finite_number(name, value, "a finite number of seconds")
 
 
 def earliest_switch_s(arrival_s: np.ndarray, flown_to: int, kept: int = KEPT_WAYPOINTS, *,

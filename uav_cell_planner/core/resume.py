@@ -20,19 +20,13 @@ import math
 
 import numpy as np
 
+from .arguments import finite_number, finite_pair
 from .constants import TOLERANCE
 from .errors import InfeasibleRemainderError, ScenarioError
 from .mission import Mission
 from .planner import Planner
 from .plans import RemainderPlan
 from .replan_state import Switch
-
-
-def _finite(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) \
-            or not math.isfinite(value):
-        raise ScenarioError(f"{name} must be a finite number, got {value!r}")
-    return float(value)
 
 
 def nearest_cell(mission: Mission, xy_m: np.ndarray) -> tuple[int, int]:
@@ -51,12 +45,11 @@ def resume_switch(mission: Mission, now_s: float, margin_s: float, xy_m: np.ndar
     :raises InfeasibleRemainderError: the first step boundary is past T (the deadline cannot be met).
     :raises ScenarioError: a bad argument, named.
     """
-    now, margin = _finite("now_s", now_s), _finite("margin_s", margin_s)
+    now = finite_number("now_s", now_s, "a finite number of seconds")
+    margin = finite_number("margin_s", margin_s, "a finite number of seconds")
     if margin < 0:
         raise ScenarioError(f"margin_s must be >= 0 s, got {margin_s!r}")
-    xy = np.asarray(xy_m, dtype=np.float64).reshape(-1)
-    if xy.shape != (2,) or not np.isfinite(xy).all():
-        raise ScenarioError(f"xy_m must be a finite (x, y) position in m, got {xy_m!r}")
+    xy = finite_pair("xy_m", xy_m)
     step = max(0, math.ceil((now + margin) / mission.delta - TOLERANCE))
     if step >= mission.n_steps:
         raise InfeasibleRemainderError(
