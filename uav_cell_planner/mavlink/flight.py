@@ -249,15 +249,20 @@ def vehicle_xy(t: Telemetry, origin: GeoOrigin) -> np.ndarray:
                               up_m=np.array([t.relative_alt_m]))[0]
 
 
+def _heartbeat(link: VehicleLink, timeout_s: float) -> None:
+    """The autopilot's heartbeat within ``timeout_s`` (wall), else :class:`FlightError` ``NOT_READY``."""
+    try:
+        link.wait_heartbeat(timeout_s)
+    except LinkError as err:
+        raise FlightError("NOT_READY", str(err)) from err
+
+
 def wait_ready(link: VehicleLink, timeout_s: float) -> Telemetry:
     """Telemetry once the vehicle has a 3D fix, passes its pre-arm checks and reports a position.
 
     :raises FlightError: ``NOT_READY`` after ``timeout_s`` (wall), naming what is missing.
     """
-    try:
-        link.wait_heartbeat(timeout_s)
-    except LinkError as err:
-        raise FlightError("NOT_READY", str(err)) from err
+    _heartbeat(link, timeout_s)
     ready = link.wait_for(lambda t: t.gps_fix >= 3 and t.prearm_ok and math.isfinite(t.lat_deg), timeout_s)
     if ready is None:
         t = link.telemetry()
@@ -360,10 +365,7 @@ def prepare_resume(link: VehicleLink, mission: FlyableMission, origin: GeoOrigin
     :raises FlightError: ``NOT_READY`` (no heartbeat or position), ``NOT_AT_START`` (not armed in the
         air), ``MISSION_MISMATCH``, ``MODE_DENIED``, ``TIMEOUT``.
     """
-    try:
-        link.wait_heartbeat(options.ready_timeout_s)
-    except LinkError as err:
-        raise FlightError("NOT_READY", str(err)) from err
+    _heartbeat(link, options.ready_timeout_s)
     if link.wait_for(lambda t: math.isfinite(t.lat_deg), options.ready_timeout_s) is None:
         raise FlightError("NOT_READY", f"no position from the vehicle within {options.ready_timeout_s:g} s")
     t = link.telemetry()

@@ -294,8 +294,6 @@ class VehicleSession:
         zero = self.mission_zero_vt() if zero_vt is None else float(zero_vt)
         if zero is None:
             raise FlightError("NO_MISSION", "no flight to resume: none of this session reached its mission clock")
-        if self.flying:
-            raise FlightError("BUSY", "a flight is running: a mission is resumed only after it ended")
         if self.link.wait_for(lambda t: math.isfinite(t.lat_deg), wait_s) is None:
             raise FlightError("NOT_READY", f"no position from the vehicle within {wait_s:g} s")
         now = self.mission_time_s(zero)

@@ -184,31 +184,28 @@ class NodeFlight:
             if self._state in ("preparing", "flying"):
                 return f"a flight is already {self._state}"
             if self._state == "overridden" and start_at_ns is None and self._resume_for_flight is not None:
-                overridden = self._message
-                self._state, self._message = "preparing", "resuming after the override"
-                self._stop_reason, self._pending_reply, self._resumed = "", reply, True
-                self._last_progress_vt = -math.inf
-                self._thread = threading.Thread(target=self._resume, args=(overridden,), name="vehicle-flight",
-                                                daemon=True)
-                self._thread.start()
-                self._kick()
-                return ""
-            self._resumed = False
-            try:
-                session, mission, sequence, origin, v_max, options = self._session_for_flight()
-            except FlightError as err:
-                return str(err)
-            self._session, self._sequence = session, sequence
-            self._stop_reason = ""
-            self._state, self._message = "preparing", f"preparing plan {sequence}"
-            self._values, self._pending_reply = {"plan": sequence}, reply
-            self._last_progress_vt = -math.inf
-            self._thread = threading.Thread(target=self._fly, args=(session, mission, sequence, origin, v_max,
-                                                                    options, start_at_ns),
-                                            name="vehicle-flight", daemon=True)
-            self._thread.start()
+                self._resumed = True
+                self._launch("resuming after the override", reply, self._resume, (self._message,))
+            else:
+                try:
+                    session, mission, sequence, origin, v_max, options = self._session_for_flight()
+                except FlightError as err:
+                    return str(err)
+                self._session, self._sequence, self._resumed = session, sequence, False
+                self._values = {"plan": sequence}
+                self._launch(f"preparing plan {sequence}", reply, self._fly,
+                             (session, mission, sequence, origin, v_max, options, start_at_ns))
         self._kick()
         return ""
+
+    def _launch(self, message: str, reply: Any, target: Callable[..., None], args: tuple) -> None:
+        """With the lock held: the state ``preparing`` and the flight thread running ``target(*args)``."""
+        self._stop_reason = ""
+        self._state, self._message = "preparing", message
+        self._pending_reply = reply
+        self._last_progress_vt = -math.inf
+        self._thread = threading.Thread(target=target, args=args, name="vehicle-flight", daemon=True)
+        self._thread.start()
 
     def _resume(self, overridden: str) -> None:
         """The flight thread of a resume: the resumed rest uploaded and verified, then flown on the old clock;
@@ -220,8 +217,7 @@ class NodeFlight:
             with self._lock:
                 self._state, self._message = "overridden", f"{overridden}; resume refused: {err}"
             self._log("warning", f"flight: resume refused: {err}")
-            self._answer(False, f"resume refused: {err}")
-            self._kick()
+            self._answer(False, f"resume refused: {err}")  # (and /diagnostics at once)
             return
         with self._lock:
             self._session, self._sequence = session, sequence

@@ -7,6 +7,8 @@ last ``uav_cell_planner: replanning`` status (doc/ros.md, "Replanning policy").
 """
 from __future__ import annotations
 
+from typing import Iterator
+
 from ...log import topics as T
 from ...log.plan_inputs import PlanInputs
 from ...log.contents import LogContents, RecordedMessage
@@ -51,34 +53,33 @@ FLIGHT_FIGURES = ("arrival_s", "arrival_error_pct", "error_median_m", "error_p95
                   "speed_commands", "pauses", "runup_s")
 
 
-def flight_reports(diagnostics: list[RecordedMessage]) -> list[dict[str, str]]:
-    """The last ``finished`` / ``failed`` status of each flight (by plan) on /diagnostics, in order."""
-    flights: dict[str, dict[str, str]] = {}
+def _statuses(diagnostics: list[RecordedMessage], name: str) -> Iterator[tuple[dict[str, str], str]]:
+    """(values, message) of every DiagnosticStatus called ``name`` on /diagnostics, in order (records that
+    do not decode are passed over)."""
     for record in diagnostics:
         try:
             msg = deserialize(record)
         except Exception:
             continue
         for status in msg.status:
-            if status.name != FLIGHT_DIAGNOSTIC:
-                continue
-            values = {kv.key: kv.value for kv in status.values}
-            if values.get("status") in ("finished", "failed"):
-                flights[values.get("plan", "?")] = values | {"message": status.message}
+            if status.name == name:
+                yield {kv.key: kv.value for kv in status.values}, status.message
+
+
+def flight_reports(diagnostics: list[RecordedMessage]) -> list[dict[str, str]]:
+    """The last ``finished`` / ``failed`` status of each flight (by plan) on /diagnostics, in order."""
+    flights: dict[str, dict[str, str]] = {}
+    for values, message in _statuses(diagnostics, FLIGHT_DIAGNOSTIC):
+        if values.get("status") in ("finished", "failed"):
+            flights[values.get("plan", "?")] = values | {"message": message}
     return list(flights.values())
 
 
 def replanning_report(diagnostics: list[RecordedMessage]) -> dict[str, str]:
     """The values of the last replanning-policy status on /diagnostics (empty: none recorded)."""
     last: dict[str, str] = {}
-    for record in diagnostics:
-        try:
-            msg = deserialize(record)
-        except Exception:
-            continue
-        for status in msg.status:
-            if status.name == REPLAN_DIAGNOSTIC:
-                last = {kv.key: kv.value for kv in status.values}
+    for values, _ in _statuses(diagnostics, REPLAN_DIAGNOSTIC):
+        last = values
     return last
 
 
