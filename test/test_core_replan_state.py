@@ -221,14 +221,24 @@ def test_the_flown_plans_chain_survives_many_plans_before_a_swap(flown):
     assert 1 not in state and swapped in state
 
 
-def test_in_a_hold_that_lasts_the_rest_may_begin_at_once() -> None:
-    """Issue 19 item 1: holding at waypoint 1 (arrived at 20 s, departing at 80 s): at t = 30 s a rest
-    may take over at once; with less than HOVER_SWITCH_LEAD_S of the hold left, or not holding, the
-    kept-waypoints rule holds."""
-    from uav_cell_planner.core.replan_state import HOVER_SWITCH_LEAD_S
+def test_a_vehicle_that_restarts_its_leg_at_every_write_may_take_a_rest_over_at_once() -> None:
+    """Issue 19 item 1: ArduCopter restarts the leg it flies at any mission write, so no waypoint is
+    kept ahead of it: its earliest switch is now, flying or holding, whichever waypoint it flies to;
+    a vehicle that does not (PX4) keeps the kept-waypoints rule."""
     arrival = np.array([0.0, 20.0, 100.0, 130.0, 160.0])
-    assert earliest_switch_s(arrival, 1, hover_until_s=80.0, now_s=30.0) == 30.0
-    late = 80.0 - HOVER_SWITCH_LEAD_S + 2.0
-    assert earliest_switch_s(arrival, 1, hover_until_s=80.0, now_s=late) == 130.0 + EARLIEST_SLACK_S
+    for flown_to in range(arrival.size + 1):
+        assert earliest_switch_s(arrival, flown_to, now_s=30.0, restarts_on_write=True) == 30.0
     assert earliest_switch_s(arrival, 1, now_s=30.0) == 130.0 + EARLIEST_SLACK_S
-    assert earliest_switch_s(arrival, 1) == 130.0 + EARLIEST_SLACK_S
+    with pytest.raises(ScenarioError, match="now_s must be a finite number of seconds"):
+        earliest_switch_s(arrival, 1, restarts_on_write=True)
+
+
+def test_in_a_hold_that_lasts_the_rest_begins_where_the_vehicle_holds() -> None:
+    """Issue 19 item 1: holding at a waypoint until t = 80 s, a rest at t = 30 s starts in the hold; with
+    less than HOVER_SWITCH_LEAD_S of the hold left, or not holding, it does not (the flown plan leaves it)."""
+    from uav_cell_planner.core.replan_state import HOVER_SWITCH_LEAD_S, switches_in_hold
+    assert switches_in_hold(80.0, 30.0)
+    assert switches_in_hold(80.0, 80.0 - HOVER_SWITCH_LEAD_S)
+    assert not switches_in_hold(80.0, 80.0 - HOVER_SWITCH_LEAD_S + 2.0)
+    assert not switches_in_hold(None, 30.0)
+    assert not switches_in_hold(80.0, math.nan)

@@ -28,6 +28,7 @@ from uav_cell_planner.log import topics as T
 from uav_cell_planner.log.reader import read_log
 from uav_cell_planner.cli.replay import main as replay_main
 from uav_cell_planner.ros.adapters.flight import PROGRESS_FIELDS
+from uav_cell_planner.ros.flight_log.flown import score_log
 from uav_cell_planner.ros import conversions as conv
 from uav_cell_planner.ros.interfaces import (DIAGNOSTICS_QOS, FLIGHT_DIAGNOSTIC, LATCHED_QOS, MBS_LAYOUT_TOPIC,
                                              PLANNER_NODE, UE_LAYOUT_TOPIC)
@@ -139,19 +140,25 @@ def _published_and_logged(run: dict, capsys) -> None:
 # CI run on a loaded machine dipped to 1.4 m/s at 10x), so it flies at 5x (12 s more).
 # Each replacing layout is one whose rest gains over the flown plan (the replanning policy writes no
 # rest that does not: seed 9 loses 0.12 % in the short one).
-@pytest.mark.parametrize("duration_s, replace_at_s, plan_flies, speedup, other_seed",
-                         [(120.0, 30.0, True, 5, 7), (240.0, 100.0, False, SPEEDUP, 9),
-                          (320.0, 100.0, False, 5, 9)], ids=["short", "paper", "hover"])
+# The median error after the switch is the issue's 10 m but in the short one: there the rest flies at
+# 14-17.7 m/s, the vehicle's top speed, right after the switch, and the 4 s that ArduCopter's restart at
+# the write costs (doc/mavlink.md) are only caught up by t = 80 s: 17 m measured (with the kept-waypoints
+# rule before, 8 m, but the rest took over at t = 64 s and the flight recovered 3 % of the J the ideal
+# switch buys; now 96 %, asserted for every case below).
+@pytest.mark.parametrize("duration_s, replace_at_s, plan_flies, speedup, other_seed, median_after_m",
+                         [(120.0, 30.0, True, 5, 7, 25.0), (240.0, 100.0, False, SPEEDUP, 9, 10.0),
+                          (320.0, 100.0, False, 5, 9, 10.0), (240.0, 12.0, True, 5, 9, 10.0)],
+                         ids=["short", "paper", "hover", "run"])
 def test_node_replans_in_flight_without_stopping(ros_context, tmp_path: Path, capsys, duration_s: float,
                                                  replace_at_s: float, plan_flies: bool, speedup: int,
-                                                 other_seed: int) -> None:
+                                                 other_seed: int, median_after_m: float) -> None:
     """The node flies the plan through ``~/start_mission`` on schedule and publishes and logs the flight
     (:func:`_published_and_logged`); the UE layout is replaced in flight (the short mission at t = 30 s,
     flying at 9.7 m/s; the paper's T = 240 s at t = 100 s, 10 s before its hold ends; T = 320 s at
-    t = 100 s, in a hold that lasts to t = 194 s): the node plans the rest from the flown state (in
-    the long hold: from where the vehicle holds, at once, issue 19 item 1: the rest begins at most
-    2 delta + replan_margin = 20 s after the change), the vehicle gets it without a stop or a turn
-    back, follows it and still meets T."""
+    t = 100 s, in a hold that lasts to t = 194 s; T = 240 s at t = 12 s, in its first run at 12.7 m/s):
+    the node plans the rest from the flown state (in the long hold: from where the vehicle holds) and
+    it takes over within 2 delta + replan_margin = 20 s of the change (issue 19 item 1); the vehicle gets
+    it without a stop or a turn back, follows it, still meets T, and flies most of what the switch buys."""
     sitl_or_skip()
     run = _fly_through_the_node(ros_context, tmp_path, replace_at_s=replace_at_s, duration_s=duration_s,
                                 speedup=speedup, other_seed=other_seed)
@@ -159,23 +166,27 @@ def test_node_replans_in_flight_without_stopping(ros_context, tmp_path: Path, ca
     final = [f for f in run["flight"] if f["status"] in ("finished", "failed")][-1]
     assert final["status"] == "finished", (final, run["output"])
     assert final["switches"] == "1" and "in flight: the rest from step" in run["output"], run["output"]
-    figures = {k: final[k] for k in final if "switch" in k or k.startswith("arrival")}
-    told = [line for line in run["output"].splitlines() if "in flight" in line or "replanned rest" in line or "hold at" in line]
+    figures = {k: final[k] for k in final if "switch" in k or "plan_flies" in k or k.startswith("arrival")}
+    told = [line for line in run["output"].splitlines() if "in flight" in line or "replanned rest" in line
+            or "hold at" in line or "write waited" in line]
+    score = score_log(run["mcap"])
+    gains = {name: g["objective_value"] for name, g in score.gains().items()}
     print("in-flight replan figures:", {k: final[k] for k in final if "error" in k or "arrival" in k or "skips" in k},
-          *told, sep="\n", file=sys.__stderr__)
+          figures, "J gained over plan-once:", gains, *told, sep="\n", file=sys.__stderr__)
     assert abs(float(final["arrival_error_pct"])) <= 2.0, (figures, told)
     assert float(final["error_median_m"]) <= 10.0, (dict(final), told)  # the whole flight, against the joined plan
-    assert float(final["error_median_after_switch_m"]) <= 10.0, (figures, told)
+    assert float(final["error_median_after_switch_m"]) <= median_after_m, (figures, told)
     rest_from = [float(m.group(1)) for m in re.finditer(r"in flight: the rest from step \d+, t = ([\d.]+) s",
                                                          run["output"])]
     with capsys.disabled():
         print(f"\nlatency: changed at t = {run['replaced'][0]:.1f} s, the rest from t = {rest_from[0]:g} s")
-    if duration_s == 320.0:  # in a hold: at once
-        assert rest_from[0] - run["replaced"][0] <= 20.0, (rest_from, run["replaced"], told)
-    # Never stops at the switch where the plan flies (>= 9 m/s in the short one). ArduCopter restarts
-    # the leg it flies when the mission changes ("Auto mission changed, restarted command"), which
-    # costs speed for a few seconds: the stated floor is 1 m/s (doc/mavlink.md, "Replanning in
-    # flight"). The paper's plan hovers at t = 100 s (0.03-0.05 m/s), and the vehicle with it.
+    # Issue 19 item 1: the rest takes over within 2 delta + replan_margin = 20 s, flying or holding.
+    assert rest_from[0] - run["replaced"][0] <= 20.0, (rest_from, run["replaced"], told)
+    # ... and the flight buys most of what switching at once buys (scored on the new layout).
+    assert gains["ideal"] > 0 and gains["flown"] >= 0.5 * gains["ideal"], (gains, told)
+    # Where the plan flies (>= 3 m/s) after the switch: never below 1 m/s, never over 90 degrees off its course.
+    slowest, off = (float(final[k]) for k in ("speed_min_where_plan_flies_mps", "heading_off_max_where_plan_flies_deg"))
+    assert slowest >= 1.0 and off <= 90.0, (figures, told)
     if plan_flies:
         assert float(final["planned_speed_min_after_switch_mps"]) > 5.0, figures
         assert float(final["speed_min_after_switch_mps"]) >= 1.0, figures

@@ -70,34 +70,44 @@ def _check_seconds(**values: object) -> None:
 
 
 def earliest_switch_s(arrival_s: np.ndarray, flown_to: int, kept: int = KEPT_WAYPOINTS, *,
-                      hover_until_s: float | None = None, now_s: float = math.nan) -> float:
+                      now_s: float = math.nan, restarts_on_write: bool = False) -> float:
     """The earliest mission time a vehicle flying a mission can take a rest over, s.
 
-    In a hold (issue 19 item 1): when the vehicle holds at the waypoint it flew to until
-    ``hover_until_s`` and that is at least :data:`HOVER_SWITCH_LEAD_S` past ``now_s``, ``now_s``: the
-    rest may take over at once (the switch rule then only adds the margin and the step). It starts
-    where the vehicle holds, at rest, and is written from that waypoint on; ArduCopter restarts its
-    hold there, which costs nothing, and the closed loop ends it at the rest's departure. Otherwise:
+    A vehicle that restarts the leg it flies at every mission write, whatever the write changes
+    (``restarts_on_write``: ArduCopter, issue 19 item 1), gains nothing from waypoints kept ahead of
+    it: ``now_s``, so the switch rule only adds the margin and a step, flying or in a hold. Measured on
+    ArduCopter SITL at 10 m/s: one item written (unchanged, even behind the vehicle) made it brake
+    towards its stopping point and lose about 4 s, spline or straight legs alike; keeping two
+    waypoints had the same dip at the write and only took the rest over 34 s after the change instead
+    of 10 s. In a hold the rest starts where the vehicle holds (:func:`switches_in_hold`).
 
-    The planned arrival at the ``kept``-th waypoint after the one it flies to, plus :data:`EARLIEST_SLACK_S`:
-    the rest keeps those items and the ones before. ArduCopter compares the current and the next two
-    waypoints on a mission change and restarts the current leg when one of them changed; the third is the
-    margin for a vehicle that reaches the next waypoint while the rest is being written (measured: with
-    only two, such a flight restarted its leg at every item written and came to a stop). The vehicle
-    session (:meth:`uav_cell_planner.mavlink.session.VehicleSession.flight_clock`) applies it.
+    Otherwise the planned arrival at the ``kept``-th waypoint after the one it flies to, plus
+    :data:`EARLIEST_SLACK_S`: the rest keeps those items and the ones before (PX4, whose rest is a whole
+    list, stored at once: the waypoints kept are the margin for the upload). The vehicle session
+    (:meth:`uav_cell_planner.mavlink.session.VehicleSession.flight_clock`) applies it.
 
     :param arrival_s: (W,) planned arrival of the mission's waypoints, mission time s, increasing.
     :param flown_to: index into ``arrival_s`` of the waypoint being flown to (past the end: the last).
     :param kept: waypoints after it that stay as they are.
-    :param hover_until_s: mission time, s, until which the vehicle holds at that waypoint (its planned
-        departure), or None (it does not hold now).  :param now_s: mission time now, s.
+    :param now_s: mission time now, s (needed with ``restarts_on_write``).
+    :raises ScenarioError: no waypoints, or ``restarts_on_write`` without a finite ``now_s``.
     """
     arrivals = np.asarray(arrival_s, dtype=np.float64)
     if arrivals.ndim != 1 or arrivals.size == 0:
         raise ScenarioError(f"arrival_s must hold the waypoints' arrival times, got shape {arrivals.shape}")
-    if hover_until_s is not None and math.isfinite(now_s) and hover_until_s >= now_s + HOVER_SWITCH_LEAD_S:
+    if restarts_on_write:
+        _check_seconds(now_s=now_s)
         return float(now_s)
     return float(arrivals[min(int(flown_to) + kept, arrivals.size - 1)]) + EARLIEST_SLACK_S
+
+
+def switches_in_hold(hover_until_s: float | None, now_s: float) -> bool:
+    """A rest takes over in the hold the vehicle keeps, starting there at rest: the vehicle holds at the
+    waypoint it flew to until ``hover_until_s`` (mission time, s; None: it does not hold), at least
+    :data:`HOVER_SWITCH_LEAD_S` past ``now_s`` (the margin, a step and the write all land in the hold).
+    ArduCopter restarts its hold at the write, which costs nothing at rest, and the closed loop ends it
+    at the rest's departure. A hold that ends sooner is left as the flown plan leaves it."""
+    return hover_until_s is not None and math.isfinite(now_s) and hover_until_s >= now_s + HOVER_SWITCH_LEAD_S
 
 
 def switch_step(

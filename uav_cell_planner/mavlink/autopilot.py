@@ -94,6 +94,11 @@ class Autopilot:
         (ArduCopter's SplineCurve: TANGENTIAL_ACCEL_SCALER 0.5), which also ends each spline leg at
         its own DO_CHANGE_SPEED (the next leg's origin speed is set with it): the items of spline
         legs are timed for it (:func:`~.flyable.spline_item_speeds`); 0: no splines.
+    :param restarts_on_write: any mission write in its mission mode restarts the leg it flies from its
+        stopping point, whatever the write changes (ArduCopter 4.7-dev, measured on SITL: also when the
+        one item written is unchanged and behind the vehicle; about 4 s lost at 10 m/s), so a rest
+        written in flight gains nothing from waypoints kept ahead of the vehicle and may take over at
+        once (:func:`~uav_cell_planner.core.replan_state.earliest_switch_s`).
     """
 
     name: str
@@ -113,6 +118,7 @@ class Autopilot:
     turn_accel_scale: float
     min_speed_mps: float
     spline_accel_scale: float = 0.0
+    restarts_on_write: bool = False
 
     @property
     def first_seq(self) -> int:
@@ -195,7 +201,7 @@ ARDUCOPTER = Autopilot(
                   ("angle", "ANGLE_MAX", 0.01), ("radius", "WPNAV_RADIUS", 0.01)),
     clear_first=True, partial_write=True, pause_by_command=True, takeoff_amsl=False,
     goto_by_reposition=False, blend_corners=False, turn_accel_scale=1.0,
-    min_speed_mps=0.15, spline_accel_scale=0.5)
+    min_speed_mps=0.15, spline_accel_scale=0.5, restarts_on_write=True)
 
 PX4 = Autopilot(
     name="PX4", mav_autopilot=AUTOPILOT_PX4, modes=PX4_MODES,

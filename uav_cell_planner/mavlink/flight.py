@@ -149,8 +149,9 @@ class FlightReport:
 
     def summary(self) -> dict:
         """Figures: arrival vs T, position error at equal times (0 <= t <= T), max speed; with a
-        switch to a replanned rest: the error after it, and the lowest speed and the largest turn
-        (:func:`_turn_max`, vehicle and plan) in the 20 s after it."""
+        switch to a replanned rest: the error after it, the lowest speed and the largest turn
+        (:func:`_turn_max`, vehicle and plan) in the 20 s after it, and from it to T where the plan
+        flies (:func:`_where_the_plan_flies`) the lowest speed and the largest angle off the plan's course."""
         t = np.asarray(self.times_s)
         switch: dict = {}
         if self.switches and t.size:
@@ -167,6 +168,9 @@ class FlightReport:
                           "planned_speed_min_after_switch_mps": float(np.min(p_speed)) if p_speed.size else math.nan,
                           "turn_max_after_switch_deg": _turn_max(t, np.asarray(self.xy_m), t_sw, t_sw + 20.0),
                           "planned_turn_max_after_switch_deg": _turn_max(t, planned, t_sw, t_sw + 20.0)}
+                flies = _where_the_plan_flies(t, np.asarray(self.xy_m), np.asarray(self.speed_mps), planned, t_sw,
+                                              self.duration_s)
+                switch.update(speed_min_where_plan_flies_mps=flies[0], heading_off_max_where_plan_flies_deg=flies[1])
         inside = (t >= 0) & (t <= self.duration_s)
         err = np.hypot(*(np.asarray(self.xy_m) - np.asarray(self.planned_xy_m))[inside].T) if inside.any() \
             else np.array([math.nan])
@@ -187,18 +191,25 @@ class FlightReport:
         }
 
 
-def _turn_max(t: np.ndarray, xy: np.ndarray, t0: float, t1: float, span_s: float = 5.0,
-              min_step_m: float = 2.0) -> float:
-    """The largest change of course, degrees (0..180), over any ``span_s`` within ``[t0, t1]``, of
-    the track ``xy`` (m) sampled at ``t`` (s); the course of each sample is that of the next
-    ``min_step_m`` m or more (NaN where the track moves less: a hover has no course)."""
-    keep = np.flatnonzero((t >= t0) & (t <= t1))
+def _courses(t: np.ndarray, xy: np.ndarray, keep: np.ndarray, span_s: float, min_step_m: float) -> np.ndarray:
+    """Course, rad (ENU, from east), of the track ``xy`` at the samples ``keep``: towards the first later
+    sample at least ``min_step_m`` away, if that is within ``span_s`` (NaN otherwise: a hover has none)."""
     course = np.full(keep.size, np.nan)
     for n, k in enumerate(keep):
         far = np.flatnonzero(np.hypot(*(xy[k + 1:] - xy[k]).T) >= min_step_m)
         if far.size and t[k + 1 + far[0]] - t[k] <= span_s:
             d = xy[k + 1 + far[0]] - xy[k]
             course[n] = math.atan2(d[1], d[0])
+    return course
+
+
+def _turn_max(t: np.ndarray, xy: np.ndarray, t0: float, t1: float, span_s: float = 5.0,
+              min_step_m: float = 2.0) -> float:
+    """The largest change of course, degrees (0..180), over any ``span_s`` within ``[t0, t1]``, of
+    the track ``xy`` (m) sampled at ``t`` (s); the course of each sample is that of the next
+    ``min_step_m`` m or more (NaN where the track moves less: a hover has no course)."""
+    keep = np.flatnonzero((t >= t0) & (t <= t1))
+    course = _courses(t, xy, keep, span_s, min_step_m)
     turn = 0.0
     for n in range(keep.size):
         later = (t[keep] > t[keep[n]]) & (t[keep] <= t[keep[n]] + span_s) & ~np.isnan(course)
@@ -207,6 +218,31 @@ def _turn_max(t: np.ndarray, xy: np.ndarray, t0: float, t1: float, span_s: float
         delta = np.abs(np.angle(np.exp(1j * (course[later] - course[n]))))
         turn = max(turn, float(np.degrees(delta.max())))
     return turn
+
+
+#: Where the plan flies, for the figures after a switch: at least this speed, m/s ...
+PLAN_FLIES_MPS = 3.0
+#: ... over the last this many seconds (not the moment it leaves a hover, which a vehicle follows from rest).
+PLAN_FLIES_FOR_S = 3.0
+
+
+def _where_the_plan_flies(t: np.ndarray, xy: np.ndarray, speed: np.ndarray, planned: np.ndarray, t0: float,
+                          t1: float) -> tuple[float, float]:
+    """After a switch (``t0`` to ``t1``, s), where the plan flies (:data:`PLAN_FLIES_MPS` for
+    :data:`PLAN_FLIES_FOR_S`): the vehicle's lowest ground speed ``speed``, m/s, and its largest
+    angle off the plan's course, degrees (0..180); NaN where the plan never flies."""
+    keep = np.flatnonzero((t >= t0) & (t <= t1))
+    if keep.size < 2:
+        return math.nan, math.nan
+    dt = np.maximum(np.diff(t), 1e-6)
+    plan_speed = np.concatenate([[0.0], np.hypot(*np.diff(planned, axis=0).T) / dt])
+    flies = np.array([k > 0 and bool((plan_speed[(t >= t[k] - PLAN_FLIES_FOR_S) & (t <= t[k])] >= PLAN_FLIES_MPS).all())
+                      for k in keep])
+    if not flies.any():
+        return math.nan, math.nan
+    off = np.abs(np.angle(np.exp(1j * (_courses(t, xy, keep, 5.0, 2.0) - _courses(t, planned, keep, 5.0, 2.0)))))
+    off = off[flies & ~np.isnan(off)]
+    return float(np.min(speed[keep][flies])), float(np.degrees(off.max())) if off.size else math.nan
 
 
 def _wall_bound(deadline_wall: float, what: str) -> None:

@@ -472,8 +472,7 @@ def continue_mission(flying: FlyableMission, rest: Trajectory, origin: GeoOrigin
     """The mission that replaces ``flying`` on the vehicle in flight with the replanned ``rest``.
 
     Its items up to the last NAV item of ``flying`` planned at or before ``keep_until_s`` are
-    ``flying``'s own, unchanged: ArduCopter then neither restarts the leg it flies nor the one it
-    has already prepared to blend into (it does restart a changed current item, from rest). After
+    ``flying``'s own, unchanged (ArduCopter restarts the leg it flies at any write anyway). After
     them come the items of the spliced reference (``flying``'s plan until ``rest`` begins, then
     ``rest``) from that item's time on, built as :func:`build_flyable_mission` builds (no run-up).
     With ``holds``, the last kept waypoint takes the hold of the spliced reference too: ``flying``'s
@@ -482,8 +481,10 @@ def continue_mission(flying: FlyableMission, rest: Trajectory, origin: GeoOrigin
 
     :param flying: the mission on the vehicle.
     :param rest: the replanned rest, mission clock from its switch time to T, map frame.
-    :param keep_until_s: mission time up to which the vehicle keeps the items it has, s (at
-        least two NAV items beyond the one it flies to, and no later than ``rest`` begins).
+    :param keep_until_s: mission time up to which the vehicle keeps the items it has, s (no later
+        than ``rest`` begins; the rule of :func:`~uav_cell_planner.core.replan_state.earliest_switch_s`:
+        ArduCopter keeps none ahead of it, its current item may be rewritten, PX4 at least two NAV
+        items beyond the one it flies to).
     :raises MissionRefused: the rest is too fast for the vehicle (names the limit), or it is a raw DP path
         (not ``smooth``) to be flown with ``holds`` (no closed loop), which ArduCopter does not fly on time.
     :raises ValueError: no item of ``flying`` to continue from before ``keep_until_s``, or nothing left.

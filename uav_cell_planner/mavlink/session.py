@@ -35,7 +35,7 @@ from typing import Any, Callable, Mapping, NamedTuple
 import numpy as np
 
 from ..core import Mission as CoreMission, Plan, Planner, RemainderPlan
-from ..core.replan_state import earliest_switch_s
+from ..core.replan_state import earliest_switch_s, switches_in_hold
 from ..core.resume import plan_resumed
 from .autopilot import Autopilot, autopilot_for
 from .build import BuildOptions, build_for_plan
@@ -46,6 +46,7 @@ from .geodesy import GeoOrigin
 from .limits import VehicleLimits, read_limits
 from .link import LinkError, Telemetry, VehicleLink
 from .link_watch import LinkWatch
+from .restart_gate import wait_clear_to_restart
 from .signing import signing_problem
 from .mission import BuiltMission
 from .results import MessageObserver, Phase, UploadResult, VehicleMission
@@ -348,15 +349,31 @@ class VehicleSession:
                 self._uploader = MissionUploader(self.url, self._on_result, link=self.link,
                                                  on_message=self.on_message, **self._options)
             write = self._write(mission)
-            job_id = self._uploader.submit(self._items(mission), clear_first=write["clear_first"],
+            items = self._items(mission)
+            job_id = self._uploader.submit(items, clear_first=write["clear_first"],
                                            partial_from=write.get("partial_from"),
-                                           partial_to=write.get("partial_to"), home_item=write["home_item"])
+                                           partial_to=write.get("partial_to"), home_item=write["home_item"],
+                                           before=self._restart_gate(mission, items))
             self._jobs[job_id] = (mission, label, callback)
             flight = self._flight
             if flight is not None and is_rest(mission) and "partial_from" not in write:
                 assert isinstance(mission, FlyableMission)
                 flight.rest_deadlines[job_id] = float(mission.built.meta["continues_at_s"])
         return job_id
+
+    def _restart_gate(self, mission: Mission, items: list) -> Callable[[threading.Event], None] | None:
+        """For a rest written in flight to an autopilot that restarts its leg at every write: what holds
+        the write back until the vehicle is clear of the waypoint it flies to (:mod:`.restart_gate`)."""
+        if not (is_rest(mission) and isinstance(mission, FlyableMission) and self.autopilot().restarts_on_write):
+            return None
+        accel = mission.limits.accel_mps2
+
+        def gate(cancel: threading.Event) -> None:
+            waited = wait_clear_to_restart(self.link, items, accel, cancel)
+            if waited > 0:
+                self.log(f"the rest's write waited {waited:.1f} s (vehicle time) for the vehicle to clear "
+                         f"the waypoint it flies to (its leg restarts at the write)")
+        return gate
 
     def _late_rests(self, flight: _Flight, t_s: float) -> None:
         """Cancel the upload of every rest not on the vehicle by the planned arrival at the last waypoint
@@ -435,8 +452,9 @@ class VehicleSession:
 
         The mission time is that of the last position plus the vehicle time since (the link's
         clock), so it stays right between positions. The earliest switch is the core's rule
-        (:func:`~uav_cell_planner.core.replan_state.earliest_switch_s`, measured on ArduCopter) applied
-        to the waypoint the vehicle flies to."""
+        (:func:`~uav_cell_planner.core.replan_state.earliest_switch_s`, measured on ArduCopter) for this
+        autopilot and the waypoint the vehicle flies to; in a long hold the reading offers the hold's
+        position (:func:`~uav_cell_planner.core.replan_state.switches_in_hold`)."""
         with self._lock:
             flight = self._flight
             if flight is None or flight.clock is None:
@@ -445,13 +463,14 @@ class VehicleSession:
         telemetry = self.link.telemetry()
         now = t + max(0.0, telemetry.vehicle_time_s - vt)
         w = int(np.searchsorted(built.nav_seq, telemetry.mission_seq))  # the waypoint flown to
-        # In a hold (ArduCopter: a rest is written in place, its hold restarted at rest), a rest may begin at once.
-        holding = (self.autopilot().partial_write and w < built.nav_seq.size
+        autopilot = self.autopilot()
+        earliest = earliest_switch_s(built.arrival_s, w, now_s=now, restarts_on_write=autopilot.restarts_on_write)
+        # In a long hold (ArduCopter: a rest written in place restarts the hold, at rest) the rest starts there.
+        holding = (autopilot.partial_write and w < built.nav_seq.size
                    and built.nav_seq[w] == telemetry.mission_seq and built.hold_s[w] > 0
                    and telemetry.ground_speed_mps < HOLDING_BELOW_MPS and now >= float(built.arrival_s[w]) - 1.0)
-        until = float(built.arrival_s[w] + built.hold_s[w]) if holding else None
-        earliest = earliest_switch_s(built.arrival_s, w, hover_until_s=until, now_s=now)
-        hover = (float(built.nav_xy_m[w][0]), float(built.nav_xy_m[w][1])) if holding and earliest == now else None
+        in_hold = holding and switches_in_hold(float(built.arrival_s[w] + built.hold_s[w]), now)
+        hover = (float(built.nav_xy_m[w][0]), float(built.nav_xy_m[w][1])) if in_hold else None
         return FlightClockReading(now, label, earliest, hover)
 
     def mission_zero_vt(self) -> float | None:

@@ -131,7 +131,8 @@ class MissionUploader:
         self.options = options
         self._cv = threading.Condition()
         self._pending: tuple[int, tuple[MissionItem, ...]] | None = None
-        self._clear_first: dict[int, tuple[bool, int | None, int | None, bool | None]] = {}
+        self._job_options: dict[int, tuple[bool, int | None, int | None, bool | None,
+                                          Callable[[threading.Event], None] | None]] = {}
         self._reports: list[tuple[int, UploadResult]] = []
         self._running_cancel: threading.Event | None = None
         self._running_id: int | None = None
@@ -147,7 +148,8 @@ class MissionUploader:
             return self._pending is not None or self._running_id is not None
 
     def submit(self, items: Sequence[MissionItem], clear_first: bool = True, partial_from: int | None = None,
-               partial_to: int | None = None, home_item: bool | None = None) -> int:
+               partial_to: int | None = None, home_item: bool | None = None,
+               before: Callable[[threading.Event], None] | None = None) -> int:
         """Queue ``items`` for upload, cancelling any earlier job; returns the new job id.
 
         :param clear_first: send MISSION_CLEAR_ALL first; False for a mission replaced in flight
@@ -155,6 +157,8 @@ class MissionUploader:
         :param partial_from: send only the items from this seq on (see :class:`~.transfer.MissionTransfer`),
             up to ``partial_to`` (default: the last).
         :param home_item: item 0 is home (the read-back compares only its command); None: the uploader's option.
+        :param before: called on the worker thread just before the transfer starts, with the job's cancel
+            event (it may wait: e.g. :func:`~.restart_gate.wait_clear_to_restart`).
         """
         with self._cv:
             if self._closed:
@@ -163,7 +167,7 @@ class MissionUploader:
             self._next_id += 1
             self._drop_pending("superseded by a newer mission before it started")
             self._pending = (job_id, tuple(items))
-            self._clear_first[job_id] = (clear_first, partial_from, partial_to, home_item)
+            self._job_options[job_id] = (clear_first, partial_from, partial_to, home_item, before)
             if self._running_cancel is not None:
                 self._running_cancel.set()
             self._cv.notify_all()
@@ -230,8 +234,11 @@ class MissionUploader:
                 continue
             job_id, items = job
             with self._cv:
-                clear_first, partial_from, partial_to, home_item = self._clear_first.pop(job_id, (True, None, None, None))
+                clear_first, partial_from, partial_to, home_item, before = self._job_options.pop(
+                    job_id, (True, None, None, None, None))
             try:
+                if before is not None:
+                    before(cancel)
                 result = self._upload(items, cancel, clear_first, partial_from, partial_to, home_item)
             except Exception as err:  # a bug must not kill the worker silently
                 result = UploadResult(UploadStatus.CONNECTION_ERROR, f"uploader failed: {err!r}", Phase.HEARTBEAT,

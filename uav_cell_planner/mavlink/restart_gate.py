@@ -1,0 +1,81 @@
+"""When a rest may be written in flight to a vehicle that restarts its leg at every write.
+
+ArduCopter restarts the leg it flies whenever its mission is written in AUTO (any item, also an
+unchanged one behind it: :attr:`~.autopilot.Autopilot.restarts_on_write`). The restart puts the leg's
+origin at the vehicle's *stopping point*, about ``v^2 / (2 A)`` ahead along its track (A: the
+waypoint acceleration), and flies from there at rest to the waypoint it flies to. When that waypoint
+lies before the stopping point, the vehicle brakes past it and turns back: measured on SITL (node,
+T = 240 s, a rest written at 12 m/s about 10 m before the waypoint it flew to): 1.1 m/s, then 65 m
+behind the plan for 50 s. So a rest's write waits until the waypoint the vehicle will fly to after
+the write lies beyond the stopping point (or the vehicle has passed it), at most
+:data:`MAX_WAIT_S` of vehicle time (a leg is longer than the distance the vehicle needs to speed up,
+:func:`~.flyable.merge_short_legs`, so one waypoint passed is enough).
+
+Map-free: positions are compared in a local frame at the vehicle (:mod:`.geodesy`), m; speeds m/s.
+"""
+from __future__ import annotations
+
+import math
+import threading
+from typing import Callable, Sequence
+
+import numpy as np
+
+from .geodesy import GeoOrigin, e7_to_degrees, geodetic_to_map_xy
+from .link import Telemetry, VehicleLink
+from .mission import MAV_FRAME_MISSION, MissionItem
+
+#: Time beyond the braking distance the waypoint must lie ahead, s at the vehicle's speed.
+STOP_SLACK_S = 0.5
+#: Longest wait for the vehicle to clear its waypoint, s of vehicle time.
+MAX_WAIT_S = 6.0
+
+
+def stopping_distance_m(speed_mps: float, accel_mps2: float) -> float:
+    """Distance a vehicle at ``speed_mps`` needs to stop at ``accel_mps2``, plus :data:`STOP_SLACK_S`, m."""
+    v = max(0.0, float(speed_mps))
+    return v * v / (2.0 * max(float(accel_mps2), 1e-3)) + v * STOP_SLACK_S
+
+
+def ahead_m(position_xy_m: np.ndarray, velocity_xy_mps: np.ndarray, target_xy_m: np.ndarray) -> float:
+    """How far ``target`` lies ahead of the vehicle along its velocity, m (negative: behind; at rest:
+    its distance)."""
+    d = np.asarray(target_xy_m, dtype=float) - np.asarray(position_xy_m, dtype=float)
+    v = np.asarray(velocity_xy_mps, dtype=float)
+    speed = float(np.hypot(*v))
+    return float(np.hypot(*d)) if speed < 1e-6 else float(d @ v) / speed
+
+
+def clear_to_restart(telemetry: Telemetry, items: Sequence[MissionItem], accel_mps2: float) -> bool:
+    """True when restarting the leg now is safe: the NAV item ``telemetry.mission_seq`` of ``items``
+    (the mission as it will be after the write) lies ahead of the vehicle's stopping point, or there is
+    no such item (nothing to turn back to) or no position."""
+    seq = telemetry.mission_seq
+    if not (0 <= seq < len(items)) or items[seq].frame == MAV_FRAME_MISSION:
+        return True
+    if not math.isfinite(telemetry.lat_deg + telemetry.lon_deg + telemetry.vel_ned_mps[0] + telemetry.vel_ned_mps[1]):
+        return True
+    here = GeoOrigin(lat_deg=telemetry.lat_deg, lon_deg=telemetry.lon_deg)
+    target = geodetic_to_map_xy(e7_to_degrees(np.array([items[seq].x])), e7_to_degrees(np.array([items[seq].y])),
+                                here)[0]
+    velocity = np.array([telemetry.vel_ned_mps[1], telemetry.vel_ned_mps[0]])  # ENU from NED
+    return ahead_m(np.zeros(2), velocity, target) >= stopping_distance_m(telemetry.ground_speed_mps, accel_mps2)
+
+
+def _newer_than(vehicle_time_s: float) -> Callable[[Telemetry], bool]:
+    return lambda t: t.vehicle_time_s != vehicle_time_s
+
+
+def wait_clear_to_restart(link: VehicleLink, items: Sequence[MissionItem], accel_mps2: float,
+                          cancel: threading.Event, max_wait_s: float = MAX_WAIT_S) -> float:
+    """Block until :func:`clear_to_restart` holds, ``cancel`` is set, the link is silent or
+    ``max_wait_s`` of vehicle time passed; returns the vehicle time waited, s."""
+    start = link.telemetry().vehicle_time_s
+    while not cancel.is_set():
+        t = link.telemetry()
+        waited = t.vehicle_time_s - start if math.isfinite(t.vehicle_time_s - start) else 0.0
+        if waited >= max_wait_s or clear_to_restart(t, items, accel_mps2):
+            return max(0.0, waited)
+        if link.wait_for(_newer_than(t.vehicle_time_s), 1.0) is None:
+            return max(0.0, waited)  # no position for a second (an outage): the write waits no longer here
+    return 0.0
