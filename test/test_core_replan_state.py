@@ -221,16 +221,15 @@ def test_the_flown_plans_chain_survives_many_plans_before_a_swap(flown):
     assert 1 not in state and swapped in state
 
 
-def test_a_vehicle_that_restarts_its_leg_at_every_write_may_take_a_rest_over_at_once() -> None:
-    """Issue 19 item 1: ArduCopter restarts the leg it flies at any mission write, so no waypoint is
-    kept ahead of it: its earliest switch is now, flying or holding, whichever waypoint it flies to;
-    a vehicle that does not (PX4) keeps the kept-waypoints rule."""
+def test_a_vehicle_that_restarts_its_leg_at_every_write_keeps_only_the_waypoint_it_flies_to() -> None:
+    """Issue 19 item 1: ArduCopter restarts the leg it flies at any mission write, so no waypoint beyond
+    the one it flies to is kept: the rest may take over 1 s after its arrival there (in a hold, whose
+    arrival is past: at once); a vehicle that does not (PX4) keeps the next two."""
     arrival = np.array([0.0, 20.0, 100.0, 130.0, 160.0])
     for flown_to in range(arrival.size + 1):
-        assert earliest_switch_s(arrival, flown_to, now_s=30.0, restarts_on_write=True) == 30.0
-    assert earliest_switch_s(arrival, 1, now_s=30.0) == 130.0 + EARLIEST_SLACK_S
-    with pytest.raises(ScenarioError, match="now_s must be a finite number of seconds"):
-        earliest_switch_s(arrival, 1, restarts_on_write=True)
+        expected = arrival[min(flown_to, arrival.size - 1)] + EARLIEST_SLACK_S
+        assert earliest_switch_s(arrival, flown_to, restarts_on_write=True) == expected
+    assert earliest_switch_s(arrival, 1) == 130.0 + EARLIEST_SLACK_S
 
 
 def test_in_a_hold_that_lasts_the_rest_begins_where_the_vehicle_holds() -> None:

@@ -70,34 +70,34 @@ def _check_seconds(**values: object) -> None:
 
 
 def earliest_switch_s(arrival_s: np.ndarray, flown_to: int, kept: int = KEPT_WAYPOINTS, *,
-                      now_s: float = math.nan, restarts_on_write: bool = False) -> float:
-    """The earliest mission time a vehicle flying a mission can take a rest over, s.
+                      restarts_on_write: bool = False) -> float:
+    """The earliest mission time a vehicle flying a mission can take a rest over, s: the planned arrival
+    at the ``kept``-th waypoint after the one it flies to, plus :data:`EARLIEST_SLACK_S`; the rest keeps
+    those items and the ones before.
 
     A vehicle that restarts the leg it flies at every mission write, whatever the write changes
-    (``restarts_on_write``: ArduCopter, issue 19 item 1), gains nothing from waypoints kept ahead of
-    it: ``now_s``, so the switch rule only adds the margin and a step, flying or in a hold. Measured on
-    ArduCopter SITL at 10 m/s: one item written (unchanged, even behind the vehicle) made it brake
-    towards its stopping point and lose about 4 s, spline or straight legs alike; keeping two
-    waypoints had the same dip at the write and only took the rest over 34 s after the change instead
-    of 10 s. In a hold the rest starts where the vehicle holds (:func:`switches_in_hold`).
-
-    Otherwise the planned arrival at the ``kept``-th waypoint after the one it flies to, plus
-    :data:`EARLIEST_SLACK_S`: the rest keeps those items and the ones before (PX4, whose rest is a whole
+    (``restarts_on_write``: ArduCopter, issue 19 item 1), gains nothing from waypoints kept beyond the
+    one it flies to: none are kept (``kept`` = 0), so the rest takes over from that waypoint on, flying
+    or in a hold (where the arrival is past: at once). Measured on ArduCopter SITL at 10 m/s: one item
+    written (unchanged, even behind the vehicle) made it brake towards its stopping point and lose about
+    4 s, spline or straight legs alike; keeping two waypoints had the same dip at the write and took the
+    rest over 34 s after the change instead of 10 s. The waypoint flown to itself stays: rewritten, the
+    item at its seq may become another kind (a speed item), and ArduCopter, restarting there, skipped
+    ahead to a later waypoint (measured: from item 4 to 34 of 84, 250 m off the plan). In a long hold the
+    rest starts where the vehicle holds (:func:`switches_in_hold`). PX4 keeps two (its rest is a whole
     list, stored at once: the waypoints kept are the margin for the upload). The vehicle session
     (:meth:`uav_cell_planner.mavlink.session.VehicleSession.flight_clock`) applies it.
 
     :param arrival_s: (W,) planned arrival of the mission's waypoints, mission time s, increasing.
     :param flown_to: index into ``arrival_s`` of the waypoint being flown to (past the end: the last).
-    :param kept: waypoints after it that stay as they are.
-    :param now_s: mission time now, s (needed with ``restarts_on_write``).
-    :raises ScenarioError: no waypoints, or ``restarts_on_write`` without a finite ``now_s``.
+    :param kept: waypoints after it that stay as they are (0 with ``restarts_on_write``).
+    :raises ScenarioError: no waypoints.
     """
     arrivals = np.asarray(arrival_s, dtype=np.float64)
     if arrivals.ndim != 1 or arrivals.size == 0:
         raise ScenarioError(f"arrival_s must hold the waypoints' arrival times, got shape {arrivals.shape}")
     if restarts_on_write:
-        _check_seconds(now_s=now_s)
-        return float(now_s)
+        kept = 0
     return float(arrivals[min(int(flown_to) + kept, arrivals.size - 1)]) + EARLIEST_SLACK_S
 
 

@@ -464,7 +464,7 @@ class VehicleSession:
         now = t + max(0.0, telemetry.vehicle_time_s - vt)
         w = int(np.searchsorted(built.nav_seq, telemetry.mission_seq))  # the waypoint flown to
         autopilot = self.autopilot()
-        earliest = earliest_switch_s(built.arrival_s, w, now_s=now, restarts_on_write=autopilot.restarts_on_write)
+        earliest = earliest_switch_s(built.arrival_s, w, restarts_on_write=autopilot.restarts_on_write)
         # In a long hold (ArduCopter: a rest written in place restarts the hold, at rest) the rest starts there.
         holding = (autopilot.partial_write and w < built.nav_seq.size
                    and built.nav_seq[w] == telemetry.mission_seq and built.hold_s[w] > 0
