@@ -97,8 +97,9 @@ class Autopilot:
     :param restarts_on_write: any mission write in its mission mode restarts the leg it flies from its
         stopping point, whatever the write changes (ArduCopter 4.7-dev, measured on SITL: also when the
         one item written is unchanged and behind the vehicle; about 4 s lost at 10 m/s), so a rest
-        written in flight gains nothing from waypoints kept ahead of the vehicle and may take over at
-        once (:func:`~uav_cell_planner.core.replan_state.earliest_switch_s`).
+        written in flight keeps no waypoint beyond the one the vehicle flies to
+        (:func:`~uav_cell_planner.core.replan_state.earliest_switch_s`), and its write waits until the
+        vehicle is clear of that one (:mod:`~.restart_gate`).
     """
 
     name: str

@@ -483,8 +483,7 @@ def continue_mission(flying: FlyableMission, rest: Trajectory, origin: GeoOrigin
     :param rest: the replanned rest, mission clock from its switch time to T, map frame.
     :param keep_until_s: mission time up to which the vehicle keeps the items it has, s (no later
         than ``rest`` begins; the rule of :func:`~uav_cell_planner.core.replan_state.earliest_switch_s`:
-        ArduCopter keeps none ahead of it, its current item may be rewritten, PX4 at least two NAV
-        items beyond the one it flies to).
+        ArduCopter keeps the NAV item it flies to, PX4 also the next two).
     :raises MissionRefused: the rest is too fast for the vehicle (names the limit), or it is a raw DP path
         (not ``smooth``) to be flown with ``holds`` (no closed loop), which ArduCopter does not fly on time.
     :raises ValueError: no item of ``flying`` to continue from before ``keep_until_s``, or nothing left.
