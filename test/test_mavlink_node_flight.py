@@ -147,7 +147,7 @@ def _published_and_logged(run: dict, capsys) -> None:
 # switch buys; now 96 %, asserted for every case below).
 @pytest.mark.parametrize("duration_s, replace_at_s, plan_flies, speedup, other_seed, median_after_m",
                          [(120.0, 30.0, True, 5, 7, 25.0), (240.0, 100.0, False, SPEEDUP, 9, 10.0),
-                          (320.0, 100.0, False, 5, 9, 10.0), (240.0, 12.0, True, 5, 9, 10.0)],
+                          (320.0, 100.0, False, 5, 9, 10.0), (240.0, 16.0, True, 5, 9, 10.0)],
                          ids=["short", "paper", "hover", "run"])
 def test_node_replans_in_flight_without_stopping(ros_context, tmp_path: Path, capsys, duration_s: float,
                                                  replace_at_s: float, plan_flies: bool, speedup: int,
@@ -155,7 +155,7 @@ def test_node_replans_in_flight_without_stopping(ros_context, tmp_path: Path, ca
     """The node flies the plan through ``~/start_mission`` on schedule and publishes and logs the flight
     (:func:`_published_and_logged`); the UE layout is replaced in flight (the short mission at t = 30 s,
     flying at 9.7 m/s; the paper's T = 240 s at t = 100 s, 10 s before its hold ends; T = 320 s at
-    t = 100 s, in a hold that lasts to t = 194 s; T = 240 s at t = 12 s, in its first run at 12.7 m/s):
+    t = 100 s, in a hold that lasts to t = 194 s; T = 240 s at t = 16 s, in its first run at 12 m/s):
     the node plans the rest from the flown state (in the long hold: from where the vehicle holds) and
     it takes over within 2 delta + replan_margin = 20 s of the change (issue 19 item 1); the vehicle gets
     it without a stop or a turn back, follows it, still meets T, and flies most of what the switch buys."""

@@ -13,7 +13,7 @@ from uav_cell_planner.mavlink.flight import FlightReport
 from uav_cell_planner.mavlink.geodesy import GeoOrigin, degrees_to_e7, map_to_geodetic
 from uav_cell_planner.mavlink.link import Telemetry
 from uav_cell_planner.mavlink.mission import MAV_CMD_NAV_SPLINE_WAYPOINT, MAV_FRAME_MISSION, MissionItem
-from uav_cell_planner.mavlink.restart_gate import ahead_m, clear_to_restart, stopping_distance_m
+from uav_cell_planner.mavlink.restart_gate import ahead_m, clear_to_restart, restart_room_m, stopping_distance_m
 
 ORIGIN = GeoOrigin(lat_deg=-35.363262, lon_deg=149.165237, alt_m=584.0)
 
@@ -34,23 +34,27 @@ def _flying_east(x_m: float, speed_mps: float, seq: int) -> Telemetry:
 def test_the_stopping_distance_and_what_lies_ahead() -> None:
     assert stopping_distance_m(12.0, 2.5) == pytest.approx(144.0 / 5.0 + 6.0)
     assert stopping_distance_m(0.0, 2.5) == 0.0
+    assert restart_room_m(12.0, 2.5) == pytest.approx(144.0 / 5.0 + 6.0 + 144.0 / 2.5)
+    assert restart_room_m(12.0, 2.5, speed_up_scale=1.0) == pytest.approx(144.0 / 5.0 + 6.0 + 144.0 / 5.0)
     assert ahead_m(np.zeros(2), np.array([10.0, 0.0]), np.array([30.0, 40.0])) == pytest.approx(30.0)
     assert ahead_m(np.zeros(2), np.array([10.0, 0.0]), np.array([-5.0, 0.0])) == pytest.approx(-5.0)
     assert ahead_m(np.zeros(2), np.zeros(2), np.array([3.0, 4.0])) == pytest.approx(5.0)  # at rest: its distance
 
 
-def test_a_write_waits_while_the_waypoint_flown_to_lies_before_the_stopping_point() -> None:
-    """At 12 m/s eastwards (stopping distance 34.8 m at 2.5 m/s^2) towards item 2 at x = 100 m: clear at
-    x = 50 m (50 m ahead), not at x = 80 m (20 m: the restarted leg would turn back to it), clear again
-    once the vehicle flies to item 3 at x = 300 m; no NAV item flown to, no position: nothing to wait for."""
-    items = [_waypoint(0, (0.0, 0.0)), _waypoint(1, (0.0, 0.0)), _waypoint(2, (100.0, 0.0)),
+def test_a_write_waits_while_the_waypoint_flown_to_lies_too_close_ahead() -> None:
+    """At 12 m/s eastwards (room 34.8 m to stop at 2.5 m/s^2 plus 57.6 m to speed back up at half of it:
+    92.4 m) towards item 2 at x = 150 m: clear at x = 50 m (100 m ahead), not at x = 80 m (70 m: the
+    restarted leg is too short), nor past it; clear again once the vehicle flies to item 3 at x = 300 m;
+    slow, or with no NAV item flown to, or no position: nothing to wait for."""
+    items = [_waypoint(0, (0.0, 0.0)), _waypoint(1, (0.0, 0.0)), _waypoint(2, (150.0, 0.0)),
              _waypoint(3, (300.0, 0.0)),
              MissionItem(seq=4, frame=MAV_FRAME_MISSION, command=178, current=0, autocontinue=1, param1=1.0,
                          param2=-1.0, param3=-1.0, param4=0.0, x=0, y=0, z=0.0)]
     assert clear_to_restart(_flying_east(50.0, 12.0, 2), items, 2.5)
     assert not clear_to_restart(_flying_east(80.0, 12.0, 2), items, 2.5)
-    assert not clear_to_restart(_flying_east(110.0, 12.0, 2), items, 2.5)  # passed it, not yet on to item 3
-    assert clear_to_restart(_flying_east(110.0, 12.0, 3), items, 2.5)
+    assert not clear_to_restart(_flying_east(160.0, 12.0, 2), items, 2.5)  # passed it, not yet on to item 3
+    assert clear_to_restart(_flying_east(160.0, 12.0, 3), items, 2.5)
+    assert not clear_to_restart(_flying_east(160.0, 12.0, 3), items, 2.5, speed_up_scale=0.2)  # needs 179 m
     assert clear_to_restart(_flying_east(80.0, 1.0, 2), items, 2.5)  # slow: it stops well before
     assert clear_to_restart(_flying_east(80.0, 12.0, 4), items, 2.5)  # a speed item: no position to turn to
     assert clear_to_restart(_flying_east(80.0, 12.0, 9), items, 2.5)

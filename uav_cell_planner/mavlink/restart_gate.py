@@ -6,10 +6,15 @@ origin at the vehicle's *stopping point*, about ``v^2 / (2 A)`` ahead along its 
 waypoint acceleration), and flies from there at rest to the waypoint it flies to. When that waypoint
 lies before the stopping point, the vehicle brakes past it and turns back: measured on SITL (node,
 T = 240 s, a rest written at 12 m/s about 10 m before the waypoint it flew to): 1.1 m/s, then 65 m
-behind the plan for 50 s. So a rest's write waits until the waypoint the vehicle will fly to after
-the write lies beyond the stopping point (or the vehicle has passed it), at most
-:data:`MAX_WAIT_S` of vehicle time (a leg is longer than the distance the vehicle needs to speed up,
-:func:`~.flyable.merge_short_legs`, so one waypoint passed is enough).
+behind the plan for 50 s. When it lies only a little beyond, the restarted leg is too short to speed
+back up on: a rest written at 5.4 m/s about 18 m before it left the vehicle at 0.46 m/s, where a
+restart with a long leg ahead keeps 2.4-2.8 m/s from 4-12 m/s. So a rest keeps the next waypoint
+too when the one the vehicle flies to is closer than :func:`restart_room_m` (room to stop and to speed
+back up at the spline legs' half acceleration; the flight clock,
+:meth:`~.session.VehicleSession.flight_clock`), and its write waits until the waypoint the vehicle flies
+to lies that far ahead, at most :data:`MAX_WAIT_S` of vehicle time and never once the vehicle flies to
+an item the write changes (a leg is longer than the distance the vehicle needs to speed up,
+:func:`~.flyable.merge_short_legs`, so one waypoint passed is mostly enough).
 
 Map-free: positions are compared in a local frame at the vehicle (:mod:`.geodesy`), m; speeds m/s.
 """
@@ -37,6 +42,14 @@ def stopping_distance_m(speed_mps: float, accel_mps2: float) -> float:
     return v * v / (2.0 * max(float(accel_mps2), 1e-3)) + v * STOP_SLACK_S
 
 
+def restart_room_m(speed_mps: float, accel_mps2: float, speed_up_scale: float = 0.5) -> float:
+    """Room a restarted leg needs ahead of the vehicle, m: its stopping distance
+    (:func:`stopping_distance_m`), where the leg starts at rest, plus the distance to speed back up to
+    ``speed_mps`` at ``speed_up_scale`` of ``accel_mps2`` (ArduCopter's spline legs: half)."""
+    v = max(0.0, float(speed_mps))
+    return stopping_distance_m(v, accel_mps2) + v * v / (2.0 * max(speed_up_scale * float(accel_mps2), 1e-3))
+
+
 def ahead_m(position_xy_m: np.ndarray, velocity_xy_mps: np.ndarray, target_xy_m: np.ndarray) -> float:
     """How far ``target`` lies ahead of the vehicle along its velocity, m (negative: behind; at rest:
     its distance)."""
@@ -46,10 +59,11 @@ def ahead_m(position_xy_m: np.ndarray, velocity_xy_mps: np.ndarray, target_xy_m:
     return float(np.hypot(*d)) if speed < 1e-6 else float(d @ v) / speed
 
 
-def clear_to_restart(telemetry: Telemetry, items: Sequence[MissionItem], accel_mps2: float) -> bool:
-    """True when restarting the leg now is safe: the NAV item ``telemetry.mission_seq`` of ``items``
-    (the mission as it will be after the write) lies ahead of the vehicle's stopping point, or there is
-    no such item (nothing to turn back to) or no position."""
+def clear_to_restart(telemetry: Telemetry, items: Sequence[MissionItem], accel_mps2: float,
+                     speed_up_scale: float = 0.5) -> bool:
+    """True when restarting the leg now costs least: the NAV item ``telemetry.mission_seq`` of ``items``
+    (the mission as it will be after the write) lies :func:`restart_room_m` ahead of the vehicle, or
+    there is no such item (nothing to turn back to) or no position."""
     seq = telemetry.mission_seq
     if not (0 <= seq < len(items)) or items[seq].frame == MAV_FRAME_MISSION:
         return True
@@ -59,7 +73,8 @@ def clear_to_restart(telemetry: Telemetry, items: Sequence[MissionItem], accel_m
     target = geodetic_to_map_xy(e7_to_degrees(np.array([items[seq].x])), e7_to_degrees(np.array([items[seq].y])),
                                 here)[0]
     velocity = np.array([telemetry.vel_ned_mps[1], telemetry.vel_ned_mps[0]])  # ENU from NED
-    return ahead_m(np.zeros(2), velocity, target) >= stopping_distance_m(telemetry.ground_speed_mps, accel_mps2)
+    return ahead_m(np.zeros(2), velocity, target) >= restart_room_m(telemetry.ground_speed_mps, accel_mps2,
+                                                                    speed_up_scale)
 
 
 def _newer_than(vehicle_time_s: float) -> Callable[[Telemetry], bool]:
@@ -67,14 +82,18 @@ def _newer_than(vehicle_time_s: float) -> Callable[[Telemetry], bool]:
 
 
 def wait_clear_to_restart(link: VehicleLink, items: Sequence[MissionItem], accel_mps2: float,
-                          cancel: threading.Event, max_wait_s: float = MAX_WAIT_S) -> float:
-    """Block until :func:`clear_to_restart` holds, ``cancel`` is set, the link is silent or
-    ``max_wait_s`` of vehicle time passed; returns the vehicle time waited, s."""
+                          cancel: threading.Event, max_wait_s: float = MAX_WAIT_S,
+                          speed_up_scale: float = 0.5, changed_from: int | None = None) -> float:
+    """Block until :func:`clear_to_restart` holds, ``cancel`` is set, the link is silent,
+    ``max_wait_s`` of vehicle time passed or the vehicle flies to an item the write changes (seq >=
+    ``changed_from``: waiting longer would only let it fly further into the old tail); returns the
+    vehicle time waited, s."""
     start = link.telemetry().vehicle_time_s
     while not cancel.is_set():
         t = link.telemetry()
         waited = t.vehicle_time_s - start if math.isfinite(t.vehicle_time_s - start) else 0.0
-        if waited >= max_wait_s or clear_to_restart(t, items, accel_mps2):
+        if waited >= max_wait_s or clear_to_restart(t, items, accel_mps2, speed_up_scale) or \
+                (changed_from is not None and t.mission_seq >= changed_from):
             return max(0.0, waited)
         if link.wait_for(_newer_than(t.vehicle_time_s), 1.0) is None:
             return max(0.0, waited)  # no position for a second (an outage): the write waits no longer here

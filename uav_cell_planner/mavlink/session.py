@@ -46,7 +46,7 @@ from .geodesy import GeoOrigin
 from .limits import VehicleLimits, read_limits
 from .link import LinkError, Telemetry, VehicleLink
 from .link_watch import LinkWatch
-from .restart_gate import wait_clear_to_restart
+from .restart_gate import clear_to_restart, wait_clear_to_restart
 from .signing import signing_problem
 from .mission import BuiltMission
 from .results import MessageObserver, Phase, UploadResult, VehicleMission
@@ -366,10 +366,12 @@ class VehicleSession:
         the write back until the vehicle is clear of the waypoint it flies to (:mod:`.restart_gate`)."""
         if not (is_rest(mission) and isinstance(mission, FlyableMission) and self.autopilot().restarts_on_write):
             return None
-        accel = mission.limits.accel_mps2
+        accel, speed_up = mission.limits.accel_mps2, self.autopilot().spline_accel_scale or 1.0
+        changed_from = int(mission.built.meta.get("changed_from_seq", len(items)))
 
         def gate(cancel: threading.Event) -> None:
-            waited = wait_clear_to_restart(self.link, items, accel, cancel)
+            waited = wait_clear_to_restart(self.link, items, accel, cancel, speed_up_scale=speed_up,
+                                           changed_from=changed_from)
             if waited > 0:
                 self.log(f"the rest's write waited {waited:.1f} s (vehicle time) for the vehicle to clear "
                          f"the waypoint it flies to (its leg restarts at the write)")
@@ -460,11 +462,16 @@ class VehicleSession:
             if flight is None or flight.clock is None:
                 return None
             (vt, t), label, built = flight.clock, flight.label, flight.mission.built
+            accel = flight.mission.limits.accel_mps2
         telemetry = self.link.telemetry()
         now = t + max(0.0, telemetry.vehicle_time_s - vt)
         w = int(np.searchsorted(built.nav_seq, telemetry.mission_seq))  # the waypoint flown to
         autopilot = self.autopilot()
-        earliest = earliest_switch_s(built.arrival_s, w, restarts_on_write=autopilot.restarts_on_write)
+        kept = w
+        if autopilot.restarts_on_write and not clear_to_restart(telemetry, built.items, accel,
+                                                                autopilot.spline_accel_scale or 1.0):
+            kept = w + 1  # too close to the waypoint it flies to for the leg to restart well: keep the next one
+        earliest = earliest_switch_s(built.arrival_s, kept, restarts_on_write=autopilot.restarts_on_write)
         # In a long hold (ArduCopter: a rest written in place restarts the hold, at rest) the rest starts there.
         holding = (autopilot.partial_write and w < built.nav_seq.size
                    and built.nav_seq[w] == telemetry.mission_seq and built.hold_s[w] > 0
