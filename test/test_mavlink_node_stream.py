@@ -53,7 +53,9 @@ def test_a_stream_of_moving_ues_is_followed_within_the_policy_and_scored(ros_con
             stream["next"], stream["sent"] = k + 1, stream["sent"] + 1
         return stream
 
-    run = _fly_through_the_node(ros_context, tmp_path, duration_s=DURATION_S, each=each)
+    # At 5x, as the short node flight: every item a rest writes restarts ArduCopter's leg, and at 10x a
+    # 35-item rest spans 1.5 s of vehicle time (two CI flights at 10x stalled at 0.3-0.5 m/s leaving a hover).
+    run = _fly_through_the_node(ros_context, tmp_path, duration_s=DURATION_S, each=each, speedup=5)
     final = [f for f in run["flight"] if f["status"] in ("finished", "failed")][-1]
     assert final["status"] == "finished", (final, run["output"][-3000:])
     assert stream["sent"] >= 300, stream["sent"]
