@@ -83,12 +83,12 @@ def earliest_switch_s(arrival_s: np.ndarray, flown_to: int, kept: int = KEPT_WAY
     4 s, spline or straight legs alike; keeping two waypoints had the same dip at the write and took the
     rest over 34 s after the change instead of 10 s. The waypoint flown to itself stays: rewritten, the
     item at its seq may become another kind (a speed item), and ArduCopter, restarting there, skipped
-    ahead to a later waypoint (measured: from item 4 to 34 of 84, 250 m off the plan). The vehicle session
-    passes the next waypoint as ``flown_to`` when the one flown to is too close for the leg to restart
-    well (:mod:`uav_cell_planner.mavlink.restart_gate`). In a long hold the
+    ahead to a later waypoint (measured: from item 4 to 34 of 84, 250 m off the plan). In a long hold the
     rest starts where the vehicle holds (:func:`switches_in_hold`). PX4 keeps two (its rest is a whole
     list, stored at once: the waypoints kept are the margin for the upload). The vehicle session
-    (:meth:`uav_cell_planner.mavlink.session.VehicleSession.flight_clock`) applies it.
+    (:meth:`uav_cell_planner.mavlink.session.VehicleSession.flight_clock`) applies it, passing the next
+    waypoint as ``flown_to`` when the one flown to is too close for the leg to restart well
+    (:mod:`uav_cell_planner.mavlink.restart_gate`).
 
     :param arrival_s: (W,) planned arrival of the mission's waypoints, mission time s, increasing.
     :param flown_to: index into ``arrival_s`` of the waypoint being flown to (past the end: the last).

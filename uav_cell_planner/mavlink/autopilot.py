@@ -122,6 +122,12 @@ class Autopilot:
     restarts_on_write: bool = False
 
     @property
+    def restart_speed_up_scale(self) -> float:
+        """Fraction of the waypoint acceleration a restarted leg speeds back up with (its spline legs',
+        :attr:`spline_accel_scale`, where it flies splines; else all of it): :mod:`~.restart_gate`."""
+        return self.spline_accel_scale or 1.0
+
+    @property
     def first_seq(self) -> int:
         """Seq of the first item of a mission that is ours (after home, if there is one)."""
         return 1 if self.home_item else 0

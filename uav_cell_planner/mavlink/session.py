@@ -366,7 +366,7 @@ class VehicleSession:
         the write back until the vehicle is clear of the waypoint it flies to (:mod:`.restart_gate`)."""
         if not (is_rest(mission) and isinstance(mission, FlyableMission) and self.autopilot().restarts_on_write):
             return None
-        accel, speed_up = mission.limits.accel_mps2, self.autopilot().spline_accel_scale or 1.0
+        accel, speed_up = mission.limits.accel_mps2, self.autopilot().restart_speed_up_scale
         changed_from = int(mission.built.meta.get("changed_from_seq", len(items)))
 
         def gate(cancel: threading.Event) -> None:
@@ -469,7 +469,7 @@ class VehicleSession:
         autopilot = self.autopilot()
         kept = w
         if autopilot.restarts_on_write and not clear_to_restart(telemetry, built.items, accel,
-                                                                autopilot.spline_accel_scale or 1.0):
+                                                                autopilot.restart_speed_up_scale):
             kept = w + 1  # too close to the waypoint it flies to for the leg to restart well: keep the next one
         earliest = earliest_switch_s(built.arrival_s, kept, restarts_on_write=autopilot.restarts_on_write)
         # In a long hold (ArduCopter: a rest written in place restarts the hold, at rest) the rest starts there.
