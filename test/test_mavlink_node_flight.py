@@ -139,14 +139,16 @@ def _published_and_logged(run: dict, capsys) -> None:
 # over twice the simulated time they take at 5x, and each item written restarts ArduCopter's leg (one
 # CI run on a loaded machine dipped to 1.4 m/s at 10x), so it flies at 5x (12 s more).
 # Each replacing layout is one whose rest gains over the flown plan (the replanning policy writes no
-# rest that does not: seed 9 loses 0.12 % in the short one).
+# rest that does not: seed 9 loses 0.12 % in the short one). The paper case also flies at 5x: at 10x one CI
+# run's rest was on the vehicle only 16.6 s after the change (median 10.6 m after the switch; the cause
+# was not confirmed, a rest's items span twice the vehicle time there).
 # The median error after the switch is the 10 m but in the short one: there the rest flies at
 # 14-17.7 m/s, the vehicle's top speed, right after the switch, and the 4 s that ArduCopter's restart at
 # the write costs (doc/mavlink.md) are only caught up by t = 80 s: 17 m measured (with the kept-waypoints
 # rule before, 8 m, but the rest took over at t = 64 s and the flight recovered 3 % of the J the ideal
 # switch buys; now 96 %, asserted for every case below).
 @pytest.mark.parametrize("duration_s, replace_at_s, plan_flies, speedup, other_seed, median_after_m",
-                         [(120.0, 30.0, True, 5, 7, 25.0), (240.0, 100.0, False, SPEEDUP, 9, 10.0),
+                         [(120.0, 30.0, True, 5, 7, 25.0), (240.0, 100.0, False, 5, 9, 10.0),
                           (320.0, 100.0, False, 5, 9, 10.0), (240.0, 16.0, True, 5, 9, 10.0)],
                          ids=["short", "paper", "hover", "run"])
 def test_node_replans_in_flight_without_stopping(ros_context, tmp_path: Path, capsys, duration_s: float,
