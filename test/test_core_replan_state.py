@@ -9,7 +9,7 @@ import pytest
 
 from uav_cell_planner.core import InfeasibleRemainderError, Mission, Planner, ScenarioError, random_layout
 from uav_cell_planner.core.replan_state import (EARLIEST_SLACK_S, KEPT_WAYPOINTS, PLAN_HISTORY, ReplanState,
-                                                earliest_switch_s, switch_at, switch_step)
+                                                earliest_cut_s, earliest_switch_s, switch_at, switch_step)
 
 MISSION = Mission()  # delta = 8 s, T = 240 s, N = 30
 
@@ -158,6 +158,22 @@ def test_the_history_limit_keeps_the_newest_plans_only(flown, history):
 def test_a_bad_history_is_named(history):
     with pytest.raises(ScenarioError, match="history must be a count of plans >= 0"):
         ReplanState(history)
+
+
+def test_a_rest_that_may_cut_the_leg_flown_takes_over_at_the_sooner_of_the_two():
+    """Issue 19 item 1: the earliest switch after the waypoint kept (130 s) or, cutting the leg flown, the
+    restart's room (7.7 s) after the write, which goes out after now + margin (100 + 4 s) and no sooner
+    than the flight clock says (held back until the vehicle is past a close waypoint), whichever is sooner."""
+    assert earliest_cut_s(130.0, 100.0, 4.0, (100.0, 7.7)) == pytest.approx(111.7)
+    assert earliest_cut_s(130.0, 100.0, 4.0, (110.0, 7.7)) == pytest.approx(117.7)  # the write held to 110 s
+    assert earliest_cut_s(110.0, 100.0, 4.0, (100.0, 7.7)) == 110.0
+    assert earliest_cut_s(130.0, 100.0, 4.0, None) == 130.0
+    with pytest.raises(ScenarioError, match="room_s"):
+        earliest_cut_s(130.0, 100.0, 4.0, (100.0, math.nan))
+    state = ReplanState()
+    state.record(1, [Planner(MISSION, random_layout(1, 4, 30)).plan("pf")], 0)
+    assert state.switch(1, MISSION, 100.0, 4.0, earliest_s=130.0).step == 17
+    assert state.switch(1, MISSION, 100.0, 4.0, earliest_s=130.0, cut=(100.0, 7.7)).step == 14  # 112 s
 
 
 def test_the_switch_of_a_chain_continues_its_last_plan_on_its_mission_clock(flown, rest):

@@ -326,3 +326,43 @@ def test_spline_items_are_timed_for_the_along_track_acceleration(plan, accel) ->
     assert [repr(i) for i in straight.items] == [repr(i) for i in untimed.items]  # (NaN yaw: compare the text)
     with pytest.raises(ValueError, match="accel_mps2 must be > 0"):
         spline_item_speeds(b, 0.0)
+
+
+def test_a_rest_that_begins_on_a_leg_cuts_it_where_it_begins_keeping_its_seq_a_waypoint() -> None:
+    """Issue 19 item 1: a rest that begins on a long leg (T = 240 s, its first run: 189 m at 12.6 m/s,
+    the rest at t = 8 s) takes over there. Built with ``cut_leg`` (ArduCopter), the leg's NAV item moves
+    to where the rest begins and stays a NAV item of the same kind, so the vehicle flying to it flies on
+    to the rest; the items before it stay as they are. Built from the waypoint before (no cut), that
+    item became a speed item: ArduCopter, restarting its leg at that seq, then skipped ahead (measured
+    on SITL: from item 4 to 34 of 84, 250 m off the plan)."""
+    from uav_cell_planner.core.replan_state import switch_at
+    from uav_cell_planner.mavlink.build import BuildOptions, build_for_plan
+    from uav_cell_planner.mavlink.mission import MAV_FRAME_MISSION
+
+    mission = Mission(duration=240.0)
+    plan = Planner(mission, random_layout(1, 4, 100, mission.area)).plan("pf")
+    options = BuildOptions(kind="vehicle", origin=DEFAULT_ORIGIN, spare_factor=2, legs="spline", cut_legs=True)
+    flying = build_for_plan(plan, options, LIMITS)
+    b = flying.built
+    switch = switch_at(plan, 3.0, 4.0)  # the vehicle flies to the waypoint of t = 15 s, 189 m from L_s
+    flown_to = int(np.searchsorted(b.arrival_s, 3.0))
+    assert switch.time_s == 8.0 and b.arrival_s[flown_to] == pytest.approx(15.0)
+    rest = Planner(mission, random_layout(9, 4, 100, mission.area)).plan_remainder(
+        "pf", from_step=switch.step, from_cell=switch.cell, start_xy=switch.xy_m, start_velocity=switch.velocity_mps)
+    cm = build_for_plan(rest, options, LIMITS, flying)
+    nb, seq = cm.built, int(b.nav_seq[flown_to])
+    assert nb.meta["cuts_leg"] and nb.meta["changed_from_seq"] == seq
+    assert cm.items[:seq] == flying.items[:seq]                       # the items before it, unchanged
+    assert cm.items[seq].command == flying.items[seq].command           # still a (spline) waypoint
+    assert int(nb.nav_seq[flown_to]) == seq and nb.arrival_s[flown_to] == pytest.approx(switch.time_s)
+    np.testing.assert_allclose(nb.nav_xy_m[flown_to], switch.xy_m, atol=0.05)  # where the rest begins
+    assert [it.seq for it in cm.items] == list(range(len(cm.items))) and len(cm.items) == len(flying.items)
+    # The waypoints after it follow the rest's path.
+    flown = rest.trajectory(np.linspace(rest.start_time_s, mission.duration, 4000)).xy_m
+    assert max(float(np.min(np.hypot(*(flown - p).T))) for p in nb.nav_xy_m[flown_to:-1]) <= 5.0 + 0.05
+    # Without the cut, the rest is built from the waypoint behind the vehicle and the seq it flies to
+    # holds another kind of item.
+    old = build_for_plan(rest, BuildOptions(kind="vehicle", origin=DEFAULT_ORIGIN, spare_factor=2, legs="spline"),
+                         LIMITS, flying)
+    assert not old.built.meta["cuts_leg"] and old.built.meta["changed_from_seq"] <= seq
+    assert old.items[seq].frame == MAV_FRAME_MISSION

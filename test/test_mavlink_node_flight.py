@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseArray, PoseStamped
@@ -123,7 +124,9 @@ def _published_and_logged(run: dict, capsys) -> None:
     flight, poses, planned, progress, mcap = (run[k] for k in ("flight", "poses", "planned", "progress", "mcap"))
     assert any(f["status"] == "flying" and "late_s" in f for f in flight)
     assert len(poses) > 20 and all(p.header.frame_id == "map" for p in poses)
-    assert abs(poses[-1].pose.position.z - DEFAULT_MISSION.uav_height) < 5.0
+    # At the flight height (the second half of the poses: ArduCopter may descend after the mission's end,
+    # which the last pose caught in one run, 112.5 m, 0.6 s of wall time after the vehicle stopped).
+    assert abs(float(np.median([p.pose.position.z for p in poses[len(poses) // 2:]])) - DEFAULT_MISSION.uav_height) < 5.0
     assert planned and progress and len(progress[0].data) == len(PROGRESS_FIELDS)
     assert progress[0].layout.dim[0].label == ",".join(PROGRESS_FIELDS)
     contents = read_log(mcap)
@@ -149,15 +152,17 @@ def _published_and_logged(run: dict, capsys) -> None:
 # switch buys; now 96 %, asserted for every case below).
 @pytest.mark.parametrize("duration_s, replace_at_s, plan_flies, speedup, other_seed, median_after_m",
                          [(120.0, 30.0, True, 5, 7, 25.0), (240.0, 100.0, False, 5, 9, 10.0),
-                          (320.0, 100.0, False, 5, 9, 10.0), (240.0, 16.0, True, 5, 9, 10.0)],
-                         ids=["short", "paper", "hover", "run"])
+                          (320.0, 100.0, False, 5, 9, 10.0), (240.0, 16.0, True, 5, 9, 10.0),
+                          (320.0, 2.0, True, 5, 9, 10.0)],
+                         ids=["short", "paper", "hover", "run", "cut"])
 def test_node_replans_in_flight_without_stopping(ros_context, tmp_path: Path, capsys, duration_s: float,
                                                  replace_at_s: float, plan_flies: bool, speedup: int,
                                                  other_seed: int, median_after_m: float) -> None:
     """The node flies the plan through ``~/start_mission`` on schedule and publishes and logs the flight
     (:func:`_published_and_logged`); the UE layout is replaced in flight (the short mission at t = 30 s,
     flying at 9.7 m/s; the paper's T = 240 s at t = 100 s, 10 s before its hold ends; T = 320 s at
-    t = 100 s, in a hold that lasts to t = 194 s; T = 240 s at t = 16 s, in its first run at 12 m/s):
+    t = 100 s, in a hold that lasts to t = 194 s; T = 240 s at t = 16 s, in its first run at 12 m/s; T = 320 s
+    at t = 2 s, on its first leg at 12.5 m/s, 15.5 s before its waypoint: the rest cuts that leg):
     the node plans the rest from the flown state (in the long hold: from where the vehicle holds) and
     it takes over within 2 delta + replan_margin = 20 s of the change (issue 19 item 1); the vehicle gets
     it without a stop or a turn back, follows it, still meets T, and flies most of what the switch buys."""

@@ -13,7 +13,8 @@ from uav_cell_planner.mavlink.flight import FlightReport
 from uav_cell_planner.mavlink.geodesy import GeoOrigin, degrees_to_e7, map_to_geodetic
 from uav_cell_planner.mavlink.link import Telemetry
 from uav_cell_planner.mavlink.mission import MAV_CMD_NAV_SPLINE_WAYPOINT, MAV_FRAME_MISSION, MissionItem
-from uav_cell_planner.mavlink.restart_gate import ahead_m, clear_to_restart, restart_room_m, stopping_distance_m
+from uav_cell_planner.mavlink.restart_gate import (GATED_WRITE_S, ahead_m, clear_to_restart, restart_room_m,
+                                                   restart_room_s, restart_switch, stopping_distance_m)
 
 ORIGIN = GeoOrigin(lat_deg=-35.363262, lon_deg=149.165237, alt_m=584.0)
 
@@ -59,6 +60,28 @@ def test_a_write_waits_while_the_waypoint_flown_to_lies_too_close_ahead() -> Non
     assert clear_to_restart(_flying_east(80.0, 12.0, 4), items, 2.5)  # a speed item: no position to turn to
     assert clear_to_restart(_flying_east(80.0, 12.0, 9), items, 2.5)
     assert clear_to_restart(Telemetry(mission_seq=2), items, 2.5)
+
+
+def test_a_rest_may_cut_the_leg_flown_where_the_restarted_leg_has_room() -> None:
+    """Issue 19 item 1: flying to a waypoint far ahead, a rest need not wait for it: it may begin on the
+    leg, the restart's room (92.4 m at 12 m/s: 7.7 s) after its write. Close to it (not clear), the write
+    waits until the vehicle is past it, so the next waypoint is the one kept and the write goes out after
+    the planned arrival at the close one."""
+    from uav_cell_planner.mavlink.mission import BuiltMission
+
+    room = 92.4 / 12.0
+    assert restart_room_s(12.0, 2.5) * 12.0 == pytest.approx(restart_room_m(12.0, 2.5))
+    assert restart_room_s(0.0, 2.5) == pytest.approx(0.5)  # at rest: the stop slack
+    arrival = np.array([0.0, 10.0, 40.0, 60.0])
+    built = BuiltMission(items=(), origin=ORIGIN, home_item=True, nav_seq=np.arange(4), nav_xy_m=np.zeros((4, 2)),
+                         arrival_s=arrival, hold_s=np.zeros(4), leg_speed_mps=np.array([12.0, 12.0, 6.0]),
+                         tolerance_m=5.0)
+    earliest, (write_from, room_s) = restart_switch(built, 12.0, 2, True, 12.0, 2.5)  # 28 s before waypoint 2
+    assert earliest == 40.0 + 1.0 and write_from == 12.0 and room_s == pytest.approx(room)
+    earliest, (write_from, room_s) = restart_switch(built, 38.0, 2, False, 12.0, 2.5)  # 2 s before: the next
+    assert earliest == 60.0 + 1.0 and write_from == 40.0 + GATED_WRITE_S and room_s == pytest.approx(room)
+    _, (_, slow) = restart_switch(built, 38.0, 2, False, 3.0, 2.5)  # the next leg's 6 m/s, not the vehicle's 3
+    assert slow == pytest.approx(restart_room_s(6.0, 2.5))
 
 
 def _report(vehicle: np.ndarray, speed: np.ndarray, planned: np.ndarray, t: np.ndarray) -> FlightReport:

@@ -83,7 +83,8 @@ def earliest_switch_s(arrival_s: np.ndarray, flown_to: int, kept: int = KEPT_WAY
     4 s, spline or straight legs alike; keeping two waypoints had the same dip at the write and took the
     rest over 34 s after the change instead of 10 s. The waypoint flown to itself stays: rewritten, the
     item at its seq may become another kind (a speed item), and ArduCopter, restarting there, skipped
-    ahead to a later waypoint (measured: from item 4 to 34 of 84, 250 m off the plan). In a long hold the
+    ahead to a later waypoint (measured: from item 4 to 34 of 84, 250 m off the plan); the rest may also
+    take over sooner, on the leg to it, moving that waypoint where it begins (:func:`earliest_cut_s`). In a long hold the
     rest starts where the vehicle holds (:func:`switches_in_hold`). PX4 keeps two (its rest is a whole
     list, stored at once: the waypoints kept are the margin for the upload). The vehicle session
     (:meth:`uav_cell_planner.mavlink.session.VehicleSession.flight_clock`) applies it, passing the next
@@ -101,6 +102,22 @@ def earliest_switch_s(arrival_s: np.ndarray, flown_to: int, kept: int = KEPT_WAY
     if restarts_on_write:
         kept = 0
     return float(arrivals[min(int(flown_to) + kept, arrivals.size - 1)]) + EARLIEST_SLACK_S
+
+
+def earliest_cut_s(earliest_s: float, now_s: float, margin_s: float,
+                   cut: tuple[float, float] | None) -> float:
+    """The earliest switch, s, when the rest may also cut the leg the vehicle flies (a vehicle that
+    restarts its leg at every write: its NAV item moves to where the rest begins): the sooner of
+    ``earliest_s`` (:func:`earliest_switch_s`: after the waypoint kept) and ``room_s`` after the write,
+    which goes out after ``now_s + margin_s`` (the rest planned and sent) and no sooner than
+    ``write_from_s``, where ``cut`` is ``(write_from_s, room_s)``
+    (:func:`uav_cell_planner.mavlink.restart_gate.restart_switch`: the restarted leg needs that room);
+    ``earliest_s`` when there is no cut (None)."""
+    if cut is None:
+        return float(earliest_s)
+    write_from, room = cut
+    _check_seconds(now_s=now_s, margin_s=margin_s, write_from_s=write_from, room_s=room)
+    return min(float(earliest_s), max(float(now_s) + float(margin_s), float(write_from)) + float(room))
 
 
 def switches_in_hold(hover_until_s: float | None, now_s: float) -> bool:
@@ -239,7 +256,7 @@ class ReplanState:
         self._flying = None
 
     def switch(self, sequence: int, mission: Mission, now_s: float, margin_s: float = 0.0,
-               earliest_s: float = 0.0) -> Switch:
+               earliest_s: float = 0.0, cut: tuple[float, float] | None = None) -> Switch:
         """Where a rest of ``mission`` continuing plan ``sequence``'s flight takes over, and from which state.
 
         The flown plan is the chain's last; the rest keeps its mission clock, so ``delta`` and the
@@ -248,6 +265,9 @@ class ReplanState:
 
         :param now_s: the flight's mission time now, s; ``margin_s``: the time a switch needs, s, >= 0;
             ``earliest_s``: the earliest mission time the vehicle can take a rest over, s.
+        :param cut: ``(write_from_s, room_s)`` of a rest that may cut the leg the vehicle flies (a vehicle
+            that restarts its leg at every write): the switch may then come from :func:`earliest_cut_s`
+            on; None: no cut.
         :raises KeyError: ``sequence`` is not held.
         :raises ScenarioError: another delta or T, or a bad argument; InfeasibleRemainderError: the
             switch is past T (the caller keeps the flown plan).
@@ -257,4 +277,5 @@ class ReplanState:
         if (mission.delta, mission.duration) != (flown.mission.delta, flown.mission.duration):
             raise ScenarioError(f"delta and duration cannot change in flight (flying delta = {flown.mission.delta:g} s, "
                                 f"T = {flown.mission.duration:g} s)")
-        return switch_at(flown, now_s, margin_s, earliest_s=earliest_s, mission=mission, after_first_step=True)
+        earliest = earliest_cut_s(earliest_s, now_s, margin_s, cut)
+        return switch_at(flown, now_s, margin_s, earliest_s=earliest, mission=mission, after_first_step=True)

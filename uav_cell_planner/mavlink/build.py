@@ -83,6 +83,8 @@ class BuildOptions:
     :param spline_accel: vehicle, spline legs, > 0: their speed items timed for this fraction of the
         waypoint acceleration (the autopilot decides: :attr:`~.autopilot.Autopilot.spline_accel_scale`);
         0: leg averages.
+    :param cut_legs: vehicle: a rest written in flight cuts the leg it begins on (the autopilot
+        decides: :attr:`~.autopilot.Autopilot.restarts_on_write`; :func:`~.flyable.continue_mission`).
     """
 
     kind: str = "vehicle"
@@ -96,6 +98,7 @@ class BuildOptions:
     arrival_tolerance: float = DEFAULT_ARRIVAL_TOLERANCE
     blend_corners: float = 0.0
     spline_accel: float = 0.0
+    cut_legs: bool = False
 
     def __post_init__(self) -> None:
         if self.kind not in MISSION_KINDS:
@@ -151,7 +154,8 @@ def build_for_plan(plan: Plan, options: BuildOptions, limits: VehicleLimits | No
                                 smooth=plan.smoothing != "none", tolerance_m=options.fly_tolerance_m,
                                 legs=options.legs, holds=holds_for(plan, options),
                                 blend_corners=options.blend_corners,
-                                spline_accel_mps2=options.spline_accel * limits.accel_mps2)
+                                spline_accel_mps2=options.spline_accel * limits.accel_mps2,
+                                cut_leg=options.cut_legs)
     mission = flyable_for(plan, options.origin, limits, options.fly_tolerance_m, options.home_item, options.legs,
                           holds=holds_for(plan, options), arrival_tolerance=options.arrival_tolerance,
                           blend_corners=options.blend_corners, spline_accel=options.spline_accel)

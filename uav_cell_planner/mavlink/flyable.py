@@ -468,7 +468,7 @@ def continue_mission(flying: FlyableMission, rest: Trajectory, origin: GeoOrigin
                      smooth: bool, tolerance_m: float = DEFAULT_FLY_TOLERANCE_M,
                      max_tolerance_m: float = DEFAULT_MAX_TOLERANCE_M, legs: str = "auto",
                      holds: bool = False, blend_corners: float = 0.0,
-                     spline_accel_mps2: float = 0.0) -> FlyableMission:
+                     spline_accel_mps2: float = 0.0, cut_leg: bool = False) -> FlyableMission:
     """The mission that replaces ``flying`` on the vehicle in flight with the replanned ``rest``.
 
     Its items up to the last NAV item of ``flying`` planned at or before ``keep_until_s`` are
@@ -479,11 +479,20 @@ def continue_mission(flying: FlyableMission, rest: Trajectory, origin: GeoOrigin
     hold there belongs to the old plan, which may hover past the switch where the rest leaves
     (meta ``changed_from_seq``: the first item that differs from ``flying``'s, where a write starts).
 
+    With ``cut_leg`` (ArduCopter, which restarts its leg at every write: issue 19 item 1), a rest that
+    begins on the leg after the last kept waypoint *cuts* that leg: the leg's NAV item (the one the
+    vehicle may be flying to) moves to where the rest begins, keeping its seq and its kind, and the rest's
+    items follow it. The vehicle then leaves the old plan where the rest begins, not at the next
+    waypoint, however long the leg; the items before that NAV item (with the speed of its leg) stay. A
+    rest that begins after a hold at the kept waypoint, or within ``tolerance_m`` of it, is built from
+    that waypoint instead.
+
     :param flying: the mission on the vehicle.
     :param rest: the replanned rest, mission clock from its switch time to T, map frame.
     :param keep_until_s: mission time up to which the vehicle keeps the items it has, s (no later
         than ``rest`` begins; the rule of :func:`~uav_cell_planner.core.replan_state.earliest_switch_s`:
-        ArduCopter keeps the NAV item it flies to, PX4 also the next two).
+        ArduCopter keeps the NAV item it flies to or cuts its leg, PX4 also keeps the next two).
+    :param cut_leg: cut the leg the rest begins on (above).
     :raises MissionRefused: the rest is too fast for the vehicle (names the limit), or it is a raw DP path
         (not ``smooth``) to be flown with ``holds`` (no closed loop), which ArduCopter does not fly on time.
     :raises ValueError: no item of ``flying`` to continue from before ``keep_until_s``, or nothing left.
@@ -500,50 +509,70 @@ def continue_mission(flying: FlyableMission, rest: Trajectory, origin: GeoOrigin
         raise ValueError(f"no waypoint of the flying mission to continue from before t = {keep_until_s:g} s")
     w = int(kept[-1])
     reference = splice(flying.plan_reference or flying.reference, rest)
-    t_from = float(built.arrival_s[w])
+    t_from, t_rest = float(built.arrival_s[w]), float(rest.times_s[0])
     after = np.asarray(reference.times_s) >= t_from - 1e-9
     tail_ref = Trajectory(times_s=reference.times_s[after], xy_m=reference.xy_m[after],
                           velocity_mps=reference.velocity_mps[after])
-    if float(np.hypot(*(np.asarray(rest.xy_m[0]) - built.nav_xy_m[w]))) <= HOVER_START_M and \
-            float(rest.times_s[0]) > t_from and built.hold_s[w] > 0:
-        # A rest that begins where the vehicle holds (a switch in a hold): the tail is that hold
-        # until the rest begins, then the rest (not the old plan's creep away from it and back).
-        tail_ref = Trajectory(times_s=np.concatenate([[t_from], rest.times_s]),
-                              xy_m=np.vstack([built.nav_xy_m[w][None, :], rest.xy_m]),
-                              velocity_mps=np.vstack([np.zeros((1, 2)), rest.velocity_mps]))
-        reference = Trajectory(times_s=np.concatenate([reference.times_s[~after], tail_ref.times_s]),
-                               xy_m=np.vstack([reference.xy_m[~after], tail_ref.xy_m]),
-                               velocity_mps=np.vstack([reference.velocity_mps[~after], tail_ref.velocity_mps]))
-    # The tail starts exactly at the kept waypoint (its planned position), so no leg is lost.
-    tail_ref.xy_m[0] = built.nav_xy_m[w]
+    from_kept = float(np.hypot(*(np.asarray(rest.xy_m[0]) - built.nav_xy_m[w])))
+    # A rest that begins after a hold, or within the mission's tolerance of the kept waypoint, is built from
+    # that waypoint (the vehicle leaves the hold on the rest's own first leg): as a leg of its own from a
+    # hold, measured on SITL (paper, the rest 5.6 m from it), the vehicle crawled at 0.75-0.97 m/s there.
+    cuts = cut_leg and built.hold_s[w] == 0 and t_rest >= t_from and from_kept > max(tolerance_m, HOVER_START_M)
+    if cuts:
+        # The rest begins on the leg to waypoint w + 1: that waypoint becomes the rest's first one.
+        at = w + 1
+        tail_ref = Trajectory(times_s=np.asarray(rest.times_s, dtype=np.float64), xy_m=np.array(rest.xy_m),
+                              velocity_mps=np.array(rest.velocity_mps))
+    else:
+        at = w
+        if from_kept <= HOVER_START_M and t_rest > t_from and built.hold_s[w] > 0:
+            # A rest that begins where the vehicle holds (a switch in a hold): the tail is that hold
+            # until the rest begins, then the rest (not the old plan's creep away from it and back).
+            tail_ref = Trajectory(times_s=np.concatenate([[t_from], rest.times_s]),
+                                  xy_m=np.vstack([built.nav_xy_m[w][None, :], rest.xy_m]),
+                                  velocity_mps=np.vstack([np.zeros((1, 2)), rest.velocity_mps]))
+            reference = Trajectory(times_s=np.concatenate([reference.times_s[~after], tail_ref.times_s]),
+                                   xy_m=np.vstack([reference.xy_m[~after], tail_ref.xy_m]),
+                                   velocity_mps=np.vstack([reference.velocity_mps[~after], tail_ref.velocity_mps]))
+        # The tail starts exactly at the kept waypoint (its planned position), so no leg is lost.
+        tail_ref.xy_m[0] = built.nav_xy_m[w]
     tail = build_flyable_mission(tail_ref, origin, flying.height_m, flying.limits, smooth=smooth,
                                  tolerance_m=tolerance_m, max_tolerance_m=max_tolerance_m,
                                  home_item=built.home_item, legs=legs, holds=holds, run_up=False,
                                  blend_corners=blend_corners, spline_accel_mps2=spline_accel_mps2)
-    prefix = list(built.items[:int(built.nav_seq[w]) + 1])
     tb = tail.built
-    hold_s = np.concatenate([built.hold_s[:w + 1], tb.hold_s[1:]])
-    changed_from = int(built.nav_seq[w]) + 1
-    tail_hold = tail.items[int(tb.nav_seq[0])].param1  # of the tail's first waypoint, the kept one
-    if holds and tail_hold != prefix[-1].param1:
-        prefix[-1] = replace(prefix[-1], param1=tail_hold)
-        hold_s[w], changed_from = tb.hold_s[0], int(built.nav_seq[w])
-    rest_items = tb.items[int(tb.nav_seq[0]) + 1:]  # after the tail's first waypoint (the kept one)
-    shift = len(prefix) - (int(tb.nav_seq[0]) + 1)
+    seq_at, first = int(built.nav_seq[at]), int(tb.nav_seq[0])
+    if cuts:
+        # From the cut NAV item on, the tail's items (its first waypoint is where the rest begins).
+        prefix, rest_items, tail_from = list(built.items[:seq_at]), tb.items[first:], 0
+        changed_from, continues_at, continues_s = seq_at, int(built.nav_seq[w]), t_rest
+    else:
+        # After the tail's first waypoint (the kept one), the tail's items.
+        prefix, rest_items, tail_from = list(built.items[:seq_at + 1]), tb.items[first + 1:], 1
+        changed_from, continues_at, continues_s = seq_at + 1, seq_at, t_from
+    keep_w = at + tail_from  # waypoints of ``flying`` that stay (a cut one is the tail's first)
+    hold_s = np.concatenate([built.hold_s[:keep_w], tb.hold_s[tail_from:]])
+    if not cuts:
+        tail_hold = tail.items[first].param1  # of the tail's first waypoint, the kept one
+        if holds and tail_hold != prefix[-1].param1:
+            prefix[-1] = replace(prefix[-1], param1=tail_hold)
+            hold_s[w], changed_from = tb.hold_s[0], seq_at
+    shift = seq_at - first  # the tail's first waypoint lands on the kept (or cut) one's seq
     items = prefix + [replace(it, seq=it.seq + shift, current=0) for it in rest_items]
     if len(items) > len(built.items):
         raise ValueError(f"the replanned rest needs {len(items)} items; the mission on the vehicle has room for "
                          f"{len(built.items)} (built with spare items: pad_mission)")
     padded = tuple(_padded(items, len(built.items)))
-    nav_seq = np.concatenate([built.nav_seq[:w + 1], tb.nav_seq[1:] + shift])
+    nav_seq = np.concatenate([built.nav_seq[:keep_w], tb.nav_seq[tail_from:] + shift])
     combined = replace(
         tb, items=padded, nav_seq=nav_seq,
-        nav_xy_m=np.vstack([built.nav_xy_m[:w + 1], tb.nav_xy_m[1:]]),
-        arrival_s=np.concatenate([built.arrival_s[:w + 1], tb.arrival_s[1:]]),
+        nav_xy_m=np.vstack([built.nav_xy_m[:keep_w], tb.nav_xy_m[tail_from:]]),
+        arrival_s=np.concatenate([built.arrival_s[:keep_w], tb.arrival_s[tail_from:]]),
         hold_s=hold_s,
-        leg_speed_mps=np.concatenate([built.leg_speed_mps[:w], tb.leg_speed_mps]),
-        meta={**tb.meta, "continues_at_seq": int(built.nav_seq[w]), "continues_at_s": t_from,
-              "changed_from_seq": changed_from, "changed_through_seq": changed_through(built.items, padded, changed_from)})
+        leg_speed_mps=np.concatenate([built.leg_speed_mps[:at], tb.leg_speed_mps]),
+        meta={**tb.meta, "continues_at_seq": continues_at, "continues_at_s": continues_s,
+              "changed_from_seq": changed_from, "cuts_leg": bool(cuts),
+              "changed_through_seq": changed_through(built.items, padded, changed_from)})
     # The plan flown then continued; for a raw path also as the vehicle flies it (the tail timed for it).
     flown = splice(flying.reference, tail.reference) if tail.timed_for_vehicle else reference
     return replace(tail, built=combined, reference=flown, plan_reference=reference,

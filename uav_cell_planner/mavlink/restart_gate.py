@@ -11,7 +11,8 @@ back up on: a rest written at 5.4 m/s about 18 m before it left the vehicle at 0
 restart with a long leg ahead keeps 2.4-2.8 m/s from 4-12 m/s. So a rest keeps the next waypoint
 too when the one the vehicle flies to is closer than :func:`restart_room_m` (room to stop and to speed
 back up at the spline legs' half acceleration; the flight clock,
-:meth:`~.session.VehicleSession.flight_clock`), and its write waits until the waypoint the vehicle flies
+:meth:`~.session.VehicleSession.flight_clock`), or it cuts the leg the vehicle flies, beginning that far
+ahead of the vehicle (:func:`restart_switch`), and its write waits until the waypoint the vehicle flies
 to lies that far ahead, at most :data:`MAX_WAIT_S` of vehicle time and never once the vehicle flies to
 an item the write changes (a leg is longer than the distance the vehicle needs to speed up,
 :func:`~.flyable.merge_short_legs`, so one waypoint passed is mostly enough).
@@ -26,14 +27,18 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from ..core.replan_state import earliest_switch_s
 from .geodesy import GeoOrigin, e7_to_degrees, geodetic_to_map_xy
 from .link import Telemetry, VehicleLink
-from .mission import MAV_FRAME_MISSION, MissionItem
+from .mission import MAV_FRAME_MISSION, BuiltMission, MissionItem
 
 #: Time beyond the braking distance the waypoint must lie ahead, s at the vehicle's speed.
 STOP_SLACK_S = 0.5
 #: Longest wait for the vehicle to clear its waypoint, s of vehicle time.
 MAX_WAIT_S = 6.0
+#: Vehicle time a write held back until the vehicle passed its waypoint takes to land, s (a rest's
+#: items: 35 over 1.5 s of vehicle time at 10x SITL, measured).
+GATED_WRITE_S = 1.0
 
 
 def stopping_distance_m(speed_mps: float, accel_mps2: float) -> float:
@@ -48,6 +53,39 @@ def restart_room_m(speed_mps: float, accel_mps2: float, speed_up_scale: float = 
     ``speed_mps`` at ``speed_up_scale`` of ``accel_mps2`` (ArduCopter's spline legs: half)."""
     v = max(0.0, float(speed_mps))
     return stopping_distance_m(v, accel_mps2) + v * v / (2.0 * max(speed_up_scale * float(accel_mps2), 1e-3))
+
+
+def restart_room_s(speed_mps: float, accel_mps2: float, speed_up_scale: float = 0.5) -> float:
+    """Time the vehicle at ``speed_mps`` takes to cover :func:`restart_room_m`, s (:data:`STOP_SLACK_S`
+    at rest): how long after its write a rest that cuts the leg may begin (:func:`restart_switch`)."""
+    v = max(0.0, float(speed_mps))
+    return STOP_SLACK_S + v / (2.0 * max(float(accel_mps2), 1e-3)) + \
+        v / (2.0 * max(speed_up_scale * float(accel_mps2), 1e-3))
+
+
+def restart_switch(built: BuiltMission, now_s: float, flown_to: int, clear: bool, speed_mps: float,
+                   accel_mps2: float, speed_up_scale: float = 0.5) -> tuple[float, tuple[float, float]]:
+    """When a rest may take over the mission ``built`` of a vehicle that restarts its leg at every write,
+    flying to its waypoint ``flown_to`` (index of ``built.nav_seq``) at ``speed_mps`` at mission time
+    ``now_s``, s: ``(earliest_switch_s, (write_from_s, room_s))``, the flight clock's
+    (:class:`~.session.FlightClockReading`).
+
+    ``clear``: that waypoint lies :func:`restart_room_m` ahead (:func:`clear_to_restart`); if not, the
+    write waits until the vehicle is past it (:func:`wait_clear_to_restart`), so the next waypoint is
+    the one kept and the write goes out no sooner than the planned arrival there plus
+    :data:`GATED_WRITE_S`. The rest keeps the waypoint
+    (:func:`~uav_cell_planner.core.replan_state.earliest_switch_s`) or cuts its leg
+    (:func:`~.flyable.continue_mission` with ``cut_leg``), beginning ``room_s`` after its write
+    (:func:`restart_room_s` at the faster of the vehicle's speed and the leg's), where the leg restarted
+    at the write has room: :func:`~uav_cell_planner.core.replan_state.earliest_cut_s`."""
+    kept, write_from = flown_to, float(now_s)
+    if not clear:
+        arrival = float(built.arrival_s[min(flown_to, built.arrival_s.size - 1)])
+        kept, write_from = flown_to + 1, max(write_from, arrival + GATED_WRITE_S)
+    earliest = earliest_switch_s(built.arrival_s, kept, restarts_on_write=True)
+    legs = built.leg_speed_mps
+    leg = float(legs[min(max(kept - 1, 0), legs.size - 1)]) if legs.size else 0.0
+    return earliest, (write_from, restart_room_s(max(float(speed_mps), leg), accel_mps2, speed_up_scale))
 
 
 def ahead_m(position_xy_m: np.ndarray, velocity_xy_mps: np.ndarray, target_xy_m: np.ndarray) -> float:

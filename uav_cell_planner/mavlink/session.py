@@ -46,7 +46,7 @@ from .geodesy import GeoOrigin
 from .limits import VehicleLimits, read_limits
 from .link import LinkError, Telemetry, VehicleLink
 from .link_watch import LinkWatch
-from .restart_gate import clear_to_restart, wait_clear_to_restart
+from .restart_gate import clear_to_restart, restart_switch, wait_clear_to_restart
 from .signing import signing_problem
 from .mission import BuiltMission
 from .results import MessageObserver, Phase, UploadResult, VehicleMission
@@ -104,12 +104,18 @@ class FlightClockReading(NamedTuple):
     :param earliest_switch_s: earliest mission time at which a rest can take over, s.
     :param hover_xy_m: where the vehicle holds, at rest, when a rest may take over in that hold
         (``earliest_switch_s`` is then now): the rest starts there, velocity 0, map frame, m; else None.
+    :param cut: a vehicle that restarts its leg at every write: ``(write_from_s, room_s)``, the earliest
+        mission time the rest's write can go out, s, and how long after its write a rest may begin on the
+        leg the vehicle then flies, cutting it, s (:func:`~.restart_gate.restart_switch`; the node takes
+        the sooner of that and ``earliest_switch_s``,
+        :func:`~uav_cell_planner.core.replan_state.earliest_cut_s`); else None.
     """
 
     t_s: float
     label: int
     earliest_switch_s: float
     hover_xy_m: tuple[float, float] | None = None
+    cut: tuple[float, float] | None = None
 
 
 @dataclass
@@ -268,7 +274,7 @@ class VehicleSession:
         if autopilot_for(self.link.telemetry().autopilot) is not None:  # else the caller's options
             options = replace(options, home_item=autopilot.home_item, legs=autopilot.leg_kind(options.legs),
                               blend_corners=autopilot.turn_accel_scale if autopilot.blend_corners else 0.0,
-                              spline_accel=autopilot.spline_accel_scale)
+                              spline_accel=autopilot.spline_accel_scale, cut_legs=autopilot.restarts_on_write)
         mission = build_for_plan(plan, options, limits, self.flying_mission(), resume=resume)
         refusal = autopilot.refusal(mission.items)
         if refusal is not None:
@@ -455,7 +461,8 @@ class VehicleSession:
         The mission time is that of the last position plus the vehicle time since (the link's
         clock), so it stays right between positions. The earliest switch is the core's rule
         (:func:`~uav_cell_planner.core.replan_state.earliest_switch_s`, measured on ArduCopter) for this
-        autopilot and the waypoint the vehicle flies to; in a long hold the reading offers the hold's
+        autopilot and the waypoint the vehicle flies to; a vehicle that restarts its leg at every write
+        may also take a rest over on that leg (``cut``); in a long hold the reading offers the hold's
         position (:func:`~uav_cell_planner.core.replan_state.switches_in_hold`)."""
         with self._lock:
             flight = self._flight
@@ -467,18 +474,19 @@ class VehicleSession:
         now = t + max(0.0, telemetry.vehicle_time_s - vt)
         w = int(np.searchsorted(built.nav_seq, telemetry.mission_seq))  # the waypoint flown to
         autopilot = self.autopilot()
-        kept = w
-        if autopilot.restarts_on_write and not clear_to_restart(telemetry, built.items, accel,
-                                                                autopilot.restart_speed_up_scale):
-            kept = w + 1  # too close to the waypoint it flies to for the leg to restart well: keep the next one
-        earliest = earliest_switch_s(built.arrival_s, kept, restarts_on_write=autopilot.restarts_on_write)
+        if autopilot.restarts_on_write:
+            scale = autopilot.restart_speed_up_scale
+            earliest, cut = restart_switch(built, now, w, clear_to_restart(telemetry, built.items, accel, scale),
+                                           telemetry.ground_speed_mps, accel, scale)
+        else:
+            earliest, cut = earliest_switch_s(built.arrival_s, w), None
         # In a long hold (ArduCopter: a rest written in place restarts the hold, at rest) the rest starts there.
         holding = (autopilot.partial_write and w < built.nav_seq.size
                    and built.nav_seq[w] == telemetry.mission_seq and built.hold_s[w] > 0
                    and telemetry.ground_speed_mps < HOLDING_BELOW_MPS and now >= float(built.arrival_s[w]) - 1.0)
         in_hold = holding and switches_in_hold(float(built.arrival_s[w] + built.hold_s[w]), now)
         hover = (float(built.nav_xy_m[w][0]), float(built.nav_xy_m[w][1])) if in_hold else None
-        return FlightClockReading(now, label, earliest, hover)
+        return FlightClockReading(now, label, earliest, hover, None if in_hold else cut)
 
     def mission_zero_vt(self) -> float | None:
         """Vehicle time of mission time 0 of the last flight that reached its mission clock, s (its

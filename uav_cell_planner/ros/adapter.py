@@ -91,13 +91,16 @@ class FlightClock(Protocol):
 
     ``flight_clock()`` is ``(t_s, plan_sequence, earliest_switch_s)`` (or with a fourth element,
     ``hover_xy_m``: where the vehicle holds at rest when a rest may take over in that hold, which then
-    starts there with velocity 0, or None) while a flight is on its
+    starts there with velocity 0, or None; and a fifth, ``cut``: ``(write_from_s, room_s)``, when the
+    rest's write can go out at the earliest and how long after it a rest may begin on the leg the vehicle
+    flies, cutting it, or None) while a flight is on its
     mission clock: the mission time now, s, the node's number of the plan being flown, and the
     earliest mission time at which the vehicle can take a new rest over (it keeps the items it is
     flying and the next ones, :func:`~uav_cell_planner.mavlink.flyable.continue_mission`); None
     otherwise. While it is not None the node plans only the rest of the mission, from the flown
     plan's state at the first step boundary after both ``t_s + replan_margin`` and
-    ``earliest_switch_s`` (doc/model.md, "Replanning the remainder").
+    ``earliest_switch_s``, or the cut's when that is sooner
+    (:func:`~uav_cell_planner.core.replan_state.earliest_cut_s`; doc/model.md, "Replanning the remainder").
     """
 
     def flight_clock(self) -> "FlightTime | None": ...

@@ -31,7 +31,8 @@ from .parameters import PlannerSettings
 #: A flight on its mission clock, as an adapter's ``flight_clock()`` says it: (mission time s, plan number,
 #: earliest switch s) (:class:`~.adapter.FlightClock`).
 #: A flight's clock from an adapter (:class:`~.adapter.FlightClock`): (mission time s, plan number,
-#: earliest switch s) and optionally the hover position (x, y) m of a rest that takes over in a hold.
+#: earliest switch s) and optionally the hover position (x, y) m of a rest that takes over in a hold and
+#: (earliest write s, room s) of a rest that may cut the leg flown.
 FlightTime = tuple
 
 
@@ -155,6 +156,7 @@ class NodePlanning:
         mission = settings.mission
         t_s, flown_sequence, earliest_s = flight[:3]
         hover = flight[3] if len(flight) > 3 else None
+        cut = flight[4] if len(flight) > 4 else None
         start_ns = self.flights.mission_start_ns(flown_sequence)
         if not requested:
             waiting = self.policy.before_planning(start_ns, t_s)
@@ -162,7 +164,7 @@ class NodePlanning:
                 self.last_decision = waiting
                 return Skipped(waiting)
         planner = self._planner_for(mission, ue_layout(mbs, ue, motion, start_ns))
-        switch = self.flights.switch(flown_sequence, mission, t_s, settings.replan_margin, earliest_s)
+        switch = self.flights.switch(flown_sequence, mission, t_s, settings.replan_margin, earliest_s, cut)
         period, stride = settings.ue_snapshot_steps, settings.ue_cell_stride
         start_xy, start_velocity = switch.xy_m, switch.velocity_mps
         if hover is not None and settings.smoothing == "bezier":  # in a hold: from where the vehicle holds, at rest
