@@ -41,6 +41,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/bench_mavlink_node.py
 	$(PY) benchmarks/bench_mcap.py
 	$(PY) benchmarks/bench_replan.py
+	$(PY) benchmarks/bench_switch_latency.py
 	$(PY) benchmarks/bench_sitl_flight.py
 
 ## reproduce: the paper's study into out/study

@@ -11,7 +11,8 @@ clock's rule (:func:`uav_cell_planner.mavlink.restart_gate.restart_switch`, the 
 
 - the latency from the change to the rest's first step (median / p90 / max, share <= 20 s = 2 delta +
   margin, the issue's bound), keeping the waypoint flown to (the rule before) and now (also cutting its
-  leg, :func:`uav_cell_planner.mavlink.flyable.continue_mission` with ``cut_leg``);
+  leg, :func:`uav_cell_planner.mavlink.flyable.continue_mission` with ``cut_leg``), and how many of the
+  changes later than that fall where the waypoint flown to lies within the restart's room (the write waits);
 - for each change now, the rest planned on another layout (seed 9) and built into the mission the node
   writes: the share that cuts a leg, the items written (each a restart of ArduCopter's leg), and the
   room the restarted leg has: how far ahead of the vehicle at the write (on schedule, ``t + margin`` or
@@ -62,6 +63,7 @@ def one_mission(duration_s: float, step_s: float) -> None:
     accel, scale = LIMITS.accel_mps2, ARDUCOPTER.restart_speed_up_scale
     before: list[float] = []
     now: list[float] = []
+    late_close = 0  # later than the bound with the waypoint flown to within the restart's room
     cuts, written, short_room = 0, [], []
     for t in np.arange(0.0, duration_s - BOUND_S, step_s):
         xy = np.array([np.interp(t, ref.times_s, ref.xy_m[:, k]) for k in (0, 1)])
@@ -81,6 +83,7 @@ def one_mission(duration_s: float, step_s: float) -> None:
             continue
         before.append(kept_only.time_s - t)
         now.append(switch.time_s - t)
+        late_close += bool(now[-1] > BOUND_S + 1e-9 and not clear)
         start_xy, start_v = (b.nav_xy_m[w], np.zeros(2)) if cut is None else (switch.xy_m, switch.velocity_mps)
         try:
             rest = other.plan_remainder("pf", from_step=switch.step, from_cell=switch.cell, start_xy=start_xy,
@@ -105,7 +108,9 @@ def one_mission(duration_s: float, step_s: float) -> None:
     short = np.asarray(short_room)
     print(f"T = {duration_s:g} s, {len(now)} change times every {step_s:g} s:")
     print(f"  latency, keeping the waypoint flown to: {_figures(before)}")
-    print(f"  latency, or cutting its leg (now):     {_figures(now)}")
+    print(f"  latency, or cutting its leg (now):     {_figures(now)}; later than {BOUND_S:g} s: "
+          f"{int(np.sum(np.asarray(now) > BOUND_S + 1e-9))}, {late_close} of them within the restart's room "
+          f"of the waypoint flown to")
     print(f"  rests that cut a leg: {100.0 * cuts / max(1, len(written)):.0f} %; items written: median "
           f"{statistics.median(written):g}, max {max(written)}")
     if short.size:

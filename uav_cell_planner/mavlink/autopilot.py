@@ -100,6 +100,13 @@ class Autopilot:
         written in flight keeps no waypoint beyond the one the vehicle flies to
         (:func:`~uav_cell_planner.core.replan_state.earliest_switch_s`), and its write waits until the
         vehicle is clear of that one (:mod:`~.restart_gate`).
+    :param cuts_legs: a rest written in flight may begin on the leg the vehicle flies, moving that leg's
+        waypoint to where the rest begins (:func:`~.flyable.continue_mission` with ``cut_leg``): the
+        vehicle flies to the item at the seq it flies to as it is after the write (ArduCopter, restarting
+        the leg). Not PX4: its whole-list upload took 5-12 s of wall time in some SITL runs (25-60 s of the
+        flight at 5x), so its rest keeps the next two waypoints as the upload's margin; whether PX4 flies a
+        moved waypoint it flies to smoothly (its mission update resets the setpoint triplet from the
+        current item) was not measured.
     """
 
     name: str
@@ -120,6 +127,7 @@ class Autopilot:
     min_speed_mps: float
     spline_accel_scale: float = 0.0
     restarts_on_write: bool = False
+    cuts_legs: bool = False
 
     @property
     def restart_speed_up_scale(self) -> float:
@@ -208,7 +216,7 @@ ARDUCOPTER = Autopilot(
                   ("angle", "ANGLE_MAX", 0.01), ("radius", "WPNAV_RADIUS", 0.01)),
     clear_first=True, partial_write=True, pause_by_command=True, takeoff_amsl=False,
     goto_by_reposition=False, blend_corners=False, turn_accel_scale=1.0,
-    min_speed_mps=0.15, spline_accel_scale=0.5, restarts_on_write=True)
+    min_speed_mps=0.15, spline_accel_scale=0.5, restarts_on_write=True, cuts_legs=True)
 
 PX4 = Autopilot(
     name="PX4", mav_autopilot=AUTOPILOT_PX4, modes=PX4_MODES,

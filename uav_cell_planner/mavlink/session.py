@@ -274,7 +274,7 @@ class VehicleSession:
         if autopilot_for(self.link.telemetry().autopilot) is not None:  # else the caller's options
             options = replace(options, home_item=autopilot.home_item, legs=autopilot.leg_kind(options.legs),
                               blend_corners=autopilot.turn_accel_scale if autopilot.blend_corners else 0.0,
-                              spline_accel=autopilot.spline_accel_scale, cut_legs=autopilot.restarts_on_write)
+                              spline_accel=autopilot.spline_accel_scale, cut_legs=autopilot.cuts_legs)
         mission = build_for_plan(plan, options, limits, self.flying_mission(), resume=resume)
         refusal = autopilot.refusal(mission.items)
         if refusal is not None:
@@ -474,12 +474,15 @@ class VehicleSession:
         now = t + max(0.0, telemetry.vehicle_time_s - vt)
         w = int(np.searchsorted(built.nav_seq, telemetry.mission_seq))  # the waypoint flown to
         autopilot = self.autopilot()
+        cut: tuple[float, float] | None = None
         if autopilot.restarts_on_write:
             scale = autopilot.restart_speed_up_scale
             earliest, cut = restart_switch(built, now, w, clear_to_restart(telemetry, built.items, accel, scale),
                                            telemetry.ground_speed_mps, accel, scale)
         else:
-            earliest, cut = earliest_switch_s(built.arrival_s, w), None
+            earliest = earliest_switch_s(built.arrival_s, w)
+        if not autopilot.cuts_legs:
+            cut = None
         # In a long hold (ArduCopter: a rest written in place restarts the hold, at rest) the rest starts there.
         holding = (autopilot.partial_write and w < built.nav_seq.size
                    and built.nav_seq[w] == telemetry.mission_seq and built.hold_s[w] > 0
