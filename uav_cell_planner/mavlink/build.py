@@ -84,7 +84,7 @@ class BuildOptions:
         waypoint acceleration (the autopilot decides: :attr:`~.autopilot.Autopilot.spline_accel_scale`);
         0: leg averages.
     :param cut_legs: vehicle: a rest written in flight cuts the leg it begins on (the autopilot
-        decides: :attr:`~.autopilot.Autopilot.restarts_on_write`; :func:`~.flyable.continue_mission`).
+        decides: :attr:`~.autopilot.Autopilot.cuts_legs`; :func:`~.flyable.continue_mission`).
     """
 
     kind: str = "vehicle"

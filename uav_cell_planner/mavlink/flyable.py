@@ -520,9 +520,7 @@ def continue_mission(flying: FlyableMission, rest: Trajectory, origin: GeoOrigin
     cuts = cut_leg and built.hold_s[w] == 0 and t_rest >= t_from and from_kept > max(tolerance_m, HOVER_START_M)
     if cuts:
         # The rest begins on the leg to waypoint w + 1: that waypoint becomes the rest's first one.
-        at = w + 1
-        tail_ref = Trajectory(times_s=np.asarray(rest.times_s, dtype=np.float64), xy_m=np.array(rest.xy_m),
-                              velocity_mps=np.array(rest.velocity_mps))
+        at, tail_ref = w + 1, rest
     else:
         at = w
         if from_kept <= HOVER_START_M and t_rest > t_from and built.hold_s[w] > 0:

@@ -59,8 +59,7 @@ def restart_room_s(speed_mps: float, accel_mps2: float, speed_up_scale: float = 
     """Time the vehicle at ``speed_mps`` takes to cover :func:`restart_room_m`, s (:data:`STOP_SLACK_S`
     at rest): how long after its write a rest that cuts the leg may begin (:func:`restart_switch`)."""
     v = max(0.0, float(speed_mps))
-    return STOP_SLACK_S + v / (2.0 * max(float(accel_mps2), 1e-3)) + \
-        v / (2.0 * max(speed_up_scale * float(accel_mps2), 1e-3))
+    return restart_room_m(v, accel_mps2, speed_up_scale) / v if v > 0.0 else STOP_SLACK_S
 
 
 def restart_switch(built: BuiltMission, now_s: float, flown_to: int, clear: bool, speed_mps: float,
